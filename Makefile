@@ -1,0 +1,33 @@
+# Everything runs from .venv, created and filled from pyproject.toml on first use.
+PYTHON ?= python3.11
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed-stamp
+MISSION ?= models/missions/paper-circle.yaml
+OUT ?= runs/paper-circle
+
+.PHONY: install up test lint bench models clean
+
+install: $(STAMP)
+
+$(STAMP): pyproject.toml
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV) || python3 -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[dev]'
+	@touch $(STAMP)
+
+up: $(STAMP)
+	$(VENV)/bin/flyalong simulate $(MISSION) --out $(OUT)
+
+test: $(STAMP)
+	$(PY) -m ruff check services tests bench models
+	$(PY) -m pytest -q
+
+bench: $(STAMP)
+	$(PY) bench/kinematics.py
+
+models: $(STAMP)
+	$(PY) models/build_models.py
+
+clean:
+	rm -rf $(VENV) runs .pytest_cache

@@ -1,0 +1,55 @@
+"""Shared fixtures: the chaser, the paper mission and one full run of it (done once)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from services.messages import MissionSpec, load_mission
+from services.robot import Robot, load_robot
+from services.simulate import MissionResult, run_mission
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = ROOT / "models" / "missions" / "paper-circle.yaml"
+PAPER_JOINTS_DEG = (175.0, -40.0, -120.0, 0.0, 240.0, 5.0)
+PAPER_EE_POSITION = (2.18, -0.15, 0.88)
+PAPER_EE_RPY = (-3.09, -0.52, -2.95)
+
+
+@pytest.fixture(scope="session")
+def chaser() -> Robot:
+    return load_robot("chaser")
+
+
+@pytest.fixture(scope="session")
+def paper_spec() -> MissionSpec:
+    return load_mission(PAPER)
+
+
+def short_paper(spec: MissionSpec, rate_hz: float = 500.0) -> MissionSpec:
+    """The paper mission with shorter segments and a slower control rate: a fast test run."""
+    data = spec.model_dump(exclude_none=True)
+    data["id"] = "paper-short"
+    data["trajectory"][0]["duration"] = 6.0
+    data["trajectory"][1]["duration"] = 12.0
+    data["trajectory"][2]["duration"] = 0.5
+    data["control"]["rate_hz"] = rate_hz
+    data["state_rate_hz"] = 50.0
+    return MissionSpec.model_validate(data)
+
+
+@pytest.fixture(scope="session")
+def paper_run(paper_spec: MissionSpec) -> MissionResult:
+    return run_mission(paper_spec)
+
+
+def configuration(robot: Robot, base_pos, base_quat, q) -> np.ndarray:
+    return np.concatenate([np.asarray(base_pos), np.asarray(base_quat), np.asarray(q)])
+
+
+def rotation_angle_deg(r: np.ndarray) -> float:
+    return math.degrees(float(np.linalg.norm(pin.log3(r))))
