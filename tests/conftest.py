@@ -34,8 +34,8 @@ def short_paper(spec: MissionSpec, rate_hz: float = 500.0) -> MissionSpec:
     """The paper mission with shorter segments and a slower control rate: a fast test run."""
     data = spec.model_dump(exclude_none=True)
     data["id"] = "paper-short"
-    data["trajectory"][0]["duration"] = 6.0
-    data["trajectory"][1]["duration"] = 12.0
+    data["trajectory"][0]["duration"] = 8.0
+    data["trajectory"][1]["duration"] = 16.0
     data["trajectory"][2]["duration"] = 0.5
     data["control"]["rate_hz"] = rate_hz
     data["state_rate_hz"] = 50.0

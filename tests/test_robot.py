@@ -102,3 +102,12 @@ def test_joint_limits_hold_the_papers_angles(chaser):
     assert np.all(q >= chaser.lower) and np.all(q <= chaser.upper)
     assert np.all(chaser.rate_limit > 0)
     assert math.isfinite(float(chaser.rate_limit.max()))
+
+
+def test_a_rewritten_urdf_is_loaded_again(tmp_path: Path):
+    src = (ROOT / "models" / "chaser" / "chaser.urdf").read_text()
+    p = tmp_path / "c.urdf"
+    p.write_text(src)
+    first = load_robot(p).mass
+    p.write_text(src.replace('<mass value="700"/>', '<mass value="900"/>'))
+    assert load_robot(p).mass == pytest.approx(first + 200.0)

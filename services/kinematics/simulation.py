@@ -66,12 +66,14 @@ class Simulation:
     """Run with `for state in sim.states(): ...`; then `sim.summary()` and `sim.failure`."""
 
     def __init__(self, robot: Robot, plan: Plan, control: ControlSpec, base: pin.SE3,
-                 joints: np.ndarray, state_rate_hz: float) -> None:
+                 joints: np.ndarray, state_rate_hz: float,
+                 kinematics: FreeFloating | None = None) -> None:
         self.robot = robot
         self.plan = plan
         self.reference = CompiledPlan(plan)
         self.control = control
-        self.ff = FreeFloating(robot)
+        # Anything with FreeFloating's methods will do (bench/ runs the numpy SpaceDyn here).
+        self.ff = kinematics if kinematics is not None else FreeFloating(robot)
         self.base0 = base
         self.joints0 = np.asarray(joints, float)
         self.rate = control.rate_hz
@@ -203,7 +205,7 @@ class Simulation:
         j = int(np.argmax((theta_next < r.lower) | (theta_next > r.upper)))
         self._fail("joint-limit", t, f"{r.joint_names[j]} would leave "
                    f"[{math.degrees(r.lower[j]):.1f}, {math.degrees(r.upper[j]):.1f}] deg "
-                   f"(at {math.degrees(theta_next[j]):.2f} deg)")
+                   f"(at {math.degrees(theta_next[j]):.3f} deg)")
 
     def _check(self, t: float, e_pos: float, e_rot: float, sigma: float | None) -> bool:
         c = self.control

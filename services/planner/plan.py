@@ -130,6 +130,9 @@ def build_plan(spec: MissionSpec, robot: Robot) -> Plan:
                 blend=seg.blend, angle=2.0 * math.pi * seg.turns,
                 orientation=matrix_to_quaternion(r),
             )
+            end = planned.sign * planned.angle
+            p = np.array(seg.frame.position, float) + seg.frame.matrix() @ np.array(
+                [seg.radius * math.cos(end), seg.radius * math.sin(end), 0.0])
             joints = None
         elif isinstance(seg, JointsSegment):
             if joints is None:

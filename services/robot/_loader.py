@@ -71,11 +71,14 @@ def _load_geometry(model: pin.Model, urdf: Path, kind: pin.GeometryType) -> pin.
 
 def load_robot(name: str | Path = "chaser", ee_frame: str = "probe") -> Robot:
     """Load a robot by model name (a folder of models/) or URDF path, with a free-flyer root."""
-    return _load_robot_cached(str(resolve_urdf(name)), ee_frame)
+    urdf = resolve_urdf(name)
+    st = urdf.stat()
+    # The file's size and time are part of the key: a URDF rewritten in place is loaded again.
+    return _load_robot_cached(str(urdf), st.st_mtime_ns, st.st_size, ee_frame)
 
 
 @lru_cache(maxsize=16)
-def _load_robot_cached(urdf_path: str, ee_frame: str) -> Robot:
+def _load_robot_cached(urdf_path: str, mtime_ns: int, size: int, ee_frame: str) -> Robot:
     urdf = Path(urdf_path)
     try:
         model = pin.buildModelFromUrdf(str(urdf), pin.JointModelFreeFlyer())

@@ -1,0 +1,82 @@
+"""`flyalong simulate` as a user runs it: a real subprocess, files on disk, exit codes."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import yaml
+
+from .conftest import PAPER, ROOT
+
+FLYALONG = [sys.executable, "-m", "services.cli"]
+
+
+def run(*args: str, cwd: Path = ROOT) -> subprocess.CompletedProcess:
+    return subprocess.run([*FLYALONG, *args], cwd=cwd, capture_output=True, text=True,
+                          timeout=300, env={**os.environ, "PYTHONPATH": str(ROOT)})
+
+
+def short_mission(tmp_path: Path, **top) -> Path:
+    data = yaml.safe_load(PAPER.read_text())
+    data["id"] = "cli-short"
+    data["trajectory"][0]["duration"] = 8.0
+    data["trajectory"][1]["duration"] = 16.0
+    data["trajectory"][2]["duration"] = 0.5
+    data["control"]["rate_hz"] = 500
+    data["state_rate_hz"] = 20
+    data.update(top)
+    p = tmp_path / "m.yaml"
+    p.write_text(yaml.safe_dump(data))
+    return p
+
+
+def test_simulate_writes_results(tmp_path: Path):
+    out = tmp_path / "out"
+    r = run("simulate", str(short_mission(tmp_path)), "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    assert "completed: 24.50 s simulated" in r.stdout
+    assert "base turned" in r.stdout and f"results in {out}/" in r.stdout
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["verdict"] == "completed"
+    with open(out / "states.csv", newline="") as f:
+        rows = list(csv.reader(f))
+    assert len(rows) - 1 == summary["states"] == 24.5 * 20 + 1
+    assert rows[0][0] == "t" and rows[-1][0] == "24.5"
+    for name in ("joints.png", "base_drift.png", "tracking.png", "path.png", "plan.json"):
+        assert (out / name).stat().st_size > 1000, name
+    # A second run appends to the text log (the paper's storage), summary is replaced.
+    r = run("simulate", str(short_mission(tmp_path)), "--out", str(out), "--no-plots", "--quiet")
+    assert r.returncode == 0
+    with open(out / "states.csv", newline="") as f:
+        assert len(list(csv.reader(f))) == 2 * summary["states"] + 1
+
+
+def test_bad_mission_names_the_field(tmp_path: Path):
+    bad = short_mission(tmp_path)
+    data = yaml.safe_load(bad.read_text())
+    data["trajectory"][1]["radius"] = -1
+    bad.write_text(yaml.safe_dump(data))
+    r = run("simulate", str(bad), "--out", str(tmp_path / "o"))
+    assert r.returncode == 2
+    assert r.stderr.strip() == (f"flyalong: error: {bad}: trajectory[1].circle.radius: "
+                                "Input should be greater than 0")
+    assert "Traceback" not in r.stderr
+
+
+def test_impossible_mission_is_recorded_as_failed(tmp_path: Path):
+    out = tmp_path / "o"
+    r = run("simulate", str(short_mission(tmp_path, robot="hubble")), "--out", str(out), "--quiet")
+    assert r.returncode == 1
+    assert "FAILED (invalid)" in r.stdout and "unknown robot 'hubble'" in r.stdout
+    assert json.loads((out / "summary.json").read_text())["failure"]["reason"] == "invalid"
+
+
+def test_console_script_is_installed():
+    exe = Path(sys.executable).parent / "flyalong"
+    r = subprocess.run([str(exe), "--help"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0 and "simulate" in r.stdout

@@ -1,0 +1,211 @@
+"""The mission loop: DESIGN's invariants on the paper mission and on random robots and paths,
+and missions that cannot be done."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from services.messages import MissionSpec, RobotState
+from services.simulate import run_mission
+
+from . import random_robot
+from .conftest import short_paper
+
+
+@pytest.fixture(scope="module")
+def paper(paper_spec):
+    states: list[RobotState] = []
+    result = run_mission(paper_spec, [states.append])
+    result.states = states
+    return result
+
+
+def test_paper_mission_completes(paper):
+    s = paper.summary
+    assert s.verdict == "completed" and s.failure is None
+    assert s.duration == pytest.approx(85.0)
+    assert s.steps == 85000 and s.states == 8501 == len(paper.states)
+    assert s.rate_limited_steps == 0
+
+
+def test_every_state_is_a_valid_message(paper):
+    for state in paper.states[::250]:
+        assert RobotState.model_validate_json(state.model_dump_json()) == state
+
+
+def test_tracking_within_half_a_millimetre_and_005_degrees(paper):
+    s = paper.summary
+    assert s.max_err_pos <= 0.5e-3
+    assert s.max_err_rot_deg <= 0.05
+    errs = [st.err_pos for st in paper.states]
+    assert max(errs) <= s.max_err_pos  # the summary saw every step, the states a sample
+
+
+def test_the_probe_error_is_measured_not_assumed(paper, chaser):
+    """err_pos is |reference − probe| with the probe from forward kinematics of the state."""
+    m, d = chaser.model, chaser.model.createData()
+    for state in paper.states[::500]:
+        q = np.r_[state.base.position, state.base.quaternion, state.q]
+        pin.framesForwardKinematics(m, d, q)
+        p = d.oMf[chaser.ee_frame_id].translation
+        assert np.allclose(p, state.ee.position, atol=1e-12)
+        assert np.linalg.norm(np.array(state.ee_ref.position) - p) == pytest.approx(state.err_pos,
+                                                                                    abs=1e-12)
+
+
+def test_momentum_stays_zero(paper, chaser):
+    """Recomputed from each state with CRBA (another algorithm than the one that moved it)."""
+    m, d = chaser.model, chaser.model.createData()
+    worst = 0.0
+    for state in paper.states[::100]:
+        q = np.r_[state.base.position, state.base.quaternion, state.q]
+        mass = pin.crba(m, d, q)
+        mass = np.triu(mass) + np.triu(mass, 1).T
+        h = mass[:6] @ np.r_[state.base_twist, state.dq]
+        worst = max(worst, float(np.abs(h).max()))
+    assert worst < 1e-10
+    assert paper.summary.max_momentum < 1e-10
+
+
+def test_centre_of_mass_stays_fixed(paper, chaser):
+    m, d = chaser.model, chaser.model.createData()
+    coms = []
+    for state in paper.states[::50]:
+        q = np.r_[state.base.position, state.base.quaternion, state.q]
+        coms.append(pin.centerOfMass(m, d, q).copy())
+    coms = np.array(coms)
+    assert np.abs(coms - coms[0]).max() <= 1e-6
+    assert paper.summary.max_com_drift <= 1e-6
+    # while the base itself moves by centimetres
+    base = np.array([s.base.position for s in paper.states])
+    assert np.abs(base - base[0]).max() > 5e-3
+
+
+def test_closed_circle_brings_the_probe_back_but_not_the_base(paper):
+    (c,) = paper.summary.circles
+    assert (c.t_start, c.t_end) == (20.0, 80.0)
+    assert c.ee_return_error < 1e-6
+    assert c.base_rotation_deg > 0.5  # the non-holonomic drift, in degrees
+    by_t = {round(s.t, 6): s for s in paper.states}
+    a, b = by_t[20.0], by_t[80.0]
+    qa = pin.Quaternion(a.base.quaternion[3], *a.base.quaternion[:3])
+    qb = pin.Quaternion(b.base.quaternion[3], *b.base.quaternion[:3])
+    angle = math.degrees(qa.angularDistance(qb))
+    assert angle == pytest.approx(c.base_rotation_deg, rel=1e-9)
+    assert np.linalg.norm(np.array(a.q) - np.array(b.q)) > 1e-3  # the joints do not return either
+
+
+def test_finer_steps_change_little(paper_spec):
+    """Convergence: the short mission at 500 Hz and 2 kHz ends in the same base pose. What
+    differs is the joint path the controller takes (its tracking error is O(dt), ~1e-7 m), not
+    the integration (O(dt⁴), far below): 1e-5 deg is that path difference."""
+    a = run_mission(short_paper(paper_spec, 500.0)).summary
+    b = run_mission(short_paper(paper_spec, 2000.0)).summary
+    assert a.verdict == b.verdict == "completed"
+    assert a.base_rotation_deg == pytest.approx(b.base_rotation_deg, abs=2e-5)
+    assert a.base_translation == pytest.approx(b.base_translation, abs=1e-7)
+
+
+def _variant(spec: MissionSpec, **changes) -> MissionSpec:
+    data = spec.model_dump(exclude_none=True)
+    for path, value in changes.items():
+        node = data
+        keys = path.split("__")
+        for k in keys[:-1]:
+            node = node[int(k)] if k.isdigit() else node[k]
+        node[int(keys[-1]) if keys[-1].isdigit() else keys[-1]] = value
+    return MissionSpec.model_validate(data)
+
+
+def _elbow_near_its_limit(chaser, move: list[float]) -> MissionSpec:
+    """Joint 3 at -169 deg (limit ±170, elbow almost straight), then a 10 cm line."""
+    q0 = np.radians([175, -40, -169.0, 0, 240, 5])
+    m, d = chaser.model, chaser.model.createData()
+    pin.framesForwardKinematics(m, d, chaser.configuration(pin.SE3.Identity(), q0))
+    p = d.oMf[chaser.ee_frame_id]
+    return MissionSpec.model_validate({
+        "id": "elbow", "initial": {"joints": q0.tolist()},
+        "trajectory": [{"type": "line", "duration": 3.0, "to": {
+            "position": (p.translation + move).tolist(), "rotation": p.rotation.tolist()}},
+            {"type": "hold", "duration": 0.2}],
+        "control": {"rate_hz": 500}, "state_rate_hz": 50})
+
+
+def test_joint_limit_ends_the_mission(chaser):
+    s = run_mission(_elbow_near_its_limit(chaser, [-0.1, 0, 0])).summary
+    assert s.verdict == "failed" and s.failure.reason == "joint-limit"
+    assert s.failure.detail.startswith("joint3 would leave [-170.0, 170.0] deg")
+    assert 0.1 < s.failure.time < 3.0
+    j3 = s.joint_ranges[2]
+    assert j3.min_deg >= -170.0  # stopped before it left
+
+
+def test_singular_mission(chaser):
+    """Stretching the elbow straight: σ_min → 0, damping keeps it bounded, and it fails."""
+    s = run_mission(_elbow_near_its_limit(chaser, [0.1, 0, 0])).summary
+    assert s.verdict == "failed" and s.failure.reason == "singular"
+    assert s.min_sigma < 0.02
+    assert "near a singularity" in s.failure.detail
+
+
+def test_same_start_other_way_completes(chaser):
+    s = run_mission(_elbow_near_its_limit(chaser, [0, -0.1, 0])).summary
+    assert s.verdict == "completed" and s.max_err_pos < 1e-4
+
+
+def test_too_fast_a_circle_fails_with_tracking(paper_spec):
+    spec = _variant(short_paper(paper_spec), trajectory__1__duration=2.0)
+    s = run_mission(spec).summary
+    assert s.verdict == "failed"
+    assert s.failure.reason == "tracking"
+    assert "over the bound" in s.failure.detail
+    assert s.rate_limited_steps > 0  # the rates saturated first
+
+
+def test_unreachable_mission_fails_before_moving(paper_spec):
+    spec = _variant(paper_spec, trajectory__1__frame__position=[4.0, 0.0, 0.0])
+    s = run_mission(spec).summary
+    assert s.verdict == "failed" and s.failure.reason == "unreachable" and s.steps == 0
+
+
+def test_unknown_robot_is_a_failed_mission(paper_spec):
+    s = run_mission(_variant(paper_spec, robot="hubble")).summary
+    assert s.failure.reason == "invalid" and "robot: unknown robot 'hubble'" in s.failure.detail
+
+
+@given(robot=random_robot.robots, dx=st.floats(-0.05, 0.05), dz=st.floats(-0.05, 0.05))
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+def test_random_robots_keep_the_invariants(tmp_path: Path, robot, dx, dz):
+    """Any chain, a small Cartesian move (6+ joints) or a joint path: momentum zero, CoM
+    fixed, and the reference tracked when the arm can do it."""
+    seed, n = robot
+    urdf = random_robot.write(tmp_path, seed, max(n, 6))
+    rng = np.random.default_rng(seed)
+    q0 = rng.uniform(-1.0, 1.0, max(n, 6))
+    from services.robot import load_robot
+
+    rob = load_robot(urdf)
+    m, d = rob.model, rob.model.createData()
+    pin.framesForwardKinematics(m, d, rob.configuration(pin.SE3.Identity(), q0))
+    p = d.oMf[rob.ee_frame_id]
+    goal = (p.translation + [dx, 0.02, dz]).tolist()
+    spec = MissionSpec.model_validate({
+        "id": "random", "robot": str(urdf), "initial": {"joints": q0.tolist()},
+        "trajectory": [{"type": "line", "duration": 2.0,
+                        "to": {"position": goal, "rotation": p.rotation.tolist()}},
+                       {"type": "hold", "duration": 0.2}],
+        "control": {"rate_hz": 500, "max_error_position": 0.05, "max_error_rotation_deg": 10},
+        "state_rate_hz": 50})
+    states: list[RobotState] = []
+    s = run_mission(spec, [states.append]).summary
+    assert s.max_momentum < 1e-8
+    assert s.max_com_drift < 1e-6
+    if s.verdict == "completed" and s.min_sigma > 0.05:
+        assert s.max_err_pos < 1e-3

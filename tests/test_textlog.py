@@ -1,0 +1,66 @@
+"""The paper's text storage: append mode, recreated with its header when deleted."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+from services.messages import Pose, RobotState
+from services.recorder import TextLog, csv_header
+
+
+def state(seq: int) -> RobotState:
+    pose = Pose(position=[0.1 * seq, 0.2, 0.3], quaternion=[0.0, 0.0, 0.0, 1.0])
+    return RobotState(mission_id="m", seq=seq, t=seq / 100, base=pose, base_twist=[0.0] * 6,
+                      q=[0.1, 0.2], dq=[0.0, 1 / 3], ee=pose, ee_ref=pose, err_pos=1e-9,
+                      err_rot=2e-9, momentum=[0.0] * 6, com=[0.0, 0.0, 0.0], sigma_min=0.5,
+                      segment="circle")
+
+
+def rows(path: Path) -> list[list[str]]:
+    with open(path, newline="") as f:
+        return list(csv.reader(f))
+
+
+def test_header_and_rows_round_trip(tmp_path: Path):
+    log = TextLog(tmp_path / "states.csv", joints=2, batch=3)
+    for i in range(7):
+        log.add(state(i))
+    log.flush()
+    r = rows(tmp_path / "states.csv")
+    assert r[0] == csv_header(2)
+    assert r[0][:8] == ["t", "base_x", "base_y", "base_z", "base_qx", "base_qy", "base_qz", "base_qw"]
+    assert r[0][8:12] == ["q1", "q2", "dq1", "dq2"]
+    assert len(r) == 8
+    assert float(r[4][r[0].index("dq2")]) == 1 / 3  # the same float, bit for bit
+    assert r[7][r[0].index("seq")] == "6" and r[7][r[0].index("segment")] == "circle"
+
+
+def test_appends_to_an_existing_log(tmp_path: Path):
+    p = tmp_path / "states.csv"
+    for run in range(2):
+        log = TextLog(p, joints=2)
+        log.add(state(run))
+        log.flush()
+    r = rows(p)
+    assert len(r) == 3 and r[0] == csv_header(2)  # one header, two rows
+
+
+def test_deleted_file_comes_back_and_goes_on(tmp_path: Path):
+    p = tmp_path / "states.csv"
+    log = TextLog(p, joints=2, batch=2)
+    for i in range(4):
+        log.add(state(i))
+    p.unlink()
+    for i in range(4, 8):
+        log.add(state(i))
+    r = rows(p)
+    assert r[0] == csv_header(2)
+    assert [row[-1] for row in r[1:]] == ["4", "5", "6", "7"]
+    assert log.recreated == 1
+
+
+def test_directory_is_created(tmp_path: Path):
+    log = TextLog(tmp_path / "a" / "b" / "states.csv", joints=2, batch=1)
+    log.add(state(0))
+    assert (tmp_path / "a" / "b" / "states.csv").exists()
