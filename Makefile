@@ -17,7 +17,7 @@ $(STAMP): pyproject.toml
 	@touch $(STAMP)
 
 up: $(STAMP)
-	$(VENV)/bin/flyalong simulate $(MISSION) --out $(OUT)
+	$(VENV)/bin/flyalong up --submit $(MISSION)
 
 test: $(STAMP)
 	$(PY) -m ruff check services tests bench models

@@ -3,9 +3,13 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+import time
+from dataclasses import replace
 from pathlib import Path
 
+from services.bus.config import BusConfigError
 from services.messages import MissionFileError, load_mission
 
 
@@ -41,6 +45,157 @@ def _simulate(args: argparse.Namespace) -> int:
     return 0 if result.summary.verdict == "completed" else 1
 
 
+def _service(args: argparse.Namespace) -> int:
+    from services.bus.runner import run_service
+
+    factories = _service_factories()
+    if args.name not in factories:
+        print(f"flyalong: error: service: unknown service {args.name!r} "
+              f"(known: {', '.join(factories)})", file=sys.stderr)
+        return 2
+    return run_service(factories[args.name])
+
+
+def _service_factories() -> dict:
+    from services.kinematics.service import KinematicsService
+    from services.monitor.service import MonitorService
+    from services.planner.service import PlannerService
+
+    return {"planner": PlannerService, "kinematics": KinematicsService, "monitor": MonitorService}
+
+
+def _load_for_submit(args: argparse.Namespace):
+    spec = load_mission(args.mission)
+    update: dict = {}
+    if args.id:
+        update["id"] = args.id
+    if args.rtf is not None:
+        update["realtime_factor"] = args.rtf
+    if update:
+        from services.messages import MissionSpec
+
+        spec = MissionSpec.model_validate({**spec.model_dump(exclude_none=True), **update})
+    return spec
+
+
+def _submit(args: argparse.Namespace) -> int:
+    from services.bus import Bus
+    from services.client import NotRunning, describe_event, submit
+
+    spec = _load_for_submit(args)
+    with Bus() as bus:
+        try:
+            out = submit(bus, spec, on_event=lambda e: print(describe_event(e), flush=True),
+                         timeout=args.timeout)
+        except NotRunning as err:
+            print(f"flyalong: error: {err}", file=sys.stderr)
+            return 3
+    if out.summary is not None:
+        from services.simulate import describe
+
+        for line in describe(out.summary):
+            print(line)
+    if out.event.kind == "completed":
+        return 0
+    print(f"mission {spec.id} failed ({out.event.reason}): {out.event.detail}", file=sys.stderr)
+    return 1
+
+
+def _watch(args: argparse.Namespace) -> int:
+    import signal
+    import threading
+
+    from services.bus import Bus
+    from services.client import describe_item
+
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    with Bus() as bus:
+        key = bus.keys.one_mission(args.mission) if args.mission else bus.keys.all_missions("**")
+        inbox = bus.subscribe(key)
+        print(f"watching {key} (Ctrl-C to stop)", flush=True)
+        last_state: dict[str, float] = {}
+        try:
+            while not stop.is_set():
+                item = inbox.get(timeout=0.2)
+                if item is None:
+                    continue
+                if item.key.endswith("/state") and not args.all_states:
+                    # Print at most `--rate` states a second per mission: a person reads this.
+                    now = time.monotonic()
+                    if now - last_state.get(item.key, 0.0) < 1.0 / args.rate:
+                        continue
+                    last_state[item.key] = now
+                line = describe_item(bus, item)
+                if line:
+                    print(line, flush=True)
+        except KeyboardInterrupt:
+            pass
+    return 0
+
+
+def _up(args: argparse.Namespace) -> int:
+    import signal
+
+    from services.bus import load_config
+    from services.supervisor import Supervisor
+
+    sup = Supervisor(load_config())
+    signal.signal(signal.SIGTERM, lambda *_: sup.stop.set())
+    try:
+        instances = sup.up()
+    except RuntimeError as err:
+        print(f"flyalong: error: {err}", file=sys.stderr)
+        return 1
+    try:
+        print("Flyalong is up; bus: " + ", ".join(sup.config.connect)
+              + f" (prefix {sup.config.prefix})", flush=True)
+        for line in sup.table():
+            print("  " + line, flush=True)
+        del instances
+        if args.submit:
+            import threading
+
+            threading.Thread(target=_submit_in_background, args=(args.submit,), daemon=True).start()
+        print("Ctrl-C stops everything.", flush=True)
+        sup.watch()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        print("stopping ...", flush=True)
+        sup.down()
+        print("stopped.", flush=True)
+    return 0
+
+
+def _submit_in_background(mission: str) -> None:
+    ns = argparse.Namespace(mission=mission, id=None, rtf=None, timeout=None)
+    try:
+        code = _submit(ns)
+        print(f"(mission ended with exit code {code}; the system stays up)", flush=True)
+    except MissionFileError as err:
+        print(f"flyalong: error: {err}", file=sys.stderr, flush=True)
+
+
+def _router(args: argparse.Namespace) -> int:
+    import signal
+    import threading
+
+    from services.bus import Bus, load_config
+
+    config = load_config()
+    if "FLYALONG_ZENOH_LISTEN" not in os.environ:
+        config = replace(config, listen=(args.listen,))
+    config = replace(config, mode="router", connect=())
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    with Bus(config):
+        print(f"zenoh router listening on {', '.join(config.listen)}", flush=True)
+        stop.wait()
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="flyalong", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
@@ -50,6 +205,31 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.set_defaults(func=_simulate)
+
+    s = sub.add_parser("service", help="run one service (planner, kinematics, monitor)")
+    s.add_argument("name")
+    s.set_defaults(func=_service)
+
+    s = sub.add_parser("up", help="start every service on this machine; Ctrl-C stops them")
+    s.add_argument("--submit", metavar="MISSION", help="submit this mission once all are up")
+    s.set_defaults(func=_up)
+
+    s = sub.add_parser("submit", help="publish a mission and follow it to its end")
+    s.add_argument("mission", help="mission file (YAML or JSON)")
+    s.add_argument("--id", help="mission id to use instead of the file's")
+    s.add_argument("--rtf", type=float, help="real-time factor (1 = wall clock, inf = flat out)")
+    s.add_argument("--timeout", type=float, help="give up after this many seconds")
+    s.set_defaults(func=_submit)
+
+    s = sub.add_parser("watch", help="print what flows on the bus")
+    s.add_argument("mission", nargs="?", help="only this mission id")
+    s.add_argument("--rate", type=float, default=2.0, help="states printed per second per mission")
+    s.add_argument("--all-states", action="store_true", help="print every state")
+    s.set_defaults(func=_watch)
+
+    s = sub.add_parser("router", help="run a Zenoh router (for several hosts)")
+    s.add_argument("--listen", default="tcp/0.0.0.0:7447", help="endpoint to listen on")
+    s.set_defaults(func=_router)
     return p
 
 
@@ -58,6 +238,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args.func(args))
     except MissionFileError as err:
+        print(f"flyalong: error: {err}", file=sys.stderr)
+        return 2
+    except BusConfigError as err:
         print(f"flyalong: error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -33,7 +33,9 @@ Matrix3 = Annotated[list[Vec3], Field(min_length=3, max_length=3)]
 class Frozen(BaseModel):
     """Base of every message: immutable, unknown fields are an error (typos get caught)."""
 
-    model_config = ConfigDict(frozen=True, extra="forbid")
+    # inf is a legal value in places (realtime_factor): JSON has no literal for it, so it
+    # travels as the string "Infinity", which every field reads back as a float.
+    model_config = ConfigDict(frozen=True, extra="forbid", ser_json_inf_nan="strings")
 
 
 class Pose(Frozen):

@@ -1,0 +1,41 @@
+"""The mission book: a dead holder ends its missions, nobody else's."""
+
+from __future__ import annotations
+
+from services.messages import MissionEvent
+from services.monitor.book import MissionBook
+
+
+def ev(mid: str, kind: str, service: str) -> MissionEvent:
+    return MissionEvent(mission_id=mid, kind=kind, service=service, wall_time=0.0)  # type: ignore[arg-type]
+
+
+def test_dead_kinematics_fails_the_missions_it_runs():
+    b = MissionBook()
+    b.on_liveliness("kinematics", "h-1", True)
+    b.on_event(ev("a", "running", "kinematics/h-1"), 0.0)
+    b.on_event(ev("b", "running", "kinematics/h-2"), 0.0)
+    b.on_event(ev("c", "completed", "kinematics/h-1"), 0.0)
+    out = b.on_liveliness("kinematics", "h-1", False)
+    assert [(v.mission_id, v.reason, v.detail) for v in out] == [
+        ("a", "service-lost", "kinematics service lost (h-1)")]
+    assert b.on_liveliness("kinematics", "h-1", False) == []  # only once
+    assert "b" in b.missions
+
+
+def test_planned_mission_waits_for_a_kinematics_then_fails():
+    b = MissionBook(unclaimed_timeout=5.0)
+    b.on_event(ev("a", "planned", "planner/p"), 10.0)
+    assert b.on_liveliness("planner", "p", False) == []  # the planner's part is done
+    assert b.on_tick(14.0) == []
+    (v,) = b.on_tick(15.5)
+    assert v.mission_id == "a" and "no kinematics service took" in v.detail
+    b.on_event(ev("a", "running", "kinematics/k"), 16.0)  # too late: it stays ended
+    assert "a" not in b.missions
+
+
+def test_resubmitted_id_is_followed_again():
+    b = MissionBook()
+    b.on_event(ev("a", "failed", "planner/p"), 0.0)
+    b.on_event(ev("a", "accepted", "planner/p"), 1.0)
+    assert "a" in b.missions

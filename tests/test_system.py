@@ -1,0 +1,190 @@
+"""End to end with real processes and real Zenoh sessions on loopback: `flyalong up`,
+`flyalong submit`, an independent subscriber, a killed service, bad payloads."""
+
+from __future__ import annotations
+
+import os
+import signal
+import threading
+import time
+
+import pytest
+import yaml
+
+from services.bus import Liveliness, decode
+from services.client import wait_for_services
+from services.messages import MissionEvent, MissionSpec, RobotState, load_mission
+from services.simulate import run_mission
+
+from .conftest import PAPER, short_paper
+from .system import System
+
+
+@pytest.fixture(scope="module")
+def system():
+    s = System()
+    s.start()
+    yield s
+    s.stop()
+
+
+def mission_file(tmp_path, spec: MissionSpec, name: str = "m.yaml"):
+    p = tmp_path / name
+    p.write_text(yaml.safe_dump(spec.model_dump(mode="json", exclude_none=True)))
+    return p
+
+
+def test_up_prints_what_runs_where(system):
+    out = system.read_output()
+    assert f"Flyalong is up; bus: {system.endpoint}" in out
+    assert set(system.pids()) == {"planner", "kinematics", "monitor"}
+    with system.bus() as bus:
+        seen = wait_for_services(bus, ("planner", "kinematics", "monitor"), timeout=10)
+    assert {n: len(i) for n, i in seen.items()} == {"planner": 1, "kinematics": 1, "monitor": 1}
+
+
+def test_distributed_stream_equals_simulate_sample_for_sample(system, tmp_path, paper_spec):
+    """The paper mission through the bus (real-time factor inf): an independent subscriber
+    gets exactly the states `flyalong simulate` computes, the same floats."""
+    spec = MissionSpec.model_validate({**paper_spec.model_dump(exclude_none=True),
+                                       "realtime_factor": float("inf")})
+    local: list[RobotState] = []
+    run_mission(spec, [local.append])
+    with system.bus() as bus:
+        inbox = bus.subscribe(bus.keys.mission(spec.id, "state"))
+        time.sleep(0.2)
+        r = system.run("submit", str(mission_file(tmp_path, spec)))
+        assert r.returncode == 0, r.stdout + r.stderr
+        assert "paper-circle completed" in r.stdout
+        received = []
+        while (item := inbox.get(timeout=2.0)) is not None:
+            received.append(item.payload)
+    assert len(received) == len(local) == 8501
+    for payload, state in zip(received, local, strict=True):
+        assert payload == state.model_dump_json().encode()
+
+
+def test_two_missions_at_once(system, tmp_path, paper_spec):
+    short = short_paper(paper_spec)
+    files = [mission_file(tmp_path, short, f"{i}.yaml") for i in range(2)]
+    results = {}
+
+    def go(i: int) -> None:
+        results[i] = system.run("submit", str(files[i]), "--id", f"twin-{i}", "--rtf", "inf")
+
+    threads = [threading.Thread(target=go, args=(i,)) for i in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for i in range(2):
+        assert results[i].returncode == 0, results[i].stdout + results[i].stderr
+        assert f"twin-{i} completed" in results[i].stdout
+
+
+def test_malformed_spec_is_a_failed_event_and_the_planner_goes_on(system, tmp_path, paper_spec):
+    with system.bus() as bus:
+        events = bus.subscribe(bus.keys.mission("garbled", "events"))
+        time.sleep(0.2)
+        bus.put(bus.keys.mission("garbled", "spec"), b'{"id": "garbled", "initial": 3')
+        item = events.get(timeout=10)
+        assert item is not None
+        e = decode(MissionEvent, item.payload)
+        assert e.kind == "failed" and e.reason == "invalid" and "not valid JSON" in e.detail
+        bus.put(bus.keys.mission("garbled", "spec"), b'{"id": "garbled", "initial": {"joints": [1]}}')
+        e = decode(MissionEvent, events.get(timeout=10).payload)
+        assert e.kind == "failed" and e.detail.endswith("trajectory: Field required")
+    r = system.run("submit", str(mission_file(tmp_path, short_paper(paper_spec))), "--rtf", "inf")
+    assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_submit_of_a_bad_file_names_the_field(system, tmp_path):
+    data = yaml.safe_load(PAPER.read_text())
+    data["trajectory"][1]["radius"] = 0
+    p = tmp_path / "bad.yaml"
+    p.write_text(yaml.safe_dump(data))
+    r = system.run("submit", str(p))
+    assert r.returncode == 2
+    assert "trajectory[1].circle.radius: Input should be greater than 0" in r.stderr
+
+
+def test_unreachable_mission_fails_through_the_bus(system, tmp_path, paper_spec):
+    data = paper_spec.model_dump(exclude_none=True)
+    data["trajectory"][1]["frame"]["position"] = [4.0, 0.0, 0.0]
+    r = system.run("submit", str(mission_file(tmp_path, MissionSpec.model_validate(data))))
+    assert r.returncode == 1
+    assert "failed (unreachable)" in r.stdout
+
+
+def test_watch_prints_the_stream(system, tmp_path, paper_spec):
+    watch = system.cli("watch", "--rate", "50")
+    import subprocess
+
+    proc = subprocess.Popen(watch, env=system.env, text=True, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT)
+    try:
+        time.sleep(1.5)
+        spec = short_paper(paper_spec)
+        r = system.run("submit", str(mission_file(tmp_path, spec)), "--id", "watched", "--rtf", "inf")
+        assert r.returncode == 0
+        time.sleep(0.5)
+    finally:
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=10)
+    assert proc.returncode == 0
+    assert "watched accepted" in out and "watched completed" in out
+    assert "watched state t=" in out and "watched summary completed" in out
+
+
+def test_killed_kinematics_fails_its_mission_and_a_restarted_one_works(system, tmp_path, paper_spec):
+    spec = MissionSpec.model_validate({**paper_spec.model_dump(exclude_none=True), "id": "doomed",
+                                       "realtime_factor": 1.0})
+    with system.bus() as bus:
+        events = bus.subscribe(bus.keys.mission("doomed", "events"))
+        lv = bus.watch_services(service="kinematics")
+        import subprocess
+
+        sub = subprocess.Popen(system.cli("submit", str(mission_file(tmp_path, spec))),
+                               env=system.env, text=True, stdout=subprocess.PIPE,
+                               stderr=subprocess.STDOUT)
+        kinds = []
+        deadline = time.monotonic() + 20
+        while "running" not in kinds and time.monotonic() < deadline:
+            item = events.get(timeout=0.5)
+            if item is not None:
+                kinds.append(decode(MissionEvent, item.payload).kind)
+        assert "running" in kinds
+        time.sleep(1.0)
+        victim = system.pids()["kinematics"]
+        os.kill(victim, signal.SIGKILL)
+        killed_at = time.monotonic()
+        failed = None
+        while failed is None and time.monotonic() - killed_at < 5:
+            item = events.get(timeout=0.2)
+            if item is not None:
+                e = decode(MissionEvent, item.payload)
+                if e.kind == "failed":
+                    failed = (e, time.monotonic() - killed_at)
+        assert failed is not None, "nobody failed the mission"
+        e, after = failed
+        assert e.reason == "service-lost" and "kinematics service lost" in e.detail
+        assert after < 2.0
+        out, _ = sub.communicate(timeout=10)
+        assert sub.returncode == 1 and "kinematics service lost" in out
+        # flyalong up restarts it; wait for its new token, then a new mission completes.
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline:
+            item = lv.get(timeout=0.5)
+            if isinstance(item, Liveliness) and item.alive and item.instance != f"vm-{victim}" \
+                    and not item.instance.endswith(f"-{victim}"):
+                break
+        else:
+            pytest.fail("the kinematics service was not restarted")
+    r = system.run("submit", str(mission_file(tmp_path, short_paper(paper_spec))), "--id",
+                   "after-restart", "--rtf", "inf")
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "restarted as pid" in system.read_output()
+
+
+def test_paper_mission_file_is_what_make_up_submits():
+    assert load_mission(PAPER).id == "paper-circle"
