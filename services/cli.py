@@ -56,12 +56,24 @@ def _service(args: argparse.Namespace) -> int:
     return run_service(factories[args.name])
 
 
-def _service_factories() -> dict:
-    from services.kinematics.service import KinematicsService
-    from services.monitor.service import MonitorService
-    from services.planner.service import PlannerService
+# Every service: its module and class (imported only when that service runs).
+SERVICES = {
+    "planner": "services.planner.service:PlannerService",
+    "kinematics": "services.kinematics.service:KinematicsService",
+    "monitor": "services.monitor.service:MonitorService",
+}
+# Packages that add subcommands of their own: each has a `cli.register(subparsers)`.
+EXTENSIONS: tuple[str, ...] = ()
 
-    return {"planner": PlannerService, "kinematics": KinematicsService, "monitor": MonitorService}
+
+def _service_factories() -> dict:
+    import importlib
+
+    out = {}
+    for name, where in SERVICES.items():
+        module, cls = where.split(":")
+        out[name] = lambda bus, stop, m=module, c=cls: getattr(importlib.import_module(m), c)(bus, stop)
+    return out
 
 
 def _load_for_submit(args: argparse.Namespace):
@@ -206,7 +218,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.set_defaults(func=_simulate)
 
-    s = sub.add_parser("service", help="run one service (planner, kinematics, monitor)")
+    s = sub.add_parser("service", help=f"run one service ({', '.join(SERVICES)})")
     s.add_argument("name")
     s.set_defaults(func=_service)
 
@@ -230,6 +242,11 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("router", help="run a Zenoh router (for several hosts)")
     s.add_argument("--listen", default="tcp/0.0.0.0:7447", help="endpoint to listen on")
     s.set_defaults(func=_router)
+
+    import importlib
+
+    for ext in EXTENSIONS:
+        importlib.import_module(f"{ext}.cli").register(sub)
     return p
 
 

@@ -18,10 +18,13 @@ from ._mission import (
 )
 from ._stream import (
     CircleClosure,
+    Clearance,
+    CollisionSummary,
     Failure,
     JointRange,
     MissionEvent,
     MissionSummary,
+    PairDistance,
     Plan,
     PlannedCircle,
     PlannedHold,
@@ -35,6 +38,7 @@ MESSAGES = {
     "Plan": Plan,
     "RobotState": RobotState,
     "MissionEvent": MissionEvent,
+    "Clearance": Clearance,
     "MissionSummary": MissionSummary,
 }
 
@@ -45,10 +49,10 @@ def json_schema(model: type) -> dict:
 
 
 __all__ = [
-    "MESSAGES", "ApproachSegment", "CircleClosure", "CircleSegment", "ControlSpec", "Failure",
-    "HoldSegment", "InitialState", "JointRange", "JointsSegment", "LineSegment",
-    "MissionEvent", "MissionFileError", "MissionSpec", "MissionSummary", "Plan",
-    "PlannedCircle", "PlannedHold", "PlannedJoints", "PlannedLine", "Pose", "PoseInput",
-    "RobotState", "TargetSpec", "json_schema", "load_mission", "matrix_to_quaternion",
-    "parse_mission", "rpy_to_matrix",
+    "MESSAGES", "ApproachSegment", "CircleClosure", "CircleSegment", "Clearance",
+    "CollisionSummary", "ControlSpec", "Failure", "HoldSegment", "InitialState", "JointRange",
+    "JointsSegment", "LineSegment", "MissionEvent", "MissionFileError", "MissionSpec",
+    "MissionSummary", "PairDistance", "Plan", "PlannedCircle", "PlannedHold", "PlannedJoints",
+    "PlannedLine", "Pose", "PoseInput", "RobotState", "TargetSpec", "json_schema",
+    "load_mission", "matrix_to_quaternion", "parse_mission", "rpy_to_matrix",
 ]

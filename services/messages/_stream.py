@@ -137,6 +137,44 @@ class CircleClosure(Frozen):
     base_rpy_change_deg: Vec3
 
 
+class PairDistance(Frozen):
+    """Signed distance between two collision bodies (negative: penetration depth), with the
+    witness points on each (world frame)."""
+
+    a: str
+    b: str
+    distance: float
+    point_a: Vec3
+    point_b: Vec3
+
+
+class Clearance(Frozen):
+    """How far the robot is from touching anything, at one RobotState's time."""
+
+    mission_id: MissionId
+    seq: int  # the RobotState's seq
+    t: float
+    min_distance: float
+    closest: PairDistance
+    in_collision: bool
+    below_margin: bool
+    closest_pairs: list[PairDistance]  # the few closest, nearest first
+
+
+class CollisionSummary(Frozen):
+    """The collision verdict of a mission."""
+
+    verdict: Literal["safe", "clearance-violated", "collision"]
+    safety_clearance: float
+    min_distance: float
+    min_time: float
+    min_pair: tuple[str, str]
+    first_time: float | None = None  # of the verdict's event (margin violated / contact)
+    first_pair: tuple[str, str] | None = None
+    pairs_checked: int = 0
+    states_checked: int = 0
+
+
 class MissionSummary(Frozen):
     mission_id: MissionId
     verdict: Literal["completed", "failed"]
@@ -157,3 +195,4 @@ class MissionSummary(Frozen):
     rate_limited_steps: int
     wall_time: float  # s
     steps_per_second: float
+    collision: CollisionSummary | None = None  # when the collision service checked it

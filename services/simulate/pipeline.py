@@ -11,8 +11,11 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
+from pydantic import BaseModel
+
+from services.bus.session import instance_name
 from services.kinematics import Simulation
-from services.messages import Failure, MissionSpec, MissionSummary, Plan, RobotState
+from services.messages import Failure, MissionEvent, MissionSpec, MissionSummary, Plan, RobotState
 from services.planner import PlanningError, build_plan, initial_base, initial_joints
 from services.recorder import TextLog
 from services.robot import Robot, RobotModelError, load_robot
@@ -20,6 +23,10 @@ from services.robot import Robot, RobotModelError, load_robot
 from .trace import Trace
 
 StateSink = Callable[[RobotState], None]
+# Sees every message of the mission as the bus would carry it: (topic, message), topic one of
+# spec, plan, state, clearance, events, summary (services.bus.keys.TOPICS).
+Observer = Callable[[str, BaseModel], None]
+SERVICE = "simulate"
 
 
 @dataclass
@@ -56,25 +63,63 @@ def simulation_for(spec: MissionSpec, robot: Robot, plan: Plan) -> Simulation:
                       spec.state_rate_hz)
 
 
+def _event(spec: MissionSpec, kind: str, **kw) -> MissionEvent:
+    return MissionEvent(mission_id=spec.id, kind=kind, service=f"{SERVICE}/{instance_name()}",  # type: ignore[arg-type]
+                        wall_time=time.time(), **kw)
+
+
 def run_mission(spec: MissionSpec, sinks: Iterable[StateSink] = (),
-                progress: Callable[[float, float], None] | None = None) -> MissionResult:
-    """Plan and simulate; every state goes to each sink. Never raises for a mission that
-    cannot be done: the result's summary says why it failed."""
+                progress: Callable[[float, float], None] | None = None,
+                observers: Iterable[Observer] = ()) -> MissionResult:
+    """Plan and simulate; every state goes to each sink, every message (as on the bus) to each
+    observer. Never raises for a mission that cannot be done: the summary says why."""
+    observers = list(observers)
+
+    def emit(topic: str, message: BaseModel) -> None:
+        for ob in observers:
+            ob(topic, message)
+
+    emit("spec", spec)
     try:
         robot, plan = prepare(spec)
     except PlanningError as err:
+        emit("events", _event(spec, "failed", reason=err.reason, detail=err.detail))
         return MissionResult(spec, None, failed_summary(spec.id, err.reason, err.detail), None)
+    emit("events", _event(spec, "accepted"))
+    emit("plan", plan)
+    emit("events", _event(spec, "planned"))
+    checker = clearance_checker(spec, robot)
     sim = simulation_for(spec, robot, plan)
     trace = Trace(robot.joint_names)
     sinks = [trace.add, *sinks]
     last_report = 0.0
+    emit("events", _event(spec, "running", sim_time=0.0))
     for state in sim.states():
         for sink in sinks:
             sink(state)
+        emit("state", state)
+        if checker is not None:
+            clearance = checker.check(state)
+            trace.add_clearance(clearance)
+            emit("clearance", clearance)
         if progress is not None and (state.t - last_report >= 0.5 or state.t >= plan.duration):
             progress(state.t, plan.duration)
             last_report = state.t
-    return MissionResult(spec, plan, sim.summary(), trace)
+    summary = sim.summary()
+    if checker is not None:
+        summary = summary.model_copy(update={"collision": checker.summary()})
+    emit("summary", summary)
+    if summary.failure is None:
+        emit("events", _event(spec, "completed", sim_time=summary.duration))
+    else:
+        f = summary.failure
+        emit("events", _event(spec, "failed", reason=f.reason, sim_time=f.time, detail=f.detail))
+    return MissionResult(spec, plan, summary, trace)
+
+
+def clearance_checker(spec: MissionSpec, robot: Robot):
+    """The collision checker of the mission, once services.collision exists."""
+    return None
 
 
 def simulate_to(spec: MissionSpec, out: Path, plots: bool = True,

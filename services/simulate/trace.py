@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from services.messages import RobotState
+from services.messages import Clearance, RobotState
 
 
 def quat_matrix(q: list[float]) -> np.ndarray:
@@ -29,6 +29,8 @@ class Trace:
     err_rot: list[float] = field(default_factory=list)
     sigma: list[float] = field(default_factory=list)
     segment: list[str] = field(default_factory=list)
+    clearance_t: list[float] = field(default_factory=list)
+    clearance: list[float] = field(default_factory=list)
 
     def add(self, s: RobotState) -> None:
         self.t.append(s.t)
@@ -42,6 +44,10 @@ class Trace:
         self.err_rot.append(s.err_rot)
         self.sigma.append(s.sigma_min)
         self.segment.append(s.segment)
+
+    def add_clearance(self, c: Clearance) -> None:
+        self.clearance_t.append(c.t)
+        self.clearance.append(c.min_distance)
 
     def arrays(self) -> dict[str, np.ndarray]:
         """t, q (N×n), base_xyz (N×3, change from start), base_rpy (N×3 rad, attitude change
