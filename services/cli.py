@@ -10,6 +10,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from services.bus.config import BusConfigError
+from services.bus.session import BusUnreachable
 from services.messages import MissionFileError, load_mission
 
 
@@ -61,9 +62,12 @@ SERVICES = {
     "planner": "services.planner.service:PlannerService",
     "kinematics": "services.kinematics.service:KinematicsService",
     "monitor": "services.monitor.service:MonitorService",
+    "collision": "services.collision.service:CollisionService",
+    "recorder": "services.recorder.service:RecorderService",
+    "viewer": "services.viewer.service:ViewerService",
 }
 # Packages that add subcommands of their own: each has a `cli.register(subparsers)`.
-EXTENSIONS: tuple[str, ...] = ()
+EXTENSIONS: tuple[str, ...] = ("services.recorder", "services.viewer")
 
 
 def _service_factories() -> dict:
@@ -244,9 +248,15 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=_router)
 
     import importlib
+    import importlib.util
 
     for ext in EXTENSIONS:
-        importlib.import_module(f"{ext}.cli").register(sub)
+        try:
+            found = importlib.util.find_spec(f"{ext}.cli") is not None
+        except ModuleNotFoundError:
+            found = False
+        if found:
+            importlib.import_module(f"{ext}.cli").register(sub)
     return p
 
 
@@ -260,6 +270,9 @@ def main(argv: list[str] | None = None) -> int:
     except BusConfigError as err:
         print(f"flyalong: error: {err}", file=sys.stderr)
         return 2
+    except BusUnreachable as err:
+        print(f"flyalong: error: {err}", file=sys.stderr)
+        return 3
     except KeyboardInterrupt:
         print("flyalong: interrupted", file=sys.stderr)
         return 130

@@ -6,6 +6,7 @@
     <prefix>/missions/<mission_id>/clearance   Clearance stream
     <prefix>/missions/<mission_id>/events      MissionEvent from any service
     <prefix>/missions/<mission_id>/summary     MissionSummary (at the end)
+    <prefix>/missions/<mission_id>/verdict     CollisionSummary (at the end)
     <prefix>/services/<service>/<instance>     liveliness token of each running service
 """
 
@@ -15,7 +16,7 @@ import re
 from dataclasses import dataclass
 
 CHUNK = re.compile(r"^[a-z0-9][a-z0-9-]*$")
-TOPICS = ("spec", "plan", "state", "clearance", "events", "summary")
+TOPICS = ("spec", "plan", "state", "clearance", "events", "summary", "verdict")
 
 
 @dataclass(frozen=True)

@@ -12,6 +12,7 @@ import queue
 import re
 import socket
 import threading
+import time
 from dataclasses import dataclass
 
 import zenoh
@@ -68,6 +69,10 @@ class Inbox:
             return None
 
 
+class BusUnreachable(RuntimeError):
+    pass
+
+
 class Publisher:
     def __init__(self, pub: zenoh.Publisher) -> None:
         self._pub = pub
@@ -83,13 +88,27 @@ class Bus:
     """A Zenoh session with Flyalong's key space. Use as a context manager: an unclosed
     session with callback subscribers keeps a process from exiting."""
 
-    def __init__(self, config: BusConfig | None = None) -> None:
+    def __init__(self, config: BusConfig | None = None, open_timeout: float = 30.0) -> None:
         self.config = config or load_config()
         self.keys = Keys(self.config.prefix)
-        self.session = zenoh.open(self.config.zenoh())
+        self.session = self._open(open_timeout)
         self._closed = False
         self._lock = threading.Lock()
         self._handles: list = []
+
+    def _open(self, timeout: float) -> zenoh.Session:
+        """A client whose router is not up yet fails to open: wait for it (containers and
+        hosts start in any order), then say clearly what could not be reached."""
+        deadline = time.monotonic() + timeout
+        while True:
+            try:
+                return zenoh.open(self.config.zenoh())
+            except zenoh.ZError as err:
+                if time.monotonic() >= deadline:
+                    raise BusUnreachable(
+                        f"cannot open a Zenoh {self.config.mode} session to "
+                        f"{', '.join(self.config.connect) or '(no endpoint)'}: {err}") from None
+                time.sleep(0.5)
 
     def __enter__(self) -> Bus:
         return self

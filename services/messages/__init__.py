@@ -39,6 +39,7 @@ MESSAGES = {
     "RobotState": RobotState,
     "MissionEvent": MissionEvent,
     "Clearance": Clearance,
+    "CollisionSummary": CollisionSummary,
     "MissionSummary": MissionSummary,
 }
 

@@ -1,0 +1,129 @@
+"""Bus figures, in one run: state-message latency between two processes on loopback (median,
+p99) and the paper mission's wall time distributed (flyalong up + submit) vs in process.
+
+Prints a table and writes bench/results/bus.json. Figures only, never pass/fail.
+
+    python bench/bus.py [--messages 5000] [--rate 1000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from services.bus import Bus, BusConfig  # noqa: E402
+from services.client import submit  # noqa: E402
+from services.messages import MissionSpec, RobotState, load_mission  # noqa: E402
+from services.simulate import run_mission  # noqa: E402
+from tests.system import System, free_port  # noqa: E402
+
+PAPER = ROOT / "models" / "missions" / "paper-circle.yaml"
+
+
+def sample_states(n: int) -> list[bytes]:
+    spec = load_mission(PAPER)
+    states: list[RobotState] = []
+    run_mission(spec, [states.append])
+    payloads = [s.model_dump_json().encode() for s in states]
+    return (payloads * (n // len(payloads) + 1))[:n]
+
+
+def publisher(endpoint: str, n: int, rate: float) -> None:
+    """Child process: publish n real RobotState payloads at `rate`, each with its send time
+    (ns, CLOCK_REALTIME: the same clock in both processes) as the Zenoh attachment."""
+    import zenoh
+
+    payloads = sample_states(n)
+    with Bus(BusConfig(connect=(endpoint,))) as bus:
+        time.sleep(1.0)  # let the subscriber's interest arrive
+        pub = bus.session.declare_publisher(bus.keys.mission("bench", "state"),
+                                            congestion_control=zenoh.CongestionControl.BLOCK)
+        start = time.perf_counter()
+        for i, p in enumerate(payloads):
+            delay = start + i / rate - time.perf_counter()
+            if delay > 0:
+                time.sleep(delay)
+            pub.put(p, attachment=time.time_ns().to_bytes(8, "little"))
+        time.sleep(0.5)
+        pub.undeclare()
+
+
+def latency(n: int, rate: float) -> dict:
+    port = free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    lat: list[float] = []
+    with Bus(BusConfig(connect=(endpoint,)).seed()) as bus:
+        def on_sample(s) -> None:  # only arithmetic: nothing that could block the session
+            lat.append((time.time_ns() - int.from_bytes(s.attachment.to_bytes(), "little")) / 1e6)
+
+        sub = bus.session.declare_subscriber(bus.keys.mission("bench", "state"), on_sample)
+        child = subprocess.run([sys.executable, __file__, "--role", "publisher", "--endpoint",
+                                endpoint, "--messages", str(n), "--rate", str(rate)],
+                               env={**os.environ, "PYTHONPATH": str(ROOT)}, timeout=300)
+        sub.undeclare()
+    assert child.returncode == 0
+    lat.sort()
+    return {"messages": n, "received": len(lat), "rate_hz": rate,
+            "median_ms": statistics.median(lat), "p99_ms": lat[int(0.99 * (len(lat) - 1))],
+            "max_ms": lat[-1]}
+
+
+def mission_walls() -> dict:
+    spec = load_mission(PAPER)
+    spec = MissionSpec.model_validate({**spec.model_dump(exclude_none=True),
+                                       "realtime_factor": float("inf")})
+    started = time.perf_counter()
+    local = run_mission(spec)
+    in_process = time.perf_counter() - started
+    system = System()
+    system.start()
+    try:
+        with system.bus() as bus:
+            started = time.perf_counter()
+            out = submit(bus, spec, on_state=lambda s: None)
+            distributed = time.perf_counter() - started
+    finally:
+        system.stop()
+    assert out.event.kind == "completed" and local.summary.verdict == "completed"
+    return {"in_process_s": in_process, "distributed_s": distributed,
+            "ratio": distributed / in_process, "states_received": out.states,
+            "states_expected": local.summary.states}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--role", default="bench")
+    ap.add_argument("--endpoint")
+    ap.add_argument("--messages", type=int, default=5000)
+    ap.add_argument("--rate", type=float, default=1000.0)
+    args = ap.parse_args()
+    if args.role == "publisher":
+        publisher(args.endpoint, args.messages, args.rate)
+        return
+    lat = latency(args.messages, args.rate)
+    walls = mission_walls()
+    print(f"state latency, process to process on loopback, {lat['received']}/{lat['messages']} "
+          f"messages at {lat['rate_hz']:.0f} Hz:")
+    print(f"  median {lat['median_ms']:.3f} ms   p99 {lat['p99_ms']:.3f} ms   max {lat['max_ms']:.3f} ms"
+          "   (target: median < 1 ms)")
+    print("paper mission wall time (real-time factor inf):")
+    print(f"  in process   {walls['in_process_s']:.2f} s")
+    print(f"  distributed  {walls['distributed_s']:.2f} s   = {walls['ratio']:.2f}x in process "
+          f"(target <= 1.5x), {walls['states_received']}/{walls['states_expected']} states received")
+    out = ROOT / "bench" / "results" / "bus.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps({"latency": lat, "mission": walls}, indent=2))
+    print(f"written to {out.relative_to(ROOT)}")
+
+
+if __name__ == "__main__":
+    main()

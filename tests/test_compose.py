@@ -1,0 +1,48 @@
+"""compose.yaml: every service runs a real `flyalong` command, all connected to the router."""
+
+from __future__ import annotations
+
+import yaml
+
+from services.bus import load_config
+from services.cli import SERVICES, build_parser
+
+from .conftest import ROOT
+
+
+def compose() -> dict:
+    return yaml.safe_load((ROOT / "compose.yaml").read_text())
+
+
+def test_every_service_has_a_container_and_every_command_parses():
+    services = compose()["services"]
+    assert set(services) == {"router", *SERVICES}
+    parser = build_parser()
+    for name, svc in services.items():
+        argv = svc["command"]
+        assert argv[0] == "flyalong", name
+        args = parser.parse_args(argv[1:])  # exits (fails the test) on an unknown command
+        if name == "router":
+            assert args.command == "router" and args.listen == "tcp/0.0.0.0:7447"
+        else:
+            assert (args.command, args.name) == ("service", name)
+
+
+def test_clients_reach_the_router_by_its_service_name():
+    services = compose()["services"]
+    for name, svc in services.items():
+        if name == "router":
+            continue
+        env = {k: str(v) for k, v in svc["environment"].items()}
+        config = load_config(env)
+        assert config.mode == "client" and config.connect == ("tcp/router:7447",), name
+        assert "router" in svc["depends_on"]
+
+
+def test_the_image_builds_from_the_repository():
+    docker = (ROOT / "Dockerfile").read_text()
+    assert "pip install --no-cache-dir ." in docker
+    assert "ENV FLYALONG_MODELS=/app/models" in docker
+    for path in ("services", "models", "pyproject.toml"):
+        assert (ROOT / path).exists()
+        assert path in docker

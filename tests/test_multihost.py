@@ -1,0 +1,108 @@
+"""compose.yaml's topology for real, without Docker: each service on a host of its own (a
+network namespace with its own address), joined by a switch (a bridge in another namespace),
+all talking only through the Zenoh router, completing the paper mission."""
+
+from __future__ import annotations
+
+import os
+import secrets
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+
+import pytest
+
+from .conftest import PAPER, ROOT
+
+HOSTS = ("router", "planner", "kinematics", "monitor", "ground")
+
+
+def sh(*args: str) -> None:
+    subprocess.run(args, check=True, capture_output=True, text=True)
+
+
+class Network:
+    def __init__(self) -> None:
+        self.tag = secrets.token_hex(2)
+        self.subnet = f"10.231.{int(self.tag, 16) % 250}"
+        self.switch = f"fa{self.tag}sw"
+        self.ns = {h: f"fa{self.tag}{h[:4]}" for h in HOSTS}
+        self.addr = {h: f"{self.subnet}.{i + 1}" for i, h in enumerate(HOSTS)}
+        self.procs: list[subprocess.Popen] = []
+
+    def up(self) -> None:
+        sh("ip", "netns", "add", self.switch)
+        sh("ip", "-n", self.switch, "link", "add", "br0", "type", "bridge")
+        sh("ip", "-n", self.switch, "link", "set", "br0", "up")
+        for i, host in enumerate(HOSTS):
+            ns = self.ns[host]
+            sh("ip", "netns", "add", ns)
+            sh("ip", "-n", ns, "link", "set", "lo", "up")
+            sh("ip", "-n", ns, "link", "add", "eth0", "type", "veth", "peer", "name", f"p{i}",
+               "netns", self.switch)
+            sh("ip", "-n", ns, "addr", "add", f"{self.addr[host]}/24", "dev", "eth0")
+            sh("ip", "-n", ns, "link", "set", "eth0", "up")
+            sh("ip", "-n", self.switch, "link", "set", f"p{i}", "master", "br0", "up")
+
+    def env(self) -> dict[str, str]:
+        return {**os.environ, "PYTHONPATH": str(ROOT), "FLYALONG_ZENOH_MODE": "client",
+                "FLYALONG_ZENOH_CONNECT": f"tcp/{self.addr['router']}:7447"}
+
+    def spawn(self, host: str, *argv: str) -> subprocess.Popen:
+        p = subprocess.Popen(["ip", "netns", "exec", self.ns[host], sys.executable, "-m",
+                              "services.cli", *argv], env=self.env(), cwd=ROOT, text=True,
+                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+        self.procs.append(p)
+        return p
+
+    def run(self, host: str, *argv: str, timeout: float = 120) -> subprocess.CompletedProcess:
+        return subprocess.run(["ip", "netns", "exec", self.ns[host], sys.executable, "-m",
+                               "services.cli", *argv], env=self.env(), cwd=ROOT, text=True,
+                              capture_output=True, timeout=timeout)
+
+    def down(self) -> None:
+        for p in self.procs:
+            if p.poll() is None:
+                p.send_signal(signal.SIGTERM)
+        for p in self.procs:
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+        for ns in [*self.ns.values(), self.switch]:
+            subprocess.run(["ip", "netns", "del", ns], capture_output=True)
+
+
+@pytest.fixture(scope="module")
+def network() -> Iterator[Network]:
+    net = Network()
+    try:
+        net.up()
+        router = net.spawn("router", "router", "--listen", f"tcp/{net.addr['router']}:7447")
+        for service in ("planner", "kinematics", "monitor"):
+            net.spawn(service, "service", service)
+        time.sleep(1.0)
+        assert router.poll() is None, router.stdout.read() if router.stdout else ""
+        yield net
+    finally:
+        net.down()
+
+
+def test_hosts_are_separate(network: Network):
+    """Sanity of the test bed: a host sees its own address, not the router's, on its link."""
+    out = subprocess.run(["ip", "-n", network.ns["planner"], "-4", "addr", "show", "eth0"],
+                         capture_output=True, text=True, check=True).stdout
+    assert network.addr["planner"] in out and network.addr["router"] not in out
+
+
+def test_paper_mission_across_hosts_through_the_router(network: Network):
+    r = network.run("ground", "submit", str(PAPER), "--rtf", "inf", "--timeout", "90")
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "paper-circle completed" in r.stdout
+    services = {line.split("[")[1].split("/")[0] for line in r.stdout.splitlines() if "[" in line}
+    assert {"planner", "kinematics"} <= services
+    # Every service process is still up.
+    assert all(p.poll() is None for p in network.procs)
