@@ -45,4 +45,4 @@ def test_schema_files_are_current(tmp_path):
 
     for fresh in write_schemas(tmp_path):
         committed = ROOT / "docs" / "schemas" / fresh.name
-        assert committed.read_text() == fresh.read_text(), f"run python -m services.messages docs/schemas"
+        assert committed.read_text() == fresh.read_text(), "run python -m services.messages docs/schemas"
