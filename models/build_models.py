@@ -11,8 +11,10 @@ spherical wrist. Lengths are round numbers. What the paper leaves free, the zero
 each joint, is chosen (JOINT_ZERO_DEG) so that with the base at the origin and the paper's
 joints (175, -40, -120, 0, 240, 5) deg the probe lands on the paper's pose (2.18, -0.15, 0.88)
 m, RPY (-3.09, -0.52, -2.95) rad: an inverse-kinematics solution of the arm at that pose,
-picked among the eight for the one that keeps the paper mission far from singularities and
-joint limits with the carrier drifting. Rounded to 0.001 deg it is within 0.1 mm.
+picked among the eight (and among a few mount points on the top face) for the one that flies
+the paper mission far from singularities and joint limits with the carrier drifting, and with
+every monitored body pair outside the 5 cm safety clearance (services/collision). Rounded
+to 0.001 deg it is within 0.1 mm.
 """
 
 from __future__ import annotations
@@ -34,13 +36,13 @@ WING_GAP = 0.15  # from the bus side to the wing's inner edge (yoke length)
 WING_MASS = 20.0  # each, included in CARRIER_MASS
 
 # Arm mount on the carrier's top face (pose of joint 1 in the carrier frame); joint 1 yaws.
-MOUNT_XYZ = (0.45, 0.0, 0.55)
+MOUNT_XYZ = (0.55, 0.0, 0.55)
 MOUNT_RPY = (0.0, 0.0, 0.0)
 
 JOINT_AXES = ("z", "y", "y", "z", "y", "z")
 # Each joint's zero reference, a fixed turn about its own axis, placed so that the paper's
 # joint angles give the paper's probe pose (see the module docstring).
-JOINT_ZERO_DEG = (2.506, -54.83, 155.083, -17.953, -27.47, 147.892)
+JOINT_ZERO_DEG = (-177.629, 89.579, 169.755, 169.844, 11.133, 159.735)
 # Offset from joint i to joint i+1 (the last one: to the probe tip), in link i's frame.
 OFFSETS = (
     (0.0, 0.0, 0.25),  # link1: double-joint module 1

@@ -12,6 +12,7 @@ from pathlib import Path
 from services.bus.config import BusConfigError
 from services.bus.session import BusUnreachable
 from services.messages import MissionFileError, load_mission
+from services.recorder.recording import RecordingError
 
 
 def _simulate(args: argparse.Namespace) -> int:
@@ -41,9 +42,11 @@ def _simulate(args: argparse.Namespace) -> int:
             bar.close()
     for line in describe(result.summary):
         print(line)
-    print(f"results in {out}/ (states.csv, summary.json, plan.json"
-          f"{', joints.png, base_drift.png, tracking.png, path.png' if not args.no_plots else ''})")
-    return 0 if result.summary.verdict == "completed" else 1
+    plots = ", joints.png, base_drift.png, tracking.png, path.png, clearance.png"
+    print(f"results in {out}/ (states.csv, {spec.id}.mcap, summary.json, plan.json"
+          f"{plots if not args.no_plots else ''})")
+    collided = result.summary.collision is not None and result.summary.collision.verdict == "collision"
+    return 0 if result.summary.verdict == "completed" and not collided else 1
 
 
 def _service(args: argparse.Namespace) -> int:
@@ -168,6 +171,10 @@ def _up(args: argparse.Namespace) -> int:
               + f" (prefix {sup.config.prefix})", flush=True)
         for line in sup.table():
             print("  " + line, flush=True)
+        if "viewer" in sup.services:
+            from services.viewer.config import load_viewer_config
+
+            print(f"viewer: {load_viewer_config().url}", flush=True)
         del instances
         if args.submit:
             import threading
@@ -273,6 +280,9 @@ def main(argv: list[str] | None = None) -> int:
     except BusUnreachable as err:
         print(f"flyalong: error: {err}", file=sys.stderr)
         return 3
+    except (OSError, RecordingError) as err:  # results or a recording that cannot be written
+        print(f"flyalong: error: {err}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("flyalong: interrupted", file=sys.stderr)
         return 130

@@ -8,10 +8,12 @@ import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import threading
 from pathlib import Path
 
 from services.bus import Bus, BusConfig
+from services.supervisor import SERVICES
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -44,9 +46,13 @@ class System:
     def __init__(self, prefix: str = "flyalong") -> None:
         self.port = free_port()
         self.endpoint = f"tcp/127.0.0.1:{self.port}"
+        self.viewer_port = free_port()  # the viewer's web port, its own like the bus port
         self.env = {**os.environ, "FLYALONG_ZENOH_CONNECT": self.endpoint,
                     "FLYALONG_PREFIX": prefix, "PYTHONPATH": str(ROOT),
-                    "FLYALONG_TEST_MARKER": self.endpoint}
+                    "FLYALONG_TEST_MARKER": self.endpoint,
+                    "FLYALONG_VIEWER_PORT": str(self.viewer_port),
+                    # The recorder that `up` starts writes here, not into the checkout.
+                    "FLYALONG_RECORDINGS": tempfile.mkdtemp(prefix="flyalong-rec-")}
         self.config = BusConfig(connect=(self.endpoint,), prefix=prefix)
         self.proc: subprocess.Popen | None = None
         self.output: list[str] = []
@@ -80,7 +86,7 @@ class System:
         out = {}
         for line in self.read_output().splitlines():
             parts = line.split()
-            if len(parts) >= 3 and parts[0] in ("planner", "kinematics", "monitor") and parts[1].isdigit():
+            if len(parts) >= 3 and parts[0] in SERVICES and parts[1].isdigit():
                 out[parts[0]] = int(parts[1])
         return out
 

@@ -39,3 +39,14 @@ def test_resubmitted_id_is_followed_again():
     b.on_event(ev("a", "failed", "planner/p"), 0.0)
     b.on_event(ev("a", "accepted", "planner/p"), 1.0)
     assert "a" in b.missions
+
+
+def test_a_late_planned_event_does_not_step_a_running_mission_back():
+    b = MissionBook(unclaimed_timeout=5.0)
+    b.on_event(ev("a", "accepted", "planner/p"), 0.0)
+    b.on_event(ev("a", "running", "kinematics/k"), 0.1)
+    b.on_event(ev("a", "planned", "planner/p"), 0.2)  # overtaken on the way
+    assert b.on_tick(100.0) == []
+    assert b.missions["a"].holder == "kinematics/k"
+    (v,) = b.on_liveliness("kinematics", "k", False)
+    assert v.mission_id == "a"

@@ -155,9 +155,13 @@ def test_singular_mission(chaser):
     assert "near a singularity" in s.failure.detail
 
 
-def test_same_start_other_way_completes(chaser):
+def test_same_start_other_way_completes_under_damping(chaser):
+    """Next to the straight elbow, the damped least squares keep the error bounded: the
+    mission completes, less precisely than away from the singularity."""
     s = run_mission(_elbow_near_its_limit(chaser, [0, -0.1, 0])).summary
-    assert s.verdict == "completed" and s.max_err_pos < 1e-4
+    assert s.verdict == "completed"
+    assert s.min_sigma < 0.02  # the damping was active
+    assert s.max_err_pos < 0.01
 
 
 def test_too_fast_a_circle_fails_with_tracking(paper_spec):

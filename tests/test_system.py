@@ -15,6 +15,7 @@ from services.bus import Liveliness, decode
 from services.client import wait_for_services
 from services.messages import MissionEvent, MissionSpec, RobotState, load_mission
 from services.simulate import run_mission
+from services.supervisor import SERVICES
 
 from .conftest import PAPER, short_paper
 from .system import System
@@ -37,10 +38,10 @@ def mission_file(tmp_path, spec: MissionSpec, name: str = "m.yaml"):
 def test_up_prints_what_runs_where(system):
     out = system.read_output()
     assert f"Flyalong is up; bus: {system.endpoint}" in out
-    assert set(system.pids()) == {"planner", "kinematics", "monitor"}
+    assert set(system.pids()) == set(SERVICES)
     with system.bus() as bus:
-        seen = wait_for_services(bus, ("planner", "kinematics", "monitor"), timeout=10)
-    assert {n: len(i) for n, i in seen.items()} == {"planner": 1, "kinematics": 1, "monitor": 1}
+        seen = wait_for_services(bus, SERVICES, timeout=10)
+    assert {n: len(seen[n]) for n in SERVICES} == {n: 1 for n in SERVICES}
 
 
 def test_distributed_stream_equals_simulate_sample_for_sample(system, tmp_path, paper_spec):

@@ -19,6 +19,22 @@ CHUNK = re.compile(r"^[a-z0-9][a-z0-9-]*$")
 TOPICS = ("spec", "plan", "state", "clearance", "events", "summary", "verdict")
 
 
+def topic_models() -> dict:
+    """The message model of each mission topic: what a payload on that key decodes to."""
+    from services.messages import (
+        Clearance,
+        CollisionSummary,
+        MissionEvent,
+        MissionSpec,
+        MissionSummary,
+        Plan,
+        RobotState,
+    )
+
+    return {"spec": MissionSpec, "plan": Plan, "state": RobotState, "clearance": Clearance,
+            "events": MissionEvent, "summary": MissionSummary, "verdict": CollisionSummary}
+
+
 @dataclass(frozen=True)
 class Keys:
     prefix: str = "flyalong"

@@ -45,5 +45,7 @@ def fast_solve(jac: np.ndarray, x: np.ndarray, damping: float,
 
 
 def sigma_min(jac: np.ndarray) -> float:
-    s = np.linalg.svd(jac, compute_uv=False)
+    _, s, _, info = dgesdd(jac, compute_uv=0)
+    if info != 0:
+        raise np.linalg.LinAlgError("SVD of the generalized Jacobian did not converge")
     return float(s[-1]) if len(s) == jac.shape[0] else 0.0

@@ -230,7 +230,8 @@ class Simulation:
         com = x.act(com_base)
         st = self._stats
         st.max_momentum = max(st.max_momentum, float(np.abs(h).max()))
-        st.max_com_drift = max(st.max_com_drift, float(np.linalg.norm(com - com0)))
+        d = com - com0
+        st.max_com_drift = max(st.max_com_drift, math.sqrt(float(d @ d)))
         np.minimum(st.q_min, theta, out=st.q_min)
         np.maximum(st.q_max, theta, out=st.q_max)
         self.states_out += 1

@@ -10,6 +10,9 @@ from dataclasses import dataclass, field
 from services.messages import MissionEvent
 
 TERMINAL = ("completed", "failed")
+# Events of different services can arrive out of order (the planner's `planned` after the
+# kinematics' `running`): a mission never steps back.
+RANK = {"accepted": 0, "planned": 1, "running": 2}
 
 
 @dataclass
@@ -43,8 +46,12 @@ class MissionBook:
             return
         if e.mission_id in self.finished and e.kind == "accepted":
             self.finished.discard(e.mission_id)  # the same id submitted again
-        if e.mission_id not in self.finished:
-            self.missions[e.mission_id] = Mission(e.mission_id, e.kind, e.service, now, e.sim_time)
+        if e.mission_id in self.finished:
+            return
+        known = self.missions.get(e.mission_id)
+        if known is not None and RANK.get(e.kind, 0) < RANK.get(known.kind, 0):
+            return
+        self.missions[e.mission_id] = Mission(e.mission_id, e.kind, e.service, now, e.sim_time)
 
     def on_liveliness(self, service: str, instance: str, alive: bool) -> list[Verdict]:
         who = f"{service}/{instance}"

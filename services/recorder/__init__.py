@@ -1,5 +1,11 @@
-"""Recording missions: the append-mode CSV text log (and, later, MCAP per mission)."""
+"""Recording missions: one MCAP file per mission (every mission key a channel, plus Foxglove
+channels), the append-mode CSV text log, recovery of cut-off files, replay onto the bus.
 
-from .textlog import TextLog, csv_header, csv_row
+Layout and conventions: docs/recording.md.
+"""
 
-__all__ = ["TextLog", "csv_header", "csv_row"]
+from .recording import Recording, RecordingError, open_recording
+from .textlog import TextLog, csv_header, csv_row, csv_row_json
+
+__all__ = ["Recording", "RecordingError", "TextLog", "csv_header", "csv_row", "csv_row_json",
+           "open_recording"]

@@ -9,6 +9,7 @@ err_rot, com_x, com_y, com_z, then sigma_min, rate_limited, segment, seq.
 from __future__ import annotations
 
 import os
+import time
 from pathlib import Path
 
 from services.messages import RobotState
@@ -32,20 +33,49 @@ def csv_row(s: RobotState) -> list[str]:
     return [repr(float(v)) for v in nums] + [str(int(s.rate_limited)), s.segment, str(s.seq)]
 
 
-class TextLog:
-    """Buffered rows, written by opening the file in append mode for each batch."""
+def csv_row_json(s: dict) -> list[str]:
+    """`csv_row` of a RobotState already parsed from its JSON payload (the recorder's fast path:
+    no model validation per state). The same strings, field for field."""
+    base, ee = s["base"], s["ee"]
+    nums = [s["t"], *base["position"], *base["quaternion"], *s["q"], *s["dq"], *ee["position"],
+            *ee["quaternion"], s["err_pos"], s["err_rot"], *s["com"], s["sigma_min"]]
+    return [repr(float(v)) for v in nums] + [str(int(s.get("rate_limited", False))),
+                                             s.get("segment", ""), str(s["seq"])]
 
-    def __init__(self, path: str | Path, joints: int, batch: int = 100) -> None:
+
+class TextLog:
+    """Buffered rows, written by opening the file in append mode for each batch.
+
+    A batch is written when it holds `batch` rows or its oldest row is `max_delay` seconds old
+    (a slow mission, or a crash, then loses at most that much of the log); `flush_if_due` does
+    the same from a caller's timer when no rows arrive."""
+
+    def __init__(self, path: str | Path, joints: int, batch: int = 100,
+                 max_delay: float | None = 1.0) -> None:
         self.path = Path(path)
         self.joints = joints
         self.batch = batch
+        self.max_delay = max_delay
         self.rows: list[str] = []
         self.written = 0
         self.recreated = 0
+        self._oldest = 0.0  # monotonic time of the first buffered row
 
     def add(self, state: RobotState) -> None:
-        self.rows.append(",".join(csv_row(state)))
+        self.add_row(csv_row(state))
+
+    def add_row(self, row: list[str]) -> None:
+        if not self.rows:
+            self._oldest = time.monotonic()
+        self.rows.append(",".join(row))
         if len(self.rows) >= self.batch:
+            self.flush()
+        elif self.max_delay is not None and time.monotonic() - self._oldest >= self.max_delay:
+            self.flush()
+
+    def flush_if_due(self, now: float | None = None) -> None:
+        now = time.monotonic() if now is None else now
+        if self.rows and self.max_delay is not None and now - self._oldest >= self.max_delay:
             self.flush()
 
     def flush(self) -> None:

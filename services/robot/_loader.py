@@ -17,8 +17,9 @@ class RobotModelError(ValueError):
     """A robot that cannot be loaded: the message says which file and what is wrong."""
 
 
-def resolve_urdf(name: str | Path) -> Path:
-    """`chaser` → models/chaser/chaser.urdf; a folder → its one URDF; a file → itself."""
+def resolve_urdf(name: str | Path, kind: str = "robot") -> Path:
+    """`chaser` → models/chaser/chaser.urdf; a folder → its one URDF; a file → itself.
+    `kind` names what is looked for in the error ("robot", "target")."""
     p = Path(name)
     candidates = [p] if p.suffix == ".urdf" else [MODELS_DIR / str(name), p]
     for c in candidates:
@@ -31,7 +32,7 @@ def resolve_urdf(name: str | Path) -> Path:
             if urdfs:
                 raise RobotModelError(f"{c}: several URDF files, name one of {[u.name for u in urdfs]}")
     known = sorted(d.name for d in MODELS_DIR.iterdir() if d.is_dir() and any(d.glob("*.urdf")))
-    raise RobotModelError(f"unknown robot {str(name)!r}: no such URDF file or model (known: {known})")
+    raise RobotModelError(f"unknown {kind} {str(name)!r}: no such URDF file or model (known: {known})")
 
 
 @dataclass(frozen=True)
@@ -64,9 +65,32 @@ class Robot:
 
 def _load_geometry(model: pin.Model, urdf: Path, kind: pin.GeometryType) -> pin.GeometryModel:
     try:
-        return pin.buildGeomFromUrdf(model, str(urdf), kind, package_dirs=[str(urdf.parent)])
+        geometry = pin.buildGeomFromUrdf(model, str(urdf), kind, package_dirs=[str(urdf.parent)])
     except (ValueError, RuntimeError) as err:
         raise RobotModelError(f"{urdf}: cannot load its {kind.name.lower()} geometry: {err}") from None
+    if kind == pin.COLLISION:
+        _check_every_collision_loaded(model, urdf, geometry)
+    return geometry
+
+
+def _check_every_collision_loaded(model: pin.Model, urdf: Path, geometry: pin.GeometryModel) -> None:
+    """urdfdom drops a <collision> it cannot parse (a <capsule>, say) with only a message on
+    stderr: the body would then go unchecked. Count them against the URDF itself."""
+    import xml.etree.ElementTree as ET
+
+    loaded: dict[str, int] = {}
+    for g in geometry.geometryObjects:
+        link = model.frames[g.parentFrame].name
+        loaded[link] = loaded.get(link, 0) + 1
+    for link in ET.parse(urdf).getroot().iter("link"):
+        name = link.get("name", "")
+        geoms = [c.find("geometry") for c in link.findall("collision")]
+        if len(geoms) != loaded.get(name, 0):
+            kinds = sorted({g[0].tag for g in geoms if g is not None and len(g)})
+            raise RobotModelError(
+                f"{urdf}: link {name!r}: {len(geoms)} <collision> elements ({', '.join(kinds)}) but "
+                f"only {loaded.get(name, 0)} could be loaded (urdfdom reads box, cylinder, sphere "
+                "and mesh; it has no <capsule>)")
 
 
 def load_robot(name: str | Path = "chaser", ee_frame: str = "probe") -> Robot:
@@ -97,6 +121,11 @@ def _load_robot_cached(urdf_path: str, mtime_ns: int, size: int, ee_frame: str) 
     if len(names) == 0:
         raise RobotModelError(f"{urdf}: robot {model.name!r} has no movable joints")
     collision = _load_geometry(model, urdf, pin.COLLISION)
+    if collision.ngeoms == 0:
+        # Every mission is checked for self, carrier and target clearance (services.collision):
+        # a robot with nothing to check would pass every mission as collision-free.
+        raise RobotModelError(f"{urdf}: robot {model.name!r} has no collision shapes (no <collision> "
+                              "element on any link): the collision check needs them")
     return Robot(
         name=model.name,
         urdf=urdf,
@@ -113,9 +142,13 @@ def _load_robot_cached(urdf_path: str, mtime_ns: int, size: int, ee_frame: str) 
 
 def load_fixed(name: str | Path) -> tuple[pin.Model, pin.GeometryModel]:
     """A model without a free flyer (the target): its kinematic model and collision geometry."""
-    urdf = resolve_urdf(name)
+    urdf = resolve_urdf(name, kind="target")
     try:
         model = pin.buildModelFromUrdf(str(urdf))
     except (ValueError, RuntimeError) as err:
         raise RobotModelError(f"{urdf}: not a valid URDF: {str(err).strip()}") from None
-    return model, _load_geometry(model, urdf, pin.COLLISION)
+    geometry = _load_geometry(model, urdf, pin.COLLISION)
+    if geometry.ngeoms == 0:
+        raise RobotModelError(f"{urdf}: model {model.name!r} has no collision shapes (no <collision> "
+                              "element on any link): nothing to check the robot against")
+    return model, geometry

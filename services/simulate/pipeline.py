@@ -118,8 +118,10 @@ def run_mission(spec: MissionSpec, sinks: Iterable[StateSink] = (),
 
 
 def clearance_checker(spec: MissionSpec, robot: Robot):
-    """The collision checker of the mission, once services.collision exists."""
-    return None
+    """The mission's collision checker (services.collision.checker_for)."""
+    from services.collision import checker_for
+
+    return checker_for(spec, robot)
 
 
 def simulate_to(spec: MissionSpec, out: Path, plots: bool = True,
@@ -136,7 +138,13 @@ def simulate_to(spec: MissionSpec, out: Path, plots: bool = True,
         sinks.append(log.add)
     except RobotModelError:
         pass  # run_mission reports it as the mission's failure
-    result = run_mission(spec, sinks, progress)
+    from services.recorder import open_recording
+
+    recording = open_recording(out / f"{spec.id}.mcap")
+    try:
+        result = run_mission(spec, sinks, progress, observers=[recording])
+    finally:
+        recording.close()
     if log is not None:
         log.flush()
     if result.plan is not None:
@@ -171,6 +179,13 @@ def describe(summary: MissionSummary) -> list[str]:
     lines.append(f"base over the mission: {summary.base_rotation_deg:.3f} deg, "
                  f"{summary.base_translation * 1e3:.2f} mm; CoM drift {summary.max_com_drift:.2g} m, "
                  f"|momentum| <= {summary.max_momentum:.2g}")
+    c = summary.collision
+    if c is not None:
+        where = f"{c.min_pair[0]} / {c.min_pair[1]} at t={c.min_time:.2f} s"
+        first = (f"; first {c.verdict} at t={c.first_time:.3f} s ({c.first_pair[0]} / {c.first_pair[1]})"
+                 if c.first_time is not None and c.first_pair is not None else "")
+        lines.append(f"collision verdict: {c.verdict.upper()}, closest {c.min_distance * 1e3:.1f} mm "
+                     f"({where}), margin {c.safety_clearance * 1e3:.0f} mm{first}")
     if summary.steps and math.isfinite(summary.steps_per_second):
         lines.append(f"{summary.steps_per_second:,.0f} control steps/s ({summary.wall_time:.2f} s)")
     return lines

@@ -1,5 +1,5 @@
 """The mission's plots as PNGs: joint angles (the paper's Fig. 7), base drift (Fig. 8), tracking
-error and the 3D path.
+error, the 3D path, and the collision clearance over time.
 
 Figures are built with `matplotlib.figure.Figure` rather than pyplot: no global figure registry,
 no GUI backend, so plots can be written from any thread of a service. Saving a bare Figure to
@@ -18,7 +18,7 @@ from matplotlib.figure import Figure
 from matplotlib.transforms import blended_transform_factory
 from mpl_toolkits.mplot3d.axes3d import Axes3D
 
-from services.messages import CircleClosure, MissionSummary, Plan
+from services.messages import CircleClosure, CollisionSummary, MissionSummary, Plan
 
 from .trace import Trace, quat_matrix
 
@@ -36,7 +36,8 @@ XYZ_COLOURS = ("tab:red", "tab:green", "tab:blue")
 
 
 def write_plots(trace: Trace, plan: Plan, summary: MissionSummary, out_dir: Path) -> list[Path]:
-    """Write joints.png, base_drift.png, tracking.png and path.png into out_dir; their paths."""
+    """Write joints.png, base_drift.png, tracking.png and path.png into out_dir, and
+    clearance.png when the trace holds clearances; their paths."""
     if not trace.t:
         raise ValueError("write_plots: the trace holds no states")
     out_dir = Path(out_dir)
@@ -49,6 +50,9 @@ def write_plots(trace: Trace, plan: Plan, summary: MissionSummary, out_dir: Path
         "tracking.png": lambda: _tracking_figure(data, plan, summary),
         "path.png": lambda: _path_figure(data, np.array(trace.base_position), plan, summary),
     }
+    if trace.clearance:
+        builders["clearance.png"] = lambda: _clearance_figure(
+            np.array(trace.clearance_t), np.array(trace.clearance), plan, summary)
     paths = []
     for name, build in builders.items():
         path = out_dir / name
@@ -70,7 +74,7 @@ def _title(summary: MissionSummary, what: str) -> str:
 
 
 def _shade_phases(axes: Sequence[Axes], plan: Plan, summary: MissionSummary,
-                  label_on: Axes | None) -> None:
+                  label_on: Axes | None, bands: bool = True) -> None:
     """Background band per plan segment, and a red line where a failed mission stopped. The
     phase names go once, inside the top of label_on (call after plotting: it adds headroom
     above the data so the names never sit on a curve)."""
@@ -79,7 +83,8 @@ def _shade_phases(axes: Sequence[Axes], plan: Plan, summary: MissionSummary,
         colour = PHASE_COLOURS.get(seg.type, "#eeeeee")
         t0, t1 = seg.t0, seg.t0 + seg.duration
         for ax in axes:
-            ax.axvspan(t0, t1, color=colour, alpha=0.6, lw=0, zorder=0)
+            if bands:  # off where the plot's own bands carry meaning (clearance.png)
+                ax.axvspan(t0, t1, color=colour, alpha=0.6, lw=0, zorder=0)
             ax.axvline(t0, color="0.6", lw=0.6, ls=":", zorder=0.5)
         shown = min(t1, t_max) - t0  # a failed mission's axis may end inside this band
         if label_on is not None and shown > 0.03 * t_max:
@@ -323,3 +328,68 @@ def _equal_aspect(ax: Axes3D, points: np.ndarray) -> None:
     ax.set_ylim(lo[1], hi[1])
     ax.set_zlim(lo[2], hi[2])
     ax.set_box_aspect(tuple(hi - lo))
+
+
+# --- clearance.png --------------------------------------------------------------------------
+
+VERDICT_COLOURS = {"safe": "tab:green", "clearance-violated": "tab:orange", "collision": "darkred"}
+
+
+def _clearance_figure(t: np.ndarray, clearance: np.ndarray, plan: Plan,
+                      summary: MissionSummary) -> Figure:
+    """The smallest signed distance over every monitored pair, per state, against the safety
+    clearance; bands say below the margin / in contact, notes name the pairs that matter."""
+    fig = Figure(figsize=(10, 5.5), layout="constrained")
+    (ax,) = _time_axes(fig, 1, [1])
+    col = summary.collision
+    margin_mm = 1e3 * col.safety_clearance if col is not None else None
+    mm = 1e3 * clearance
+    ax.plot(t, mm, color="tab:blue", lw=1.6, label="min clearance\nover all pairs", zorder=4)
+    lo = min(0.0, float(mm.min()))
+    hi = max(float(mm.max()), 2.0 * (margin_mm or 0.0))
+    pad = 0.08 * (hi - lo or 1.0)
+    ax.set_ylim(lo - pad, hi + pad)
+    ax.axhspan(lo - pad, 0.0, color="#f4c7c3", lw=0, zorder=1, label="in contact")
+    ax.axhline(0.0, color="darkred", lw=1.0, zorder=2)
+    if margin_mm is not None:
+        ax.axhspan(0.0, margin_mm, color="#fde7c8", lw=0, zorder=1, label="below the margin")
+        ax.axhline(margin_mm, color="tab:orange", lw=1.6, ls="--", zorder=3,
+                   label=f"safety clearance\n{margin_mm:.0f} mm")
+    _shade_phases([ax], plan, summary, label_on=ax, bands=False)
+    if col is not None:
+        _clearance_notes(ax, col, float(t[-1]) if len(t) else plan.duration)
+        ax.set_title(f"verdict {col.verdict.upper()}: min {1e3 * col.min_distance:.1f} mm "
+                     f"({' / '.join(col.min_pair)}), {col.pairs_checked} pairs × "
+                     f"{col.states_checked} states", fontsize=10, loc="left",
+                     color=VERDICT_COLOURS[col.verdict])
+    ax.set_ylabel("clearance (signed distance) [mm]")
+    fig.suptitle(_title(summary, "collision clearance"))
+    _legend_right(ax)
+    return fig
+
+
+def _clearance_notes(ax: Axes, col: CollisionSummary, t_end: float) -> None:
+    """Mark the minimum (with its pair) and the first contact / margin violation. Notes sit on
+    the side of their mark with more room, at fixed heights in the axes."""
+    tr = blended_transform_factory(ax.transData, ax.transAxes)
+    x0, x1 = ax.get_xlim()
+
+    def side(x: float) -> dict:
+        left = x > x0 + 0.6 * (x1 - x0)
+        return {"ha": "right" if left else "left"}
+
+    y_min = 1e3 * col.min_distance
+    ax.plot(col.min_time, y_min, "o", color="k", ms=6, zorder=5)
+    ax.annotate(f"closest: {' / '.join(col.min_pair)}\n{y_min:.1f} mm at t = {col.min_time:.2f} s",
+                xy=(col.min_time, y_min), xycoords="data", xytext=(col.min_time, 0.55),
+                textcoords=tr, va="center", fontsize=8.5, zorder=6, **side(col.min_time),
+                bbox={"boxstyle": "round", "fc": "white", "ec": "0.4", "alpha": 0.95},
+                arrowprops={"arrowstyle": "->", "color": "0.3", "lw": 1.0})
+    if col.first_time is not None and col.first_pair is not None:
+        what = "first contact" if col.verdict == "collision" else "first below the margin"
+        colour = VERDICT_COLOURS[col.verdict]
+        ax.axvline(col.first_time, color=colour, lw=1.4, ls=":", zorder=3)
+        ax.text(col.first_time, 0.84, f" {what}: {' / '.join(col.first_pair)} \n "
+                f"t = {col.first_time:.3f} s ", transform=tr, va="top", fontsize=8.5,
+                color=colour, zorder=6, **side(col.first_time),
+                bbox={"boxstyle": "round", "fc": "white", "ec": colour, "alpha": 0.9})

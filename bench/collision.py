@@ -1,0 +1,193 @@
+"""Collision checking speed beside the kinematics, in one run: states per second for the full
+pair set (core, and decode + check + encode as the service does per state), and the real
+collision service, as its own process on Zenoh, fed a 1 kHz state stream: does it keep up,
+with what latency and how much of one core.
+
+Prints a table and writes bench/results/collision.json. Figures only, never pass/fail.
+
+    python bench/collision.py [--seconds 8] [--rate 1000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import signal
+import statistics
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import zenoh
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from services.bus import Bus, BusConfig, decode  # noqa: E402
+from services.client import wait_for_services  # noqa: E402
+from services.collision import checker_for  # noqa: E402
+from services.kinematics import Simulation  # noqa: E402
+from services.messages import Clearance, MissionSpec, RobotState, load_mission  # noqa: E402
+from services.planner import build_plan, initial_base, initial_joints  # noqa: E402
+from services.robot import load_robot  # noqa: E402
+from tests.system import free_port  # noqa: E402
+
+MISSION = ROOT / "models" / "missions" / "too-close.yaml"  # has the target: all 70 pairs
+
+
+def kinematics(spec: MissionSpec, seconds: float) -> tuple[dict, list[RobotState]]:
+    """The kinematics streaming a state at every control step (1 kHz) for `seconds`."""
+    robot = load_robot(spec.robot, spec.ee_frame)
+    plan = build_plan(spec, robot)
+    plan = plan.model_copy(update={"duration": seconds})
+    sim = Simulation(robot, plan, spec.control, initial_base(spec), initial_joints(spec, robot),
+                     spec.control.rate_hz)
+    started = time.perf_counter()
+    states = list(sim.states())
+    wall = time.perf_counter() - started
+    return {"control_hz": spec.control.rate_hz, "steps": sim.steps, "states": len(states),
+            "wall_s": wall, "steps_per_s": sim.steps / wall, "states_per_s": len(states) / wall}, states
+
+
+def core(spec: MissionSpec, states: list[RobotState]) -> dict:
+    robot = load_robot(spec.robot, spec.ee_frame)
+    checker = checker_for(spec, robot)
+    assert checker is not None
+    world = checker.world
+    qs = [checker.configuration(s) for s in states]
+    started = time.perf_counter()
+    for q in qs:
+        world.distances(q)
+    distances = time.perf_counter() - started
+    started = time.perf_counter()
+    for s in states:
+        checker.check(s)
+    check = time.perf_counter() - started
+    payloads = [s.model_dump_json().encode() for s in states]
+    checker = checker_for(spec, robot)
+    assert checker is not None
+    started = time.perf_counter()
+    for p in payloads:
+        checker.check(decode(RobotState, p)).model_dump_json().encode()
+    service = time.perf_counter() - started
+    n = len(states)
+    return {"pairs": world.n_pairs, "states": n,
+            "distances_us": distances / n * 1e6, "distances_per_s": n / distances,
+            "check_us": check / n * 1e6, "check_per_s": n / check,
+            "per_state_service_us": service / n * 1e6, "service_per_s": n / service}
+
+
+def cpu_seconds(pid: int) -> float:
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def live(spec: MissionSpec, states: list[RobotState], rate: float) -> dict:
+    """`flyalong service collision` as its own process; this one publishes the spec and the
+    states (paced at `rate`, then a burst flat out) and times each Clearance's return."""
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "FLYALONG_ZENOH_CONNECT": endpoint,
+           "FLYALONG_PREFIX": "bench"}
+    config = BusConfig(connect=(endpoint,), prefix="bench")
+    out: dict = {}
+    with Bus(config.seed()) as bus:
+        proc = subprocess.Popen([sys.executable, "-m", "services.cli", "service", "collision"],
+                                env=env, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        try:
+            wait_for_services(bus, ("collision",), timeout=30)
+            for label, pace in (("paced", rate), ("flat_out", float("inf"))):
+                out[label] = _stream(bus, proc.pid, spec, states, label, pace)
+        finally:
+            proc.send_signal(signal.SIGTERM)
+            proc.wait(timeout=10)
+    return out
+
+
+def _stream(bus: Bus, pid: int, spec: MissionSpec, states: list[RobotState], label: str,
+            rate: float) -> dict:
+    mid = f"bench-{label.replace('_', '-')}"
+    payloads = [s.model_copy(update={"mission_id": mid}).model_dump_json().encode() for s in states]
+    sent: dict[int, float] = {}
+    got: dict[int, float] = {}
+    done = threading.Event()
+    inbox = bus.subscribe(bus.keys.mission(mid, "clearance"))
+
+    def reader() -> None:  # the subscription's queue, read on a thread of its own
+        while len(got) < len(payloads):
+            item = inbox.get(timeout=10)
+            if item is None:
+                break
+            got[decode(Clearance, item.payload).seq] = time.perf_counter()
+        done.set()
+
+    threading.Thread(target=reader, daemon=True).start()
+    bus.put(bus.keys.mission(mid, "spec"),
+            MissionSpec.model_validate({**spec.model_dump(exclude_none=True), "id": mid}))
+    time.sleep(0.5)  # the service builds the mission's collision world
+    # A raw publisher: the payloads go out as encoded above, no encoding in the timed loop.
+    publish = bus.session.declare_publisher(bus.keys.mission(mid, "state"),
+                                            encoding=zenoh.Encoding("application/json"),
+                                            congestion_control=zenoh.CongestionControl.BLOCK)
+    cpu0, start = cpu_seconds(pid), time.perf_counter()
+    for i, (p, s) in enumerate(zip(payloads, states, strict=True)):
+        if rate != float("inf"):
+            delay = start + i / rate - time.perf_counter()
+            if delay > 0:
+                time.sleep(delay)
+        sent[s.seq] = time.perf_counter()
+        publish.put(p)
+    sent_all = time.perf_counter()
+    done.wait(timeout=60)
+    end = max(got.values()) if got else time.perf_counter()
+    cpu = cpu_seconds(pid) - cpu0
+    publish.undeclare()
+    lat = sorted((got[k] - sent[k]) * 1e3 for k in got)
+    return {"rate_hz": None if rate == float("inf") else rate, "sent": len(payloads), "received": len(got),
+            "median_ms": statistics.median(lat) if lat else None,
+            "p99_ms": lat[int(0.99 * (len(lat) - 1))] if lat else None,
+            "max_ms": lat[-1] if lat else None,
+            "lag_after_last_ms": (end - sent_all) * 1e3,
+            "states_per_s": len(got) / (end - start),
+            "service_cpu_fraction": cpu / (end - start)}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--seconds", type=float, default=8.0, help="simulated seconds of states")
+    ap.add_argument("--rate", type=float, default=1000.0, help="paced stream rate (Hz)")
+    args = ap.parse_args()
+    spec = load_mission(MISSION)
+    kin, states = kinematics(spec, args.seconds)
+    c = core(spec, states)
+    lv = live(spec, states, args.rate)
+    print(f"{MISSION.name}: {c['pairs']} monitored pairs, {c['states']} states, one core, "
+          f"Python {platform.python_version()}")
+    print(f"  kinematics, a state every control step   {kin['states_per_s']:>9,.0f} states/s "
+          f"({kin['steps_per_s']:,.0f} steps/s)")
+    print(f"  collision distances only                 {c['distances_per_s']:>9,.0f} states/s "
+          f"({c['distances_us']:.0f} us)")
+    print(f"  collision check -> Clearance             {c['check_per_s']:>9,.0f} states/s "
+          f"({c['check_us']:.0f} us)")
+    print(f"  decode + check + encode (service work)   {c['service_per_s']:>9,.0f} states/s "
+          f"({c['per_state_service_us']:.0f} us)   target: >= 1,000")
+    for r in lv.values():
+        rate = "flat out" if r["rate_hz"] is None else f"{r['rate_hz']:.0f} Hz"
+        print(f"  collision service process, {rate:>8}: {r['received']}/{r['sent']} clearances, "
+              f"{r['states_per_s']:,.0f} states/s, latency median {r['median_ms']:.2f} ms "
+              f"p99 {r['p99_ms']:.2f} ms max {r['max_ms']:.1f} ms, "
+              f"last one {r['lag_after_last_ms']:.1f} ms after its state, "
+              f"{100 * r['service_cpu_fraction']:.0f}% of a core")
+    out = ROOT / "bench" / "results" / "collision.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps({"kinematics": kin, "core": c, "service": lv,
+                               "python": platform.python_version(),
+                               "machine": platform.machine()}, indent=2))
+    print(f"written to {out.relative_to(ROOT)}")
+
+
+if __name__ == "__main__":
+    main()

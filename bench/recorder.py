@@ -1,0 +1,179 @@
+"""Recorder throughput: messages per second it sustains, beside the stream of a 1 kHz mission.
+
+A 1 kHz mission here is the paper mission with a RobotState every control step (1000 states/s)
+and a Clearance for each (so 2000 messages/s on the bus). The messages are real: states of the
+paper mission's first seconds, each with its clearance from the collision checker.
+
+1. core: the recorder's core (services.recorder.archive.Archive: MCAP with its Foxglove
+   channels, and the CSV text log) fed the payloads as fast as it takes them, no bus;
+2. bus: the recorder service as its own process (`flyalong service recorder`), the stream
+   published as fast as this process can over Zenoh on loopback; the recorder's rate is the
+   count over the span of its own receipt times (each message's MCAP publish time).
+
+Prints a table and writes bench/results/recorder.json. Figures only: nothing passes or fails.
+
+    python bench/recorder.py [--seconds 4] [--repeat 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import zenoh
+
+from services.bus import Bus, BusConfig, encode
+from services.bus.codec import ENCODING
+from services.bus.runner import event
+from services.messages import MissionSpec, load_mission
+from services.recorder.archive import Archive
+from services.recorder.reading import read_all, verify
+from services.recorder.recording import FOXGLOVE_RATE_HZ
+from services.simulate.pipeline import clearance_checker, prepare, simulation_for
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = ROOT / "models" / "missions" / "paper-circle.yaml"
+STATE_RATE = 1000.0  # the 1 kHz mission's state stream
+TARGET = 20  # x the state stream
+
+
+def stream(seconds: float) -> tuple[MissionSpec, list[tuple[str, bytes]]]:
+    """(topic, payload) of the first `seconds` of the paper mission at 1000 states/s."""
+    base = load_mission(PAPER)
+    spec = MissionSpec.model_validate({**base.model_dump(exclude_none=True), "id": "bench-1khz",
+                                       "state_rate_hz": STATE_RATE})
+    robot, plan = prepare(spec)
+    checker = clearance_checker(spec, robot)
+    sim = simulation_for(spec, robot, plan)
+    out: list[tuple[str, bytes]] = [("spec", encode(spec)), ("plan", encode(plan)),
+                                    ("events", encode(event(spec.id, "running", "bench", sim_time=0.0)))]
+    for state in sim.states():
+        if state.t > seconds:
+            break
+        out.append(("state", encode(state)))
+        if checker is not None:
+            out.append(("clearance", encode(checker.check(state))))
+    return spec, out
+
+
+def core(spec: MissionSpec, messages: list[tuple[str, bytes]], repeat: int,
+         foxglove_rate_hz: float | None = FOXGLOVE_RATE_HZ) -> dict:
+    best = 0.0
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(repeat):
+            archive = Archive(Path(tmp) / str(i), foxglove_rate_hz=foxglove_rate_hz)
+            keys = [(archive.keys.mission(spec.id, t), p) for t, p in messages]
+            started = time.perf_counter()
+            for key, payload in keys:
+                archive.receive(key, payload)
+            archive.close_all()
+            wall = time.perf_counter() - started
+            best = max(best, len(keys) / wall)
+    states = sum(1 for t, _ in messages if t == "state")
+    return {"messages": len(messages), "states": states, "msgs_per_s": best,
+            "us_per_msg": 1e6 / best}
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def finished(directory: Path) -> bool:
+    for path in directory.glob("*.mcap"):
+        try:
+            verify(path)
+            return True
+        except Exception:  # noqa: BLE001 - not finished yet
+            pass
+    return False
+
+
+def over_bus(spec: MissionSpec, messages: list[tuple[str, bytes]]) -> dict:
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    with tempfile.TemporaryDirectory() as tmp:
+        env = {**os.environ, "FLYALONG_ZENOH_CONNECT": endpoint, "FLYALONG_RECORDINGS": tmp,
+               "PYTHONPATH": str(ROOT)}
+        config = BusConfig(connect=(endpoint,))
+        with Bus(config.seed()) as bus:
+            proc = subprocess.Popen([sys.executable, "-m", "services.cli", "service", "recorder"],
+                                    env=env, cwd=ROOT, stderr=subprocess.DEVNULL)
+            try:
+                deadline = time.monotonic() + 30
+                while not bus.alive("recorder", timeout=0.5):
+                    if time.monotonic() > deadline or proc.poll() is not None:
+                        raise RuntimeError("the recorder did not come up")
+                keys = [(bus.keys.mission(spec.id, t), p) for t, p in messages]
+                publishers = {k: bus.session.declare_publisher(  # as the services publish
+                    k, encoding=zenoh.Encoding(ENCODING), congestion_control=zenoh.CongestionControl.BLOCK)
+                    for k in {k for k, _ in keys}}
+                time.sleep(0.5)
+                started = time.perf_counter()
+                for key, payload in keys:
+                    publishers[key].put(payload)
+                pub_wall = time.perf_counter() - started
+                bus.put(bus.keys.mission(spec.id, "events"), event(spec.id, "completed", "bench"))
+                for p in publishers.values():
+                    p.undeclare()
+                # The recorder finishes the file itself once it has taken everything in and the
+                # mission is over (docs/recording.md): wait for that, however long it takes.
+                deadline = time.monotonic() + 300
+                while time.monotonic() < deadline and not finished(Path(tmp)):
+                    time.sleep(0.2)
+            finally:
+                proc.send_signal(signal.SIGTERM)  # finishes the file
+                proc.wait(timeout=30)
+        files = list(Path(tmp).glob("*.mcap"))
+        recorded, _ = read_all(files[0])
+    bus_msgs = [m for m in recorded if not m.topic.startswith("/")]
+    # The sustained rate: over the stream of states and clearances, from the first to the last
+    # receipt (the spec before them costs a one-off robot load in a fresh process).
+    stream_stamps = [m.publish_time for m in bus_msgs if m.topic.endswith(("/state", "/clearance"))]
+    span = (max(stream_stamps) - min(stream_stamps)) / 1e9
+    return {"published": len(keys), "recorded": len(bus_msgs) - 1,  # less the completed event
+            "publisher_msgs_per_s": len(keys) / pub_wall,
+            "recorder_msgs_per_s": (len(stream_stamps) - 1) / span if span else float("inf")}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--seconds", type=float, default=4.0, help="simulated seconds of the stream")
+    ap.add_argument("--repeat", type=int, default=3, help="core runs (the best is reported)")
+    args = ap.parse_args()
+    spec, messages = stream(args.seconds)
+    c = core(spec, messages, args.repeat)
+    every = core(spec, messages, args.repeat, foxglove_rate_hz=None)
+    b = over_bus(spec, messages)
+    mission_rate = STATE_RATE * (2 if any(t == "clearance" for t, _ in messages) else 1)
+    print(f"1 kHz mission: {STATE_RATE:.0f} states/s ({mission_rate:.0f} messages/s with clearances); "
+          f"target >= {TARGET}x the state stream = {TARGET * STATE_RATE:,.0f} messages/s")
+    print(f"{'path':<22} {'messages':>9} {'msgs/s':>10} {'x states':>9} {'x mission':>10}")
+    for name, rate, n in ((f"core (tf {FOXGLOVE_RATE_HZ:g} Hz)", c["msgs_per_s"], c["messages"]),
+                          ("core (tf every state)", every["msgs_per_s"], every["messages"]),
+                          (f"bus (tf {FOXGLOVE_RATE_HZ:g} Hz)", b["recorder_msgs_per_s"], b["recorded"])):
+        print(f"{name:<22} {n:>9} {rate:>10,.0f} {rate / STATE_RATE:>8.1f}x {rate / mission_rate:>9.1f}x")
+    print(f"core: {c['us_per_msg']:.1f} us per message (MCAP + Foxglove channels + CSV); bus: "
+          f"publisher sent {b['publisher_msgs_per_s']:,.0f} msgs/s, recorder kept "
+          f"{b['recorded']} of {b['published']}")
+    out = ROOT / "bench" / "results" / "recorder.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps({"state_rate_hz": STATE_RATE, "mission_msgs_per_s": mission_rate,
+                               "target_msgs_per_s": TARGET * STATE_RATE, "foxglove_rate_hz": FOXGLOVE_RATE_HZ,
+                               "core": c, "core_tf_every_state": every, "bus": b,
+                               "python": platform.python_version(),
+                               "machine": platform.machine()}, indent=2))
+    print(f"written to {out.relative_to(ROOT)}")
+
+
+if __name__ == "__main__":
+    main()

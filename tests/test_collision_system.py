@@ -1,0 +1,100 @@
+"""The collision service end to end, with real processes and real Zenoh on loopback: `flyalong
+up` plus `flyalong service collision`, a preset submitted through the bus, and an independent
+subscriber that receives the clearances, the collision event and the verdict."""
+
+from __future__ import annotations
+
+import os
+import time
+
+import pytest
+import yaml
+
+from services.bus import decode
+from services.client import wait_for_services
+from services.messages import Clearance, CollisionSummary, MissionEvent, MissionSpec, load_mission
+from services.simulate import run_mission
+
+from .conftest import ROOT
+from .system import System
+
+HIT = ROOT / "models" / "missions" / "hit-carrier.yaml"
+
+
+@pytest.fixture(scope="module")
+def system():
+    s = System(prefix="collide")
+    s.start()  # `flyalong up` starts the collision service with the others
+    try:
+        with s.bus() as bus:
+            wait_for_services(bus, ("planner", "kinematics", "collision"), timeout=20)
+        yield s
+    finally:
+        s.stop()
+
+
+def write(tmp_path, spec: MissionSpec, name: str = "m.yaml"):
+    p = tmp_path / name
+    p.write_text(yaml.safe_dump(spec.model_dump(mode="json", exclude_none=True)))
+    return p
+
+
+def drain(inbox, quiet: float = 1.0) -> list:
+    out = []
+    while (item := inbox.get(timeout=quiet)) is not None:
+        out.append(item)
+    return out
+
+
+def test_hit_carrier_through_the_bus(system, tmp_path):
+    s = system
+    spec = load_mission(HIT)
+    mine: list[Clearance] = []
+    local = run_mission(spec, observers=[lambda t, m: mine.append(m) if t == "clearance" else None]
+                        ).summary.collision
+    with s.bus() as bus:
+        clearances = bus.subscribe(bus.keys.mission(spec.id, "clearance"))
+        verdicts = bus.subscribe(bus.keys.mission(spec.id, "verdict"))
+        events = bus.subscribe(bus.keys.mission(spec.id, "events"))
+        time.sleep(0.2)
+        # A garbled state first: the service must shrug it off and go on.
+        bus.put(bus.keys.mission(spec.id, "state"), b'{"mission_id": "hit-carrier", "seq": "x"')
+        r = s.run("submit", str(write(tmp_path, spec)), "--rtf", "inf")
+        verdict_item = verdicts.get(timeout=20)
+        received = [decode(Clearance, i.payload) for i in drain(clearances)]
+        seen_events = [decode(MissionEvent, i.payload) for i in drain(events, 0.2)]
+    # The submitter is told the mission is not flyable ...
+    assert r.returncode == 1, r.stdout + r.stderr
+    assert "failed (collision)" in r.stdout and "end_detector touches carrier/bus" in r.stdout
+    # ... an independent subscriber got one Clearance per state, in order, the very ones
+    # `flyalong simulate` computes (same floats: the states are the same) ...
+    assert len(received) == local.states_checked == 1401
+    assert received == mine
+    assert sum(c.in_collision for c in received) > 0
+    # ... the first-contact event, once, from the collision service ...
+    collisions = [e for e in seen_events if e.reason == "collision"]
+    assert len(collisions) == 1 and collisions[0].service.startswith("collision/")
+    assert collisions[0].kind == "failed" and collisions[0].sim_time == local.first_time
+    # ... and the verdict: the same numbers as `flyalong simulate` computes.
+    assert verdict_item is not None
+    assert decode(CollisionSummary, verdict_item.payload) == local
+    log = s.read_output()  # the services' stderr goes to `flyalong up`'s
+    assert "collide/missions/hit-carrier/state: ignored (1 so far): not a valid RobotState" in log
+
+
+def test_a_target_that_does_not_load_fails_the_mission_by_name(system, tmp_path):
+    s = system
+    data = load_mission(HIT).model_dump(exclude_none=True)
+    data.update(id="no-target-here", target={"model": "hubble", "pose": {"position": [2, 0, 0]}})
+    r = s.run("submit", str(write(tmp_path, MissionSpec.model_validate(data))), "--rtf", "inf")
+    assert r.returncode == 1
+    assert "failed (invalid)" in r.stdout and "target.model: unknown target 'hubble'" in r.stdout
+
+
+def test_the_service_is_still_up_after_all_that(system):
+    pid = system.pids()["collision"]
+    assert "collision (pid" not in system.read_output()  # never exited (and restarted)
+    os.kill(pid, 0)  # raises if it is gone
+    with system.bus() as bus:
+        seen = wait_for_services(bus, ("collision",), timeout=10)
+    assert [i.rsplit("-", 1)[1] for i in seen["collision"]] == [str(pid)]

@@ -1,0 +1,679 @@
+"""The recorder's cores, in process: the MCAP layout and round trip, Foxglove channels, log
+times, crash safety on disk, recover, the text log, the archive's lifecycle, I/O errors,
+the listing and replay's loading and pacing. The bus and real processes: test_recorder_system."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import shutil
+import struct
+import subprocess
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pydantic_core
+import pytest
+from mcap.opcode import Opcode
+from mcap.reader import make_reader
+from mcap.stream_reader import CRCValidationError
+from zstandard import ZstdError
+
+from services.bus import Keys, encode
+from services.bus.keys import TOPICS
+from services.cli import main as flyalong
+from services.messages import (
+    CollisionSummary,
+    MissionEvent,
+    MissionSpec,
+    MissionSummary,
+    Plan,
+    RobotState,
+    json_schema,
+)
+from services.recorder import (
+    Recording,
+    RecordingError,
+    TextLog,
+    csv_header,
+    csv_row,
+    csv_row_json,
+    open_recording,
+)
+from services.recorder.archive import Archive
+from services.recorder.catalog import listing, table
+from services.recorder.clock import LogClock, Outcome
+from services.recorder.foxglove import WORLD, FrameTree, ProbeTrace
+from services.recorder.reading import NotARecording, read_all, verify
+from services.recorder.recover import recover
+from services.recorder.replay import load, rewrite_id, run
+from services.recorder.schemas import FOXGLOVE_CHANNELS, MODELS
+from services.simulate import run_mission
+
+from .conftest import short_paper
+
+
+class Collect:
+    """An observer beside the recording: what the pipeline emitted, as bytes, in order."""
+
+    def __init__(self) -> None:
+        self.messages: list[tuple[str, bytes]] = []
+
+    def __call__(self, topic: str, message) -> None:
+        self.messages.append((topic, encode(message)))
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory, paper_spec):
+    """The short paper mission run once in process, recorded by `open_recording` (what
+    `flyalong simulate` does), with every emitted message collected beside it."""
+    spec = short_paper(paper_spec)
+    path = tmp_path_factory.mktemp("rec") / f"{spec.id}.mcap"
+    recording, seen = open_recording(path), Collect()
+    try:
+        result = run_mission(spec, observers=[recording, seen])
+    finally:
+        recording.close()
+    assert result.summary.verdict == "completed"
+    return spec, path, seen.messages
+
+
+def bus_messages(path: Path):
+    messages, _ = read_all(path)
+    return [m for m in messages if not m.topic.startswith("/")]
+
+
+# --- the layout and the round trip ----------------------------------------------------------
+
+def test_every_message_is_in_the_file_in_order_with_its_schema(recorded):
+    spec, path, seen = recorded
+    keys = Keys()
+    got = bus_messages(path)
+    assert [(m.topic, m.data) for m in got] == [(keys.mission(spec.id, t), p) for t, p in seen]
+    assert verify(path) == len(read_all(path)[0])  # every CRC checked, statistics agree
+    with open(path, "rb") as f:
+        summary = make_reader(f, validate_crcs=True).get_summary()
+    by_topic = {c.topic: c for c in summary.channels.values()}
+    for topic, model in MODELS.items():
+        ch = by_topic[keys.mission(spec.id, topic)]
+        schema = summary.schemas[ch.schema_id]
+        assert ch.message_encoding == "json" and schema.encoding == "jsonschema"
+        assert schema.name == model.__name__
+        assert json.loads(schema.data) == json_schema(model)
+    for topic, (name, _) in FOXGLOVE_CHANNELS.items():
+        assert summary.schemas[by_topic[topic].schema_id].name == name
+    assert [m.sequence for m in got if m.topic.endswith("/state")] == list(range(len(
+        [t for t, _ in seen if t == "state"])))
+
+
+def test_log_times_are_the_missions_own_and_never_go_back(recorded):
+    spec, path, seen = recorded
+    messages, _ = read_all(path)
+    times = [m.log_time for m in messages]
+    assert times == sorted(times)
+    got = bus_messages(path)
+    running = next(m for m in got if m.topic.endswith("/events")
+                   and json.loads(m.data)["kind"] == "running")
+    start = running.log_time
+    assert start == round(json.loads(running.data)["wall_time"] * 1e9)
+    for m in got:
+        if m.topic.endswith(("/state", "/clearance")):
+            assert m.log_time == start + round(json.loads(m.data)["t"] * 1e9)
+    # The in-process mission runs faster than real time: its end event takes the last state's time.
+    last_state = max(m.log_time for m in got if m.topic.endswith("/state"))
+    assert got[-1].topic.endswith("/events") and got[-1].log_time == last_state
+
+
+def test_the_file_reads_in_log_time_order_as_written(recorded):
+    _, path, _ = recorded
+    with open(path, "rb") as f:
+        ordered = [(c.topic, m.data) for _, c, m in make_reader(f, validate_crcs=True).iter_messages()]
+    assert ordered == [(m.topic, m.data) for m in read_all(path)[0]]
+
+
+def test_robot_description_travels_with_the_file(recorded):
+    spec, path, _ = recorded
+    messages, info = read_all(path)
+    urdf = Path(__file__).resolve().parents[1] / "models" / "chaser" / "chaser.urdf"
+    attached = {a.name: a for a in info.attachments}
+    assert attached["chaser.urdf"].data == urdf.read_bytes()
+    assert attached["chaser.urdf"].media_type == "application/xml"
+    assert "target-target.urdf" in attached
+    robot = info.meta("flyalong.robot")
+    assert robot["joints"] == "joint1,joint2,joint3,joint4,joint5,joint6"
+    assert robot["base_frame"] == "carrier"
+    description = next(m for m in messages if m.topic == "/robot_description")
+    text = json.loads(description.data)["data"]
+    assert text.startswith("<?xml") and '<robot name="chaser">' in text
+    meshes = [u for u in text.split('"') if u.startswith("file://")]
+    assert meshes and all(Path(u[len("file://"):]).is_file() for u in meshes)
+    assert info.meta("flyalong.mission")["mission_id"] == spec.id
+    assert info.meta("flyalong.result")["verdict"] == "completed"
+
+
+def test_transforms_give_every_links_pose(recorded, chaser):
+    """Composing /tf from the world down gives Pinocchio's pose of every link of that state."""
+    _, path, _ = recorded
+    messages, _ = read_all(path)
+    states = [m for m in messages if m.topic.endswith("/state")]
+    tfs = {m.log_time: m for m in messages if m.topic == "/tf"}
+    model, data = chaser.model, chaser.model.createData()
+    for state in states[:: max(1, len(states) // 7)]:
+        s = RobotState.model_validate_json(state.data)
+        tree = {t["child_frame_id"]: t for t in json.loads(tfs[state.log_time].data)["transforms"]}
+        assert all(t["timestamp"] == {"sec": state.log_time // 10**9, "nsec": state.log_time % 10**9}
+                   for t in tree.values())
+        pin.framesForwardKinematics(model, data, np.array([*s.base.position, *s.base.quaternion, *s.q]))
+        for frame_id, frame in enumerate(model.frames):
+            if frame.type != pin.FrameType.BODY:
+                continue
+            pose, name = pin.SE3.Identity(), frame.name
+            while name != WORLD:
+                t = tree[name]
+                tr, r = t["translation"], t["rotation"]
+                pose = pin.XYZQUATToSE3(np.array([tr["x"], tr["y"], tr["z"], r["x"], r["y"], r["z"],
+                                                  r["w"]])) * pose
+                name = t["parent_frame_id"]
+            assert np.allclose(pose.homogeneous, data.oMf[frame_id].homogeneous, atol=1e-12), frame.name
+
+
+def test_planned_path_and_probe_trace(recorded):
+    _, path, seen = recorded
+    messages, _ = read_all(path)
+    plan = Plan.model_validate_json(next(p for t, p in seen if t == "plan"))
+    [planned] = [json.loads(m.data) for m in messages if m.topic == "/scene/planned_path"]
+    line = planned["entities"][0]["lines"][0]
+    assert [[p["x"], p["y"], p["z"]] for p in line["points"]] == plan.path
+    traces = [json.loads(m.data) for m in messages if m.topic == "/scene/probe_trace"]
+    duration = max(RobotState.model_validate_json(p).t for t, p in seen if t == "state")
+    assert len(traces) >= int(duration)  # about once a simulated second, and the last one
+    last_state = RobotState.model_validate_json([p for t, p in seen if t == "state"][-1])
+    points = traces[-1]["entities"][0]["lines"][0]["points"]
+    assert [points[-1]["x"], points[-1]["y"], points[-1]["z"]] == last_state.ee.position
+
+
+def test_foxglove_messages_fill_every_required_field(recorded):
+    _, path, _ = recorded
+    messages, info = read_all(path)
+    schemas = {info.channels[m.channel_id].topic: json.loads(info.schemas[
+        info.channels[m.channel_id].schema_id].data) for m in messages}
+
+    def check(doc, schema, where):
+        for name in schema.get("required", []):
+            assert name in doc, f"{where}: {name} missing"
+        for name, sub in schema.get("properties", {}).items():
+            if name in doc and sub.get("type") == "object":
+                check(doc[name], sub, f"{where}.{name}")
+            if name in doc and sub.get("type") == "array" and sub["items"].get("required"):
+                for i, item in enumerate(doc[name]):
+                    check(item, sub["items"], f"{where}.{name}[{i}]")
+
+    for m in messages:
+        if m.topic.startswith("/"):
+            check(json.loads(m.data), schemas[m.topic], m.topic)
+
+
+def test_tf_rate_is_capped_for_fast_missions(paper_spec, tmp_path):
+    """At 1 kHz states, transforms for Foxglove at 100 Hz of simulated time; every state kept."""
+    spec = MissionSpec.model_validate({**short_paper(paper_spec).model_dump(exclude_none=True),
+                                       "state_rate_hz": 500.0})
+    rec = Recording(tmp_path / "fast.mcap", spec.id)
+    rec.write("spec", encode(spec))
+    for i in range(500):
+        rec.write("state", state_json(spec.id, i, i / 500))
+    rec.write("summary", encode(summary(spec.id)))
+    rec.close()
+    messages, _ = read_all(tmp_path / "fast.mcap")
+    assert sum(m.topic.endswith("/state") for m in messages) == 500
+    tf = [m for m in messages if m.topic == "/tf"]
+    assert len(tf) == 101  # t = 0, 0.01, ..., 0.99 and the last state at the summary
+    assert tf[-1].log_time == max(m.log_time for m in messages if m.topic.endswith("/state"))
+    every = Recording(tmp_path / "every.mcap", spec.id, foxglove_rate_hz=None)
+    for i in range(50):
+        every.write("state", state_json(spec.id, i, i / 500))
+    every.close()
+    assert sum(m.topic == "/tf" for m in read_all(tmp_path / "every.mcap")[0]) == 50
+
+
+# --- pure pieces ----------------------------------------------------------------------------
+
+def test_frame_tree_names_the_urdf_links(chaser):
+    tree = FrameTree(chaser)
+    assert tree.base == "carrier"
+    assert [(m.parent, m.child) for m in tree.moving] == [
+        ("carrier", "link1"), ("link1", "link2"), ("link2", "link3"), ("link3", "link4"),
+        ("link4", "link5"), ("link5", "end_detector")]
+    assert [(p, c) for p, c, _ in tree.fixed] == [("end_detector", "probe")]
+
+
+def test_log_clock():
+    c = LogClock()
+    assert c("spec", {}, 1_000) == 1_000
+    # a state before the running event (recorder started late): start = receipt - t
+    assert c("state", {"t": 0.5}, 2_000_000_000) == 2_000_000_000
+    assert c.start_ns == 1_500_000_000
+    assert c("state", {"t": 1.0}, 5) == 2_500_000_000  # its own time, not the receipt's
+    assert c("events", {"kind": "running", "wall_time": 1.0, "sim_time": 0.0}, 7) == 2_500_000_000
+    assert c.start_ns == 1_500_000_000  # a later running event does not move the start
+    assert c("events", {"kind": "completed", "wall_time": 3.0}, 8) == 3_000_000_000
+    assert c("state", {"t": "garbage"}, 3_100_000_000) == 3_100_000_000
+    assert c("summary", None, 10) == 3_100_000_000  # never back
+
+
+def test_outcome_prefers_the_summary():
+    o = Outcome()
+    o.see("events", {"kind": "failed", "reason": "io", "detail": "recorder: disk full"})
+    assert (o.verdict, o.reason, o.terminal, o.summary) == ("failed", "io", True, False)
+    o.see("summary", {"verdict": "completed", "failure": None, "collision": {"verdict": "safe"}})
+    o.see("events", {"kind": "completed"})
+    assert (o.verdict, o.reason, o.collision) == ("completed", "", "safe")
+    assert o.metadata()["messages.events"] == "2"
+
+
+def test_probe_trace_stays_bounded_and_whole():
+    trace = ProbeTrace(cap=50, interval=0.01, period=1.0)
+    updates = 0
+    for i in range(10_001):
+        t = i / 1000
+        if trace.add(t, [t, 0.0, 0.0]):
+            updates += 1
+            pts = trace.update(0)["entities"][0]["lines"][0]["points"]
+            assert len(pts) <= 51 and pts[-1]["x"] == t and pts[0]["x"] == 0.0
+    assert updates == 11
+    xs = [p["x"] for p in trace.update(0)["entities"][0]["lines"][0]["points"]]
+    assert xs == sorted(xs) and xs[-1] == 10.0 and len(xs) <= 51
+
+
+def test_csv_row_json_is_csv_row(recorded):
+    _, _, seen = recorded
+    states = [p for t, p in seen if t == "state"]
+    for p in states[::50]:
+        assert csv_row_json(pydantic_core.from_json(p)) == csv_row(RobotState.model_validate_json(p))
+
+
+# --- crash safety, recover ------------------------------------------------------------------
+
+def state_json(mission_id: str, seq: int, t: float) -> bytes:
+    pose = {"position": [0.1 * seq, 0.2, 0.3], "quaternion": [0.0, 0.0, 0.0, 1.0]}
+    return encode(RobotState.model_validate({
+        "mission_id": mission_id, "seq": seq, "t": t, "base": pose, "base_twist": [0.0] * 6,
+        "q": [0.1] * 6, "dq": [0.0] * 6, "ee": pose, "ee_ref": pose, "err_pos": 1e-9,
+        "err_rot": 2e-9, "momentum": [0.0] * 6, "com": [0.0, 0.0, 0.0], "sigma_min": 0.5,
+        "segment": "circle"}))
+
+
+def summary(mission_id: str) -> MissionSummary:
+    from services.simulate import failed_summary
+
+    return failed_summary(mission_id, "internal", "test").model_copy(update={"verdict": "completed",
+                                                                            "failure": None})
+
+
+def test_what_is_on_disk_after_a_flush_survives_a_kill(tmp_path):
+    """The file as the OS has it (what a kill -9 leaves) holds every message written before
+    the last flush, and `write` flushes on its own once `flush_interval` has passed."""
+    rec = Recording(tmp_path / "m.mcap", "m", flush_interval=0.2)
+    for i in range(300):
+        rec.write("state", state_json("m", i, i / 100))
+    rec.flush()
+    for i in range(300, 310):
+        rec.write("state", state_json("m", i, i / 100))
+    snapshot = tmp_path / "killed.mcap"
+    shutil.copy(rec.path, snapshot)
+    saved = recover(snapshot, tmp_path / "saved.mcap")
+    states = [m for m in bus_messages(tmp_path / "saved.mcap") if m.topic.endswith("/state")]
+    assert [m.data for m in states[:300]] == [state_json("m", i, i / 100) for i in range(300)]
+    assert len(states) < 310 and not saved.was_complete
+    time.sleep(0.25)
+    rec.write("state", state_json("m", 310, 3.1))  # more than flush_interval after the flush
+    shutil.copy(rec.path, snapshot)
+    recover(snapshot, tmp_path / "saved.mcap")
+    assert [m for m in bus_messages(tmp_path / "saved.mcap") if m.topic.endswith("/state")][-1].data \
+        == state_json("m", 310, 3.1)
+    rec.close()
+
+
+def test_recover_at_every_cut_gives_a_valid_prefix(tmp_path):
+    rec = Recording(tmp_path / "full.mcap", "m", chunk_size=4096)
+    for i in range(200):
+        rec.write("state", state_json("m", i, i / 100))
+        if i % 40 == 39:
+            rec.flush()
+    rec.close()
+    original = [m.data for m in bus_messages(tmp_path / "full.mcap")]
+    raw = (tmp_path / "full.mcap").read_bytes()
+    counts = []
+    for cut in range(0, len(raw), max(1, len(raw) // 97)):
+        (tmp_path / "cut.mcap").write_bytes(raw[:cut])
+        if cut < 8:
+            with pytest.raises(NotARecording):
+                recover(tmp_path / "cut.mcap", tmp_path / "out.mcap")
+            continue
+        result = recover(tmp_path / "cut.mcap", tmp_path / "out.mcap")
+        got = [m.data for m in bus_messages(tmp_path / "out.mcap")]
+        assert got == original[: len(got)]
+        assert verify(tmp_path / "out.mcap") == result.messages
+        counts.append(len(got))
+    assert counts == sorted(counts) and counts[-1] == 200 and 0 in counts
+
+
+def test_recover_skips_a_damaged_chunk_and_keeps_the_rest(tmp_path):
+    rec = Recording(tmp_path / "m.mcap", "m", chunk_size=2048)
+    for i in range(100):
+        rec.write("state", state_json("m", i, i / 100))
+    rec.close()
+    raw = bytearray((tmp_path / "m.mcap").read_bytes())
+    chunks, pos = [], 8
+    while pos + 9 <= len(raw):
+        opcode, length = struct.unpack_from("<BQ", raw, pos)
+        if opcode == Opcode.CHUNK:
+            chunks.append((pos, length))
+        pos += 9 + length
+    start, length = chunks[len(chunks) // 2]
+    raw[start + 9 + length - 10] ^= 0xFF  # inside the compressed records of a middle chunk
+    (tmp_path / "bad.mcap").write_bytes(bytes(raw))
+    with pytest.raises((CRCValidationError, ZstdError)):
+        verify(tmp_path / "bad.mcap")
+    result = recover(tmp_path / "bad.mcap", tmp_path / "out.mcap")
+    assert len(result.damaged) == 1 and "CHUNK" in result.damaged[0]
+    seqs = [json.loads(m.data)["seq"] for m in bus_messages(tmp_path / "out.mcap")]
+    assert 50 < len(seqs) < 100 and seqs == sorted(seqs) and seqs[0] == 0 and seqs[-1] == 99
+
+
+# --- the text log ---------------------------------------------------------------------------
+
+def test_csv_text_log_one_row_per_state_and_deleted_file_comes_back(tmp_path):
+    rec = Recording(tmp_path / "m.mcap", "m", text_log=tmp_path / "m.csv", flush_interval=60)
+    for i in range(150):
+        rec.write("state", state_json("m", i, i / 100))
+    rec.flush()
+    (tmp_path / "m.csv").unlink()  # a user deletes it mid-mission
+    for i in range(150, 230):
+        rec.write("state", state_json("m", i, i / 100))
+    rec.close()
+    with open(tmp_path / "m.csv", newline="") as f:
+        rows = list(csv.reader(f))
+    assert rows[0] == csv_header(6)
+    assert [int(r[-1]) for r in rows[1:]] == list(range(150, 230))
+    assert rec.text_log is not None and rec.text_log.recreated == 1
+    assert rows[1] == csv_row(RobotState.model_validate_json(state_json("m", 150, 1.5)))
+
+
+def test_text_log_writes_within_max_delay(tmp_path):
+    log = TextLog(tmp_path / "s.csv", joints=6, batch=1000, max_delay=0.05)
+    log.add(RobotState.model_validate_json(state_json("m", 0, 0.0)))
+    assert not (tmp_path / "s.csv").exists()
+    time.sleep(0.06)
+    log.flush_if_due()
+    assert len((tmp_path / "s.csv").read_text().splitlines()) == 2
+
+
+# --- errors ---------------------------------------------------------------------------------
+
+def test_unwritable_directory_is_a_clear_error(tmp_path):
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(RecordingError, match=r"cannot create .*file/sub/m\.mcap: Not a directory"):
+        Recording(tmp_path / "file" / "sub" / "m.mcap", "m")
+
+
+def test_disk_full_is_a_clear_error(tmp_path):
+    (tmp_path / "m.mcap").symlink_to("/dev/full")  # every write: ENOSPC
+    with pytest.raises(RecordingError, match="No space left on device"):
+        Recording(tmp_path / "m.mcap", "m")
+
+
+# --- the archive: one recording per mission, and when it is finished ------------------------
+
+class Clock:
+    def __init__(self) -> None:
+        self.now = 0.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+def feed(archive: Archive, mission_id: str, topic: str, message) -> list:
+    payload = message if isinstance(message, bytes) else encode(message)
+    return archive.receive(Keys().mission(mission_id, topic), payload)
+
+
+def event(mission_id: str, kind: str, **kw) -> MissionEvent:
+    return MissionEvent(mission_id=mission_id, kind=kind, service="test/1", wall_time=time.time(), **kw)
+
+
+def test_archive_finishes_a_mission_after_its_end(tmp_path, paper_spec):
+    clock = Clock()
+    a = Archive(tmp_path, clock=clock)
+    spec = short_paper(paper_spec)
+    assert feed(a, spec.id, "spec", spec) == []
+    feed(a, spec.id, "events", event(spec.id, "running"))
+    for i in range(10):
+        feed(a, spec.id, "state", state_json(spec.id, i, i / 50))
+    feed(a, spec.id, "summary", summary(spec.id))
+    feed(a, spec.id, "events", event(spec.id, "completed"))
+    clock.now = 0.5
+    a.tick()
+    assert spec.id in a.open  # stragglers may still come
+    clock.now = 1.1
+    a.tick()
+    assert spec.id not in a.open
+    [done] = a.finished
+    assert done.path.parent == tmp_path and done.path.name.startswith(f"{spec.id}-")
+    assert verify(done.path) > 10
+    assert len((done.path.with_suffix(".csv")).read_text().splitlines()) == 11
+    # A new run of the same id: a new file.
+    feed(a, spec.id, "spec", spec)
+    assert a.open[spec.id].recording.path != done.path
+
+
+def test_archive_waits_for_the_collision_verdict_then_gives_up(tmp_path):
+    clock = Clock()
+    a = Archive(tmp_path, clock=clock)
+    feed(a, "m", "clearance", b'{"mission_id": "m", "t": 0.0}')
+    feed(a, "m", "summary", summary("m"))
+    feed(a, "m", "events", event("m", "completed"))
+    clock.now = 5.0
+    a.tick()
+    assert "m" in a.open
+    feed(a, "m", "verdict", b'{"verdict": "safe"}')
+    clock.now = 6.1
+    a.tick()
+    assert "m" not in a.open and a.finished[-1].outcome.collision == "safe"
+    # No verdict ever (no collision service): finished `verdict_wait` after the end.
+    feed(a, "n", "clearance", b'{"mission_id": "n", "t": 0.0}')
+    feed(a, "n", "summary", summary("n"))
+    feed(a, "n", "events", event("n", "completed"))
+    clock.now = 6.1 + a.verdict_wait - 0.1
+    a.tick()
+    assert "n" in a.open
+    clock.now = 6.1 + a.verdict_wait + 0.1
+    a.tick()
+    assert "n" not in a.open
+    # A summary that carries the collision verdict (the in-process pipeline's) needs no wait.
+    with_verdict = summary("v").model_copy(update={"collision": CollisionSummary(
+        verdict="safe", safety_clearance=0.05, min_distance=0.2, min_time=1.0, min_pair=("a", "b"))})
+    feed(a, "v", "clearance", b'{"mission_id": "v", "t": 0.0}')
+    feed(a, "v", "summary", with_verdict)
+    feed(a, "v", "events", event("v", "completed"))
+    clock.now += a.linger + 0.1
+    a.tick()
+    assert "v" not in a.open
+
+
+def test_archive_finishes_an_idle_mission_and_all_on_close(tmp_path):
+    clock = Clock()
+    a = Archive(tmp_path, clock=clock, idle=10.0)
+    feed(a, "lonely", "state", state_json("lonely", 0, 0.0))
+    feed(a, "other", "state", state_json("other", 0, 0.0))
+    clock.now = 9.0
+    feed(a, "other", "state", state_json("other", 1, 0.02))
+    clock.now = 10.5
+    a.tick()
+    assert list(a.open) == ["other"]
+    a.close_all()
+    assert not a.open and all(verify(r.path) for r in a.finished)
+    assert a.finished[0].outcome.metadata()["verdict"] == "unfinished"
+
+
+def test_archive_reports_an_unwritable_directory_once_per_mission(tmp_path, paper_spec):
+    (tmp_path / "file").write_text("x")
+    a = Archive(tmp_path / "file" / "recordings", recorder="recorder/me")
+    spec = short_paper(paper_spec).model_copy(update={"id": "m"})
+    # The planner's event may arrive before the spec itself (another publisher): one report.
+    [problem] = feed(a, "m", "events", event("m", "accepted"))
+    assert problem.mission_id == "m" and "cannot create" in problem.detail
+    assert "Not a directory" in problem.detail and str(tmp_path / "file" / "recordings") in problem.detail
+    assert feed(a, "m", "spec", spec) == []
+    own = MissionEvent(mission_id="m", kind="failed", service="recorder/me", wall_time=1.0,
+                       reason="io", detail=problem.detail)
+    assert feed(a, "m", "events", own) == []  # its own failure ends nothing
+    for i in range(5):
+        assert feed(a, "m", "state", state_json("m", i, i / 50)) == []  # counted, not reported again
+    assert feed(a, "m", "spec", spec) == []
+    assert a.lost["m"].count == 9
+    # The mission ends; the same id submitted again is tried (and reported) again.
+    assert feed(a, "m", "events", event("m", "completed")) == []
+    assert len(feed(a, "m", "spec", spec)) == 1
+
+
+def test_a_late_spec_joins_its_run_and_a_new_run_gets_a_new_file(tmp_path, paper_spec):
+    a = Archive(tmp_path)
+    spec = short_paper(paper_spec).model_copy(update={"id": "m"})
+    other = MissionEvent(mission_id="m", kind="failed", service="recorder/other", wall_time=1.0,
+                         reason="io", detail="disk full there")
+    feed(a, "m", "events", other)  # another recorder's failure, before the spec arrives
+    feed(a, "m", "spec", spec)
+    first = a.open["m"].recording
+    feed(a, "m", "state", state_json("m", 0, 0.0))
+    feed(a, "m", "events", event("m", "completed"))
+    feed(a, "m", "spec", spec)  # after this run had its spec and ended: a new run
+    assert a.open["m"].recording is not first
+    assert [m.topic.rsplit("/", 1)[1] for m in bus_messages(first.path)] == [
+        "events", "spec", "state", "events"]
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """A 256 KiB file system (tmpfs): a disk that fills up. Needs the right to mount."""
+    where = tmp_path / "small"
+    where.mkdir()
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=256k", "tmpfs", str(where)],
+                       capture_output=True, text=True)
+    if r.returncode != 0:
+        pytest.skip(f"cannot mount a small tmpfs here: {r.stderr.strip()}")
+    try:
+        yield where
+    finally:
+        subprocess.run(["umount", "-l", str(where)], check=False)
+
+
+def test_archive_reports_a_disk_full_mid_mission_and_goes_on(tmp_path, small_disk):
+    class Split(Archive):  # one mission on the small disk, the other on the big one
+        def path_for(self, mission_id: str) -> Path:
+            return (small_disk if mission_id == "doomed" else tmp_path) / f"{mission_id}.mcap"
+
+    a = Split(tmp_path)
+    problems = []
+    for i in range(1500):
+        problems += feed(a, "doomed", "state", state_json("doomed", i, i / 50))
+        problems += feed(a, "fine", "state", state_json("fine", i, i / 50))
+        if i % 100 == 0:
+            problems += a.tick()
+    [p] = problems
+    assert p.mission_id == "doomed" and "No space left on device" in p.detail
+    assert "flyalong recover" in p.detail and a.lost["doomed"].count > 1
+    a.close_all()
+    assert sum(m.topic.endswith("/state") for m in bus_messages(tmp_path / "fine.mcap")) == 1500
+    saved = recover(small_disk / "doomed.mcap", tmp_path / "doomed.mcap")
+    assert 0 < saved.messages
+
+
+# --- listing, replay, the CLI ---------------------------------------------------------------
+
+def test_recordings_lists_finished_and_cut_files(recorded, tmp_path, capsys):
+    spec, path, _ = recorded
+    shutil.copy(path, tmp_path / "a.mcap")
+    (tmp_path / "b.mcap").write_bytes(path.read_bytes()[: path.stat().st_size // 2])
+    (tmp_path / "c.mcap").write_text("not mcap")
+    (tmp_path / "d.mcap").write_bytes(b"")
+    entries = {e.path.name: e for e in listing(tmp_path)}
+    assert entries["d.mcap"].state.startswith("unreadable")
+    assert entries["a.mcap"].verdict == "completed" and entries["a.mcap"].state == "ok"
+    assert entries["a.mcap"].mission_id == spec.id
+    assert entries["a.mcap"].messages == verify(path)
+    assert entries["b.mcap"].state == "truncated" and entries["b.mcap"].mission_id == spec.id
+    assert entries["c.mcap"].state.startswith("unreadable")
+    assert flyalong(["recordings", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "completed" in out and "[truncated]" in out and "a.mcap" in out
+    assert len(table(list(entries.values()), tmp_path)) == 5
+    assert flyalong(["recordings", str(tmp_path / "nowhere")]) == 2
+    assert "flyalong: error: recordings:" in capsys.readouterr().err
+
+
+def test_cli_recover_in_place_keeps_the_original(recorded, tmp_path, capsys):
+    _, path, _ = recorded
+    raw = path.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(raw[: len(raw) * 2 // 3])
+    assert flyalong(["recover", str(cut)]) == 0
+    out = capsys.readouterr().out
+    n = int(out.split("recovered ")[1].split()[0])
+    assert 0 < n == verify(cut)
+    assert (tmp_path / "cut.mcap.damaged").read_bytes() == raw[: len(raw) * 2 // 3]
+    assert flyalong(["recover", str(cut)]) == 0
+    assert "nothing to recover" in capsys.readouterr().out
+    assert flyalong(["recover", str(tmp_path / "missing.mcap")]) == 2
+    (tmp_path / "x.mcap").write_text("hello")
+    assert flyalong(["recover", str(tmp_path / "x.mcap"), "-o", str(tmp_path / "y.mcap")]) == 2
+    assert "not an MCAP file" in capsys.readouterr().err
+
+
+def test_replay_loads_mission_channels_and_rewrites_the_id(recorded):
+    spec, path, seen = recorded
+    loaded = load(path, "other-prefix")
+    assert [(i.key, i.payload) for i in loaded.items] == [
+        (Keys("other-prefix").mission(spec.id, t), p) for t, p in seen]
+    offsets = [i.offset_ns for i in loaded.items]
+    assert offsets[0] == 0 and offsets == sorted(offsets)
+    renamed = load(path, new_id="again", skip={"spec", "plan"})
+    assert renamed.skipped == {"spec": 1, "plan": 1}
+    assert {i.key.split("/")[2] for i in renamed.items} == {"again"}
+    first_state = next(i for i in renamed.items if i.key.endswith("/state"))
+    original = RobotState.model_validate_json(next(p for t, p in seen if t == "state"))
+    assert first_state.payload == encode(original.model_copy(update={"mission_id": "again"}))
+    assert MissionSpec.model_validate_json(rewrite_id("spec", encode(spec), "again")).id == "again"
+    with pytest.raises(ValueError, match="not a mission id"):
+        load(path, new_id="Bad Id")
+    assert set(MODELS) == set(TOPICS)
+
+
+def test_replay_paces_on_log_time():
+    from services.recorder.replay import Item
+
+    items = [Item(int(k * 0.1e9), "k", bytes([k])) for k in range(6)]
+    sent: list[tuple[float, bytes]] = []
+    started = time.monotonic()
+    assert run(items, lambda _k, p: sent.append((time.monotonic() - started, p)), speed=2.0) == 6
+    for (at, _), item in zip(sent, items, strict=True):
+        assert at >= item.offset_ns / 1e9 / 2.0 - 1e-3
+    assert sent[-1][0] < 0.25 + 0.2
+    sent.clear()
+    assert run(items, lambda _k, p: sent.append((0.0, p)), speed=math.inf) == 6
+    stop = threading.Event()
+    stop.set()
+    assert run(items, lambda _k, p: None, stop=stop) == 0
+
+
+def test_simulate_writes_the_recording(tmp_path, paper_spec):
+    from services.simulate import simulate_to
+
+    spec = short_paper(paper_spec)
+    simulate_to(spec, tmp_path, plots=False)
+    assert verify(tmp_path / f"{spec.id}.mcap") > 0
+    assert os.path.getsize(tmp_path / "states.csv") > 0

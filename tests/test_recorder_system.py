@@ -1,0 +1,457 @@
+"""The recorder with real processes and real Zenoh sessions on loopback: `flyalong up` (which
+runs a recorder), recorders of our own to kill, fill up and stop, an independent subscriber
+as the witness of what the bus carried, `flyalong recover` and `flyalong replay`."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import re
+import signal
+import subprocess
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import pytest
+import yaml
+
+from services.bus import Bus, BusConfig, Keys, Liveliness
+from services.client import wait_for_services
+from services.messages import MissionSpec, MissionSummary, RobotState
+from services.recorder import csv_row, open_recording
+from services.recorder.reading import read_all, verify
+from services.recorder.schemas import MODELS
+from services.simulate import run_mission
+
+from .conftest import short_paper
+from .system import ROOT, System, free_port
+
+
+@pytest.fixture(scope="module")
+def system(tmp_path_factory):
+    s = System()
+    s.env["FLYALONG_RECORDINGS"] = str(tmp_path_factory.mktemp("recordings"))
+    s.start()
+    yield s
+    s.stop()
+
+
+def recordings(system: System) -> Path:
+    return Path(system.env["FLYALONG_RECORDINGS"])
+
+
+def mission(tmp_path: Path, spec: MissionSpec, mission_id: str, **update) -> tuple[MissionSpec, Path]:
+    spec = MissionSpec.model_validate({**spec.model_dump(exclude_none=True), "id": mission_id, **update})
+    p = tmp_path / f"{mission_id}.yaml"
+    p.write_text(yaml.safe_dump(spec.model_dump(mode="json", exclude_none=True)))
+    return spec, p
+
+
+def files_of(directory: Path, mission_id: str, suffix: str = ".mcap") -> list[Path]:
+    """The recorder's files of a mission: <id>-<date>-<time>[-<n>]<suffix>."""
+    name = re.compile(rf"{re.escape(mission_id)}-\d{{8}}-\d{{6}}(-\d+)?{re.escape(suffix)}")
+    return sorted(p for p in directory.iterdir() if name.fullmatch(p.name))
+
+
+def finished(directory: Path, mission_id: str, timeout: float = 20.0) -> Path:
+    """The mission's recording, once it is finished (its footer written)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        for p in files_of(directory, mission_id):
+            try:
+                verify(p)
+                return p
+            except Exception:  # noqa: BLE001 - still being written
+                pass
+        time.sleep(0.2)
+    raise AssertionError(f"no finished recording of {mission_id} in {directory}: "
+                         f"{sorted(x.name for x in directory.iterdir())}")
+
+
+def witness(bus: Bus, mission_id: str):
+    """An independent subscriber to every key of a mission, linked to the services that
+    publish them before anything is submitted (so it misses nothing the recorder gets)."""
+    inbox = bus.subscribe(bus.keys.one_mission(mission_id))
+    wait_for_services(bus, ("planner", "kinematics", "monitor", "recorder"), timeout=20)
+    time.sleep(0.3)
+    return inbox
+
+
+def drain(inbox, quiet: float = 1.0) -> list[tuple[float, str, bytes]]:
+    out = []
+    while (item := inbox.get(timeout=quiet)) is not None:
+        out.append((time.time(), item.key, item.payload))
+    return out
+
+
+def by_key(pairs) -> dict[str, list[bytes]]:
+    """Payloads per key, in order. Zenoh orders the messages of one publisher; on the events
+    key several services publish, so there the order is per service (two subscribers may see
+    the planner's `planned` and the kinematics' `running` the other way round)."""
+    out: dict[str, list[bytes]] = defaultdict(list)
+    for key, payload in pairs:
+        if key.endswith("/events"):
+            key = f"{key}#{json.loads(payload)['service']}"
+        out[key].append(payload)
+    return dict(out)
+
+
+def bus_messages(path: Path):
+    return [m for m in read_all(path)[0] if not m.topic.startswith("/")]
+
+
+class Recorder:
+    """A recorder process of our own (`flyalong service recorder`), up once its token is."""
+
+    def __init__(self, system: System, directory: Path, log: Path) -> None:
+        self.log = log
+        env = {**system.env, "FLYALONG_RECORDINGS": str(directory)}
+        self.out = open(log, "w")
+        self.proc = subprocess.Popen(system.cli("service", "recorder"), env=env, cwd=ROOT,
+                                     stdout=self.out, stderr=subprocess.STDOUT)
+        with system.bus() as bus:
+            tokens = bus.watch_services(service="recorder")
+            deadline = time.monotonic() + 30
+            while time.monotonic() < deadline:
+                item = tokens.get(timeout=0.2)
+                if isinstance(item, Liveliness) and item.alive \
+                        and item.instance.endswith(f"-{self.proc.pid}"):
+                    break
+                assert self.proc.poll() is None, self.text()
+            else:
+                raise AssertionError("the recorder did not come up:\n" + self.text())
+        time.sleep(0.3)  # its subscription reaches the publishers
+
+    def text(self) -> str:
+        if not self.out.closed:
+            self.out.flush()
+        return self.log.read_text()
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                self.proc.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        self.out.close()
+
+
+def strip_stamps(doc):
+    """A Foxglove message without its stamps (they are log times, which differ run to run)."""
+    if isinstance(doc, dict):
+        return {k: strip_stamps(v) for k, v in doc.items() if k != "timestamp"}
+    if isinstance(doc, list):
+        return [strip_stamps(v) for v in doc]
+    return doc
+
+
+def test_up_runs_a_recorder(system):
+    with system.bus() as bus:
+        assert len(wait_for_services(bus, ("recorder",), timeout=10)["recorder"]) == 1
+
+
+def test_live_recording_holds_what_the_bus_carried_and_equals_simulate(system, tmp_path, paper_spec):
+    spec, f = mission(tmp_path, short_paper(paper_spec), "rec-live", realtime_factor=float("inf"))
+    with system.bus() as bus:
+        inbox = witness(bus, spec.id)
+        r = system.run("submit", str(f))
+        assert r.returncode == 0, r.stdout + r.stderr
+        path = finished(recordings(system), spec.id)
+        seen = drain(inbox)
+    got = bus_messages(path)
+    # Every message the independent subscriber saw is in the file, in order on its key.
+    recorded = by_key((m.topic, m.data) for m in got)
+    assert recorded == by_key((k, p) for _, k, p in seen)
+    assert verify(path) == len(read_all(path)[0])  # CRCs on
+    _, info = read_all(path)
+    for ch in info.channels.values():
+        parsed = Keys().parse_mission(ch.topic)
+        if parsed is not None:
+            assert info.schemas[ch.schema_id].name == MODELS[parsed[1]].__name__
+    # The CSV: one row per state, the same numbers.
+    states = recorded[Keys().mission(spec.id, "state")]
+    with open(path.with_suffix(".csv"), newline="") as fh:
+        rows = list(csv.reader(fh))
+    assert len(rows) == len(states) + 1
+    assert rows[1:] == [csv_row(RobotState.model_validate_json(p)) for p in states]
+
+    # `flyalong simulate`'s recording of the same mission: the same file but for wall clocks.
+    sim_path = tmp_path / "sim.mcap"
+    rec = open_recording(sim_path)
+    try:
+        run_mission(spec, observers=[rec])
+    finally:
+        rec.close()
+    live_all, live_info = read_all(path)
+    sim_all, sim_info = read_all(sim_path)
+    layout = {(c.topic, s.name, s.data) for c in live_info.channels.values()
+              for s in [live_info.schemas[c.schema_id]]}
+    assert layout == {(c.topic, s.name, s.data) for c in sim_info.channels.values()
+                      for s in [sim_info.schemas[c.schema_id]]}
+    live, sim = by_key((m.topic, m.data) for m in live_all), by_key((m.topic, m.data) for m in sim_all)
+    for topic in ("spec", "plan", "state"):
+        key = Keys().mission(spec.id, topic)
+        assert live[key] == sim[key], topic
+    clearance = Keys().mission(spec.id, "clearance")
+    if clearance in live:  # when a collision service runs in `flyalong up`
+        assert live[clearance] == sim[clearance]
+    wall = {"wall_time", "steps_per_second", "collision"}
+    [live_summary] = [MissionSummary.model_validate_json(p) for p in live[Keys().mission(spec.id, "summary")]]
+    [sim_summary] = [MissionSummary.model_validate_json(p) for p in sim[Keys().mission(spec.id, "summary")]]
+    assert live_summary.model_dump(exclude=wall) == sim_summary.model_dump(exclude=wall)
+    events = Keys().mission(spec.id, "events")
+    kinds = [json.loads(m.data)["kind"] for m in live_all if m.topic == events]
+    sim_kinds = iter(json.loads(m.data)["kind"] for m in sim_all if m.topic == events)
+    assert all(k in kinds for k in sim_kinds)  # the same events, in the same order (and maybe more)
+    for topic in ("/tf", "/robot_description", "/target_description", "/scene/planned_path",
+                  "/scene/probe_trace"):
+        assert [strip_stamps(json.loads(p)) for p in live[topic]] == \
+            [strip_stamps(json.loads(p)) for p in sim[topic]], topic
+
+
+def test_csv_deleted_mid_mission_comes_back_and_goes_on(system, tmp_path, paper_spec):
+    spec, f = mission(tmp_path, short_paper(paper_spec), "rec-csv", realtime_factor=4.0)
+    sub = subprocess.Popen(system.cli("submit", str(f)), env=system.env, cwd=ROOT,
+                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        deadline = time.monotonic() + 20
+        csvs: list[Path] = []
+        while time.monotonic() < deadline:
+            csvs = files_of(recordings(system), spec.id, ".csv")
+            if csvs and len(csvs[0].read_text().splitlines()) > 20:
+                break
+            time.sleep(0.1)
+        assert csvs, "no text log appeared"
+        csvs[0].unlink()
+        sub.wait(timeout=30)  # its outcome is not the point here: the recording is
+    finally:
+        if sub.poll() is None:
+            sub.kill()
+    path = finished(recordings(system), spec.id)
+    with open(path.with_suffix(".csv"), newline="") as fh:
+        rows = list(csv.reader(fh))
+    assert rows[0][0] == "t" and rows[0][-1] == "seq"
+    seqs = [int(r[-1]) for r in rows[1:]]
+    states = [RobotState.model_validate_json(m.data).seq for m in bus_messages(path)
+              if m.topic.endswith("/state")]
+    first = states.index(seqs[0])  # the rows before went with the deleted file
+    assert first > 0 and seqs == states[first:]
+
+
+def test_kill_9_loses_at_most_the_last_second(system, tmp_path, paper_spec):
+    spec, f = mission(tmp_path, short_paper(paper_spec), "rec-crash", realtime_factor=1.0)
+    rec = Recorder(system, tmp_path / "crash", tmp_path / "recorder.log")
+    sub = None
+    try:
+        with system.bus() as bus:
+            inbox = witness(bus, spec.id)
+            sub = subprocess.Popen(system.cli("submit", str(f)), env=system.env, cwd=ROOT,
+                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            seen: list[tuple[float, str, bytes]] = []
+            first_state = None
+            deadline = time.monotonic() + 30
+            while time.monotonic() < deadline:
+                item = inbox.get(timeout=0.1)
+                if item is not None:
+                    seen.append((time.time(), item.key, item.payload))
+                    if first_state is None and item.key.endswith("/state"):
+                        first_state = time.monotonic()
+                if first_state is not None and time.monotonic() - first_state > 3.5:
+                    break
+            killed_at = time.time()
+            os.kill(rec.proc.pid, signal.SIGKILL)
+            assert rec.proc.wait(timeout=10) == -signal.SIGKILL
+    finally:
+        rec.stop()
+        if sub is not None:
+            sub.kill()
+            sub.wait()
+    [path] = files_of(tmp_path / "crash", spec.id)
+    with pytest.raises(Exception):  # noqa: B017 - cut off: no footer, whatever the error
+        verify(path)
+    r = system.run("recover", str(path))
+    assert r.returncode == 0, r.stderr
+    saved = int(r.stdout.split("recovered ")[1].split()[0])
+    got = bus_messages(path)
+    assert verify(path) and saved >= len(got) > 0
+    have = by_key((m.topic, m.data) for m in got)
+    sent = by_key((k, p) for _, k, p in seen)
+    for key, payloads in have.items():  # in order, nothing invented
+        assert payloads == sent[key][: len(payloads)], key
+    old = [(k, p) for t, k, p in seen if t < killed_at - 1.0]
+    kept = {(m.topic, m.data) for m in got}
+    missing = [k for k, p in old if (k, p) not in kept]
+    assert len(old) > 100 and not missing, f"{len(missing)} of {len(old)} lost: {missing[:3]}"
+    assert any(k.endswith("/state") for k, _ in old)
+    newest = max(t for t, k, p in seen if (k, p) in kept)
+    lost = sum((k, p) not in kept for t, k, p in seen if t < killed_at)
+    print(f"kill -9: kept {len(kept)} messages, the newest received {killed_at - newest:.3f} s "
+          f"before the kill; lost {lost} of those received before it")
+
+
+def test_sigterm_finishes_the_file_with_everything_received(system, tmp_path, paper_spec):
+    spec, f = mission(tmp_path, short_paper(paper_spec), "rec-term", realtime_factor=2.0)
+    rec = Recorder(system, tmp_path / "term", tmp_path / "recorder.log")
+    sub = None
+    try:
+        with system.bus() as bus:
+            inbox = witness(bus, spec.id)
+            sub = subprocess.Popen(system.cli("submit", str(f)), env=system.env, cwd=ROOT,
+                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            seen = []
+            deadline = time.monotonic() + 3.0
+            while time.monotonic() < deadline or len(seen) < 50:
+                item = inbox.get(timeout=0.1)
+                if item is not None:
+                    seen.append((time.time(), item.key, item.payload))
+            stopped_at = time.time()
+            rec.proc.send_signal(signal.SIGTERM)
+            assert rec.proc.wait(timeout=20) == 0, rec.text()
+    finally:
+        rec.stop()
+        if sub is not None:
+            sub.kill()
+            sub.wait()
+    [path] = files_of(tmp_path / "term", spec.id)
+    assert verify(path) > 0  # finished: footer, summary, CRCs
+    kept = {(m.topic, m.data) for m in bus_messages(path)}
+    before = [(k, p) for t, k, p in seen if t < stopped_at - 0.1]
+    assert before and all(x in kept for x in before)
+    _, info = read_all(path)
+    assert info.meta("flyalong.result")["verdict"] == "unfinished"
+
+
+def test_unwritable_directory_is_a_failed_event_and_the_recorder_goes_on(system, tmp_path, paper_spec):
+    (tmp_path / "file").write_text("not a directory")
+    rec = Recorder(system, tmp_path / "file" / "recordings", tmp_path / "recorder.log")
+    try:
+        for mission_id in ("rec-nowhere", "rec-nowhere-2"):
+            spec, f = mission(tmp_path, short_paper(paper_spec), mission_id)
+            with system.bus() as bus:
+                events = bus.subscribe(bus.keys.mission(spec.id, "events"))
+                time.sleep(0.2)
+                system.run("submit", str(f), "--rtf", "inf")
+                failed = [json.loads(p) for _, _, p in drain(events, 1.5)]
+            io = [e for e in failed if e["kind"] == "failed" and e["reason"] == "io"]
+            assert len(io) == 1, failed
+            assert io[0]["service"].startswith("recorder/")
+            assert "cannot create" in io[0]["detail"] and "Not a directory" in io[0]["detail"]
+            assert str(tmp_path / "file" / "recordings") in io[0]["detail"]
+            assert rec.proc.poll() is None, rec.text()
+    finally:
+        rec.stop()
+    assert "Not a directory" in rec.text()
+    for mission_id in ("rec-nowhere", "rec-nowhere-2"):  # the other recorder's failure events
+        path = finished(recordings(system), mission_id)  # do not split up's recording
+        assert files_of(recordings(system), mission_id) == [path]
+        assert sum(m.topic.endswith("/spec") for m in bus_messages(path)) == 1
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    where = tmp_path / "small"
+    where.mkdir()
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=256k", "tmpfs", str(where)],
+                       capture_output=True, text=True)
+    if r.returncode != 0:
+        pytest.skip(f"cannot mount a small tmpfs here: {r.stderr.strip()}")
+    try:
+        yield where
+    finally:
+        subprocess.run(["umount", "-l", str(where)], check=False)
+
+
+def test_disk_full_is_a_failed_event_and_what_was_written_is_recoverable(system, tmp_path, paper_spec,
+                                                                         small_disk):
+    rec = Recorder(system, small_disk, tmp_path / "recorder.log")
+    try:
+        spec, f = mission(tmp_path, short_paper(paper_spec), "rec-full")
+        with system.bus() as bus:
+            events = bus.subscribe(bus.keys.mission(spec.id, "events"))
+            time.sleep(0.2)
+            system.run("submit", str(f), "--rtf", "inf")
+            got = [json.loads(p) for _, _, p in drain(events, 1.5)]
+        io = [e for e in got if e["reason"] == "io"]
+        assert len(io) == 1 and io[0]["service"].startswith("recorder/"), got
+        assert "No space left on device" in io[0]["detail"] and "flyalong recover" in io[0]["detail"]
+        assert rec.proc.poll() is None, rec.text()
+    finally:
+        rec.stop()
+    [path] = files_of(small_disk, spec.id)
+    r = system.run("recover", str(path), "-o", str(tmp_path / "saved.mcap"))
+    assert r.returncode == 0, r.stderr
+    assert verify(tmp_path / "saved.mcap") > 0
+
+
+@pytest.fixture(scope="module")
+def short_recording(tmp_path_factory, paper_spec) -> Path:
+    spec = short_paper(paper_spec)
+    path = tmp_path_factory.mktemp("replay") / "short.mcap"
+    rec = open_recording(path)
+    try:
+        run_mission(spec, observers=[rec])
+    finally:
+        rec.close()
+    return path
+
+
+def test_replay_yields_the_same_payloads_to_an_independent_subscriber(tmp_path, short_recording):
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    env = {**os.environ, "FLYALONG_ZENOH_CONNECT": endpoint, "PYTHONPATH": str(ROOT)}
+    recorded = bus_messages(short_recording)
+    with Bus(BusConfig(connect=(endpoint,)).seed()) as bus:
+        inbox = bus.subscribe(bus.keys.all_missions("**"))
+        r = subprocess.run(System().cli("replay", str(short_recording), "--speed", "inf"), env=env,
+                           cwd=ROOT, capture_output=True, text=True, timeout=60)
+        assert r.returncode == 0, r.stderr
+        got = drain(inbox)
+        assert by_key((k, p) for _, k, p in got) == by_key((m.topic, m.data) for m in recorded)
+        assert len(got) == len(recorded)
+        # At a pace: its log timeline / speed; as another mission id. Timed as they arrive.
+        span = (recorded[-1].log_time - recorded[0].log_time) / 1e9
+        proc = subprocess.Popen(System().cli("replay", str(short_recording), "--speed", "10", "--id",
+                                             "again"), env=env, cwd=ROOT, stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True)
+        got = []
+        while proc.poll() is None:
+            item = inbox.get(timeout=0.05)
+            if item is not None:
+                got.append((time.time(), item.key, item.payload))
+        got += drain(inbox)
+        assert proc.returncode == 0, proc.stderr.read() if proc.stderr else ""
+    assert {k.split("/")[2] for _, k, _ in got} == {"again"}
+    assert all(json.loads(p).get("mission_id", "again") == "again" for _, _, p in got)
+    took = got[-1][0] - got[0][0]
+    assert span / 10 - 0.05 <= took <= span / 10 + 2.0, (took, span)
+    states = [RobotState.model_validate_json(p) for _, k, p in got if k.endswith("/state")]
+    assert [s.model_copy(update={"mission_id": "paper-short"}) for s in states] == [
+        RobotState.model_validate_json(m.data) for m in recorded if m.topic.endswith("/state")]
+
+
+def test_replay_on_a_live_system_does_not_fly_the_mission_again(system, short_recording):
+    n_states = sum(m.topic.endswith("/state") for m in bus_messages(short_recording))
+    with system.bus() as bus:
+        inbox = bus.subscribe(bus.keys.one_mission("rec-replayed"))
+        time.sleep(0.3)
+        r = system.run("replay", str(short_recording), "--speed", "inf", "--id", "rec-replayed")
+        assert r.returncode == 0, r.stderr
+        assert "not replaying spec: a planner is running" in r.stderr
+        assert "not replaying plan: a kinematics is running" in r.stderr
+        time.sleep(2.0)  # time for a planner or kinematics to react, if they did
+        got = drain(inbox)
+    topics = [k.rsplit("/", 1)[1] for _, k, _ in got]
+    assert "spec" not in topics and "plan" not in topics
+    assert topics.count("state") == n_states  # the replay's, and nobody flew it again
+    # The live recorder records the replay like any mission.
+    path = finished(recordings(system), "rec-replayed")
+    assert sum(m.topic.endswith("/state") for m in bus_messages(path)) == n_states
+
+
+def test_recordings_lists_what_the_recorder_wrote(system):
+    r = system.run("recordings", str(recordings(system)))
+    assert r.returncode == 0, r.stderr
+    assert "rec-live" in r.stdout and "completed" in r.stdout
