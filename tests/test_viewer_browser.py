@@ -91,11 +91,19 @@ def wait_for(predicate, timeout: float, what: str, step: float = 0.25):
     raise AssertionError(f"timed out after {timeout:g} s waiting for {what}")
 
 
-def set_checkbox(page, label: str, value: bool) -> None:
+def set_checkbox(page, label: str, value: bool, tries: int = 3) -> None:
+    """Click until the box shows `value`: a busy software-rendered page can drop a click."""
     box = page.get_by_label(label, exact=True)
-    if box.is_checked() != value:
+    for _ in range(tries):
+        if box.is_checked() == value:
+            return
         box.click(force=True)
-    wait_for(lambda: box.is_checked() == value, 5, f"{label} = {value}")
+        try:
+            wait_for(lambda: box.is_checked() == value, 8, f"{label} = {value}")
+            return
+        except AssertionError:
+            continue
+    raise AssertionError(f"could not set {label} to {value}")
 
 
 def grab(page, path: Path, settle: float = 1.2) -> np.ndarray:

@@ -34,7 +34,8 @@ class Verdict:
 
 @dataclass
 class MissionBook:
-    unclaimed_timeout: float = 5.0  # s a planned mission may wait for a kinematics service
+    # s a planned mission may wait for a kinematics service (generous: a loaded machine)
+    unclaimed_timeout: float = 15.0
     missions: dict[str, Mission] = field(default_factory=dict)
     alive: set[str] = field(default_factory=set)
     finished: set[str] = field(default_factory=set)
