@@ -84,18 +84,24 @@ def mission_walls() -> dict:
     started = time.perf_counter()
     local = run_mission(spec)
     in_process = time.perf_counter() - started
-    system = System()
-    system.start()
-    try:
-        with system.bus() as bus:
-            started = time.perf_counter()
-            out = submit(bus, spec, on_state=lambda s: None)
-            distributed = time.perf_counter() - started
-    finally:
-        system.stop()
-    assert out.event.kind == "completed" and local.summary.verdict == "completed"
-    return {"in_process_s": in_process, "distributed_s": distributed,
-            "ratio": distributed / in_process, "states_received": out.states,
+    walls = {}
+    # The same work as in process (plan, kinematics, collision), then the whole system with the
+    # recorder and the viewer competing for the same two cores.
+    for label, only in (("same_services", ("planner", "kinematics", "monitor", "collision")),
+                        ("all_services", ())):
+        system = System(only=only)
+        system.start()
+        try:
+            with system.bus() as bus:
+                started = time.perf_counter()
+                out = submit(bus, spec, on_state=lambda s: None)
+                walls[label] = time.perf_counter() - started
+        finally:
+            system.stop()
+        assert out.event.kind == "completed" and local.summary.verdict == "completed"
+    return {"in_process_s": in_process, "distributed_s": walls["same_services"],
+            "ratio": walls["same_services"] / in_process, "all_services_s": walls["all_services"],
+            "all_ratio": walls["all_services"] / in_process, "states_received": out.states,
             "states_expected": local.summary.states}
 
 
@@ -118,7 +124,10 @@ def main() -> None:
     print("paper mission wall time (real-time factor inf):")
     print(f"  in process   {walls['in_process_s']:.2f} s")
     print(f"  distributed  {walls['distributed_s']:.2f} s   = {walls['ratio']:.2f}x in process "
-          f"(target <= 1.5x), {walls['states_received']}/{walls['states_expected']} states received")
+          f"(target <= 1.5x): planner, kinematics, monitor, collision")
+    print(f"  distributed  {walls['all_services_s']:.2f} s   = {walls['all_ratio']:.2f}x in process: "
+          f"all services (+ recorder, viewer), {walls['states_received']}/{walls['states_expected']} "
+          "states received")
     out = ROOT / "bench" / "results" / "bus.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps({"latency": lat, "mission": walls}, indent=2))

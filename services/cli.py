@@ -157,9 +157,16 @@ def _up(args: argparse.Namespace) -> int:
     import signal
 
     from services.bus import load_config
+    from services.supervisor import SERVICES as ALL
     from services.supervisor import Supervisor
 
-    sup = Supervisor(load_config())
+    only = tuple(x.strip() for x in args.only.split(",") if x.strip()) if args.only else ALL
+    unknown = [x for x in only if x not in SERVICES]
+    if unknown:
+        print(f"flyalong: error: --only: unknown service {unknown[0]!r} (known: {', '.join(SERVICES)})",
+              file=sys.stderr)
+        return 2
+    sup = Supervisor(load_config(), services=only)
     signal.signal(signal.SIGTERM, lambda *_: sup.stop.set())
     try:
         instances = sup.up()
@@ -235,6 +242,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("up", help="start every service on this machine; Ctrl-C stops them")
     s.add_argument("--submit", metavar="MISSION", help="submit this mission once all are up")
+    s.add_argument("--only", metavar="A,B", help="start only these services (default: all)")
     s.set_defaults(func=_up)
 
     s = sub.add_parser("submit", help="publish a mission and follow it to its end")

@@ -43,7 +43,8 @@ def processes_with(marker: str) -> list[int]:
 class System:
     """`flyalong up` on its own seed port and prefix."""
 
-    def __init__(self, prefix: str = "flyalong") -> None:
+    def __init__(self, prefix: str = "flyalong", only: tuple[str, ...] = ()) -> None:
+        self.only = only  # start only these services (default: all)
         self.port = free_port()
         self.endpoint = f"tcp/127.0.0.1:{self.port}"
         self.viewer_port = free_port()  # the viewer's web port, its own like the bus port
@@ -61,7 +62,8 @@ class System:
         return [sys.executable, "-m", "services.cli", *args]
 
     def start(self, timeout: float = 60.0) -> None:
-        self.proc = subprocess.Popen(self.cli("up"), env=self.env, cwd=ROOT, text=True,
+        argv = self.cli("up", *(["--only", ",".join(self.only)] if self.only else []))
+        self.proc = subprocess.Popen(argv, env=self.env, cwd=ROOT, text=True,
                                      stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
         up = threading.Event()
 

@@ -80,3 +80,9 @@ def test_console_script_is_installed():
     exe = Path(sys.executable).parent / "flyalong"
     r = subprocess.run([str(exe), "--help"], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0 and "simulate" in r.stdout
+
+
+def test_up_refuses_an_unknown_service():
+    r = run("up", "--only", "planner,telescope")
+    assert r.returncode == 2
+    assert r.stderr.strip().startswith("flyalong: error: --only: unknown service 'telescope'")
