@@ -27,12 +27,18 @@ import zenoh
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from services.bus import Bus, BusConfig, decode  # noqa: E402
+from services.bus import Bus, BusConfig  # noqa: E402
 from services.client import wait_for_services  # noqa: E402
 from services.collision import checker_for  # noqa: E402
 from services.kinematics import Simulation  # noqa: E402
-from services.messages import Clearance, MissionSpec, RobotState, load_mission  # noqa: E402
-from services.planner import build_plan, initial_base, initial_joints  # noqa: E402
+from services.messages import (  # noqa: E402
+    Clearance,
+    MissionSpec,
+    RobotState,
+    decode,  # noqa: E402
+    load_mission,
+)
+from services.planner import build_plan  # noqa: E402
 from services.robot import load_robot  # noqa: E402
 from tests.system import free_port  # noqa: E402
 
@@ -44,8 +50,7 @@ def kinematics(spec: MissionSpec, seconds: float) -> tuple[dict, list[RobotState
     robot = load_robot(spec.robot, spec.ee_frame)
     plan = build_plan(spec, robot)
     plan = plan.model_copy(update={"duration": seconds})
-    sim = Simulation(robot, plan, spec.control, initial_base(spec), initial_joints(spec, robot),
-                     spec.control.rate_hz)
+    sim = Simulation(plan.model_copy(update={"state_rate_hz": spec.control.rate_hz}), robot)
     started = time.perf_counter()
     states = list(sim.states())
     wall = time.perf_counter() - started

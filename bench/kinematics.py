@@ -17,10 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
-from services.kinematics import FreeFloating, Simulation
-from services.kinematics.spacedyn import SpaceDyn
+from services.floating import FreeFloating
+from services.floating.spacedyn import SpaceDyn
+from services.kinematics import Simulation
 from services.messages import MissionSpec, load_mission
-from services.planner import build_plan, initial_base, initial_joints
+from services.planner import build_plan
 from services.robot import load_robot
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -33,8 +34,7 @@ def run(spec: MissionSpec, state_rate: float, backend: str, seconds: float | Non
     if seconds is not None:
         plan = plan.model_copy(update={"duration": seconds})
     kin = SpaceDyn(robot) if backend == "numpy" else FreeFloating(robot)
-    sim = Simulation(robot, plan, spec.control, initial_base(spec), initial_joints(spec, robot),
-                     state_rate, kinematics=kin)
+    sim = Simulation(plan.model_copy(update={"state_rate_hz": state_rate}), robot, kinematics=kin)
     started = time.perf_counter()
     states = sum(1 for _ in sim.states())
     wall = time.perf_counter() - started

@@ -31,14 +31,14 @@ from pathlib import Path
 
 import zenoh
 
-from services.bus import Bus, BusConfig, encode
-from services.bus.codec import ENCODING
-from services.bus.runner import event
-from services.messages import MissionSpec, load_mission
+from services.bus import Bus, BusConfig
+from services.kinematics import Simulation
+from services.messages import ENCODING, MissionSpec, encode, load_mission, mission_event
+from services.planner import plan_mission
 from services.recorder.archive import Archive
 from services.recorder.reading import read_all, verify
 from services.recorder.recording import FOXGLOVE_RATE_HZ
-from services.simulate.pipeline import clearance_checker, prepare, simulation_for
+from services.simulate.pipeline import clearance_checker
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "models" / "missions" / "paper-circle.yaml"
@@ -51,11 +51,12 @@ def stream(seconds: float) -> tuple[MissionSpec, list[tuple[str, bytes]]]:
     base = load_mission(PAPER)
     spec = MissionSpec.model_validate({**base.model_dump(exclude_none=True), "id": "bench-1khz",
                                        "state_rate_hz": STATE_RATE})
-    robot, plan = prepare(spec)
-    checker = clearance_checker(spec, robot)
-    sim = simulation_for(spec, robot, plan)
-    out: list[tuple[str, bytes]] = [("spec", encode(spec)), ("plan", encode(plan)),
-                                    ("events", encode(event(spec.id, "running", "bench", sim_time=0.0)))]
+    robot, plan = plan_mission(spec)
+    checker, _ = clearance_checker(spec, robot)
+    sim = Simulation(plan, robot)
+    out: list[tuple[str, bytes]] = [
+        ("spec", encode(spec)), ("plan", encode(plan)),
+        ("events", encode(mission_event(spec.id, "running", "bench", sim_time=0.0)))]
     for state in sim.states():
         if state.t > seconds:
             break
@@ -122,7 +123,8 @@ def over_bus(spec: MissionSpec, messages: list[tuple[str, bytes]]) -> dict:
                 for key, payload in keys:
                     publishers[key].put(payload)
                 pub_wall = time.perf_counter() - started
-                bus.put(bus.keys.mission(spec.id, "events"), event(spec.id, "completed", "bench"))
+                bus.put(bus.keys.mission(spec.id, "events"),
+                        mission_event(spec.id, "completed", "bench", verdict="unchecked"))
                 for p in publishers.values():
                     p.undeclare()
                 # The recorder finishes the file itself once it has taken everything in and the

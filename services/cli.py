@@ -13,6 +13,7 @@ from services.bus.config import BusConfigError
 from services.bus.session import BusUnreachable
 from services.messages import MissionFileError, load_mission
 from services.recorder.recording import RecordingError
+from services.registry import SERVICES
 
 
 def _simulate(args: argparse.Namespace) -> int:
@@ -42,45 +43,26 @@ def _simulate(args: argparse.Namespace) -> int:
             bar.close()
     for line in describe(result.summary):
         print(line)
-    plots = ", joints.png, base_drift.png, tracking.png, path.png, clearance.png"
-    print(f"results in {out}/ (states.csv, {spec.id}.mcap, summary.json, plan.json"
-          f"{plots if not args.no_plots else ''})")
-    collided = result.summary.collision is not None and result.summary.collision.verdict == "collision"
-    return 0 if result.summary.verdict == "completed" and not collided else 1
+    print(f"results in {out}/ ({', '.join(result.written)})")
+    code = result.exit_code
+    if code == 2 and result.summary.failure is not None:
+        print(f"flyalong: error: {args.mission}: {result.summary.failure.detail}", file=sys.stderr)
+    return code
 
 
 def _service(args: argparse.Namespace) -> int:
     from services.bus.runner import run_service
+    from services.registry import service_class
 
-    factories = _service_factories()
-    if args.name not in factories:
+    if args.name not in SERVICES:
         print(f"flyalong: error: service: unknown service {args.name!r} "
-              f"(known: {', '.join(factories)})", file=sys.stderr)
+              f"(known: {', '.join(SERVICES)})", file=sys.stderr)
         return 2
-    return run_service(factories[args.name])
+    return run_service(service_class(args.name))
 
 
-# Every service: its module and class (imported only when that service runs).
-SERVICES = {
-    "planner": "services.planner.service:PlannerService",
-    "kinematics": "services.kinematics.service:KinematicsService",
-    "monitor": "services.monitor.service:MonitorService",
-    "collision": "services.collision.service:CollisionService",
-    "recorder": "services.recorder.service:RecorderService",
-    "viewer": "services.viewer.service:ViewerService",
-}
 # Packages that add subcommands of their own: each has a `cli.register(subparsers)`.
 EXTENSIONS: tuple[str, ...] = ("services.recorder", "services.viewer")
-
-
-def _service_factories() -> dict:
-    import importlib
-
-    out = {}
-    for name, where in SERVICES.items():
-        module, cls = where.split(":")
-        out[name] = lambda bus, stop, m=module, c=cls: getattr(importlib.import_module(m), c)(bus, stop)
-    return out
 
 
 def _load_for_submit(args: argparse.Namespace):
@@ -98,26 +80,54 @@ def _load_for_submit(args: argparse.Namespace):
 
 
 def _submit(args: argparse.Namespace) -> int:
+    import signal
+    import threading
+
     from services.bus import Bus
     from services.client import NotRunning, describe_event, submit
+    from services.kinematics import exit_code
 
     spec = _load_for_submit(args)
+    interrupted = threading.Event()
+    if threading.current_thread() is threading.main_thread():
+        # Ctrl-C asks for the mission to be cancelled, then follows it to its end.
+        signal.signal(signal.SIGINT, lambda *_: interrupted.set())
     with Bus() as bus:
         try:
             out = submit(bus, spec, on_event=lambda e: print(describe_event(e), flush=True),
-                         timeout=args.timeout)
+                         timeout=args.timeout, cancel_when=interrupted.is_set)
         except NotRunning as err:
             print(f"flyalong: error: {err}", file=sys.stderr)
             return 3
+    e = out.event
     if out.summary is not None:
         from services.simulate import describe
 
         for line in describe(out.summary):
             print(line)
-    if out.event.kind == "completed":
-        return 0
-    print(f"mission {spec.id} failed ({out.event.reason}): {out.event.detail}", file=sys.stderr)
-    return 1
+    elif e.kind != "completed":
+        print(f"{e.kind.upper()} ({e.reason}): {e.detail}; collision verdict: "
+              f"{(e.verdict or 'unchecked').upper()}")
+    if e.kind == "failed" and e.reason == "invalid":
+        print(f"flyalong: error: {e.detail}", file=sys.stderr)
+        return 2
+    return exit_code(e.kind, e.verdict)
+
+
+def _cancel(args: argparse.Namespace) -> int:
+    from services.bus import Bus
+    from services.client import cancel, describe_event, follow
+
+    with Bus() as bus:
+        events = bus.subscribe(bus.keys.mission(args.mission, "events"))  # before the request
+        cancel(bus, args.mission, detail=args.reason or "")
+        e = follow(events, timeout=args.timeout)
+    if e is None:
+        print(f"flyalong: error: mission {args.mission} did not end within {args.timeout:g} s "
+              "(is it running, and is `flyalong up`?)", file=sys.stderr)
+        return 3
+    print(describe_event(e))
+    return 0 if e.kind == "cancelled" else 1
 
 
 def _watch(args: argparse.Namespace) -> int:
@@ -139,8 +149,8 @@ def _watch(args: argparse.Namespace) -> int:
                 item = inbox.get(timeout=0.2)
                 if item is None:
                     continue
-                if item.key.endswith("/state") and not args.all_states:
-                    # Print at most `--rate` states a second per mission: a person reads this.
+                if item.key.endswith(("/state", "/clearance")) and not args.all_states:
+                    # At most `--rate` a second per mission and stream: a person reads this.
                     now = time.monotonic()
                     if now - last_state.get(item.key, 0.0) < 1.0 / args.rate:
                         continue
@@ -157,10 +167,9 @@ def _up(args: argparse.Namespace) -> int:
     import signal
 
     from services.bus import load_config
-    from services.supervisor import SERVICES as ALL
     from services.supervisor import Supervisor
 
-    only = tuple(x.strip() for x in args.only.split(",") if x.strip()) if args.only else ALL
+    only = tuple(x.strip() for x in args.only.split(",") if x.strip()) if args.only else tuple(SERVICES)
     unknown = [x for x in only if x not in SERVICES]
     if unknown:
         print(f"flyalong: error: --only: unknown service {unknown[0]!r} (known: {', '.join(SERVICES)})",
@@ -252,10 +261,17 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--timeout", type=float, help="give up after this many seconds")
     s.set_defaults(func=_submit)
 
+    s = sub.add_parser("cancel", help="stop a running mission (it ends `cancelled`)")
+    s.add_argument("mission", help="mission id")
+    s.add_argument("--reason", help="why (kept with the mission)")
+    s.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for it to end")
+    s.set_defaults(func=_cancel)
+
     s = sub.add_parser("watch", help="print what flows on the bus")
     s.add_argument("mission", nargs="?", help="only this mission id")
-    s.add_argument("--rate", type=float, default=2.0, help="states printed per second per mission")
-    s.add_argument("--all-states", action="store_true", help="print every state")
+    s.add_argument("--rate", type=float, default=2.0,
+                   help="states (and clearances) printed per second per mission")
+    s.add_argument("--all-states", action="store_true", help="print every state and clearance")
     s.set_defaults(func=_watch)
 
     s = sub.add_parser("router", help="run a Zenoh router (for several hosts)")

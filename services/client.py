@@ -1,4 +1,5 @@
-"""Talking to a running Flyalong from the outside: submit a mission, watch the stream."""
+"""Talking to a running Flyalong from the outside: submit a mission and follow it, cancel one,
+watch the stream."""
 
 from __future__ import annotations
 
@@ -6,10 +7,26 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from services.bus import Bus, DecodeError, Liveliness, Received, decode
-from services.messages import MissionEvent, MissionSpec, MissionSummary, RobotState
+from services.bus import Bus, Inbox, Liveliness, Received
+from services.messages import (
+    CancelRequest,
+    Clearance,
+    CollisionSummary,
+    DecodeError,
+    MissionEvent,
+    MissionSpec,
+    MissionSummary,
+    Plan,
+    RobotState,
+    decode,
+    instance_name,
+)
 
 REQUIRED = ("planner", "kinematics")
+RESEND = 1.0  # s: a spec nobody acknowledged is published again (same id, same bytes)
+# s the summary may lag its terminal event: the kinematics sends it first, on another key (a
+# mission that ended before flying, or by another service, has none)
+SUMMARY_WAIT = 0.5
 
 
 class NotRunning(RuntimeError):
@@ -38,50 +55,60 @@ def wait_for_services(bus: Bus, services: tuple[str, ...] = REQUIRED,
 
 @dataclass
 class Outcome:
-    event: MissionEvent  # the terminal event
-    summary: MissionSummary | None
+    event: MissionEvent  # the terminal event: the mission's status and verdict
+    summary: MissionSummary | None  # None when it ended before flying
     states: int
 
 
 def submit(bus: Bus, spec: MissionSpec, on_event: Callable[[MissionEvent], None] | None = None,
            on_state: Callable[[RobotState], None] | None = None, timeout: float | None = None,
-           wait_services: float = 15.0) -> Outcome:
-    """Publish a mission and follow it to its end (completed or failed)."""
+           wait_services: float = 15.0,
+           cancel_when: Callable[[], bool] = lambda: False) -> Outcome:
+    """Publish a mission and follow it to its end. The spec goes out again every RESEND s
+    until a service acknowledges it (`accepted`, or `failed` for a bad one). When
+    `cancel_when()` turns true (Ctrl-C), a cancel is sent and the mission followed to its end."""
     wait_for_services(bus, timeout=wait_services)
-    events = bus.subscribe(bus.keys.mission(spec.id, "events"))
-    bus.subscribe(bus.keys.mission(spec.id, "summary"), events)
+    keys = bus.keys
+    events = bus.subscribe(keys.mission(spec.id, "events"))
+    bus.subscribe(keys.mission(spec.id, "summary"), events)
     if on_state is not None:
-        bus.subscribe(bus.keys.mission(spec.id, "state"), events)
-    time.sleep(0.05)  # let the subscriptions reach the peers before the spec goes out
-    bus.put(bus.keys.mission(spec.id, "spec"), spec)
+        bus.subscribe(keys.mission(spec.id, "state"), events)
+    spec_key = keys.mission(spec.id, "spec")
+    bus.put(spec_key, spec)
+    sent = time.monotonic()
+    acknowledged = cancelled = False
     deadline = None if timeout is None else time.monotonic() + timeout
     summary: MissionSummary | None = None
     terminal: MissionEvent | None = None
+    terminal_at = 0.0
     states = 0
-    while True:
-        if terminal is not None and summary is not None:
-            break
-        if deadline is not None and time.monotonic() > deadline:
+    while terminal is None or (summary is None and time.monotonic() - terminal_at < SUMMARY_WAIT):
+        now = time.monotonic()
+        if deadline is not None and now > deadline:
             raise TimeoutError(f"mission {spec.id} did not end within {timeout:g} s")
-        # After the terminal event the summary may follow shortly, or never (planning failed).
-        item = events.get(timeout=0.5 if terminal is not None else 0.2)
-        if item is None:
-            if terminal is not None:
-                break
+        if not acknowledged and now - sent >= RESEND:
+            bus.put(spec_key, spec)
+            sent = now
+        if not cancelled and terminal is None and cancel_when():
+            cancel(bus, spec.id, detail="the submitter stopped following it")
+            cancelled = True
+        item = events.get(timeout=0.1)
+        if not isinstance(item, Received):
             continue
-        topic = bus.keys.parse_mission(item.key)
-        if topic is None:
+        parsed = keys.parse_mission(item.key)
+        if parsed is None:
             continue
         try:
-            if topic[1] == "events":
+            if parsed[1] == "events":
                 e = decode(MissionEvent, item.payload)
+                acknowledged = True  # any event: some service has the spec
                 if on_event is not None:
                     on_event(e)
-                if e.kind in ("completed", "failed") and terminal is None:
-                    terminal = e
-            elif topic[1] == "summary":
+                if e.terminal and terminal is None:
+                    terminal, terminal_at = e, time.monotonic()
+            elif parsed[1] == "summary":
                 summary = decode(MissionSummary, item.payload)
-            elif topic[1] == "state":
+            elif parsed[1] == "state":
                 states += 1
                 if on_state is not None:
                     on_state(decode(RobotState, item.payload))
@@ -91,15 +118,39 @@ def submit(bus: Bus, spec: MissionSpec, on_event: Callable[[MissionEvent], None]
     return Outcome(terminal, summary, states)
 
 
+def cancel(bus: Bus, mission_id: str, detail: str = "", by: str | None = None) -> None:
+    """Ask for a mission to stop (the kinematics ends it `cancelled`)."""
+    bus.put(bus.keys.mission(mission_id, "cancel"),
+            CancelRequest(mission_id=mission_id, requested_by=by or f"cli/{instance_name()}",
+                          wall_time=time.time(), detail=detail))
+
+
+def follow(inbox: Inbox, timeout: float) -> MissionEvent | None:
+    """The terminal event arriving in `inbox` (a mission's events), if one comes within
+    `timeout` s."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        item = inbox.get(timeout=0.1)
+        if isinstance(item, Received):
+            try:
+                e = decode(MissionEvent, item.payload)
+            except DecodeError:
+                continue
+            if e.terminal:
+                return e
+    return None
+
+
 def describe_event(e: MissionEvent) -> str:
     t = f" t={e.sim_time:.3f}s" if e.sim_time is not None else ""
     why = f" ({e.reason})" if e.reason else ""
+    verdict = f" verdict={e.verdict}" if e.verdict else ""
     detail = f": {e.detail}" if e.detail else ""
-    return f"{e.mission_id} {e.kind}{why}{t} [{e.service}]{detail}"
+    return f"{e.mission_id} {e.kind}{why}{t}{verdict} [{e.service}]{detail}"
 
 
 def describe_item(bus: Bus, item: Received) -> str | None:
-    """One printable line per message seen by `flyalong watch`."""
+    """One printable line per message seen by `flyalong watch`, whatever its topic."""
     parsed = bus.keys.parse_mission(item.key)
     if parsed is None:
         return None
@@ -109,15 +160,35 @@ def describe_item(bus: Bus, item: Received) -> str | None:
             return describe_event(decode(MissionEvent, item.payload))
         if topic == "state":
             s = decode(RobotState, item.payload)
-            p = s.ee.position
-            b = s.base.position
+            p, b = s.ee.position, s.base.position
             return (f"{mission_id} state t={s.t:8.3f} probe=({p[0]:+.4f},{p[1]:+.4f},{p[2]:+.4f}) "
                     f"err={s.err_pos * 1e3:.3g}mm base=({b[0]:+.4f},{b[1]:+.4f},{b[2]:+.4f}) "
                     f"[{s.segment}]")
+        if topic == "clearance":
+            c = decode(Clearance, item.payload)
+            flag = " IN CONTACT" if c.in_collision else " below margin" if c.below_margin else ""
+            return (f"{mission_id} clearance t={c.t:8.3f} {c.min_distance * 1e3:7.1f} mm "
+                    f"{c.closest.a} / {c.closest.b}{flag}")
         if topic == "summary":
             s = decode(MissionSummary, item.payload)
-            return f"{mission_id} summary {s.verdict} duration={s.duration:.3f}s " \
-                   f"base turned {s.base_rotation_deg:.3f} deg"
+            return (f"{mission_id} summary {s.status} verdict={s.verdict} duration={s.duration:.3f}s "
+                    f"base turned {s.base_rotation_deg:.3f} deg")
+        if topic == "verdict":
+            from services.simulate import describe_verdict
+
+            return f"{mission_id} {describe_verdict(decode(CollisionSummary, item.payload))}"
+        if topic == "plan":
+            plan = decode(Plan, item.payload)
+            return (f"{mission_id} plan {plan.duration:.3f} s, "
+                    f"{', '.join(s.label for s in plan.segments)}; robot {plan.robot}")
+        if topic == "spec":
+            spec = decode(MissionSpec, item.payload)
+            return (f"{mission_id} spec robot {spec.robot}, {len(spec.trajectory)} segments, "
+                    f"real-time factor {spec.realtime_factor:g}")
+        if topic == "cancel":
+            c = decode(CancelRequest, item.payload)
+            return f"{mission_id} cancel requested by {c.requested_by or '?'}" + \
+                (f": {c.detail}" if c.detail else "")
         return f"{mission_id} {topic} ({len(item.payload)} bytes)"
     except DecodeError as err:
         return f"{mission_id} {topic}: {err}"

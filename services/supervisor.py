@@ -17,8 +17,8 @@ from dataclasses import dataclass, field
 
 from services.bus import Bus, BusConfig, Liveliness
 from services.bus.runner import log
+from services.registry import NAMES as SERVICES
 
-SERVICES = ("planner", "kinematics", "monitor", "collision", "recorder", "viewer")
 GRACE = 5.0
 
 

@@ -13,7 +13,7 @@ import threading
 from pathlib import Path
 
 from services.bus import Bus, BusConfig
-from services.supervisor import SERVICES
+from services.registry import NAMES as SERVICES
 
 ROOT = Path(__file__).resolve().parents[1]
 

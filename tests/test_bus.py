@@ -1,4 +1,5 @@
-"""The bus pieces: configuration, key space, codec, and a real session pair on loopback."""
+"""The bus pieces: configuration, and real sessions on loopback (pub/sub, liveliness, queries).
+The key space and the codec are services.messages' (tests/test_wire.py)."""
 
 from __future__ import annotations
 
@@ -7,18 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from services.bus import (
-    Bus,
-    BusConfig,
-    BusConfigError,
-    DecodeError,
-    Keys,
-    Liveliness,
-    decode,
-    encode,
-    load_config,
-)
-from services.messages import MissionEvent
+from services.bus import Bus, BusConfig, BusConfigError, Inbox, Liveliness, load_config
+from services.messages import CollisionSummary, MissionEvent, VerdictQuery, decode, encode
 
 from .system import free_port
 
@@ -58,30 +49,6 @@ def test_unknown_config_file_keys(tmp_path: Path):
         load_config({"FLYALONG_CONFIG": str(f)})
 
 
-def test_key_space():
-    k = Keys("flyalong")
-    assert k.mission("paper-circle", "state") == "flyalong/missions/paper-circle/state"
-    assert k.all_missions("spec") == "flyalong/missions/*/spec"
-    assert k.all_missions("**") == "flyalong/missions/**"
-    assert k.service("kinematics", "host-12") == "flyalong/services/kinematics/host-12"
-    assert k.parse_mission("flyalong/missions/m-1/events") == ("m-1", "events")
-    assert k.parse_mission("flyalong/missions/m-1/nope") is None
-    assert k.parse_mission("other/missions/m-1/events") is None
-    assert Keys("site/a").parse_mission("site/a/missions/x/plan") == ("x", "plan")
-    assert k.parse_service("flyalong/services/planner/h-1") == ("planner", "h-1")
-    with pytest.raises(ValueError, match="unknown topic"):
-        k.mission("m", "telemetry")
-
-
-def test_codec_round_trip_and_errors():
-    e = MissionEvent(mission_id="m", kind="failed", service="s/1", wall_time=1.5, reason="io")
-    assert decode(MissionEvent, encode(e)) == e
-    with pytest.raises(DecodeError, match="not a valid MissionEvent: kind: Input should be"):
-        decode(MissionEvent, encode(e).replace(b'"failed"', b'"exploded"'))
-    with pytest.raises(DecodeError, match="Invalid JSON"):
-        decode(MissionEvent, b"{")
-
-
 def test_two_real_sessions_talk_and_see_each_other():
     port = free_port()
     seed = BusConfig(connect=(f"tcp/127.0.0.1:{port}",)).seed()
@@ -97,3 +64,35 @@ def test_two_real_sessions_talk_and_see_each_other():
         seen = lv.get(timeout=5)
         assert seen == Liveliness("planner", "test-1", True)
         assert ("planner", "test-1") in b.alive()  # the same, asked rather than told
+
+
+def test_a_query_is_answered_later_from_another_thread():
+    """The verdict protocol's shape: the queryable's reader answers when it is ready; a query
+    that no queryable matches returns at once with no reply."""
+    import threading
+
+    port = free_port()
+    seed = BusConfig(connect=(f"tcp/127.0.0.1:{port}",)).seed()
+    with Bus(seed) as a, Bus(BusConfig(connect=(f"tcp/127.0.0.1:{port}",))) as b:
+        queries = Inbox()
+        a.queryable(a.keys.all_missions("verdict"), queries)
+        answer = CollisionSummary(verdict="unchecked", safety_clearance=0.05, detail="test")
+
+        def reply_later() -> None:
+            q = queries.get(timeout=5)
+            assert q is not None
+            asked = decode(VerdictQuery, q.payload.to_bytes())
+            time.sleep(0.2)
+            q.reply(str(q.key_expr), encode(answer.model_copy(update={"states_checked": asked.states})))
+            q.drop()
+
+        t = threading.Thread(target=reply_later)
+        t.start()
+        time.sleep(0.3)  # the queryable's declaration reaches b
+        got = b.ask(b.keys.mission("m", "verdict"), VerdictQuery(mission_id="m", states=7, last_seq=70), 5.0)
+        t.join()
+        assert [decode(CollisionSummary, p) for p in got] == [answer.model_copy(update={"states_checked": 7})]
+        started = time.monotonic()
+        nobody = VerdictQuery(mission_id="m", states=1, last_seq=1)
+        assert b.ask("nobody/missions/m/verdict", nobody, 5.0) == []
+        assert time.monotonic() - started < 2.0

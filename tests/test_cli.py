@@ -42,7 +42,7 @@ def test_simulate_writes_results(tmp_path: Path):
     assert "completed: 24.50 s simulated" in r.stdout
     assert "base turned" in r.stdout and f"results in {out}/" in r.stdout
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["verdict"] == "completed"
+    assert summary["status"] == "completed"
     with open(out / "states.csv", newline="") as f:
         rows = list(csv.reader(f))
     assert len(rows) - 1 == summary["states"] == 24.5 * 20 + 1
@@ -68,12 +68,51 @@ def test_bad_mission_names_the_field(tmp_path: Path):
     assert "Traceback" not in r.stderr
 
 
-def test_impossible_mission_is_recorded_as_failed(tmp_path: Path):
+def _listed(stdout: str, out: Path) -> list[str]:
+    line = next(x for x in stdout.splitlines() if x.startswith(f"results in {out}/ ("))
+    return line.split("(", 1)[1].rstrip(")").split(", ")
+
+
+def test_a_bad_field_found_while_planning_exits_2_and_is_recorded(tmp_path: Path):
+    for bad in ({"robot": "hubble"}, {"initial": {"joints_deg": [0.0, 0.0, 0.0]}}):
+        out = tmp_path / "o"
+        r = run("simulate", str(short_mission(tmp_path, **bad)), "--out", str(out), "--quiet")
+        assert r.returncode == 2, (bad, r.stderr)
+        assert "FAILED (invalid)" in r.stdout and "tracking error" not in r.stdout
+        assert "collision verdict: UNCHECKED" in r.stdout
+        assert r.stderr.startswith("flyalong: error: ") and "Traceback" not in r.stderr
+        summary = json.loads((out / "summary.json").read_text())
+        assert (summary["status"], summary["verdict"], summary["failure"]["reason"]) == \
+            ("failed", "unchecked", "invalid")
+        listed = _listed(r.stdout, out)  # only what was written, and all of it is there
+        assert listed == ["cli-short.mcap", "summary.json"]
+        assert all((out / name).is_file() for name in listed)
+    assert "initial.joints_deg: robot 'chaser' has 6 joints" in r.stdout
+
+
+def test_an_impossible_mission_exits_1_and_is_recorded(tmp_path: Path):
+    data = yaml.safe_load(short_mission(tmp_path).read_text())
+    data["trajectory"][1]["radius"] = 3.0
+    p = tmp_path / "far.yaml"
+    p.write_text(yaml.safe_dump(data))
     out = tmp_path / "o"
-    r = run("simulate", str(short_mission(tmp_path, robot="hubble")), "--out", str(out), "--quiet")
-    assert r.returncode == 1
-    assert "FAILED (invalid)" in r.stdout and "unknown robot 'hubble'" in r.stdout
-    assert json.loads((out / "summary.json").read_text())["failure"]["reason"] == "invalid"
+    r = run("simulate", str(p), "--out", str(out), "--quiet")
+    assert r.returncode == 1, r.stderr
+    assert "FAILED (unreachable)" in r.stdout and "beyond its reach" in r.stdout
+    assert json.loads((out / "summary.json").read_text())["failure"]["reason"] == "unreachable"
+
+
+def test_exit_codes_of_the_collision_presets(tmp_path: Path):
+    """The presets end as their names say, with the exit codes of the README's table."""
+    for preset, code, status_line, verdict in [
+        ("hit-carrier", 1, "FAILED (collision) at t=8.401 s: end_detector touches carrier/bus",
+         "COLLISION"),
+    ]:
+        out = tmp_path / preset
+        r = run("simulate", str(ROOT / "models" / "missions" / f"{preset}.yaml"), "--out", str(out),
+                "--quiet", "--no-plots")
+        assert r.returncode == code, r.stderr
+        assert status_line in r.stdout and f"collision verdict: {verdict}" in r.stdout
 
 
 def test_console_script_is_installed():

@@ -13,7 +13,7 @@ from matplotlib.image import imread
 from services.collision import checker_for
 from services.kinematics import Simulation
 from services.messages import Clearance, MissionSpec, load_mission
-from services.planner import build_plan, initial_base, initial_joints
+from services.planner import build_plan
 from services.robot import load_robot
 from services.simulate import MissionResult, run_mission
 from services.simulate.plots import write_plots
@@ -44,8 +44,7 @@ def fine_search(spec: MissionSpec, level: float, strict: bool) -> tuple[float, t
     or below `level` (below, if strict): (its time, the pair, the control step)."""
     robot = load_robot(spec.robot, spec.ee_frame)
     plan = build_plan(spec, robot)
-    sim = Simulation(robot, plan, spec.control, initial_base(spec), initial_joints(spec, robot),
-                     spec.control.rate_hz)
+    sim = Simulation(plan.model_copy(update={"state_rate_hz": spec.control.rate_hz}), robot)
     world = checker_for(spec, robot).world
     for s in sim.states():  # stops at the first crossing: no need to simulate the rest
         d = world.distances(np.array([*s.base.position, *s.base.quaternion, *s.q]))
@@ -57,15 +56,17 @@ def fine_search(spec: MissionSpec, level: float, strict: bool) -> tuple[float, t
 
 def test_hit_carrier_is_a_collision_of_the_detector_with_the_bus(hit_carrier):
     result, clearances = hit_carrier
-    c = result.summary.collision
-    assert result.summary.verdict == "completed"  # the kinematics flies it: shapes are not its job
-    assert c.verdict == "collision"
+    s, c = result.summary, result.summary.collision
+    assert (s.status, s.verdict, c.verdict) == ("failed", "collision", "collision")
+    assert s.failure.reason == "collision" and s.failure.time == c.first_time
+    assert s.failure.detail == f"end_detector touches carrier/bus at t={c.first_time:.3f} s"
     assert c.first_pair == ("end_detector", "carrier/bus")
     assert c.first_time == pytest.approx(8.40, abs=0.05)
-    assert c.min_distance < -0.1  # the detector ends well inside the bus
-    assert c.states_checked == len(clearances) == result.summary.states
-    # The Clearance stream agrees with the verdict: contact starts at the first state after it.
+    assert c.states_checked == len(clearances) == s.states
+    # The mission stops at the first state in contact: the last one, and nothing after it.
     first = next(x for x in clearances if x.in_collision)
+    assert first is clearances[-1] and s.duration == first.t
+    assert c.min_distance == first.min_distance < 0
     before = clearances[clearances.index(first) - 1]
     assert before.t < c.first_time <= first.t and not before.in_collision
     assert (first.closest.a, first.closest.b) == c.first_pair and first.closest.distance < 0
@@ -139,6 +140,6 @@ def test_clearance_plot_is_written_with_the_others(hit_carrier, tmp_path: Path):
     assert data.startswith(b"\x89PNG\r\n\x1a\n") and len(data) > 10_000
     image = imread(tmp_path / "clearance.png")
     assert image.ndim == 3 and min(image.shape[:2]) > 300
-    # The contact band is drawn: a good part of the plot is its pink (the curve goes deep).
+    # The contact band is drawn (the mission stops at first contact, just inside it).
     pink = np.all(np.abs(image[..., :3] - np.array([0xF4, 0xC7, 0xC3]) / 255) < 0.02, axis=-1)
-    assert pink.mean() > 0.1
+    assert pink.mean() > 0.02

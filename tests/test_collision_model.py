@@ -21,7 +21,7 @@ from services.collision import (
     exclusion_file,
     read_exclusions,
 )
-from services.messages import MissionFileError, MissionSpec, PoseInput, TargetSpec
+from services.messages import MissionFileError, MissionSpec, MissionSummary, PoseInput, TargetSpec
 from services.robot import RobotModelError, load_robot
 from services.simulate import run_mission
 
@@ -163,7 +163,7 @@ def test_a_robot_without_collision_shapes_is_refused(tmp_path, paper_spec):
     spec = MissionSpec.model_validate({**paper_spec.model_dump(exclude_none=True),
                                        "robot": str(bare / "bare.urdf")})
     summary = run_mission(spec).summary
-    assert summary.verdict == "failed" and summary.failure.reason == "invalid"
+    assert summary.status == "failed" and summary.failure.reason == "invalid"
     assert "has no collision shapes" in summary.failure.detail
 
 
@@ -199,7 +199,9 @@ def test_simulate_with_a_bad_target_prints_the_field_and_exits_2(tmp_path, capsy
     code = cli_main(["simulate", str(p), "--out", str(tmp_path / "out"), "--quiet"])
     err = capsys.readouterr().err
     assert code == 2
-    assert err.startswith("flyalong: error: target.model: unknown target 'hubble'"), err
+    assert err.startswith(f"flyalong: error: {p}: target.model: unknown target 'hubble'"), err
+    summary = MissionSummary.model_validate_json((tmp_path / "out" / "summary.json").read_text())
+    assert (summary.status, summary.verdict, summary.failure.reason) == ("failed", "unchecked", "invalid")
 
 
 def test_no_target_means_self_and_carrier_pairs_only(chaser, paper_spec):

@@ -1,6 +1,6 @@
 """The collision service end to end, with real processes and real Zenoh on loopback: `flyalong
-up` plus `flyalong service collision`, a preset submitted through the bus, and an independent
-subscriber that receives the clearances, the collision event and the verdict."""
+up`, a preset submitted through the bus, and an independent subscriber that receives the
+states, the clearances, the outcome and the verdict."""
 
 from __future__ import annotations
 
@@ -10,9 +10,16 @@ import time
 import pytest
 import yaml
 
-from services.bus import decode
 from services.client import wait_for_services
-from services.messages import Clearance, CollisionSummary, MissionEvent, MissionSpec, load_mission
+from services.messages import (
+    Clearance,
+    CollisionSummary,
+    MissionEvent,
+    MissionSpec,
+    RobotState,
+    decode,
+    load_mission,
+)
 from services.simulate import run_mission
 
 from .conftest import ROOT
@@ -47,13 +54,17 @@ def drain(inbox, quiet: float = 1.0) -> list:
 
 
 def test_hit_carrier_through_the_bus(system, tmp_path):
+    """Through the bus the mission ends as in `flyalong simulate`: the kinematics waits for each
+    state's Clearance, stops at the first state in contact, and ends it `failed: collision`
+    with the collision check's first-contact time; not one state after the contact."""
     s = system
     spec = load_mission(HIT)
     mine: list[Clearance] = []
     local = run_mission(spec, observers=[lambda t, m: mine.append(m) if t == "clearance" else None]
-                        ).summary.collision
+                        ).summary
     with s.bus() as bus:
         clearances = bus.subscribe(bus.keys.mission(spec.id, "clearance"))
+        states = bus.subscribe(bus.keys.mission(spec.id, "state"))
         verdicts = bus.subscribe(bus.keys.mission(spec.id, "verdict"))
         events = bus.subscribe(bus.keys.mission(spec.id, "events"))
         time.sleep(0.2)
@@ -62,24 +73,29 @@ def test_hit_carrier_through_the_bus(system, tmp_path):
         r = s.run("submit", str(write(tmp_path, spec)), "--rtf", "inf")
         verdict_item = verdicts.get(timeout=20)
         received = [decode(Clearance, i.payload) for i in drain(clearances)]
+        flown = [decode(RobotState, i.payload) for i in drain(states, 0.2)[1:]]  # not the garbled one
         seen_events = [decode(MissionEvent, i.payload) for i in drain(events, 0.2)]
-    # The submitter is told the mission is not flyable ...
+    # The submitter is told the mission is not flyable, with the same lines as simulate ...
     assert r.returncode == 1, r.stdout + r.stderr
-    assert "failed (collision)" in r.stdout and "end_detector touches carrier/bus" in r.stdout
+    assert "FAILED (collision) at t=8.401 s: end_detector touches carrier/bus at t=8.401 s" in r.stdout
+    assert "collision verdict: COLLISION" in r.stdout
     # ... an independent subscriber got one Clearance per state, in order, the very ones
-    # `flyalong simulate` computes (same floats: the states are the same) ...
-    assert len(received) == local.states_checked == 1401
+    # `flyalong simulate` computes (same floats: the states are the same), and the states
+    # stop at the first one in contact ...
+    assert len(received) == len(flown) == local.collision.states_checked == local.states == 842
     assert received == mine
-    assert sum(c.in_collision for c in received) > 0
-    # ... the first-contact event, once, from the collision service ...
-    collisions = [e for e in seen_events if e.reason == "collision"]
-    assert len(collisions) == 1 and collisions[0].service.startswith("collision/")
-    assert collisions[0].kind == "failed" and collisions[0].sim_time == local.first_time
+    assert [c.in_collision for c in received].index(True) == len(received) - 1
+    assert flown[-1].t == received[-1].t == local.duration
+    # ... the outcome once, from the kinematics: failed, collision, at first contact ...
+    terminal = [e for e in seen_events if e.terminal]
+    assert len(terminal) == 1 and terminal[0].service.startswith("kinematics/")
+    assert (terminal[0].kind, terminal[0].reason, terminal[0].verdict) == ("failed", "collision", "collision")
+    assert terminal[0].sim_time == local.collision.first_time == local.failure.time
     # ... and the verdict: the same numbers as `flyalong simulate` computes.
     assert verdict_item is not None
-    assert decode(CollisionSummary, verdict_item.payload) == local
+    assert decode(CollisionSummary, verdict_item.payload) == local.collision
     log = s.read_output()  # the services' stderr goes to `flyalong up`'s
-    assert "collide/missions/hit-carrier/state: ignored (1 so far): not a valid RobotState" in log
+    assert "collide/missions/hit-carrier/state: ignored (1 so far): not valid JSON" in log
 
 
 def test_a_target_that_does_not_load_fails_the_mission_by_name(system, tmp_path):
@@ -87,7 +103,7 @@ def test_a_target_that_does_not_load_fails_the_mission_by_name(system, tmp_path)
     data = load_mission(HIT).model_dump(exclude_none=True)
     data.update(id="no-target-here", target={"model": "hubble", "pose": {"position": [2, 0, 0]}})
     r = s.run("submit", str(write(tmp_path, MissionSpec.model_validate(data))), "--rtf", "inf")
-    assert r.returncode == 1
+    assert r.returncode == 2  # a bad field of the mission, as `flyalong simulate` says it
     assert "failed (invalid)" in r.stdout and "target.model: unknown target 'hubble'" in r.stdout
 
 

@@ -11,8 +11,8 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from services.kinematics import FreeFloating, magnus4
-from services.kinematics.spacedyn import SpaceDyn, skew
+from services.floating import FreeFloating, magnus4
+from services.floating.spacedyn import SpaceDyn, skew
 from services.robot import load_robot
 
 from . import random_robot

@@ -16,7 +16,7 @@ import pytest
 
 from .conftest import PAPER, ROOT
 
-HOSTS = ("router", "planner", "kinematics", "monitor", "ground")
+HOSTS = ("router", "planner", "kinematics", "monitor", "collision", "ground")
 
 
 def sh(*args: str) -> None:
@@ -82,7 +82,7 @@ def network() -> Iterator[Network]:
     try:
         net.up()
         router = net.spawn("router", "router", "--listen", f"tcp/{net.addr['router']}:7447")
-        for service in ("planner", "kinematics", "monitor"):
+        for service in ("planner", "kinematics", "monitor", "collision"):
             net.spawn(service, "service", service)
         time.sleep(1.0)
         assert router.poll() is None, router.stdout.read() if router.stdout else ""
@@ -101,7 +101,7 @@ def test_hosts_are_separate(network: Network):
 def test_paper_mission_across_hosts_through_the_router(network: Network):
     r = network.run("ground", "submit", str(PAPER), "--rtf", "inf", "--timeout", "90")
     assert r.returncode == 0, r.stdout + r.stderr
-    assert "paper-circle completed" in r.stdout
+    assert "paper-circle completed" in r.stdout and "collision verdict: SAFE" in r.stdout
     services = {line.split("[")[1].split("/")[0] for line in r.stdout.splitlines() if "[" in line}
     assert {"planner", "kinematics"} <= services
     # Every service process is still up.

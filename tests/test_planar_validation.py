@@ -70,7 +70,7 @@ def _check_against_oracle(arm: PlanarArm, waypoints: np.ndarray, step: float,
                           urdf_path: Path) -> dict[str, float]:
     result = _run(urdf_path, waypoints, step)
     s = result.summary
-    assert s.verdict == "completed", s.failure
+    assert s.status == "completed", s.failure
     assert s.rate_limited_steps == 0
     loop = JointLoop(waypoints, step)
     a = result.trace.arrays()

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from services.messages import MissionSpec
+from services.messages import MissionError, MissionSpec
 from services.planner import CompiledPlan, PlanningError, build_plan
 
 
@@ -122,14 +122,14 @@ def test_unreachable_circle(chaser, paper_spec):
 def test_wrong_joint_count(chaser, paper_spec):
     data = paper_spec.model_dump(exclude_none=True)
     data["initial"]["joints_deg"] = [0, 0, 0]
-    with pytest.raises(PlanningError, match=r"initial.joints_deg: robot 'chaser' has 6 joints"):
+    with pytest.raises(MissionError, match=r"initial.joints_deg: robot 'chaser' has 6 joints"):
         build_plan(MissionSpec.model_validate(data), chaser)
 
 
 def test_initial_joints_outside_limits(chaser, paper_spec):
     data = paper_spec.model_dump(exclude_none=True)
     data["initial"]["joints_deg"][2] = 175.0
-    with pytest.raises(PlanningError, match=r"initial.joints_deg\[2\]: 175.00 deg is outside"):
+    with pytest.raises(MissionError, match=r"initial.joints_deg\[2\]: 175.00 deg is outside"):
         build_plan(MissionSpec.model_validate(data), chaser)
 
 

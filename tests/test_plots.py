@@ -9,9 +9,9 @@ import pytest
 import yaml
 from matplotlib.image import imread
 
-from services.kinematics import Simulation
+from services.kinematics import Simulation, unchecked
 from services.messages import MissionSummary, Plan, parse_mission
-from services.planner import build_plan, initial_base, initial_joints
+from services.planner import build_plan
 from services.robot import load_robot
 from services.simulate.plots import write_plots
 from services.simulate.trace import Trace
@@ -38,12 +38,11 @@ def short_mission(radius: float) -> Mission:
     spec = parse_mission(data, "short paper mission")
     robot = load_robot(spec.robot, spec.ee_frame)
     plan = build_plan(spec, robot)
-    sim = Simulation(robot, plan, spec.control, initial_base(spec), initial_joints(spec, robot),
-                     spec.state_rate_hz)
+    sim = Simulation(plan, robot)
     trace = Trace(robot.joint_names)
     for s in sim.states():
         trace.add(s)
-    return trace, plan, sim.summary()
+    return trace, plan, sim.summary(unchecked(spec.safety_clearance, "not checked here"))
 
 
 @pytest.fixture(scope="module")
@@ -51,7 +50,7 @@ def missions() -> list[Mission]:
     """Two missions that differ only in the circle's radius."""
     out = [short_mission(radius) for radius in (0.35, 0.2)]
     for _, _, summary in out:
-        assert summary.verdict == "completed", summary.failure
+        assert summary.status == "completed", summary.failure
     return out
 
 

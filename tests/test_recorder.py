@@ -24,17 +24,18 @@ from mcap.reader import make_reader
 from mcap.stream_reader import CRCValidationError
 from zstandard import ZstdError
 
-from services.bus import Keys, encode
-from services.bus.keys import TOPICS
 from services.cli import main as flyalong
 from services.messages import (
-    CollisionSummary,
+    TOPICS,
+    Keys,
     MissionEvent,
     MissionSpec,
     MissionSummary,
     Plan,
     RobotState,
+    encode,
     json_schema,
+    mission_event,
 )
 from services.recorder import (
     Recording,
@@ -79,7 +80,7 @@ def recorded(tmp_path_factory, paper_spec):
         result = run_mission(spec, observers=[recording, seen])
     finally:
         recording.close()
-    assert result.summary.verdict == "completed"
+    assert result.summary.status == "completed"
     return spec, path, seen.messages
 
 
@@ -153,7 +154,8 @@ def test_robot_description_travels_with_the_file(recorded):
     meshes = [u for u in text.split('"') if u.startswith("file://")]
     assert meshes and all(Path(u[len("file://"):]).is_file() for u in meshes)
     assert info.meta("flyalong.mission")["mission_id"] == spec.id
-    assert info.meta("flyalong.result")["verdict"] == "completed"
+    assert info.meta("flyalong.result")["status"] == "completed"
+    assert info.meta("flyalong.result")["verdict"] == "safe"
 
 
 def test_transforms_give_every_links_pose(recorded, chaser):
@@ -265,14 +267,23 @@ def test_log_clock():
     assert c("summary", None, 10) == 3_100_000_000  # never back
 
 
-def test_outcome_prefers_the_summary():
+def test_outcome_is_the_first_terminal_event():
+    """The outcome is decided once (by whoever ended the mission); what comes after it, a
+    warning, another service's terminal event, changes nothing."""
     o = Outcome()
-    o.see("events", {"kind": "failed", "reason": "io", "detail": "recorder: disk full"})
-    assert (o.verdict, o.reason, o.terminal, o.summary) == ("failed", "io", True, False)
-    o.see("summary", {"verdict": "completed", "failure": None, "collision": {"verdict": "safe"}})
-    o.see("events", {"kind": "completed"})
-    assert (o.verdict, o.reason, o.collision) == ("completed", "", "safe")
-    assert o.metadata()["messages.events"] == "2"
+    o.see("events", {"kind": "warning", "reason": "io", "detail": "recorder: disk full"})
+    assert (o.status, o.terminal) == ("", False)
+    o.see("verdict", {"verdict": "safe"})
+    assert o.verdict == "safe" and o.collision
+    o.see("summary", {"status": "failed", "verdict": "collision",
+                      "failure": {"reason": "collision", "detail": "a touches b"}})
+    assert (o.status, o.verdict, o.reason, o.summary) == ("failed", "collision", "collision", True)
+    o.see("events", {"kind": "failed", "reason": "collision", "detail": "a touches b",
+                     "verdict": "collision"})
+    o.see("events", {"kind": "failed", "reason": "service-lost", "verdict": "unchecked"})
+    assert (o.status, o.verdict, o.reason, o.detail) == ("failed", "collision", "collision", "a touches b")
+    assert o.metadata()["messages.events"] == "3"
+    assert Outcome().metadata()["status"] == "unfinished"
 
 
 def test_probe_trace_stays_bounded_and_whole():
@@ -310,8 +321,8 @@ def state_json(mission_id: str, seq: int, t: float) -> bytes:
 def summary(mission_id: str) -> MissionSummary:
     from services.simulate import failed_summary
 
-    return failed_summary(mission_id, "internal", "test").model_copy(update={"verdict": "completed",
-                                                                            "failure": None})
+    return failed_summary(mission_id, "internal", "test", 0.05).model_copy(
+        update={"status": "completed", "failure": None})
 
 
 def test_what_is_on_disk_after_a_flush_survives_a_kill(tmp_path):
@@ -443,7 +454,7 @@ def feed(archive: Archive, mission_id: str, topic: str, message) -> list:
 
 
 def event(mission_id: str, kind: str, **kw) -> MissionEvent:
-    return MissionEvent(mission_id=mission_id, kind=kind, service="test/1", wall_time=time.time(), **kw)
+    return mission_event(mission_id, kind, "test/1", **kw)
 
 
 def test_archive_finishes_a_mission_after_its_end(tmp_path, paper_spec):
@@ -472,33 +483,32 @@ def test_archive_finishes_a_mission_after_its_end(tmp_path, paper_spec):
 
 
 def test_archive_waits_for_the_collision_verdict_then_gives_up(tmp_path):
+    """A mission ended by another service (no summary: it carries the verdict otherwise) waits
+    for the collision service's verdict, which then comes on its own topic, or gives up."""
     clock = Clock()
     a = Archive(tmp_path, clock=clock)
+    lost = mission_event("m", "failed", "monitor/1", reason="service-lost", verdict="unchecked")
     feed(a, "m", "clearance", b'{"mission_id": "m", "t": 0.0}')
-    feed(a, "m", "summary", summary("m"))
-    feed(a, "m", "events", event("m", "completed"))
+    feed(a, "m", "events", lost)
     clock.now = 5.0
     a.tick()
     assert "m" in a.open
     feed(a, "m", "verdict", b'{"verdict": "safe"}')
     clock.now = 6.1
     a.tick()
-    assert "m" not in a.open and a.finished[-1].outcome.collision == "safe"
+    assert "m" not in a.open and a.finished[-1].outcome.collision
     # No verdict ever (no collision service): finished `verdict_wait` after the end.
     feed(a, "n", "clearance", b'{"mission_id": "n", "t": 0.0}')
-    feed(a, "n", "summary", summary("n"))
-    feed(a, "n", "events", event("n", "completed"))
+    feed(a, "n", "events", lost.model_copy(update={"mission_id": "n"}))
     clock.now = 6.1 + a.verdict_wait - 0.1
     a.tick()
     assert "n" in a.open
     clock.now = 6.1 + a.verdict_wait + 0.1
     a.tick()
     assert "n" not in a.open
-    # A summary that carries the collision verdict (the in-process pipeline's) needs no wait.
-    with_verdict = summary("v").model_copy(update={"collision": CollisionSummary(
-        verdict="safe", safety_clearance=0.05, min_distance=0.2, min_time=1.0, min_pair=("a", "b"))})
+    # A flown mission's summary carries the verdict: no wait beyond the linger.
     feed(a, "v", "clearance", b'{"mission_id": "v", "t": 0.0}')
-    feed(a, "v", "summary", with_verdict)
+    feed(a, "v", "summary", summary("v"))
     feed(a, "v", "events", event("v", "completed"))
     clock.now += a.linger + 0.1
     a.tick()
@@ -517,7 +527,8 @@ def test_archive_finishes_an_idle_mission_and_all_on_close(tmp_path):
     assert list(a.open) == ["other"]
     a.close_all()
     assert not a.open and all(verify(r.path) for r in a.finished)
-    assert a.finished[0].outcome.metadata()["verdict"] == "unfinished"
+    assert a.finished[0].outcome.metadata()["status"] == "unfinished"
+    assert a.finished[0].outcome.metadata()["verdict"] == "unchecked"
 
 
 def test_archive_reports_an_unwritable_directory_once_per_mission(tmp_path, paper_spec):
@@ -603,7 +614,7 @@ def test_recordings_lists_finished_and_cut_files(recorded, tmp_path, capsys):
     (tmp_path / "d.mcap").write_bytes(b"")
     entries = {e.path.name: e for e in listing(tmp_path)}
     assert entries["d.mcap"].state.startswith("unreadable")
-    assert entries["a.mcap"].verdict == "completed" and entries["a.mcap"].state == "ok"
+    assert entries["a.mcap"].status == "completed" and entries["a.mcap"].state == "ok"
     assert entries["a.mcap"].mission_id == spec.id
     assert entries["a.mcap"].messages == verify(path)
     assert entries["b.mcap"].state == "truncated" and entries["b.mcap"].mission_id == spec.id

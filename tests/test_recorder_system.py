@@ -17,9 +17,9 @@ from pathlib import Path
 import pytest
 import yaml
 
-from services.bus import Bus, BusConfig, Keys, Liveliness
+from services.bus import Bus, BusConfig, Liveliness
 from services.client import wait_for_services
-from services.messages import MissionSpec, MissionSummary, RobotState
+from services.messages import TERMINAL, Keys, MissionSpec, MissionSummary, RobotState
 from services.recorder import csv_row, open_recording
 from services.recorder.reading import read_all, verify
 from services.recorder.schemas import MODELS
@@ -322,10 +322,12 @@ def test_sigterm_finishes_the_file_with_everything_received(system, tmp_path, pa
     before = [(k, p) for t, k, p in seen if t < stopped_at - 0.1]
     assert before and all(x in kept for x in before)
     _, info = read_all(path)
-    assert info.meta("flyalong.result")["verdict"] == "unfinished"
+    assert info.meta("flyalong.result")["status"] == "unfinished"
 
 
-def test_unwritable_directory_is_a_failed_event_and_the_recorder_goes_on(system, tmp_path, paper_spec):
+def test_unwritable_directory_is_a_warning_and_the_recorder_goes_on(system, tmp_path, paper_spec):
+    """A recording that cannot be written is the mission's `warning` (in its timeline, for the
+    API and the viewer), not its outcome: the mission flies on and completes."""
     (tmp_path / "file").write_text("not a directory")
     rec = Recorder(system, tmp_path / "file" / "recordings", tmp_path / "recorder.log")
     try:
@@ -336,8 +338,9 @@ def test_unwritable_directory_is_a_failed_event_and_the_recorder_goes_on(system,
                 time.sleep(0.2)
                 system.run("submit", str(f), "--rtf", "inf")
                 failed = [json.loads(p) for _, _, p in drain(events, 1.5)]
-            io = [e for e in failed if e["kind"] == "failed" and e["reason"] == "io"]
+            io = [e for e in failed if e["kind"] == "warning" and e["reason"] == "io"]
             assert len(io) == 1, failed
+            assert [e["kind"] for e in failed if e["kind"] in TERMINAL] == ["completed"]
             assert io[0]["service"].startswith("recorder/")
             assert "cannot create" in io[0]["detail"] and "Not a directory" in io[0]["detail"]
             assert str(tmp_path / "file" / "recordings") in io[0]["detail"]
@@ -365,7 +368,7 @@ def small_disk(tmp_path):
         subprocess.run(["umount", "-l", str(where)], check=False)
 
 
-def test_disk_full_is_a_failed_event_and_what_was_written_is_recoverable(system, tmp_path, paper_spec,
+def test_disk_full_is_a_warning_and_what_was_written_is_recoverable(system, tmp_path, paper_spec,
                                                                          small_disk):
     rec = Recorder(system, small_disk, tmp_path / "recorder.log")
     try:
@@ -377,6 +380,7 @@ def test_disk_full_is_a_failed_event_and_what_was_written_is_recoverable(system,
             got = [json.loads(p) for _, _, p in drain(events, 1.5)]
         io = [e for e in got if e["reason"] == "io"]
         assert len(io) == 1 and io[0]["service"].startswith("recorder/"), got
+        assert io[0]["kind"] == "warning"
         assert "No space left on device" in io[0]["detail"] and "flyalong recover" in io[0]["detail"]
         assert rec.proc.poll() is None, rec.text()
     finally:

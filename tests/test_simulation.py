@@ -29,7 +29,7 @@ def paper(paper_spec):
 
 def test_paper_mission_completes(paper):
     s = paper.summary
-    assert s.verdict == "completed" and s.failure is None
+    assert s.status == "completed" and s.failure is None
     assert s.duration == pytest.approx(85.0)
     assert s.steps == 85000 and s.states == 8501 == len(paper.states)
     assert s.rate_limited_steps == 0
@@ -108,7 +108,7 @@ def test_finer_steps_change_little(paper_spec):
     the integration (O(dt⁴), far below): 1e-5 deg is that path difference."""
     a = run_mission(short_paper(paper_spec, 500.0)).summary
     b = run_mission(short_paper(paper_spec, 2000.0)).summary
-    assert a.verdict == b.verdict == "completed"
+    assert a.status == b.status == "completed"
     assert a.base_rotation_deg == pytest.approx(b.base_rotation_deg, abs=2e-5)
     assert a.base_translation == pytest.approx(b.base_translation, abs=1e-7)
 
@@ -140,7 +140,7 @@ def _elbow_near_its_limit(chaser, move: list[float]) -> MissionSpec:
 
 def test_joint_limit_ends_the_mission(chaser):
     s = run_mission(_elbow_near_its_limit(chaser, [-0.1, 0, 0])).summary
-    assert s.verdict == "failed" and s.failure.reason == "joint-limit"
+    assert s.status == "failed" and s.failure.reason == "joint-limit"
     assert s.failure.detail.startswith("joint3 would leave [-170.0, 170.0] deg")
     assert 0.1 < s.failure.time < 3.0
     j3 = s.joint_ranges[2]
@@ -150,7 +150,7 @@ def test_joint_limit_ends_the_mission(chaser):
 def test_singular_mission(chaser):
     """Stretching the elbow straight: σ_min → 0, damping keeps it bounded, and it fails."""
     s = run_mission(_elbow_near_its_limit(chaser, [0.1, 0, 0])).summary
-    assert s.verdict == "failed" and s.failure.reason == "singular"
+    assert s.status == "failed" and s.failure.reason == "singular"
     assert s.min_sigma < 0.02
     assert "near a singularity" in s.failure.detail
 
@@ -159,7 +159,7 @@ def test_same_start_other_way_completes_under_damping(chaser):
     """Next to the straight elbow, the damped least squares keep the error bounded: the
     mission completes, less precisely than away from the singularity."""
     s = run_mission(_elbow_near_its_limit(chaser, [0, -0.1, 0])).summary
-    assert s.verdict == "completed"
+    assert s.status == "completed"
     assert s.min_sigma < 0.02  # the damping was active
     assert s.max_err_pos < 0.01
 
@@ -167,7 +167,7 @@ def test_same_start_other_way_completes_under_damping(chaser):
 def test_too_fast_a_circle_fails_with_tracking(paper_spec):
     spec = _variant(short_paper(paper_spec), trajectory__1__duration=2.0)
     s = run_mission(spec).summary
-    assert s.verdict == "failed"
+    assert s.status == "failed"
     assert s.failure.reason == "tracking"
     assert "over the bound" in s.failure.detail
     assert s.rate_limited_steps > 0  # the rates saturated first
@@ -176,7 +176,7 @@ def test_too_fast_a_circle_fails_with_tracking(paper_spec):
 def test_unreachable_mission_fails_before_moving(paper_spec):
     spec = _variant(paper_spec, trajectory__1__frame__position=[4.0, 0.0, 0.0])
     s = run_mission(spec).summary
-    assert s.verdict == "failed" and s.failure.reason == "unreachable" and s.steps == 0
+    assert s.status == "failed" and s.failure.reason == "unreachable" and s.steps == 0
 
 
 def test_unknown_robot_is_a_failed_mission(paper_spec):
@@ -211,5 +211,5 @@ def test_random_robots_keep_the_invariants(tmp_path: Path, robot, dx, dz):
     s = run_mission(spec, [states.append]).summary
     assert s.max_momentum < 1e-8
     assert s.max_com_drift < 1e-6
-    if s.verdict == "completed" and s.min_sigma > 0.05:
+    if s.status == "completed" and s.min_sigma > 0.05:
         assert s.max_err_pos < 1e-3

@@ -11,11 +11,11 @@ import time
 import pytest
 import yaml
 
-from services.bus import Liveliness, decode
+from services.bus import Liveliness
 from services.client import wait_for_services
-from services.messages import MissionEvent, MissionSpec, RobotState, load_mission
+from services.messages import MissionEvent, MissionSpec, RobotState, decode, load_mission
+from services.registry import NAMES as SERVICES
 from services.simulate import run_mission
-from services.supervisor import SERVICES
 
 from .conftest import PAPER, short_paper
 from .system import System

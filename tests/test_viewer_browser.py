@@ -20,9 +20,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from services.bus import encode
 from services.client import wait_for_services
-from services.messages import load_mission
+from services.messages import encode, load_mission
 
 from .conftest import PAPER, short_paper
 from .system import ROOT, System, free_port
@@ -211,7 +210,7 @@ def test_bad_streams_show_in_the_gui_and_the_viewer_survives(browser, system, pa
         panel = page.locator("h3", has_text="Stream problems").locator("xpath=..")
         text = wait_for(lambda: (lambda t: t if "alien-robot" in t and "bad-stream" in t else None)(
             panel.inner_text()), 15, "both bad missions named")
-        assert "not a valid RobotState" in text
+        assert "not valid JSON" in text
         assert "unknown robot 'no-such-robot'" in text
         # Still alive and drawing: a good mission after the bad ones is listed and shown.
         good = short.model_copy(update={"id": "after-bad"})

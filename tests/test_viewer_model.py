@@ -13,8 +13,7 @@ import pinocchio as pin
 import pytest
 from mcap.writer import Writer
 
-from services.bus import Keys, encode
-from services.messages import Clearance, MissionSpec, PairDistance, RobotState
+from services.messages import Clearance, Keys, MissionSpec, PairDistance, RobotState, encode
 from services.robot import load_fixed, load_robot, resolve_urdf
 from services.simulate import run_mission
 from services.viewer import model as vm

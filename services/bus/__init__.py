@@ -1,10 +1,10 @@
-"""The bus: Zenoh session from configuration, the key space, the JSON codec, liveliness."""
+"""The bus: a Zenoh session from configuration, liveliness, and the service runner.
 
-from .codec import DecodeError, decode, encode
+The wire format (key space, codec, topic -> message) is services.messages'.
+"""
+
 from .config import SEED_PORT, BusConfig, BusConfigError, load_config
-from .keys import Keys
-from .session import Bus, BusUnreachable, Inbox, Liveliness, Received, instance_name
+from .session import Bus, BusUnreachable, Inbox, Liveliness, Publisher, Received, instance_name
 
-__all__ = ["SEED_PORT", "Bus", "BusConfig", "BusConfigError", "BusUnreachable", "DecodeError",
-           "Inbox", "Keys", "Liveliness", "Received", "decode", "encode", "instance_name",
-           "load_config"]
+__all__ = ["SEED_PORT", "Bus", "BusConfig", "BusConfigError", "BusUnreachable", "Inbox",
+           "Liveliness", "Publisher", "Received", "instance_name", "load_config"]

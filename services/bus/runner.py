@@ -5,22 +5,14 @@ from __future__ import annotations
 import signal
 import sys
 import threading
-import time
 from collections.abc import Callable
 
 from pydantic import BaseModel
 
-from services.messages import MissionEvent
+from services.messages import instance_name, mission_event
 
 from .config import BusConfig
-from .session import Bus, instance_name
-
-
-def event(mission_id: str, kind: str, service: str, *, reason: str | None = None,
-          detail: str = "", sim_time: float | None = None) -> MissionEvent:
-    return MissionEvent(mission_id=mission_id, kind=kind, service=service,  # type: ignore[arg-type]
-                        wall_time=time.time(), sim_time=sim_time, reason=reason,  # type: ignore[arg-type]
-                        detail=detail)
+from .session import Bus
 
 
 def log(service: str, text: str) -> None:
@@ -39,8 +31,10 @@ class Service:
         self.me = f"{self.name}/{self.instance}"
 
     def publish_event(self, mission_id: str, kind: str, **kw) -> None:
+        """A MissionEvent of this service (keywords as services.messages.mission_event's)."""
         try:
-            self.bus.put(self.bus.keys.mission(mission_id, "events"), event(mission_id, kind, self.me, **kw))
+            self.bus.put(self.bus.keys.mission(mission_id, "events"),
+                         mission_event(mission_id, kind, self.me, **kw))
         except ValueError as err:  # a mission id that is no key chunk: nobody can listen to it
             log(self.name, f"cannot report {kind} for {mission_id!r}: {err}")
 

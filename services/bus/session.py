@@ -7,10 +7,7 @@ caller's own threads.
 
 from __future__ import annotations
 
-import os
 import queue
-import re
-import socket
 import threading
 import time
 from dataclasses import dataclass
@@ -18,15 +15,9 @@ from dataclasses import dataclass
 import zenoh
 from pydantic import BaseModel
 
-from .codec import ENCODING, encode
+from services.messages import ENCODING, Keys, encode, instance_name
+
 from .config import BusConfig, load_config
-from .keys import Keys
-
-
-def instance_name() -> str:
-    """host-pid as a key chunk ([a-z0-9-])."""
-    host = re.sub(r"[^a-z0-9-]+", "-", socket.gethostname().lower()).strip("-") or "host"
-    return f"{host}-{os.getpid()}"
 
 
 @dataclass
@@ -123,11 +114,13 @@ class Bus:
             self._closed = True
         self.session.close()
 
-    def publisher(self, key: str) -> Publisher:
-        """A declared publisher for a stream (cheaper per message than `put`); close it."""
+    def publisher(self, key: str, express: bool = False) -> Publisher:
+        """A declared publisher for a stream (cheaper per message than `put`); close it.
+        `express`: sent at once, not batched (Zenoh batches for up to 1 ms by default): for
+        the stream whose round trip paces a mission (states and their Clearances)."""
         return Publisher(self.session.declare_publisher(
             key, encoding=zenoh.Encoding(ENCODING),
-            congestion_control=zenoh.CongestionControl.BLOCK))
+            congestion_control=zenoh.CongestionControl.BLOCK, express=express))
 
     def put(self, key: str, message: BaseModel | bytes) -> None:
         payload = message if isinstance(message, bytes) else encode(message)
@@ -142,6 +135,18 @@ class Bus:
             key, lambda s: box.put(Received(str(s.key_expr), s.payload.to_bytes())))
         self._handles.append(sub)
         return box
+
+    def queryable(self, key: str, inbox: Inbox) -> None:
+        """Queries on `key` go into `inbox` as zenoh.Query objects: the reader answers each
+        (`query.reply(...)`, then `query.drop()`), later and from its own thread if it likes."""
+        self._handles.append(self.session.declare_queryable(key, inbox.put))
+
+    def ask(self, key: str, message: BaseModel, timeout: float) -> list[bytes]:
+        """Query `key` with `message` as the payload; the payloads of the replies that came
+        within `timeout` seconds (none at once when no queryable matches)."""
+        replies = self.session.get(key, payload=encode(message), encoding=zenoh.Encoding(ENCODING),
+                                   timeout=timeout)
+        return [r.ok.payload.to_bytes() for r in replies if r.ok is not None]
 
     def token(self, service: str, instance: str | None = None) -> str:
         """Declare this process's liveliness token; returns its key."""

@@ -1,6 +1,6 @@
 """The collision service: MissionSpec (…/spec) and RobotStates (…/state) in; a Clearance per
-state (…/clearance), a `failed` event (reason collision) at first contact, and the
-CollisionSummary (…/verdict) when the stream has ended (…/summary or a terminal event).
+state (…/clearance), and the CollisionSummary (…/verdict) when the kinematics asks for it at
+the end of the flight (a query on …/verdict) or another service ended the mission.
 
 One thread does the work; the Zenoh callbacks only queue (services.bus.Inbox). A state is
 ~0.1 ms of work here (bench/collision.py): one core keeps up with a 1 kHz stream.
@@ -12,12 +12,23 @@ import threading
 import time
 from collections import OrderedDict, deque
 
-from services.bus import Bus, DecodeError, Received, decode
-from services.bus.runner import Service, log
-from services.bus.session import Publisher
-from services.messages import MissionEvent, MissionSpec, MissionSummary, RobotState
+import zenoh
 
-from .stream import Checked, MissionWatch
+from services.bus import Bus, Inbox, Publisher, Received
+from services.bus.runner import Service, log
+from services.messages import (
+    TERMINAL,
+    CollisionSummary,
+    DecodeError,
+    MissionEvent,
+    MissionSpec,
+    RobotState,
+    VerdictQuery,
+    decode,
+    encode,
+)
+
+from .stream import MissionWatch
 
 FINISHED_MEMORY = 1024  # ids whose verdict is out: their late messages are ignored
 
@@ -28,9 +39,12 @@ class CollisionService(Service):
     def __init__(self, bus: Bus, stop: threading.Event, instance: str | None = None) -> None:
         super().__init__(bus, stop, instance)
         self.inbox = bus.subscribe(bus.keys.all_missions("spec"))
-        for topic in ("state", "events", "summary"):
+        for topic in ("state", "events"):
             bus.subscribe(bus.keys.all_missions(topic), self.inbox)
+        self.queries = Inbox()
+        bus.queryable(bus.keys.all_missions("verdict"), self.queries)
         self.watches: OrderedDict[str, MissionWatch] = OrderedDict()
+        self.held: dict[str, list[zenoh.Query]] = {}  # verdict queries not yet answerable
         self.publishers: dict[str, Publisher] = {}
         self.finished: deque[str] = deque(maxlen=FINISHED_MEMORY)
         self.bad_payloads = 0
@@ -38,14 +52,19 @@ class CollisionService(Service):
     def run(self) -> None:
         try:
             while not self.stop.is_set():
-                item = self.inbox.get(timeout=0.1)
+                item = self.inbox.get(timeout=0.02)
                 try:
                     if isinstance(item, Received):
                         self.receive(item)
-                    self.finish_ended(time.monotonic())
+                    while (query := self.queries.get(timeout=0)) is not None:
+                        self.on_query(query)
+                    self.answer_and_finish(time.monotonic())
                 except Exception as err:  # one mission's bug must not stop the others
                     log(self.name, f"{getattr(item, 'key', 'finishing')}: {err!r}")
         finally:
+            for queries in self.held.values():
+                for q in queries:
+                    q.drop()
             for pub in self.publishers.values():
                 pub.close()
 
@@ -62,15 +81,12 @@ class CollisionService(Service):
         elif topic == "state":
             state = self.decoded(RobotState, item)
             if state is not None:
-                self.publish(mid, self.watch(mid, now).on_state(state, now))
-        elif topic == "summary":
-            summary = self.decoded(MissionSummary, item)
-            if summary is not None and mid in self.watches:
-                self.watches[mid].on_end(now, summary.states)
+                clearance = self.watch(mid, now).on_state(state, now)
+                if clearance is not None:
+                    self.publisher(mid)(clearance)
         elif topic == "events":
             e = self.decoded(MissionEvent, item)
-            if (e is not None and e.kind in ("completed", "failed") and mid in self.watches
-                    and not e.service.startswith(f"{self.name}/")):
+            if e is not None and e.kind in TERMINAL and mid in self.watches:
                 self.watches[mid].on_end(now)
 
     def on_spec(self, mid: str, payload: bytes, now: float) -> None:
@@ -80,6 +96,9 @@ class CollisionService(Service):
             return  # the planner reports a bad spec
         if spec.id != mid:
             return  # likewise
+        old = self.watches.get(mid)
+        if old is not None and old.spec is not None and old.spec == spec:
+            return  # a submitter's retry of the spec we have
         if mid in self.finished:
             self.finished.remove(mid)  # the same id submitted again
         old = self.watches.pop(mid, None)
@@ -89,17 +108,42 @@ class CollisionService(Service):
         if old is not None and old.spec is None:
             watch.pending = old.pending  # states that came before this spec
         self.watches[mid] = watch
-        error, results = watch.on_spec(spec, now)
-        if error is not None:
-            log(self.name, f"{mid}: {error}")
-            self.publish_event(mid, "failed", reason="invalid", detail=error)
-        for r in results:
-            self.publish(mid, r)
+        early, results = watch.on_spec(spec, now)
+        if early is not None:
+            log(self.name, f"{mid}: unchecked: {early.detail}")
+            self.put(mid, "verdict", early)
+        for clearance in results:
+            self.publisher(mid)(clearance)
+
+    def on_query(self, query: zenoh.Query) -> None:
+        parsed = self.bus.keys.parse_mission(str(query.key_expr))
+        try:
+            ask = decode(VerdictQuery, query.payload.to_bytes() if query.payload else b"")
+        except DecodeError:
+            query.drop()
+            return
+        if parsed is None or parsed[0] != ask.mission_id:
+            query.drop()
+            return
+        mid = ask.mission_id
+        now = time.monotonic()
+        watch = self.watches.get(mid)
+        if watch is None:  # a spec never seen, or a verdict already given: say what we know
+            watch = self.watches[mid] = MissionWatch(mid, now)
+        watch.on_query(ask.states, now)
+        self.held.setdefault(mid, []).append(query)
 
     def watch(self, mid: str, now: float) -> MissionWatch:
         if mid not in self.watches:
             self.watches[mid] = MissionWatch(mid, now)
         return self.watches[mid]
+
+    def publisher(self, mid: str) -> Publisher:
+        pub = self.publishers.get(mid)
+        if pub is None:
+            pub = self.publishers[mid] = self.bus.publisher(self.bus.keys.mission(mid, "clearance"),
+                                                            express=True)
+        return pub
 
     def decoded(self, model, item: Received):
         try:
@@ -110,28 +154,28 @@ class CollisionService(Service):
                 log(self.name, f"{item.key}: ignored ({self.bad_payloads} so far): {err}")
             return None
 
-    def publish(self, mid: str, checked: Checked | None) -> None:
-        if checked is None:
-            return
-        pub = self.publishers.get(mid)
-        if pub is None:
-            pub = self.publishers[mid] = self.bus.publisher(self.bus.keys.mission(mid, "clearance"))
-        pub(checked.clearance)
-        if checked.contact_detail is not None:
-            self.publish_event(mid, "failed", reason="collision", sim_time=checked.contact_time,
-                               detail=checked.contact_detail)
-
-    def finish_ended(self, now: float) -> None:
-        for mid in [m for m, w in self.watches.items() if w.done(now)]:
+    def answer_and_finish(self, now: float) -> None:
+        for mid in [m for m, w in self.watches.items() if w.answerable(now) or w.done(now)]:
             self.finish(mid, self.watches.pop(mid))
 
     def finish(self, mid: str, watch: MissionWatch) -> None:
         verdict = watch.verdict()
-        if verdict is not None:
+        if watch.spec is not None:  # on the topic first: everyone has it before the summary
             self.put(mid, "verdict", verdict)
-            log(self.name, f"{mid}: {verdict.verdict}, min clearance {verdict.min_distance * 1e3:.1f} mm "
-                f"({' / '.join(verdict.min_pair)}) over {verdict.states_checked} states")
+            log(self.name, f"{mid}: {verdict.verdict} over {verdict.states_checked} states"
+                + (f", min clearance {verdict.min_distance * 1e3:.1f} mm ({' / '.join(verdict.min_pair)})"
+                   if verdict.min_distance is not None and verdict.min_pair else "")
+                + (f" ({verdict.detail})" if verdict.detail else ""))
+        self.answer(mid, verdict)
         pub = self.publishers.pop(mid, None)
         if pub is not None:
             pub.close()
         self.finished.append(mid)
+
+    def answer(self, mid: str, verdict: CollisionSummary) -> None:
+        payload = encode(verdict)
+        for query in self.held.pop(mid, []):
+            try:
+                query.reply(str(query.key_expr), payload)
+            finally:
+                query.drop()

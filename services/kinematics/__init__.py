@@ -1,9 +1,10 @@
-"""Free-floating kinematics: generalized Jacobian from zero momentum, resolved-rate control."""
+"""The kinematics: flying a Plan through the free-floating simulation, resolved-rate control,
+and deciding the mission's outcome."""
 
 from .control import dls_solve
-from .floating import Evaluation, FreeFloating, integrate_joint_path, magnus4
+from .flight import fly, outcome_event, running_event
+from .outcome import decide, exit_code, unchecked
 from .simulation import Simulation
 
-__all__ = [
-    "Evaluation", "FreeFloating", "Simulation", "dls_solve", "integrate_joint_path", "magnus4",
-]
+__all__ = ["Simulation", "decide", "dls_solve", "exit_code", "fly", "outcome_event",
+           "running_event", "unchecked"]

@@ -1,24 +1,40 @@
-"""The kinematics service: a Plan in (…/plan, with its …/spec), RobotStates out (…/state) at
-the mission's rate and real-time factor, the MissionSummary (…/summary) at the end."""
+"""The kinematics service: a Plan in (…/plan: everything it needs), RobotStates out (…/state)
+at the mission's rate and real-time factor, each waiting for its Clearance (the gate); at the
+end the collision verdict is asked for (a query on …/verdict), the outcome decided, and the
+MissionSummary (…/summary) and the terminal event published. A cancel (…/cancel) stops a
+flying mission within 0.5 s, a waiting one at once.
+
+Up to MAX_MISSIONS fly at once; more wait their turn, `queued`, up to MAX_QUEUED (then `busy`).
+"""
 
 from __future__ import annotations
 
 import math
 import threading
 import time
-from collections import OrderedDict
+from collections import deque
 from concurrent.futures import ThreadPoolExecutor
 
-from services.bus import Bus, DecodeError, Received, decode
+from services.bus import Bus, Liveliness, Received
 from services.bus.runner import Service, log
-from services.messages import MissionSpec, Plan
-from services.planner.plan import initial_base, initial_joints
-from services.robot import load_robot
+from services.messages import (
+    CollisionSummary,
+    DecodeError,
+    Plan,
+    VerdictQuery,
+    decode,
+    failure_of,
+)
 
+from .flight import fly, outcome_event, running_event
+from .gate import ClearanceGate
+from .mailbox import Mailbox, Mailboxes
+from .outcome import unchecked
 from .simulation import Simulation
 
-SPEC_WAIT = 5.0  # s a plan may wait for its spec (they travel different paths)
-MAX_MISSIONS = 4  # at once; more wait their turn
+MAX_MISSIONS = 4  # flying at once
+MAX_QUEUED = 64  # waiting for a slot; beyond, a plan is refused (`busy`)
+VERDICT_WAIT = 3.0  # s for the collision service's answer at the end
 
 
 class KinematicsService(Service):
@@ -26,114 +42,147 @@ class KinematicsService(Service):
 
     def __init__(self, bus: Bus, stop: threading.Event, instance: str | None = None) -> None:
         super().__init__(bus, stop, instance)
-        self.specs: OrderedDict[str, MissionSpec] = OrderedDict()
-        self.pending: list[tuple[float, Plan]] = []
-        self.inbox = bus.subscribe(bus.keys.all_missions("spec"))
-        bus.subscribe(bus.keys.all_missions("plan"), self.inbox)
+        keys = bus.keys
+        self.mail = Mailboxes(keys)
+        for topic in ("clearance", "verdict", "cancel"):
+            bus.subscribe(keys.all_missions(topic), self.mail)  # type: ignore[arg-type]
+        self.inbox = bus.subscribe(keys.all_missions("plan"))
+        bus.watch_services(self.inbox, service="collision")
+        self.collision: set[str] = set()  # live collision instances
+        self.queue: deque[Plan] = deque()
         self.pool = ThreadPoolExecutor(max_workers=MAX_MISSIONS, thread_name_prefix="mission")
-        self.running: set[str] = set()
+        self.flying: set[str] = set()
         self.lock = threading.Lock()
 
     def run(self) -> None:
         try:
             while not self.stop.is_set():
-                item = self.inbox.get(timeout=0.1)
-                if item is not None:
+                item = self.inbox.get(timeout=0.05)
+                if isinstance(item, Received):
                     self.receive(item)
-                self.start_ready()
+                elif isinstance(item, Liveliness):
+                    (self.collision.add if item.alive else self.collision.discard)(item.instance)
+                self.dispatch()
         finally:
+            self.mail.wake_all()
             self.pool.shutdown(wait=True, cancel_futures=True)
+            for plan in self.queue:
+                self.publish_event(plan.mission_id, "failed", reason="service-lost",
+                                   verdict="unchecked", detail="kinematics service stopped")
 
     def receive(self, item: Received) -> None:
         parsed = self.bus.keys.parse_mission(item.key)
         if parsed is None:
             return
-        mission_id, topic = parsed
-        if topic == "spec":
-            try:
-                spec = decode(MissionSpec, item.payload)
-            except DecodeError:
-                return  # the planner reports bad specs
-            self.specs[mission_id] = spec
-            while len(self.specs) > 256:
-                self.specs.popitem(last=False)
-        else:
-            try:
-                plan = decode(Plan, item.payload)
-            except DecodeError as err:
-                self.publish_event(mission_id, "failed", reason="invalid", detail=f"plan: {err}")
-                return
-            self.pending.append((time.monotonic(), plan))
-
-    def start_ready(self) -> None:
-        now = time.monotonic()
-        keep = []
-        for since, plan in self.pending:
-            spec = self.specs.get(plan.mission_id)
-            if spec is not None:
-                with self.lock:
-                    self.running.add(plan.mission_id)
-                self.pool.submit(self.fly, spec, plan)
-            elif now - since > SPEC_WAIT:
-                self.publish_event(plan.mission_id, "failed", reason="invalid",
-                                   detail="a plan arrived but its spec never did")
-            else:
-                keep.append((since, plan))
-        self.pending = keep
-
-    def fly(self, spec: MissionSpec, plan: Plan) -> None:
-        mid = spec.id
+        mid = parsed[0]
         try:
-            robot = load_robot(spec.robot, spec.ee_frame)
-            sim = Simulation(robot, plan, spec.control, initial_base(spec),
-                             initial_joints(spec, robot), spec.state_rate_hz)
-            self.publish_event(mid, "running", sim_time=0.0,
-                               detail=f"{plan.duration:.3f} s at real-time factor {spec.realtime_factor:g}")
-            if not self.stream(sim, spec):
-                return
-            summary = sim.summary()
+            plan = decode(Plan, item.payload)
+        except DecodeError as err:
+            self.publish_event(mid, "failed", reason="invalid", verdict="unchecked", detail=f"plan: {err}")
+            return
+        if plan.mission_id != mid:
+            self.publish_event(mid, "failed", reason="invalid", verdict="unchecked",
+                               detail=f"plan: mission_id {plan.mission_id!r} does not match the key")
+            return
+        if len(self.queue) >= MAX_QUEUED:
+            self.publish_event(mid, "failed", reason="busy", verdict="unchecked",
+                               detail=f"{MAX_MISSIONS} missions flying and {MAX_QUEUED} waiting "
+                               "on this kinematics service: try again later")
+            return
+        self.queue.append(plan)
+        with self.lock:
+            full = len(self.flying) >= MAX_MISSIONS
+        if full:
+            self.publish_event(mid, "queued", detail=f"{len(self.queue)} waiting for one of "
+                               f"{MAX_MISSIONS} slots")
+
+    def dispatch(self) -> None:
+        """Start what fits; end at once the waiting missions that were cancelled."""
+        for plan in list(self.queue):
+            request = self.mail.pending_cancel(plan.mission_id)
+            if request is not None:
+                self.queue.remove(plan)
+                self.mail.forget_cancel(plan.mission_id)
+                self.publish_event(plan.mission_id, "cancelled", reason="cancelled", sim_time=0.0,
+                                   verdict="unchecked", detail=_cancel_detail(request.requested_by,
+                                                                              request.detail))
+        while self.queue:
+            with self.lock:
+                if len(self.flying) >= MAX_MISSIONS:
+                    return
+                plan = self.queue.popleft()
+                self.flying.add(plan.mission_id)
+            box = self.mail.open_for(plan.mission_id)
+            self.pool.submit(self.fly, plan, box)
+
+    def fly(self, plan: Plan, box: Mailbox) -> None:
+        mid = plan.mission_id
+        try:
+            sim = Simulation(plan)
+            self.bus.put(self.bus.keys.mission(mid, "events"), running_event(plan, self.me))
+            gate = ClearanceGate(box, lambda: bool(self.collision), lambda t: log(self.name, t))
+            publish = self.bus.publisher(self.bus.keys.mission(mid, "state"), express=True)
+            pace = Pacer(plan.realtime_factor, box.wake, self.stop)
+            try:
+                contact = fly(sim, publish, gate, lambda: self.stopping(box), pace.wait_until)
+            finally:
+                publish.close()
+            collision = self.verdict(plan, sim, gate)
+            summary = sim.summary(collision, contact)
             self.put(mid, "summary", summary)
-            if summary.failure is None:
-                self.publish_event(mid, "completed", sim_time=summary.duration,
-                                   detail=f"max tracking error {summary.max_err_pos * 1e3:.3g} mm")
-            else:
-                f = summary.failure
-                self.publish_event(mid, "failed", reason=f.reason, sim_time=f.time, detail=f.detail)
+            self.bus.put(self.bus.keys.mission(mid, "events"), outcome_event(summary, self.me))
         except Exception as err:  # one mission's bug must not stop the others
             log(self.name, f"{mid}: crashed: {err!r}")
-            self.publish_event(mid, "failed", reason="internal", detail=repr(err))
+            reason, detail = failure_of(err)
+            self.publish_event(mid, "failed", reason=reason, detail=detail, verdict="unchecked")
         finally:
+            self.mail.close(mid)
             with self.lock:
-                self.running.discard(mid)
+                self.flying.discard(mid)
+
+    def stopping(self, box: Mailbox) -> tuple[str, str] | None:
+        if box.cancel is not None:
+            return "cancelled", _cancel_detail(box.cancel.requested_by, box.cancel.detail)
+        if self.stop.is_set():
+            return "service-lost", "kinematics service stopped"
+        return None
+
+    def verdict(self, plan: Plan, sim: Simulation, gate: ClearanceGate) -> CollisionSummary:
+        """The collision service's verdict over the states flown (asked for, at the end)."""
+        margin = plan.safety_clearance
+        if gate.box.verdict is not None:
+            return gate.box.verdict
+        if not self.collision:
+            return unchecked(margin, "no collision service was running")
+        query = VerdictQuery(mission_id=plan.mission_id, states=sim.states_out,
+                             last_seq=sim.steps)
+        for payload in self.bus.ask(self.bus.keys.mission(plan.mission_id, "verdict"), query,
+                                    VERDICT_WAIT):
+            try:
+                return decode(CollisionSummary, payload)
+            except DecodeError:
+                continue
+        return unchecked(margin, f"the collision service gave no verdict within {VERDICT_WAIT:g} s")
 
 
-    def stream(self, sim: Simulation, spec: MissionSpec) -> bool:
-        """Publish the states, paced; False if the service is stopping (reported)."""
-        publish = self.bus.publisher(self.bus.keys.mission(spec.id, "state"))
-        pace = Pacer(spec.realtime_factor)
-        try:
-            for state in sim.states():
-                if self.stop.is_set():
-                    self.publish_event(spec.id, "failed", reason="service-lost", sim_time=state.t,
-                                       detail="kinematics service stopped")
-                    return False
-                pace.wait_until(state.t, self.stop)
-                publish(state)
-            return True
-        finally:
-            publish.close()
+def _cancel_detail(who: str, why: str) -> str:
+    return "cancelled" + (f" by {who}" if who else "") + (f": {why}" if why else "")
 
 
 class Pacer:
-    """Holds a stream to simulated time × 1/factor of wall time (inf: no waiting)."""
+    """Holds a stream to simulated time × 1/factor of wall time (inf: no waiting); a wait ends
+    early when the mission is woken (a cancel) or the service stops."""
 
-    def __init__(self, factor: float) -> None:
+    def __init__(self, factor: float, wake: threading.Event, stop: threading.Event) -> None:
         self.factor = factor
+        self.wake, self.stop = wake, stop
         self.start = time.monotonic()
 
-    def wait_until(self, sim_time: float, stop: threading.Event) -> None:
+    def wait_until(self, sim_time: float) -> None:
         if math.isinf(self.factor):
             return
-        delay = self.start + sim_time / self.factor - time.monotonic()
-        if delay > 0:
-            stop.wait(delay)
+        while not (self.wake.is_set() or self.stop.is_set()):
+            delay = self.start + sim_time / self.factor - time.monotonic()
+            if delay <= 0:
+                return
+            self.wake.wait(min(delay, 0.1))  # the stop flag is looked at every 0.1 s

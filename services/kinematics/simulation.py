@@ -20,9 +20,11 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from services.floating import FreeFloating, magnus4, start_configuration
 from services.messages import (
     CircleClosure,
-    ControlSpec,
+    Clearance,
+    CollisionSummary,
     Failure,
     JointRange,
     MissionSummary,
@@ -33,10 +35,10 @@ from services.messages import (
     matrix_to_quaternion,
 )
 from services.planner.reference import CompiledPlan
-from services.robot import Robot
+from services.robot import Robot, load_robot
 
 from .control import fast_solve, sigma_min
-from .floating import FreeFloating, magnus4
+from .outcome import decide
 
 
 # States are built by this module from checked numbers, hundreds of times a second: they skip
@@ -63,30 +65,29 @@ class _Stats:
 
 
 class Simulation:
-    """Run with `for state in sim.states(): ...`; then `sim.summary()` and `sim.failure`."""
+    """Run with `for state in sim.states(): ...` (a consumer that stops early says why with
+    `stop`); then `sim.summary(collision)`. Everything comes from the plan."""
 
-    def __init__(self, robot: Robot, plan: Plan, control: ControlSpec, base: pin.SE3,
-                 joints: np.ndarray, state_rate_hz: float,
+    def __init__(self, plan: Plan, robot: Robot | None = None,
                  kinematics: FreeFloating | None = None) -> None:
-        self.robot = robot
+        self.robot = robot if robot is not None else load_robot(plan.robot, plan.ee_frame)
         self.plan = plan
         self.reference = CompiledPlan(plan)
-        self.control = control
+        self.control = plan.control
         # Anything with FreeFloating's methods will do (bench/ runs the numpy SpaceDyn here).
-        self.ff = kinematics if kinematics is not None else FreeFloating(robot)
-        self.base0 = base
-        self.joints0 = np.asarray(joints, float)
-        self.rate = control.rate_hz
+        self.ff = kinematics if kinematics is not None else FreeFloating(self.robot)
+        self.base0, self.joints0 = start_configuration(plan.start)
+        self.rate = self.control.rate_hz
         self.dt = 1.0 / self.rate
         self.steps_total = int(round(plan.duration * self.rate))
-        self.decimation = max(1, int(round(self.rate / state_rate_hz)))
+        self.decimation = max(1, int(round(self.rate / plan.state_rate_hz)))
         self.failure: Failure | None = None
         self.steps = 0
         self.states_out = 0
         self.t_reached = 0.0
         self.wall_time = 0.0
         self._stats = _Stats()
-        self._last_base = base
+        self._last_base = self.base0
         self._circle_steps = {
             int(round(s.t0 * self.rate)) for s in plan.segments if isinstance(s, PlannedCircle)
         } | {
@@ -96,6 +97,13 @@ class Simulation:
 
     def _fail(self, reason: str, t: float, detail: str) -> None:
         self.failure = Failure(reason=reason, time=t, detail=detail)  # type: ignore[arg-type]
+
+    def stop(self, reason: str | None = None, detail: str = "") -> None:
+        """The consumer stops the mission at the state it last took (a cancel, a contact):
+        call it, then stop iterating. The mission ends at that state's time, failing with
+        `reason` if one is given (a contact is the collision check's finding: none)."""
+        if reason is not None and self.failure is None:
+            self._fail(reason, self.t_reached, detail)
 
     def states(self) -> Iterator[RobotState]:
         started = time.perf_counter()
@@ -235,6 +243,7 @@ class Simulation:
         np.minimum(st.q_min, theta, out=st.q_min)
         np.maximum(st.q_max, theta, out=st.q_max)
         self.states_out += 1
+        self.t_reached = t
         label = self.plan.segments[self.reference.segment_index(t)].label
         return RobotState.model_construct(
             mission_id=self.plan.mission_id, seq=k, t=t, base=se3_pose(x), base_twist=v0.tolist(),
@@ -243,7 +252,12 @@ class Simulation:
             sigma_min=sigma, rate_limited=limited, segment=label,
         )
 
-    def summary(self) -> MissionSummary:
+    def summary(self, collision: CollisionSummary,
+                contact: Clearance | None = None) -> MissionSummary:
+        """The mission's summary, its outcome decided (services.kinematics.outcome) from this
+        simulation's failure, the collision check's verdict and the contact it saw."""
+        status, verdict, failure, collision = decide(self.failure, collision, self.states_out,
+                                                     contact)
         st = self._stats
         closures = []
         for seg in self.plan.segments:
@@ -259,8 +273,9 @@ class Simulation:
         qmax = st.q_max if st.q_max is not None else self.joints0
         return MissionSummary(
             mission_id=self.plan.mission_id,
-            verdict="failed" if self.failure else "completed",
-            failure=self.failure,
+            status=status,
+            verdict=verdict,
+            failure=failure,
             duration=self.t_reached,
             steps=self.steps,
             states=self.states_out,
@@ -278,6 +293,7 @@ class Simulation:
             rate_limited_steps=st.rate_limited_steps,
             wall_time=self.wall_time,
             steps_per_second=self.steps / self.wall_time if self.wall_time > 0 else 0.0,
+            collision=collision,
         )
 
 

@@ -1,10 +1,13 @@
-"""The one definition of every Flyalong message (REST, Zenoh and MCAP all use these).
+"""The one definition of every Flyalong message and of its wire format (REST, Zenoh and MCAP
+all use these).
 
-Payloads are JSON; `json_schema(Model)` gives the schema a channel or a client uses.
+Payloads are JSON (`encode`/`decode`); `json_schema(Model)` gives the schema a channel or a
+client uses; `Keys` is the key space and `TOPIC_MODELS` says which message each topic carries.
 """
 
+from ._errors import MissionError, failure_of
 from ._geometry import Pose, PoseInput, matrix_to_quaternion, rpy_to_matrix
-from ._loading import MissionFileError, load_mission, parse_mission
+from ._loading import MissionFileError, format_validation_error, load_mission, parse_mission
 from ._mission import (
     ApproachSegment,
     CircleSegment,
@@ -17,6 +20,8 @@ from ._mission import (
     TargetSpec,
 )
 from ._stream import (
+    TERMINAL,
+    CancelRequest,
     CircleClosure,
     Clearance,
     CollisionSummary,
@@ -30,18 +35,28 @@ from ._stream import (
     PlannedHold,
     PlannedJoints,
     PlannedLine,
+    PlannedSegment,
     RobotState,
+    StartState,
+    Status,
+    Verdict,
+    VerdictQuery,
+    mission_event,
+)
+from ._wire import (
+    CHUNK,
+    ENCODING,
+    TOPIC_MODELS,
+    TOPICS,
+    DecodeError,
+    Keys,
+    decode,
+    encode,
+    instance_name,
+    parse_mission_key,
 )
 
-MESSAGES = {
-    "MissionSpec": MissionSpec,
-    "Plan": Plan,
-    "RobotState": RobotState,
-    "MissionEvent": MissionEvent,
-    "Clearance": Clearance,
-    "CollisionSummary": CollisionSummary,
-    "MissionSummary": MissionSummary,
-}
+MESSAGES = {model.__name__: model for model in TOPIC_MODELS.values()}
 
 
 def json_schema(model: type) -> dict:
@@ -50,10 +65,13 @@ def json_schema(model: type) -> dict:
 
 
 __all__ = [
-    "MESSAGES", "ApproachSegment", "CircleClosure", "CircleSegment", "Clearance",
-    "CollisionSummary", "ControlSpec", "Failure", "HoldSegment", "InitialState", "JointRange",
-    "JointsSegment", "LineSegment", "MissionEvent", "MissionFileError", "MissionSpec",
-    "MissionSummary", "PairDistance", "Plan", "PlannedCircle", "PlannedHold", "PlannedJoints",
-    "PlannedLine", "Pose", "PoseInput", "RobotState", "TargetSpec", "json_schema",
-    "load_mission", "matrix_to_quaternion", "parse_mission", "rpy_to_matrix",
+    "ApproachSegment", "CHUNK", "CancelRequest", "CircleClosure", "CircleSegment", "Clearance",
+    "CollisionSummary", "ControlSpec", "DecodeError", "ENCODING", "Failure", "HoldSegment",
+    "InitialState", "JointRange", "JointsSegment", "Keys", "LineSegment", "MESSAGES",
+    "MissionError", "MissionEvent", "MissionFileError", "MissionSpec", "MissionSummary",
+    "PairDistance", "Plan", "PlannedCircle", "PlannedHold", "PlannedJoints", "PlannedLine",
+    "PlannedSegment", "Pose", "PoseInput", "RobotState", "StartState", "Status", "TERMINAL",
+    "TOPICS", "TOPIC_MODELS", "TargetSpec", "Verdict", "VerdictQuery", "decode", "encode", "failure_of",
+    "format_validation_error", "instance_name", "json_schema", "load_mission", "matrix_to_quaternion",
+    "mission_event", "parse_mission", "parse_mission_key", "rpy_to_matrix",
 ]

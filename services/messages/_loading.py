@@ -8,11 +8,14 @@ from pathlib import Path
 import yaml
 from pydantic import ValidationError
 
+from ._errors import MissionError
 from ._mission import MissionSpec
 
 
-class MissionFileError(ValueError):
+class MissionFileError(MissionError):
     """A mission that cannot be read; the message names the file and each bad field."""
+
+    reason = "invalid"
 
 
 def _field_path(loc: tuple) -> str:

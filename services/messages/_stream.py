@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import time
 from typing import Annotated, Literal
 
 from pydantic import Field
 
 from ._geometry import FiniteFloat, Frozen, Pose, Quat, Vec3
-from ._mission import MissionId, Profile
+from ._mission import ControlSpec, MissionId, Profile
 
 Vec6 = Annotated[list[float], Field(min_length=6, max_length=6)]
 
@@ -64,11 +65,26 @@ PlannedSegment = Annotated[
 ]
 
 
+class StartState(Frozen):
+    """Where the robot is at t = 0, at rest: the base pose and the joint angles (rad)."""
+
+    base: Pose
+    joints: list[FiniteFloat]
+
+
 class Plan(Frozen):
-    """The time-parameterised reference of a mission, complete: evaluating it needs nothing
-    else (services.planner.reference). `path` is a display sampling of the probe positions."""
+    """Everything the kinematics needs to fly a mission, resolved: the robot, its start state,
+    the control settings and rates, and the time-parameterised reference (evaluating it needs
+    nothing else: services.planner.reference). `path` is a display sampling of the probe."""
 
     mission_id: MissionId
+    robot: str
+    ee_frame: str
+    start: StartState
+    control: ControlSpec
+    state_rate_hz: float
+    realtime_factor: float  # inf: as fast as possible
+    safety_clearance: float  # m, what the collision verdict is about
     duration: float
     segments: list[PlannedSegment]
     start_pose: Pose
@@ -97,20 +113,63 @@ class RobotState(Frozen):
     segment: str = ""
 
 
-EventKind = Literal["accepted", "planned", "running", "completed", "failed"]
+# `warning`: something went wrong beside the flight (a recording that cannot be written); the
+# mission goes on and its outcome is not changed by it.
+EventKind = Literal["accepted", "queued", "planned", "running", "warning", "completed", "failed",
+                    "cancelled"]
+Status = Literal["completed", "failed", "cancelled"]
+TERMINAL: tuple[str, ...] = ("completed", "failed", "cancelled")
+# The collision check's verdict: `unchecked` whenever the check did not see the whole mission.
+Verdict = Literal["safe", "clearance-violated", "collision", "unchecked"]
 FailureReason = Literal[
     "invalid", "unreachable", "singular", "joint-limit", "tracking", "collision", "internal",
-    "service-lost", "io",
+    "service-lost", "io", "cancelled", "busy",
 ]
 
 
 class MissionEvent(Frozen):
+    """Something that happened to a mission. A terminal event (completed, failed, cancelled)
+    is the mission's outcome and carries its collision verdict."""
+
     mission_id: MissionId
     kind: EventKind
-    service: str
+    service: str  # "<service>/<instance>"
     wall_time: float  # unix seconds
     sim_time: float | None = None
     reason: FailureReason | None = None
+    detail: str = ""
+    verdict: Verdict | None = None  # set on terminal events
+
+    @property
+    def terminal(self) -> bool:
+        return self.kind in TERMINAL
+
+
+def mission_event(mission_id: str, kind: str, service: str, *, reason: str | None = None,
+                  detail: str = "", sim_time: float | None = None, verdict: str | None = None,
+                  wall_time: float | None = None) -> MissionEvent:
+    """The one way a MissionEvent is made (wall time now unless given)."""
+    return MissionEvent(mission_id=mission_id, kind=kind, service=service,  # type: ignore[arg-type]
+                        wall_time=time.time() if wall_time is None else wall_time,
+                        sim_time=sim_time, reason=reason, detail=detail,  # type: ignore[arg-type]
+                        verdict=verdict)  # type: ignore[arg-type]
+
+
+class VerdictQuery(Frozen):
+    """What the kinematics asks the collision check when a mission's flight has ended (a query
+    on the mission's `verdict` key): its verdict over the `states` states flown."""
+
+    mission_id: MissionId
+    states: int
+    last_seq: int
+
+
+class CancelRequest(Frozen):
+    """Stop a mission: the kinematics ends it `cancelled` within 0.5 s (before it flies: at once)."""
+
+    mission_id: MissionId
+    requested_by: str = ""
+    wall_time: float
     detail: str = ""
 
 
@@ -162,23 +221,29 @@ class Clearance(Frozen):
 
 
 class CollisionSummary(Frozen):
-    """The collision verdict of a mission."""
+    """The collision verdict of a mission. `unchecked` when the check could not see the whole
+    mission (no collision shapes, no collision service, states missed): `detail` says why, and
+    the minimum is over the states that were checked (None if none were)."""
 
-    verdict: Literal["safe", "clearance-violated", "collision"]
+    verdict: Verdict
     safety_clearance: float
-    min_distance: float
-    min_time: float
-    min_pair: tuple[str, str]
+    min_distance: float | None = None
+    min_time: float | None = None
+    min_pair: tuple[str, str] | None = None
     first_time: float | None = None  # of the verdict's event (margin violated / contact)
     first_pair: tuple[str, str] | None = None
     pairs_checked: int = 0
     states_checked: int = 0
+    detail: str = ""
 
 
 class MissionSummary(Frozen):
+    """How a mission ended (decided once: services.kinematics.outcome) and what it measured."""
+
     mission_id: MissionId
-    verdict: Literal["completed", "failed"]
-    failure: Failure | None = None
+    status: Status
+    verdict: Verdict
+    failure: Failure | None = None  # why it ended early (failed or cancelled)
     duration: float  # simulated seconds reached
     steps: int
     states: int
@@ -195,4 +260,4 @@ class MissionSummary(Frozen):
     rate_limited_steps: int
     wall_time: float  # s
     steps_per_second: float
-    collision: CollisionSummary | None = None  # when the collision service checked it
+    collision: CollisionSummary  # the collision check's finding (verdict above)

@@ -7,12 +7,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from services.messages import MissionEvent
+from services.messages import TERMINAL, MissionEvent
 
-TERMINAL = ("completed", "failed")
 # Events of different services can arrive out of order (the planner's `planned` after the
-# kinematics' `running`): a mission never steps back.
-RANK = {"accepted": 0, "planned": 1, "running": 2}
+# kinematics' `running`): a mission never steps back. Other kinds (warnings) change nothing.
+RANK = {"accepted": 0, "planned": 1, "queued": 2, "running": 3}
 
 
 @dataclass
@@ -49,8 +48,10 @@ class MissionBook:
             self.finished.discard(e.mission_id)  # the same id submitted again
         if e.mission_id in self.finished:
             return
+        if e.kind not in RANK:
+            return
         known = self.missions.get(e.mission_id)
-        if known is not None and RANK.get(e.kind, 0) < RANK.get(known.kind, 0):
+        if known is not None and RANK[e.kind] < RANK[known.kind]:
             return
         self.missions[e.mission_id] = Mission(e.mission_id, e.kind, e.service, now, e.sim_time)
 

@@ -6,9 +6,9 @@ from __future__ import annotations
 import threading
 import time
 
-from services.bus import Bus, DecodeError, Liveliness, Received, decode
+from services.bus import Bus, Liveliness, Received
 from services.bus.runner import Service
-from services.messages import MissionEvent
+from services.messages import DecodeError, MissionEvent, decode
 
 from .book import MissionBook, Verdict
 
@@ -31,10 +31,10 @@ class MonitorService(Service):
                 try:
                     self.book.on_event(decode(MissionEvent, item.payload), now)
                 except DecodeError:
-                    pass
+                    pass  # not an event: nothing to follow
             elif isinstance(item, Liveliness):
                 verdicts += self.book.on_liveliness(item.service, item.instance, item.alive)
             verdicts += self.book.on_tick(now)
             for v in verdicts:
                 self.publish_event(v.mission_id, "failed", reason=v.reason, detail=v.detail,
-                                   sim_time=v.sim_time)
+                                   sim_time=v.sim_time, verdict="unchecked")

@@ -1,66 +1,20 @@
-"""From a MissionSpec to a Plan: resolve every segment to concrete, timed numbers."""
+"""From a MissionSpec to a Plan: the start state resolved, every segment turned into concrete,
+timed numbers (services.planner.segments), the reach checked along the way."""
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 import pinocchio as pin
 
-from services.kinematics.floating import FreeFloating, integrate_joint_path
-from services.messages import (
-    ApproachSegment,
-    CircleSegment,
-    HoldSegment,
-    JointsSegment,
-    LineSegment,
-    MissionSpec,
-    Plan,
-    PlannedCircle,
-    PlannedHold,
-    PlannedJoints,
-    PlannedLine,
-    Pose,
-    matrix_to_quaternion,
-)
-from services.robot import Robot
+from services.floating import FreeFloating, start_configuration, start_state
+from services.messages import MissionError, MissionEvent, MissionSpec, Plan, failure_of, mission_event
+from services.robot import Robot, RobotModelError, load_fixed, load_robot
 
-from .reference import CompiledPlan, pose_matrix
+from .reference import CompiledPlan
+from .segments import KINDS, Cursor, PlanningError, pose
 
-QUINTIC_PEAK_RATE = 1.875  # max ds/dτ of the quintic: peak speed = 1.875 · distance / T
 PATH_SAMPLES_PER_SECOND = 20.0
 MAX_PATH_SAMPLES = 4000
-
-
-class PlanningError(ValueError):
-    """A mission that cannot be planned. `reason` is a MissionEvent failure reason."""
-
-    def __init__(self, reason: str, detail: str) -> None:
-        super().__init__(detail)
-        self.reason = reason
-        self.detail = detail
-
-
-def _pose(p: np.ndarray, r: np.ndarray) -> Pose:
-    return Pose(position=[float(v) for v in p], quaternion=matrix_to_quaternion(r))
-
-
-def initial_joints(spec: MissionSpec, robot: Robot) -> np.ndarray:
-    theta = np.array(spec.initial.joints_rad(), float)
-    field = "initial.joints" if spec.initial.joints is not None else "initial.joints_deg"
-    if len(theta) != robot.n:
-        raise PlanningError("invalid", f"{field}: robot {robot.name!r} has {robot.n} joints "
-                            f"({', '.join(robot.joint_names)}), got {len(theta)} values")
-    out = (theta < robot.lower) | (theta > robot.upper)
-    if out.any():
-        j = int(np.argmax(out))
-        raise PlanningError("invalid", f"{field}[{j}]: {math.degrees(theta[j]):.2f} deg is outside "
-                            f"the limits of {robot.joint_names[j]}")
-    return theta
-
-
-def initial_base(spec: MissionSpec) -> pin.SE3:
-    return pin.SE3(spec.initial.base.matrix(), np.array(spec.initial.base.position, float))
 
 
 class _Reach:
@@ -86,98 +40,26 @@ class _Reach:
 
 
 def build_plan(spec: MissionSpec, robot: Robot) -> Plan:
-    theta = initial_joints(spec, robot)
-    base = initial_base(spec)
+    start = start_state(spec, robot)
+    base, theta = start_configuration(start)
     ff = FreeFloating(robot)
     ev = ff.evaluate(theta)
-    p = base.translation + base.rotation @ ev.ee_position
-    r = base.rotation @ ev.ee_rotation
-    start = _pose(p, r)
-    reach = _Reach(robot, base, theta)
-    dt = 1.0 / spec.control.rate_hz
-    joints: np.ndarray | None = theta  # known while only joint segments have run
+    at = Cursor(t=0.0, p=base.translation + base.rotation @ ev.ee_position,
+                r=base.rotation @ ev.ee_rotation, base=base, joints=theta, ff=ff, robot=robot,
+                dt=1.0 / spec.control.rate_hz)
+    start_pose = pose(at.p, at.r)
     segments: list = []
-    t = 0.0
     for i, seg in enumerate(spec.trajectory):
-        where = f"trajectory[{i}] ({seg.type})"
-        if isinstance(seg, ApproachSegment):
-            nxt = spec.trajectory[i + 1] if i + 1 < len(spec.trajectory) else None
-            if not isinstance(nxt, CircleSegment):
-                raise PlanningError("invalid", f"{where}: an approach must be followed by a circle")
-            goal = _circle_start(nxt)
-            dist = float(np.linalg.norm(goal - p))
-            duration = seg.duration or max(1.0, QUINTIC_PEAK_RATE * dist / seg.max_speed)
-            # Snap the duration to the control grid so segment boundaries fall on steps.
-            duration = max(1, round(duration * spec.control.rate_hz)) * dt
-            planned = PlannedLine(type="line", t0=t, duration=duration, start=_pose(p, r),
-                                  end=_pose(goal, r), label="approach")
-            p = goal
-            joints = None
-        elif isinstance(seg, LineSegment):
-            p1, r1 = np.array(seg.to.position, float), seg.to.matrix()
-            planned = PlannedLine(type="line", t0=t, duration=seg.duration, start=_pose(p, r),
-                                  end=_pose(p1, r1))
-            p, r, joints = p1, r1, None
-        elif isinstance(seg, CircleSegment):
-            c0 = _circle_start(seg)
-            gap = float(np.linalg.norm(c0 - p))
-            if gap > 1e-4:
-                raise PlanningError("invalid", f"{where}: the circle starts {gap:.3f} m from where "
-                                    "the probe is; put an approach segment before it")
-            planned = PlannedCircle(
-                type="circle", t0=t, duration=seg.duration, frame=seg.frame.to_pose(),
-                radius=seg.radius, sign=1 if seg.direction == "ccw" else -1, profile=seg.profile,
-                blend=seg.blend, angle=2.0 * math.pi * seg.turns,
-                orientation=matrix_to_quaternion(r),
-            )
-            end = planned.sign * planned.angle
-            p = np.array(seg.frame.position, float) + seg.frame.matrix() @ np.array(
-                [seg.radius * math.cos(end), seg.radius * math.sin(end), 0.0])
-            joints = None
-        elif isinstance(seg, JointsSegment):
-            if joints is None:
-                raise PlanningError("invalid", f"{where}: a joint path must come first or after "
-                                    "other joint paths and holds (the joints are unknown after a "
-                                    "Cartesian segment)")
-            wps = [joints.tolist()] + seg.waypoints_rad()
-            for j, w in enumerate(wps[1:]):
-                if len(w) != robot.n:
-                    raise PlanningError("invalid", f"trajectory[{i}].waypoints[{j}]: {robot.n} "
-                                        f"joint values needed, got {len(w)}")
-                w_arr = np.array(w)
-                if ((w_arr < robot.lower) | (w_arr > robot.upper)).any():
-                    raise PlanningError("invalid", f"trajectory[{i}].waypoints[{j}]: outside the "
-                                        "joint limits")
-            planned = PlannedJoints(type="joints", t0=t, duration=seg.duration * (len(wps) - 1),
-                                    waypoints=wps, step=seg.duration)
-            base, p, r = _follow_joints(ff, base, planned, dt)
-            joints = np.array(wps[-1])
-        else:
-            assert isinstance(seg, HoldSegment)
-            planned = PlannedHold(type="hold", t0=t, duration=seg.duration, pose=_pose(p, r),
-                                  joints=None if joints is None else joints.tolist())
+        following = spec.trajectory[i + 1] if i + 1 < len(spec.trajectory) else None
+        planned = KINDS[seg.type].plan(seg, at, f"trajectory[{i}] ({seg.type})", following)
         segments.append(planned)
-        t += planned.duration
-    plan = Plan(mission_id=spec.id, duration=t, segments=segments, start_pose=start,
-                path_times=[], path=[])
-    return _with_path(plan, reach, spec)
-
-
-def _circle_start(seg: CircleSegment) -> np.ndarray:
-    return np.array(seg.frame.position, float) + seg.frame.matrix() @ np.array([seg.radius, 0, 0])
-
-
-def _follow_joints(ff: FreeFloating, base: pin.SE3, seg: PlannedJoints,
-                   dt: float) -> tuple[pin.SE3, np.ndarray, np.ndarray]:
-    """Base pose and probe pose at the end of a joint path (the base drifts meanwhile)."""
-    part = CompiledPlan(Plan(mission_id="plan", duration=seg.duration,
-                             segments=[seg.model_copy(update={"t0": 0.0})],
-                             start_pose=Pose(position=[0, 0, 0]), path_times=[], path=[]))
-    steps = max(1, int(round(seg.duration / dt)))
-    thetas = np.array([part.at(k * dt).joints for k in range(steps + 1)])
-    x = integrate_joint_path(ff, base, thetas, dt)
-    ev = ff.evaluate(thetas[-1])
-    return x, x.translation + x.rotation @ ev.ee_position, x.rotation @ ev.ee_rotation
+        at.t += planned.duration
+    plan = Plan(mission_id=spec.id, robot=spec.robot, ee_frame=spec.ee_frame, start=start,
+                control=spec.control, state_rate_hz=spec.state_rate_hz,
+                realtime_factor=spec.realtime_factor, safety_clearance=spec.safety_clearance,
+                duration=at.t, segments=segments,
+                start_pose=start_pose, path_times=[], path=[])
+    return _with_path(plan, _Reach(robot, base, theta), spec)
 
 
 def _with_path(plan: Plan, reach: _Reach, spec: MissionSpec) -> Plan:
@@ -198,4 +80,35 @@ def _with_path(plan: Plan, reach: _Reach, spec: MissionSpec) -> Plan:
     return plan.model_copy(update={"path_times": kept, "path": path})
 
 
-__all__ = ["PlanningError", "build_plan", "initial_base", "initial_joints", "pose_matrix"]
+
+
+def plan_mission(spec: MissionSpec) -> tuple[Robot, Plan]:
+    """Everything the planner checks and resolves before a mission may fly: the robot, the
+    target model, the start state and every segment. Raises MissionError (its reason and a
+    detail naming the field)."""
+    try:
+        robot = load_robot(spec.robot, spec.ee_frame)
+    except RobotModelError as err:
+        raise MissionError(f"robot: {err}") from None
+    if spec.target is not None:
+        try:
+            load_fixed(spec.target.model)
+        except RobotModelError as err:
+            raise MissionError(f"target.model: {err}") from None
+    return robot, build_plan(spec, robot)
+
+
+def accepted_event(mission_id: str, service: str) -> MissionEvent:
+    return mission_event(mission_id, "accepted", service)
+
+
+def planned_event(plan: Plan, service: str) -> MissionEvent:
+    return mission_event(plan.mission_id, "planned", service,
+                         detail=f"{plan.duration:.3f} s, {len(plan.segments)} segments")
+
+
+def failed_event(mission_id: str, err: BaseException, service: str) -> MissionEvent:
+    """A mission that cannot be planned ends here: failed, nothing checked."""
+    reason, detail = failure_of(err)
+    return mission_event(mission_id, "failed", service, reason=reason, detail=detail,
+                         verdict="unchecked")

@@ -9,11 +9,20 @@ from __future__ import annotations
 import bisect
 import math
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 import pinocchio as pin
 
-from services.messages import Plan, PlannedCircle, PlannedHold, PlannedJoints, PlannedLine, Pose
+from services.messages import (
+    Plan,
+    PlannedCircle,
+    PlannedHold,
+    PlannedJoints,
+    PlannedLine,
+    PlannedSegment,
+    Pose,
+)
 
 from .profiles import angle_profile, quintic_in_time
 
@@ -40,6 +49,13 @@ class Reference:
     joint_rates: np.ndarray | None = None
     segment: int = 0
     label: str = ""
+
+
+class Part(Protocol):
+    """One planned segment as functions of its local time t ∈ [0, duration]."""
+
+    def target(self, t: float) -> Target: ...
+    def rates(self, t: float) -> Rates: ...
 
 
 class _Line:
@@ -116,6 +132,10 @@ class _Joints:
         return np.zeros(3), np.zeros(3), ds * (self.w[k + 1] - self.w[k])
 
 
+# The part class of each planned segment type.
+PARTS: dict[str, type] = {"line": _Line, "circle": _Circle, "hold": _Hold, "joints": _Joints}
+
+
 class CompiledPlan:
     """The plan as functions of time. Before the start it is the start, after the end the end.
 
@@ -125,19 +145,20 @@ class CompiledPlan:
     """
 
     def __init__(self, plan: Plan) -> None:
-        self.plan = plan
-        self.starts = [s.t0 for s in plan.segments]
-        self.parts: list[_Line | _Circle | _Hold | _Joints] = []
-        for seg in plan.segments:
-            if isinstance(seg, PlannedLine):
-                self.parts.append(_Line(seg))
-            elif isinstance(seg, PlannedCircle):
-                self.parts.append(_Circle(seg))
-            elif isinstance(seg, PlannedHold):
-                self.parts.append(_Hold(seg))
-            else:
-                self.parts.append(_Joints(seg))
-        self.duration = plan.duration
+        self._compile(plan.segments, plan.duration)
+
+    @classmethod
+    def of_segments(cls, segments: list[PlannedSegment]) -> CompiledPlan:
+        """Planned segments on their own (the planner evaluates a joint path while planning)."""
+        out = cls.__new__(cls)
+        out._compile(segments, sum(s.duration for s in segments))
+        return out
+
+    def _compile(self, segments: list[PlannedSegment], duration: float) -> None:
+        self.segments = segments
+        self.starts = [s.t0 for s in segments]
+        self.parts: list[Part] = [PARTS[seg.type](seg) for seg in segments]
+        self.duration = duration
         self._last = 0
 
     def segment_index(self, t: float) -> int:
@@ -145,11 +166,11 @@ class CompiledPlan:
 
     def _local(self, t: float) -> tuple[int, float]:
         i = self._last
-        seg = self.plan.segments[i]
+        seg = self.segments[i]
         # Callers walk forward in time: the segment of the last call is almost always right.
         if not seg.t0 <= t < seg.t0 + seg.duration:
             i = self._last = self.segment_index(t)
-            seg = self.plan.segments[i]
+            seg = self.segments[i]
         return i, min(max(t - seg.t0, 0.0), seg.duration)
 
     def target(self, t: float) -> Target:
@@ -160,4 +181,4 @@ class CompiledPlan:
         i, tl = self._local(t)
         p, r, q = self.parts[i].target(tl)
         v, w, dq = self.parts[i].rates(tl)
-        return Reference(p, r, v, w, q, dq, i, self.plan.segments[i].label)
+        return Reference(p, r, v, w, q, dq, i, self.segments[i].label)

@@ -23,9 +23,8 @@ from pathlib import Path
 
 import pydantic_core
 
-from services.bus.keys import Keys
+from services.messages import TERMINAL, Keys
 
-from .clock import TERMINAL
 from .recording import FOXGLOVE_RATE_HZ, Recording, RecordingError
 
 LINGER = 1.0
@@ -210,8 +209,9 @@ class Archive:
             return [self._lose(mission_id, err, self.clock(), r)]
         self.finished.append(r)
         del self.finished[:-100]  # a record for logs and tests, not a history
-        self.log(f"{mission_id}: {r.outcome.verdict or 'unfinished'}, {r.messages} messages "
-                 f"in {r.path}")
+        o = r.outcome
+        self.log(f"{mission_id}: {o.status or 'unfinished'} ({o.verdict or 'unchecked'}), "
+                 f"{r.messages} messages in {r.path}")
         return []
 
     def close_all(self) -> list[Problem]:

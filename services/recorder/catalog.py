@@ -35,7 +35,8 @@ class Entry:
     end_ns: int
     messages: int
     size: int
-    verdict: str  # completed / failed / unfinished
+    status: str  # completed / failed / cancelled / unfinished
+    verdict: str  # safe / clearance-violated / collision / unchecked
     reason: str
     state: str  # "ok", "truncated", "unreadable: ..."
 
@@ -71,8 +72,8 @@ def describe(path: Path) -> Entry:
                 result = meta.get("flyalong.result", {})
                 st = summary.statistics
                 return Entry(path, mission, st.message_start_time, st.message_end_time,
-                             st.message_count, size, result.get("verdict", "unfinished"),
-                             result.get("reason", ""), "ok")
+                             st.message_count, size, result.get("status", "unfinished"),
+                             result.get("verdict", "unchecked"), result.get("reason", ""), "ok")
     except Exception:  # noqa: BLE001 - no footer, no summary, too short: scanned below
         pass
     return _describe_unfinished(path, size)
@@ -96,12 +97,12 @@ def _describe_unfinished(path: Path, size: int) -> Entry:
                     continue
                 outcome.see(topic, doc if isinstance(doc, dict) else None)
     except (NotARecording, OSError) as err:
-        return Entry(path, "?", 0, 0, 0, size, "", "", f"unreadable: {err}")
+        return Entry(path, "?", 0, 0, 0, size, "", "", "", f"unreadable: {err}")
     mission = info.meta("flyalong.mission").get("mission_id") or _mission_of(
         [c.topic for c in info.channels.values()])
     state = "ok" if info.footer else "truncated"
-    return Entry(path, mission, first, last, count, size, outcome.verdict or "unfinished",
-                 outcome.reason, state)
+    return Entry(path, mission, first, last, count, size, outcome.status or "unfinished",
+                 outcome.verdict or "unchecked", outcome.reason, state)
 
 
 def listing(directory: Path) -> list[Entry]:
@@ -120,16 +121,16 @@ def human_size(n: int) -> str:
 
 
 def table(entries: list[Entry], root: Path) -> list[str]:
-    lines = [f"{'mission':<24} {'started':<19} {'duration':>9} {'verdict':<22} {'messages':>9} "
-             f"{'size':>10}  file"]
+    lines = [f"{'mission':<24} {'started':<19} {'duration':>9} {'status':<26} {'verdict':<18} "
+             f"{'messages':>9} {'size':>10}  file"]
     for e in entries:
-        verdict = e.verdict + (f" ({e.reason})" if e.reason else "")
+        status = e.status + (f" ({e.reason})" if e.reason else "")
         if e.state != "ok":
-            verdict += " [truncated]" if e.state == "truncated" else f" [{e.state}]"
+            status += " [truncated]" if e.state == "truncated" else f" [{e.state}]"
         try:
             name = str(e.path.relative_to(root))
         except ValueError:
             name = str(e.path)
-        lines.append(f"{e.mission_id:<24} {e.started:<19} {e.duration:>8.1f}s {verdict:<22} "
-                     f"{e.messages:>9} {human_size(e.size):>10}  {name}")
+        lines.append(f"{e.mission_id:<24} {e.started:<19} {e.duration:>8.1f}s {status:<26} "
+                     f"{e.verdict:<18} {e.messages:>9} {human_size(e.size):>10}  {name}")
     return lines

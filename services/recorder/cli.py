@@ -53,8 +53,7 @@ def _replay(args: argparse.Namespace) -> int:
     import zenoh
 
     from services.bus import Bus
-    from services.bus.codec import ENCODING
-    from services.bus.keys import TOPICS
+    from services.messages import ENCODING, TOPICS
 
     from . import replay
     from .reading import NotARecording

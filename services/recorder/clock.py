@@ -19,8 +19,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from services.messages import TERMINAL
+
 TIMED = ("state", "clearance")
-TERMINAL = ("completed", "failed")
 
 
 @dataclass
@@ -49,39 +50,45 @@ class LogClock:
 
 @dataclass
 class Outcome:
-    """How a mission ended, from its messages: the summary's verdict if one came, else the
-    first terminal event's."""
+    """How a mission ended, from its messages: the first terminal event's status and verdict
+    (the outcome, decided once by the service that ended it), else the summary's."""
 
-    verdict: str = ""  # completed / failed / "" (not ended)
+    status: str = ""  # completed / failed / cancelled / "" (not ended)
+    verdict: str = ""  # the collision verdict: safe / clearance-violated / collision / unchecked
     reason: str = ""
     detail: str = ""
-    collision: str = ""  # the CollisionSummary verdict, if any
     terminal: bool = False
     summary: bool = False
     counts: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def collision(self) -> bool:
+        """The collision check's finding has come (on its own topic, or in the summary)."""
+        return bool(self.counts.get("verdict") or self.summary)
 
     def see(self, topic: str, message: dict | None) -> None:
         self.counts[topic] = self.counts.get(topic, 0) + 1
         if message is None:
             return
         if topic == "events" and message.get("kind") in TERMINAL:
-            if not self.terminal and not self.summary:
-                self.verdict = str(message["kind"])
+            if not self.terminal:
+                self.status = str(message["kind"])
                 self.reason = str(message.get("reason") or "")
                 self.detail = str(message.get("detail") or "")
+                self.verdict = str(message.get("verdict") or self.verdict)
             self.terminal = True
-        elif topic == "summary" and "verdict" in message:
+        elif topic == "summary" and "status" in message:
             self.summary = True
+            if not self.terminal:
+                self.status = str(message["status"])
+                self.verdict = str(message.get("verdict") or "")
+                failure = message.get("failure") or {}
+                self.reason = str(failure.get("reason") or "")
+                self.detail = str(failure.get("detail") or "")
+        elif topic == "verdict" and "verdict" in message and not self.verdict:
             self.verdict = str(message["verdict"])
-            failure = message.get("failure") or {}
-            self.reason = str(failure.get("reason") or "")
-            self.detail = str(failure.get("detail") or "")
-            collision = message.get("collision") or {}
-            self.collision = str(collision.get("verdict") or self.collision)
-        elif topic == "verdict" and "verdict" in message:
-            self.collision = str(message["verdict"])
 
     def metadata(self) -> dict[str, str]:
-        return {"verdict": self.verdict or "unfinished", "reason": self.reason,
-                "detail": self.detail, "collision": self.collision,
+        return {"status": self.status or "unfinished", "verdict": self.verdict or "unchecked",
+                "reason": self.reason, "detail": self.detail,
                 **{f"messages.{k}": str(v) for k, v in sorted(self.counts.items())}}

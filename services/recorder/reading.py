@@ -19,6 +19,8 @@ from mcap.opcode import Opcode
 from mcap.records import Attachment, Channel, Footer, Header, Message, Metadata, Schema
 from mcap.stream_reader import MAGIC_SIZE, StreamReader
 
+from services.messages import parse_mission_key
+
 MAGIC = b"\x89MCAP0\r\n"
 # Records a reader needs; the rest (indexes, statistics, summary offsets) is rebuilt on writing.
 WANTED = {Opcode.HEADER, Opcode.SCHEMA, Opcode.CHANNEL, Opcode.MESSAGE, Opcode.CHUNK,
@@ -32,10 +34,7 @@ class NotARecording(ValueError):
 def mission_key(topic: str) -> tuple[str, str] | None:
     """(mission id, topic) of a channel that carries a mission key
     (`<prefix>/missions/<id>/<topic>`, whatever the prefix); None for the Foxglove ones."""
-    parts = topic.split("/")
-    if len(parts) >= 4 and parts[-3] == "missions" and parts[0]:
-        return parts[-2], parts[-1]
-    return None
+    return parse_mission_key(topic)
 
 
 @dataclass

@@ -23,8 +23,7 @@ import pydantic_core
 from mcap.writer import CompressionType, Writer
 from pydantic import BaseModel
 
-from services.bus import encode
-from services.bus.keys import Keys
+from services.messages import Keys, encode
 
 from .clock import LogClock, Outcome
 from .foxglove import (
@@ -149,7 +148,7 @@ class Recording:
     # --- writing ----------------------------------------------------------------------------
 
     def write(self, topic: str, payload: bytes, received_ns: int | None = None) -> None:
-        """One message of the mission, `topic` one of services.bus.keys.TOPICS, `payload` its
+        """One message of the mission, `topic` one of services.messages.TOPICS, `payload` its
         bytes as on the bus. Raises RecordingError when the file cannot be written."""
         if self.closed:
             raise RecordingError(self.path, OSError(0, "the recording is closed"))

@@ -18,8 +18,7 @@ from pathlib import Path
 
 from pydantic import ValidationError
 
-from services.bus import encode
-from services.bus.keys import CHUNK, TOPICS, Keys
+from services.messages import CHUNK, TOPICS, Keys, encode
 
 from .reading import mission_key, read_all
 from .schemas import MODELS

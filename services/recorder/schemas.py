@@ -14,11 +14,10 @@ from functools import cache
 
 from pydantic import BaseModel
 
-from services.bus.keys import topic_models
-from services.messages import json_schema
+from services.messages import TOPIC_MODELS, json_schema
 
-# One model per mission topic (the key space of services/bus/keys.py).
-MODELS: dict[str, type[BaseModel]] = topic_models()
+# One model per mission topic (the key space: services.messages.Keys).
+MODELS: dict[str, type[BaseModel]] = TOPIC_MODELS
 MODELS_BY_NAME: dict[str, type[BaseModel]] = {m.__name__: m for m in MODELS.values()}
 
 

@@ -78,4 +78,5 @@ class RecorderService(Service):
 
     def report(self, problems: list[Problem]) -> None:
         for p in problems:
-            self.publish_event(p.mission_id, "failed", reason="io", detail=p.detail)
+            # The recording's loss, not the mission's: the flight and its outcome go on.
+            self.publish_event(p.mission_id, "warning", reason="io", detail=p.detail)

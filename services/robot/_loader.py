@@ -10,11 +10,15 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from services.messages import MissionError
+
 MODELS_DIR = Path(os.environ.get("FLYALONG_MODELS", Path(__file__).resolve().parents[2] / "models"))
 
 
-class RobotModelError(ValueError):
+class RobotModelError(MissionError):
     """A robot that cannot be loaded: the message says which file and what is wrong."""
+
+    reason = "invalid"
 
 
 def resolve_urdf(name: str | Path, kind: str = "robot") -> Path:

@@ -1,7 +1,15 @@
 """The in-process pipeline: the same cores as the services, one process, no bus."""
 
-from .pipeline import MissionResult, describe, failed_summary, prepare, run_mission, simulate_to
+from .pipeline import (
+    MissionResult,
+    clearance_checker,
+    describe,
+    describe_verdict,
+    failed_summary,
+    run_mission,
+    simulate_to,
+)
 from .trace import Trace
 
-__all__ = ["MissionResult", "Trace", "describe", "failed_summary", "prepare", "run_mission",
-           "simulate_to"]
+__all__ = ["MissionResult", "Trace", "clearance_checker", "describe", "describe_verdict",
+           "failed_summary", "run_mission", "simulate_to"]

@@ -69,7 +69,7 @@ def _title(summary: MissionSummary, what: str) -> str:
     title = f"{summary.mission_id} — {what}"
     if summary.failure is not None:
         f = summary.failure
-        title += f"\nFAILED ({f.reason}) at t = {f.time:.2f} s"
+        title += f"\n{summary.status.upper()} ({f.reason}) at t = {f.time:.2f} s"
     return title
 
 
@@ -332,7 +332,8 @@ def _equal_aspect(ax: Axes3D, points: np.ndarray) -> None:
 
 # --- clearance.png --------------------------------------------------------------------------
 
-VERDICT_COLOURS = {"safe": "tab:green", "clearance-violated": "tab:orange", "collision": "darkred"}
+VERDICT_COLOURS = {"safe": "tab:green", "clearance-violated": "tab:orange", "collision": "darkred",
+                   "unchecked": "tab:gray"}
 
 
 def _clearance_figure(t: np.ndarray, clearance: np.ndarray, plan: Plan,
@@ -342,7 +343,7 @@ def _clearance_figure(t: np.ndarray, clearance: np.ndarray, plan: Plan,
     fig = Figure(figsize=(10, 5.5), layout="constrained")
     (ax,) = _time_axes(fig, 1, [1])
     col = summary.collision
-    margin_mm = 1e3 * col.safety_clearance if col is not None else None
+    margin_mm = 1e3 * col.safety_clearance
     mm = 1e3 * clearance
     ax.plot(t, mm, color="tab:blue", lw=1.6, label="min clearance\nover all pairs", zorder=4)
     lo = min(0.0, float(mm.min()))
@@ -356,11 +357,14 @@ def _clearance_figure(t: np.ndarray, clearance: np.ndarray, plan: Plan,
         ax.axhline(margin_mm, color="tab:orange", lw=1.6, ls="--", zorder=3,
                    label=f"safety clearance\n{margin_mm:.0f} mm")
     _shade_phases([ax], plan, summary, label_on=ax, bands=False)
-    if col is not None:
+    if col.min_distance is not None and col.min_pair is not None:
         _clearance_notes(ax, col, float(t[-1]) if len(t) else plan.duration)
         ax.set_title(f"verdict {col.verdict.upper()}: min {1e3 * col.min_distance:.1f} mm "
                      f"({' / '.join(col.min_pair)}), {col.pairs_checked} pairs × "
-                     f"{col.states_checked} states", fontsize=10, loc="left",
+                     f"{col.states_checked} states" + (f" ({col.detail})" if col.detail else ""),
+                     fontsize=10, loc="left", color=VERDICT_COLOURS[col.verdict])
+    else:
+        ax.set_title(f"verdict {col.verdict.upper()}: {col.detail}", fontsize=10, loc="left",
                      color=VERDICT_COLOURS[col.verdict])
     ax.set_ylabel("clearance (signed distance) [mm]")
     fig.suptitle(_title(summary, "collision clearance"))
@@ -378,6 +382,7 @@ def _clearance_notes(ax: Axes, col: CollisionSummary, t_end: float) -> None:
         left = x > x0 + 0.6 * (x1 - x0)
         return {"ha": "right" if left else "left"}
 
+    assert col.min_distance is not None and col.min_time is not None and col.min_pair is not None
     y_min = 1e3 * col.min_distance
     ax.plot(col.min_time, y_min, "o", color="k", ms=6, zorder=5)
     ax.annotate(f"closest: {' / '.join(col.min_pair)}\n{y_min:.1f} mm at t = {col.min_time:.2f} s",

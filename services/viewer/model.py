@@ -20,22 +20,21 @@ from dataclasses import dataclass, field
 import numpy as np
 from pydantic import BaseModel
 
-from services.bus import DecodeError, decode
-from services.bus.keys import topic_models
 from services.messages import (
+    TOPIC_MODELS,
     Clearance,
     CollisionSummary,
+    DecodeError,
     MissionEvent,
     MissionSpec,
     MissionSummary,
     Plan,
     RobotState,
+    decode,
 )
 
 from .history import History, thin
 from .playback import Playhead
-
-TOPIC_MODELS: dict[str, type[BaseModel]] = topic_models()
 
 # State row columns (History): time, base pose, probe, system CoM, carrier CoM, errors, joints.
 T, BASE, BASE_Q, EE, COM, BASE_COM, ERR_POS, ERR_ROT, SIGMA, SEQ, Q = (
@@ -44,7 +43,7 @@ T, BASE, BASE_Q, EE, COM, BASE_COM, ERR_POS, ERR_ROT, SIGMA, SEQ, Q = (
 C_T, C_DIST, C_HIT, C_BELOW, C_PA, C_PB, C_PAIR = 0, 1, 2, 3, slice(4, 7), slice(7, 10), 10
 CLEARANCE_COLUMNS = 11
 MAX_PAIR_NAMES = 1024  # distinct collision pairs remembered per mission
-STREAMING = ("accepted", "planned", "running")
+STREAMING = ("accepted", "queued", "planned", "running")
 GREEN, AMBER, RED = (40, 200, 80), (255, 176, 0), (230, 40, 40)
 
 
@@ -121,6 +120,8 @@ class MissionView:
         self.plan: Plan | None = None
         self.summary: MissionSummary | None = None
         self.verdict: CollisionSummary | None = None
+        self.outcome: MissionEvent | None = None  # the terminal event
+        self.verdict_text = ""  # the outcome's collision verdict, once it is known
         self.status = "streaming" if source == "live" else "recorded"
         self.status_detail = ""
         self.robot: RobotInfo | None = None
@@ -243,9 +244,19 @@ class MissionView:
         self.clearances.append(row)
 
     def on_event(self, e: MissionEvent) -> None:
-        if self.source == "live" or e.kind in ("completed", "failed"):
+        """The status follows the events; the first terminal one is the outcome (status and
+        verdict), and nothing after it changes that."""
+        if self.outcome is not None:
+            return
+        if e.kind == "warning":
+            self.problem("warning", f"{e.reason}: {e.detail}")
+            return
+        if self.source == "live" or e.terminal:
             self.status = e.kind
         self.status_detail = (f"{e.reason}: " if e.reason else "") + e.detail
+        if e.terminal:
+            self.outcome = e
+            self.verdict_text = e.verdict or "unchecked"
         if e.kind == "failed":
             self.problem("failed", f"mission failed ({e.reason}): {e.detail}")
 

@@ -142,7 +142,9 @@ def status_markdown(f: m.Frame, v: m.MissionView | None) -> str:
     if v is None:
         return "Waiting for a mission on the bus ..."
     mode = {"live": "● live", "playing": f"▶ playing {speed_label(f.speed)}", "paused": "paused"}[f.mode]
-    lines = [f"**{v.view_id}** — {v.status}" + (f" ({v.status_detail})" if v.status_detail else "")]
+    verdict = f", verdict **{v.verdict_text}**" if v.verdict_text else ""
+    lines = [f"**{v.view_id}** — {v.status}{verdict}"
+             + (f" ({v.status_detail})" if v.status_detail else "")]
     if f.span is not None:
         duration = f" of {v.plan.duration:.1f}" if v.plan is not None else ""
         lines.append(f"{mode} · t = {f.t:.2f} s (received {f.span[1]:.2f}{duration} s)")
@@ -159,9 +161,10 @@ def status_markdown(f: m.Frame, v: m.MissionView | None) -> str:
 def missions_markdown(views: list[m.MissionView]) -> str:
     if not views:
         return ""
-    rows = ["| mission | source | status | states |", "|---|---|---|---|"]
+    rows = ["| mission | source | status | verdict | states |", "|---|---|---|---|---|"]
     for v in views:
-        rows.append(f"| {v.view_id} | {v.source} | {v.status} | {v.states_received} |")
+        rows.append(f"| {v.view_id} | {v.source} | {v.status} | {v.verdict_text or '-'} | "
+                    f"{v.states_received} |")
     return "\n".join(rows)
 
 

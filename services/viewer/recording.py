@@ -17,8 +17,7 @@ from typing import IO
 from mcap.exceptions import McapError
 from mcap.reader import NonSeekingReader
 
-from services.bus.keys import TOPICS
-from services.messages import MESSAGES
+from services.messages import MESSAGES, parse_mission_key
 
 from .model import ViewerModel
 
@@ -29,12 +28,7 @@ class RecordingError(ValueError):
     """A file that is not a readable MCAP recording."""
 
 
-def mission_topic(channel_topic: str) -> tuple[str, str] | None:
-    """(mission id, topic) of `…/missions/<id>/<topic>`, whatever the prefix."""
-    parts = channel_topic.split("/")
-    if len(parts) >= 3 and parts[-3] == "missions" and parts[-1] in TOPICS:
-        return parts[-2], parts[-1]
-    return None
+mission_topic = parse_mission_key
 
 
 def read_messages(stream: IO[bytes]) -> Iterator[tuple[str, str, bytes]]:
@@ -85,7 +79,7 @@ def load_recording(model: ViewerModel, source: Path | bytes, name: str | None = 
         for view_id in views:
             v = model.missions.get(view_id)
             if v is not None and v.status == "recorded" and v.summary is not None:
-                v.status = v.summary.verdict
+                v.status, v.verdict_text = v.summary.status, v.summary.verdict
         if views[0] in model.missions:
             model.select(views[0])
     return views

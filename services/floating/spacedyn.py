@@ -22,7 +22,7 @@ import pinocchio as pin
 
 from services.robot import Robot
 
-from .floating import Evaluation
+from .maps import Evaluation
 
 
 def skew(v: np.ndarray) -> np.ndarray:

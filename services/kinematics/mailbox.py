@@ -1,0 +1,124 @@
+"""What reaches a flying mission from the bus, sorted per mission: the collision service's
+Clearances and verdict, and cancel requests. Pure: the service feeds it what its
+subscriptions deliver (from Zenoh's callback threads: put() only sorts and queues), the
+mission threads read it."""
+
+from __future__ import annotations
+
+import queue
+import threading
+import time
+from collections import OrderedDict
+from collections.abc import Callable
+
+from services.messages import (
+    CancelRequest,
+    Clearance,
+    CollisionSummary,
+    DecodeError,
+    Keys,
+    decode,
+)
+
+CANCEL_MEMORY = 60.0  # s a cancel waits for its mission's plan (then it is forgotten)
+
+
+class Mailbox:
+    """One mission's: clearances in order, the verdict if the collision service gave one up
+    front (it cannot check this mission), and the stop signal (cancel or shutdown)."""
+
+    def __init__(self, mission_id: str) -> None:
+        self.mission_id = mission_id
+        self.clearances: queue.Queue[bytes] = queue.Queue()
+        self.verdict: CollisionSummary | None = None
+        self.wake = threading.Event()  # set by a cancel: pacing waits end at once
+        self.cancel: CancelRequest | None = None
+
+    def next_clearance(self, timeout: float) -> Clearance | None:
+        """The next Clearance, waiting at most `timeout` s (None: none came, or a bad one)."""
+        try:
+            payload = self.clearances.get(timeout=timeout) if timeout > 0 else \
+                self.clearances.get_nowait()
+        except queue.Empty:
+            return None
+        try:
+            return decode(Clearance, payload)
+        except DecodeError:
+            return None
+
+
+class Mailboxes:
+    """Sorts bus messages to the mailboxes of the missions being flown here. Duck-types the
+    bus's Inbox (`put(Received)`), so a subscription can deliver into it directly."""
+
+    def __init__(self, keys: Keys, clock: Callable[[], float] = time.monotonic) -> None:
+        self.keys = keys
+        self.clock = clock
+        self.lock = threading.Lock()
+        self.open: dict[str, Mailbox] = {}
+        self.cancels: OrderedDict[str, tuple[float, CancelRequest]] = OrderedDict()
+
+    def put(self, item: object) -> None:
+        key, payload = getattr(item, "key", None), getattr(item, "payload", None)
+        if not isinstance(key, str) or not isinstance(payload, bytes):
+            return
+        parsed = self.keys.parse_mission(key)
+        if parsed is None:
+            return
+        mid, topic = parsed
+        with self.lock:
+            box = self.open.get(mid)
+            if topic == "clearance":
+                if box is not None:
+                    box.clearances.put(payload)
+            elif topic == "verdict":
+                if box is not None:
+                    try:
+                        box.verdict = decode(CollisionSummary, payload)
+                    except DecodeError:
+                        pass
+            elif topic == "cancel":
+                try:
+                    request = decode(CancelRequest, payload)
+                except DecodeError:
+                    return
+                if request.mission_id != mid:
+                    return
+                if box is not None:
+                    box.cancel = request
+                    box.wake.set()
+                self.cancels[mid] = (self.clock(), request)
+                while len(self.cancels) > 1024:
+                    self.cancels.popitem(last=False)
+
+    def pending_cancel(self, mission_id: str) -> CancelRequest | None:
+        """A cancel that came for this mission before it started here (and is still fresh)."""
+        with self.lock:
+            got = self.cancels.get(mission_id)
+        if got is None or self.clock() - got[0] > CANCEL_MEMORY:
+            return None
+        return got[1]
+
+    def open_for(self, mission_id: str) -> Mailbox:
+        """The mission's mailbox, from now on fed; a cancel that came before is in it."""
+        early = self.pending_cancel(mission_id)
+        with self.lock:
+            box = self.open[mission_id] = Mailbox(mission_id)
+            self.cancels.pop(mission_id, None)
+        if early is not None:
+            box.cancel = early
+            box.wake.set()
+        return box
+
+    def forget_cancel(self, mission_id: str) -> None:
+        with self.lock:
+            self.cancels.pop(mission_id, None)
+
+    def close(self, mission_id: str) -> None:
+        with self.lock:
+            self.open.pop(mission_id, None)
+
+    def wake_all(self) -> None:
+        with self.lock:
+            for box in self.open.values():
+                box.wake.set()

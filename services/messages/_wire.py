@@ -1,0 +1,130 @@
+"""The wire format: the key space, which message each mission topic carries, and the JSON codec.
+
+The same bytes travel on Zenoh, sit in MCAP recordings and are served over REST.
+
+    <prefix>/missions/<mission_id>/spec        MissionSpec (published once)
+    <prefix>/missions/<mission_id>/plan        Plan (self-contained: all the kinematics needs)
+    <prefix>/missions/<mission_id>/state       RobotState stream
+    <prefix>/missions/<mission_id>/clearance   Clearance stream
+    <prefix>/missions/<mission_id>/verdict     CollisionSummary (the collision check's finding)
+    <prefix>/missions/<mission_id>/summary     MissionSummary (the outcome, at the end)
+    <prefix>/missions/<mission_id>/events      MissionEvent from any service
+    <prefix>/missions/<mission_id>/cancel      CancelRequest (from anyone)
+    <prefix>/services/<service>/<instance>     liveliness token of each running service
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import socket
+from dataclasses import dataclass
+from typing import TypeVar
+
+from pydantic import BaseModel, ValidationError
+
+from ._loading import format_validation_error
+from ._mission import MissionSpec
+from ._stream import (
+    CancelRequest,
+    Clearance,
+    CollisionSummary,
+    MissionEvent,
+    MissionSummary,
+    Plan,
+    RobotState,
+)
+
+M = TypeVar("M", bound=BaseModel)
+ENCODING = "application/json"
+CHUNK = re.compile(r"^[a-z0-9][a-z0-9-]*$")
+
+# The message of each mission topic, in the order recordings register their channels.
+TOPIC_MODELS: dict[str, type[BaseModel]] = {
+    "spec": MissionSpec, "plan": Plan, "state": RobotState, "clearance": Clearance,
+    "events": MissionEvent, "summary": MissionSummary, "verdict": CollisionSummary,
+    "cancel": CancelRequest,
+}
+TOPICS = tuple(TOPIC_MODELS)
+
+
+class DecodeError(ValueError):
+    """A payload that is not a valid message; the text names the bad fields."""
+
+
+def encode(message: BaseModel) -> bytes:
+    return message.model_dump_json().encode()
+
+
+def decode(model: type[M], payload: bytes) -> M:
+    try:
+        return model.model_validate_json(payload)
+    except ValidationError as err:
+        bad_json = [e for e in err.errors() if e["type"] == "json_invalid"]
+        if bad_json:
+            why = bad_json[0]["msg"].removeprefix("Invalid JSON: ")
+            raise DecodeError(f"not valid JSON: {why}") from None
+        lines = format_validation_error(err)
+        raise DecodeError(f"not a valid {model.__name__}: " + "; ".join(lines)) from None
+    except (ValueError, RecursionError) as err:  # pydantic-core's own limits (depth, size)
+        raise DecodeError(f"not a valid {model.__name__}: {err}") from None
+
+
+def instance_name() -> str:
+    """This process as a key chunk ([a-z0-9-]): host-pid."""
+    host = re.sub(r"[^a-z0-9-]+", "-", socket.gethostname().lower()).strip("-") or "host"
+    return f"{host}-{os.getpid()}"
+
+
+def parse_mission_key(key: str, prefix: str | None = None) -> tuple[str, str] | None:
+    """(mission_id, topic) of `<prefix>/missions/<id>/<topic>`, None if `key` is none.
+    With `prefix` None any prefix is accepted (a recording's channel topics)."""
+    parts = key.split("/")
+    if len(parts) < 4 or parts[-3] != "missions" or parts[-1] not in TOPIC_MODELS:
+        return None
+    if prefix is not None and parts[:-3] != prefix.split("/"):
+        return None
+    if not parts[0] or not CHUNK.match(parts[-2]):
+        return None
+    return parts[-2], parts[-1]
+
+
+@dataclass(frozen=True)
+class Keys:
+    """The key space, as functions: no key string is written anywhere else."""
+
+    prefix: str = "flyalong"
+
+    def mission(self, mission_id: str, topic: str) -> str:
+        if topic not in TOPIC_MODELS:
+            raise ValueError(f"unknown topic {topic!r}")
+        if not CHUNK.match(mission_id):
+            raise ValueError(f"mission id {mission_id!r} is not a key chunk ([a-z0-9-])")
+        return f"{self.prefix}/missions/{mission_id}/{topic}"
+
+    def all_missions(self, topic: str = "*") -> str:
+        """Every mission's `topic` (or every topic: `**` under missions)."""
+        if topic == "**":
+            return f"{self.prefix}/missions/**"
+        return f"{self.prefix}/missions/*/{topic}"
+
+    def one_mission(self, mission_id: str) -> str:
+        """Every topic of one mission."""
+        return f"{self.prefix}/missions/{mission_id}/**"
+
+    def service(self, service: str, instance: str) -> str:
+        return f"{self.prefix}/services/{service}/{instance}"
+
+    def all_services(self, service: str = "*") -> str:
+        return f"{self.prefix}/services/{service}/*"
+
+    def parse_mission(self, key: str) -> tuple[str, str] | None:
+        """(mission_id, topic) of a mission key under this prefix, None if it is not one."""
+        return parse_mission_key(key, self.prefix)
+
+    def parse_service(self, key: str) -> tuple[str, str] | None:
+        parts = key.split("/")
+        head = self.prefix.split("/")
+        if parts[: len(head)] != head or len(parts) != len(head) + 3 or parts[len(head)] != "services":
+            return None
+        return parts[len(head) + 1], parts[len(head) + 2]

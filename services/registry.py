@@ -1,0 +1,21 @@
+"""Every service Flyalong runs: its name and where its class is (imported only when it runs).
+`flyalong service NAME`, `flyalong up` and the tests read this one list."""
+
+from __future__ import annotations
+
+import importlib
+
+SERVICES: dict[str, str] = {
+    "planner": "services.planner.service:PlannerService",
+    "kinematics": "services.kinematics.service:KinematicsService",
+    "monitor": "services.monitor.service:MonitorService",
+    "collision": "services.collision.service:CollisionService",
+    "recorder": "services.recorder.service:RecorderService",
+    "viewer": "services.viewer.service:ViewerService",
+}
+NAMES: tuple[str, ...] = tuple(SERVICES)
+
+
+def service_class(name: str) -> type:
+    module, cls = SERVICES[name].split(":")
+    return getattr(importlib.import_module(module), cls)
