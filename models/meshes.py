@@ -1,4 +1,4 @@
-"""Visual meshes (binary glTF) of the chaser and the target, built from build_models' dimensions.
+"""Visual meshes (binary glTF) of the chaser and the target, built from models/dimensions.py.
 
 Called by build_models.main() as `write_all(models_dir)`. Every mesh is expressed in its link's
 frame (the URDF visual origin is identity) and stays roughly inside the link's collision
@@ -14,7 +14,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-import build_models as dims
+import dimensions as dims
 import numpy as np
 import trimesh
 from trimesh.visual.material import PBRMaterial
