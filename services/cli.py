@@ -51,6 +51,9 @@ def _simulate(args: argparse.Namespace) -> int:
 
 def _service(args: argparse.Namespace) -> int:
     from services.bus.runner import run_service
+    from services.supervisor import follow_supervisor
+
+    follow_supervisor()  # started by `flyalong up`: die with it
 
     factories = _service_factories()
     if args.name not in factories:
@@ -178,7 +181,7 @@ def _up(args: argparse.Namespace) -> int:
               + f" (prefix {sup.config.prefix})", flush=True)
         for line in sup.table():
             print("  " + line, flush=True)
-        if "viewer" in sup.services:
+        if "viewer" in sup.services and not sup.children["viewer"].down:
             from services.viewer.config import load_viewer_config
 
             print(f"viewer: {load_viewer_config().url}", flush=True)

@@ -10,6 +10,7 @@ import subprocess
 import sys
 import tempfile
 import threading
+import time
 from pathlib import Path
 
 from services.bus import Bus, BusConfig
@@ -57,6 +58,7 @@ class System:
         self.config = BusConfig(connect=(self.endpoint,), prefix=prefix)
         self.proc: subprocess.Popen | None = None
         self.output: list[str] = []
+        self.times: list[float] = []  # when each line of output arrived (time.monotonic())
 
     def cli(self, *args: str) -> list[str]:
         return [sys.executable, "-m", "services.cli", *args]
@@ -70,6 +72,7 @@ class System:
         def pump() -> None:  # a thread reads the output, so the test never blocks on it
             assert self.proc is not None and self.proc.stdout is not None
             for line in self.proc.stdout:
+                self.times.append(time.monotonic())
                 self.output.append(line)
                 if line.startswith("Ctrl-C stops everything"):
                     up.set()

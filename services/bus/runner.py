@@ -24,7 +24,10 @@ def event(mission_id: str, kind: str, service: str, *, reason: str | None = None
 
 
 def log(service: str, text: str) -> None:
-    print(f"[{service}] {text}", file=sys.stderr, flush=True)
+    try:
+        print(f"[{service}] {text}", file=sys.stderr, flush=True)
+    except OSError:  # stderr is gone (a killed `flyalong up` read it): shut down cleanly anyway
+        pass
 
 
 class Service:
