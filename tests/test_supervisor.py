@@ -77,6 +77,14 @@ def test_a_service_that_cannot_start_backs_off_then_is_left_down_while_the_other
             assert system.read_output().count("[up] viewer restarted") == MAX_FAILURES - 1
             assert "exited with code" not in system.read_output().replace(text, "")
             assert not re.search(r"\[up\] (?!viewer)\w+ \(pid \d+\) exited", system.read_output())
+            # A service that had run fine (the planner, for as long as the viewer's back-off)
+            # and then dies is restarted at once, with no back-off.
+            os.kill(pids["planner"], signal.SIGKILL)
+            deadline = time.monotonic() + 10
+            while "[up] planner (pid" not in system.read_output() and time.monotonic() < deadline:
+                time.sleep(0.1)
+            assert re.search(rf"\[up\] planner \(pid {pids['planner']}\) exited with code -9 after "
+                             r"[\d.]+ s; restarted as pid \d+\n", system.read_output())
         finally:
             system.stop()
 
