@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed-stamp
 MISSION ?= models/missions/paper-circle.yaml
 OUT ?= runs/paper-circle
 
-.PHONY: install up test lint bench models clean
+.PHONY: install system-deps up test lint bench models clean
 
 install: $(STAMP)
 
@@ -16,10 +16,18 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e '.[dev]'
 	@touch $(STAMP)
 
+# What pip cannot install, as PATH=PACKAGE, installed with apt-get when missing (as root; else
+# the command to run is printed). The browser tests drive Debian's chromium through Playwright,
+# which downloads no browser here. `up` needs none: the viewer opens in the user's own browser.
+SYSTEM_DEPS := /usr/bin/chromium=chromium
+
+system-deps:
+	@scripts/system-deps $(SYSTEM_DEPS)
+
 up: $(STAMP)
 	$(VENV)/bin/flyalong up --submit $(MISSION)
 
-test: $(STAMP)
+test: system-deps $(STAMP)
 	$(PY) -m ruff check services tests bench models
 	$(PY) -m pytest -q
 
