@@ -85,7 +85,7 @@ class Supervisor:
         self.stop = threading.Event()
         self.bus: Bus | None = None
 
-    def start(self, c: Child) -> None:
+    def start(self, c: Child) -> subprocess.Popen:
         env = {**os.environ, "FLYALONG_ZENOH_MODE": self.config.mode,
                "FLYALONG_ZENOH_CONNECT": ",".join(self.config.connect),
                "FLYALONG_ZENOH_LISTEN": ",".join(self.config.listen),
@@ -100,6 +100,7 @@ class Supervisor:
         c.stderr = collections.deque(maxlen=STDERR_LINES)
         c.reader = threading.Thread(target=_forward, args=(c.process, c.stderr), daemon=True)
         c.reader.start()
+        return c.process
 
     def up(self, timeout: float = 30.0) -> dict[str, list[str]]:
         """Start every service; return once each one is up or left down. `timeout` bounds
@@ -143,9 +144,9 @@ class Supervisor:
                 continue
             if c.process is None:
                 if c.retry_at is not None and now >= c.retry_at:
-                    self.start(c)
+                    new = self.start(c)
                     c.restarts += 1
-                    log("up", f"{c.name} restarted as pid {c.process.pid}")  # type: ignore[union-attr]
+                    log("up", f"{c.name} restarted as pid {new.pid}")
                 continue
             code = c.process.poll()
             if code is None:
@@ -159,9 +160,9 @@ class Supervisor:
                 log("up", said)
             elif ran >= HEALTHY:
                 c.failures = 0
-                self.start(c)
+                new = self.start(c)
                 c.restarts += 1
-                log("up", f"{said}; restarted as pid {c.process.pid}")  # type: ignore[union-attr]
+                log("up", f"{said}; restarted as pid {new.pid}")
             else:
                 c.failures += 1
                 c.process = None
