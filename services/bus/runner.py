@@ -16,7 +16,10 @@ from .session import Bus
 
 
 def log(service: str, text: str) -> None:
-    print(f"[{service}] {text}", file=sys.stderr, flush=True)
+    try:
+        print(f"[{service}] {text}", file=sys.stderr, flush=True)
+    except OSError:  # stderr is gone (a killed `flyalong up` read it): shut down cleanly anyway
+        pass
 
 
 class Service:
