@@ -119,15 +119,17 @@ def _submit(args: argparse.Namespace) -> int:
 
 def _cancel(args: argparse.Namespace) -> int:
     from services.bus import Bus
-    from services.client import cancel, describe_event, follow
+    from services.client import NotRunning, cancel_and_follow, describe_event
 
     with Bus() as bus:
-        events = bus.subscribe(bus.keys.mission(args.mission, "events"))  # before the request
-        cancel(bus, args.mission, detail=args.reason or "")
-        e = follow(events, timeout=args.timeout)
+        try:
+            e = cancel_and_follow(bus, args.mission, args.reason or "", timeout=args.timeout)
+        except NotRunning as err:
+            print(f"flyalong: error: {err}", file=sys.stderr)
+            return 3
     if e is None:
         print(f"flyalong: error: mission {args.mission} did not end within {args.timeout:g} s "
-              "(is it running, and is `flyalong up`?)", file=sys.stderr)
+              "(is it running?)", file=sys.stderr)
         return 3
     print(describe_event(e))
     return 0 if e.kind == "cancelled" else 1

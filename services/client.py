@@ -7,7 +7,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from services.bus import Bus, Inbox, Liveliness, Received
+from services.bus import Bus, Liveliness, Received
 from services.messages import (
     CancelRequest,
     Clearance,
@@ -23,7 +23,7 @@ from services.messages import (
 )
 
 REQUIRED = ("planner", "kinematics")
-RESEND = 1.0  # s: a spec nobody acknowledged is published again (same id, same bytes)
+RESEND = 2.0  # s: a spec nobody acknowledged (or a cancel) is published again, the same bytes
 # s the summary may lag its terminal event: the kinematics sends it first, on another key (a
 # mission that ended before flying, or by another service, has none)
 SUMMARY_WAIT = 0.5
@@ -125,11 +125,18 @@ def cancel(bus: Bus, mission_id: str, detail: str = "", by: str | None = None) -
                           wall_time=time.time(), detail=detail))
 
 
-def follow(inbox: Inbox, timeout: float) -> MissionEvent | None:
-    """The terminal event arriving in `inbox` (a mission's events), if one comes within
-    `timeout` s."""
+def cancel_and_follow(bus: Bus, mission_id: str, detail: str = "",
+                      timeout: float = 10.0) -> MissionEvent | None:
+    """Cancel a mission and wait for its end (the request goes out again every RESEND s: it
+    is idempotent); its terminal event, or None if none came within `timeout` s."""
+    wait_for_services(bus, ("kinematics",), timeout=min(timeout, 15.0))
+    inbox = bus.subscribe(bus.keys.mission(mission_id, "events"))
     deadline = time.monotonic() + timeout
+    sent = 0.0
     while time.monotonic() < deadline:
+        if time.monotonic() - sent >= RESEND:
+            cancel(bus, mission_id, detail)
+            sent = time.monotonic()
         item = inbox.get(timeout=0.1)
         if isinstance(item, Received):
             try:

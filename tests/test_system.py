@@ -13,11 +13,11 @@ import yaml
 
 from services.bus import Liveliness
 from services.client import wait_for_services
-from services.messages import MissionEvent, MissionSpec, RobotState, decode, load_mission
+from services.messages import CancelRequest, MissionEvent, MissionSpec, RobotState, decode, load_mission
 from services.registry import NAMES as SERVICES
 from services.simulate import run_mission
 
-from .conftest import PAPER, short_paper
+from .conftest import PAPER, ROOT, short_paper
 from .system import System
 
 
@@ -185,6 +185,117 @@ def test_killed_kinematics_fails_its_mission_and_a_restarted_one_works(system, t
                    "after-restart", "--rtf", "inf")
     assert r.returncode == 0, r.stdout + r.stderr
     assert "restarted as pid" in system.read_output()
+
+
+def events_of(bus, mission_id: str):
+    return bus.subscribe(bus.keys.mission(mission_id, "events"))
+
+
+def next_event(inbox, kinds: tuple[str, ...], timeout: float = 30.0) -> MissionEvent:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        item = inbox.get(timeout=0.2)
+        if item is not None and (e := decode(MissionEvent, item.payload)).kind in kinds:
+            return e
+    raise AssertionError(f"no {'/'.join(kinds)} event within {timeout:g} s")
+
+
+def test_too_close_completes_with_its_violation_the_same_as_simulate(system, tmp_path):
+    spec = short_paper(load_mission(ROOT / "models" / "missions" / "too-close.yaml"))
+    local = run_mission(spec).summary
+    r = system.run("submit", str(mission_file(tmp_path, spec)), "--id", spec.id, "--rtf", "inf")
+    assert r.returncode == 4 == run_mission(spec).exit_code, r.stdout + r.stderr
+    assert f"{spec.id} completed" in r.stdout and "verdict=clearance-violated" in r.stdout
+    assert "collision verdict: CLEARANCE-VIOLATED, closest " \
+           f"{local.collision.min_distance * 1e3:.1f} mm" in r.stdout
+
+
+def test_cancel_stops_a_flying_mission_within_half_a_second(system, tmp_path, paper_spec):
+    import subprocess
+
+    spec = MissionSpec.model_validate({**paper_spec.model_dump(exclude_none=True), "id": "to-cancel",
+                                       "realtime_factor": 1.0})
+    with system.bus() as bus:
+        events = events_of(bus, spec.id)
+        requests = bus.subscribe(bus.keys.mission(spec.id, "cancel"))
+        sub = subprocess.Popen(system.cli("submit", str(mission_file(tmp_path, spec))), env=system.env,
+                               text=True, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+        next_event(events, ("running",))
+        time.sleep(1.0)
+        r = system.run("cancel", spec.id, "--reason", "test")
+        e = next_event(events, ("cancelled", "completed", "failed"), 5.0)
+        request = decode(CancelRequest, requests.get(timeout=5).payload)
+        out, _ = sub.communicate(timeout=20)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "to-cancel cancelled (cancelled)" in r.stdout and "cancelled by cli/" in r.stdout
+    assert e.kind == "cancelled" and e.service.startswith("kinematics/") and e.detail.endswith(": test")
+    # Stopped, and said so, within 0.5 s of the request (both stamped by this host's clock).
+    assert e.wall_time - request.wall_time <= 0.5, e.wall_time - request.wall_time
+    assert e.sim_time > 1.0
+    assert sub.returncode == 5 and "CANCELLED (cancelled)" in out, out
+    recording = finished(system, spec.id)
+    assert recording["status"] == "cancelled"
+
+
+def test_ctrl_c_on_submit_cancels_the_mission(system, tmp_path, paper_spec):
+    import subprocess
+
+    spec = MissionSpec.model_validate({**paper_spec.model_dump(exclude_none=True), "id": "ctrl-c",
+                                       "realtime_factor": 1.0})
+    with system.bus() as bus:
+        events = events_of(bus, spec.id)
+        sub = subprocess.Popen(system.cli("submit", str(mission_file(tmp_path, spec))), env=system.env,
+                               text=True, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+        next_event(events, ("running",))
+        sub.send_signal(signal.SIGINT)
+        e = next_event(events, ("cancelled", "completed", "failed"), 5.0)
+        out, _ = sub.communicate(timeout=20)
+    assert e.kind == "cancelled" and "the submitter stopped following it" in e.detail
+    assert sub.returncode == 5 and "CANCELLED (cancelled)" in out
+
+
+def test_missions_beyond_the_slots_wait_queued_and_all_complete(system, paper_spec):
+    from services.kinematics.service import MAX_MISSIONS
+
+    short = short_paper(paper_spec, rate_hz=200.0)
+    ids = [f"crowd-{i}" for i in range(MAX_MISSIONS + 2)]
+    with system.bus() as bus:
+        inbox = bus.subscribe(bus.keys.all_missions("events"))
+        time.sleep(0.2)
+        for mid in ids:
+            bus.put(bus.keys.mission(mid, "spec"),
+                    short.model_copy(update={"id": mid, "realtime_factor": float("inf")}))
+        ends: dict[str, MissionEvent] = {}
+        queued = set()
+        deadline = time.monotonic() + 120
+        while len(ends) < len(ids) and time.monotonic() < deadline:
+            item = inbox.get(timeout=0.5)
+            if item is None:
+                continue
+            e = decode(MissionEvent, item.payload)
+            if e.mission_id in ids:
+                if e.kind == "queued":
+                    queued.add(e.mission_id)
+                elif e.terminal:
+                    ends[e.mission_id] = e
+    assert {m: e.kind for m, e in ends.items()} == {m: "completed" for m in ids}
+    assert len(queued) >= 2, queued  # the ones beyond the slots waited their turn
+
+
+def finished(system, mission_id: str, timeout: float = 20.0) -> dict[str, str]:
+    """The outcome metadata of the recorder's finished recording of a mission."""
+    from pathlib import Path
+
+    from services.recorder.catalog import listing
+
+    folder = Path(system.env["FLYALONG_RECORDINGS"])
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        for entry in listing(folder):
+            if entry.mission_id == mission_id and entry.state == "ok" and entry.status != "unfinished":
+                return {"status": entry.status, "verdict": entry.verdict, "reason": entry.reason}
+        time.sleep(0.2)
+    raise AssertionError(f"no finished recording of {mission_id} in {folder}")
 
 
 def test_paper_mission_file_is_what_make_up_submits():

@@ -1,0 +1,102 @@
+"""The layers run one way (docs/architecture.md): each package imports only the ones below it,
+and no pure core imports zenoh. Read from the source (every import statement, including the
+ones inside functions), and checked for real by importing each core in a fresh interpreter."""
+
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from .conftest import ROOT
+
+SERVICES = ROOT / "services"
+# What each package may import (besides itself). The wiring modules (every service.py, each
+# package's cli.py, and the top-level client, cli, supervisor, registry) may import anything
+# at or below the bus.
+BELOW: dict[str, set[str]] = {
+    "messages": set(),
+    "robot": {"messages"},
+    "floating": {"messages", "robot"},
+    "planner": {"messages", "robot", "floating"},
+    "kinematics": {"messages", "robot", "floating", "planner"},
+    "collision": {"messages", "robot"},
+    "recorder": {"messages", "robot"},
+    "monitor": {"messages"},
+    "viewer": {"messages", "robot", "recorder"},
+    "simulate": {"messages", "robot", "floating", "planner", "kinematics", "collision", "recorder"},
+    "bus": {"messages"},
+}
+WIRING = {"service.py", "cli.py", "app.py"}  # app.py: the viewer's viser wiring
+TOP = {"client.py", "cli.py", "supervisor.py", "registry.py"}
+CORES = [
+    "services.messages", "services.robot", "services.floating", "services.planner",
+    "services.planner.plan", "services.kinematics", "services.kinematics.flight",
+    "services.kinematics.gate", "services.collision", "services.collision.stream",
+    "services.recorder", "services.recorder.archive", "services.recorder.catalog",
+    "services.recorder.replay", "services.recorder.recover", "services.monitor.book",
+    "services.viewer.model", "services.viewer.recording", "services.simulate",
+]
+
+
+def imported_packages(path: Path) -> set[str]:
+    """The services.<package> names a module imports (relative imports resolved)."""
+    out = set()
+    package = path.relative_to(SERVICES).parts[0] if path.parent != SERVICES else ""
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                names = [f"services.{package}"] if node.level == 1 and package else []
+            else:
+                names = [node.module or ""]
+        else:
+            continue
+        for n in names:
+            parts = n.split(".")
+            if parts[0] == "services" and len(parts) > 1:
+                out.add(parts[1])
+            elif parts[0] == "zenoh":
+                out.add("zenoh")
+    return out
+
+
+def modules() -> list[Path]:
+    return sorted(p for p in SERVICES.rglob("*.py") if "__pycache__" not in p.parts)
+
+
+@pytest.mark.parametrize("path", modules(), ids=lambda p: str(p.relative_to(SERVICES)))
+def test_a_module_imports_only_what_is_below_it(path: Path):
+    if path.parent == SERVICES:
+        if path.name in TOP or path.name == "__init__.py":
+            return
+        raise AssertionError(f"{path.name}: a new top-level module: give it a layer here")
+    package = path.relative_to(SERVICES).parts[0]
+    assert package in BELOW, f"{package}: a new package: give it a layer in this test"
+    allowed = BELOW[package] | {package}
+    if package == "bus":
+        allowed.add("zenoh")  # the one place a session is made
+    if path.name in WIRING:
+        allowed |= {"bus", "zenoh", *BELOW["bus"]}
+    wrong = imported_packages(path) - allowed
+    assert not wrong, f"{path.relative_to(ROOT)} imports {sorted(wrong)} (allowed: {sorted(allowed)})"
+
+
+def test_the_layers_have_no_circle():
+    """The table itself runs one way: a package's allowed imports never allow it back."""
+    for package, below in BELOW.items():
+        for other in below:
+            assert package not in BELOW.get(other, set()), (package, other)
+
+
+@pytest.mark.parametrize("module", CORES)
+def test_a_core_runs_without_zenoh(module: str):
+    code = f"import sys, {module}; print('zenoh' in sys.modules)"
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT,
+                       timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "False", f"importing {module} imports zenoh"
