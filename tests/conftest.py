@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
-import pinocchio as pin
 import pytest
 
 from services.messages import MissionSpec, load_mission
@@ -50,6 +48,3 @@ def paper_run(paper_spec: MissionSpec) -> MissionResult:
 def configuration(robot: Robot, base_pos, base_quat, q) -> np.ndarray:
     return np.concatenate([np.asarray(base_pos), np.asarray(base_quat), np.asarray(q)])
 
-
-def rotation_angle_deg(r: np.ndarray) -> float:
-    return math.degrees(float(np.linalg.norm(pin.log3(r))))

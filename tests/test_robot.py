@@ -9,9 +9,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from services.geometry import rotation_angle
 from services.robot import RobotModelError, load_fixed, load_robot, resolve_urdf
 
-from .conftest import PAPER_EE_POSITION, PAPER_EE_RPY, PAPER_JOINTS_DEG, ROOT, rotation_angle_deg
+from .conftest import PAPER_EE_POSITION, PAPER_EE_RPY, PAPER_JOINTS_DEG, ROOT
 
 
 def test_chaser_has_the_papers_seven_modules(chaser):
@@ -44,7 +45,7 @@ def test_forward_kinematics_gives_the_papers_initial_pose(chaser):
     pin.framesForwardKinematics(m, d, q)
     probe = d.oMf[chaser.ee_frame_id]
     assert np.linalg.norm(probe.translation - PAPER_EE_POSITION) < 0.02
-    assert rotation_angle_deg(probe.rotation.T @ pin.rpy.rpyToMatrix(*PAPER_EE_RPY)) < 2.0
+    assert math.degrees(rotation_angle(probe.rotation.T @ pin.rpy.rpyToMatrix(*PAPER_EE_RPY))) < 2.0
     # And in fact much closer: the design rounds its numbers to 0.001 deg.
     assert np.linalg.norm(probe.translation - PAPER_EE_POSITION) < 2e-4
 

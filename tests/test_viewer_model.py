@@ -14,6 +14,7 @@ import pytest
 from mcap.writer import Writer
 
 from services.bus import Keys, encode
+from services.geometry import quaternion_angle
 from services.messages import Clearance, MissionSpec, PairDistance, RobotState
 from services.robot import load_fixed, load_robot, resolve_urdf
 from services.simulate import run_mission
@@ -191,7 +192,7 @@ def test_model_draws_a_real_mission(short_messages):
     pl = model.plots()
     assert pl.joints_deg.shape[1] == 6 and pl.t[-1] == states[-1].t
     assert np.allclose(pl.joints_deg[0], np.degrees(states[0].q))
-    drift = vm.rotation_angle_deg(np.array(states[0].base.quaternion), np.array(states[-1].base.quaternion))
+    drift = math.degrees(quaternion_angle(states[0].base.quaternion, states[-1].base.quaternion))
     assert pl.drift_deg[-1, 3] == pytest.approx(drift, abs=1e-6) and drift > 0.5  # it drifted
     # Scrub back: pause, seek to mid-mission, the probe is where it was then.
     model.control("pause")

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from services.geometry import matrix_to_quaternion, matrix_to_rpy, rotation_angle
 from services.messages import (
     CircleClosure,
     ControlSpec,
@@ -30,7 +31,6 @@ from services.messages import (
     PlannedCircle,
     Pose,
     RobotState,
-    matrix_to_quaternion,
 )
 from services.planner.reference import CompiledPlan
 from services.robot import Robot
@@ -267,8 +267,8 @@ class Simulation:
             max_err_pos=st.max_err_pos,
             max_err_rot_deg=math.degrees(st.max_err_rot),
             base_translation=float(np.linalg.norm(x_end.translation - self.base0.translation)),
-            base_rotation_deg=math.degrees(float(np.linalg.norm(pin.log3(drift.rotation)))),
-            base_rpy_change_deg=np.degrees(pin.rpy.matrixToRpy(drift.rotation)).tolist(),
+            base_rotation_deg=math.degrees(rotation_angle(drift.rotation)),
+            base_rpy_change_deg=np.degrees(matrix_to_rpy(drift.rotation)).tolist(),
             circles=closures,
             joint_ranges=[JointRange(name=n, min_deg=math.degrees(a), max_deg=math.degrees(b))
                           for n, a, b in zip(self.robot.joint_names, qmin, qmax, strict=True)],
@@ -287,6 +287,6 @@ def _closure(t0: float, t1: float, xa: pin.SE3, pa: np.ndarray, xb: pin.SE3,
     return CircleClosure(
         t_start=t0, t_end=t1, ee_return_error=float(np.linalg.norm(pb - pa)),
         base_translation=float(np.linalg.norm(xb.translation - xa.translation)),
-        base_rotation_deg=math.degrees(float(np.linalg.norm(pin.log3(rel)))),
-        base_rpy_change_deg=np.degrees(pin.rpy.matrixToRpy(rel)).tolist(),
+        base_rotation_deg=math.degrees(rotation_angle(rel)),
+        base_rpy_change_deg=np.degrees(matrix_to_rpy(rel)).tolist(),
     )

@@ -2,7 +2,7 @@
 
 Quaternions are (x, y, z, w) everywhere on the wire. RPY angles are roll, pitch, yaw about
 fixed x, y, z axes, composed R = Rz(yaw) Ry(pitch) Rx(roll) (URDF's and Pinocchio's
-`rpy.rpyToMatrix` convention).
+`rpy.rpyToMatrix` convention). The conversions themselves live in services.geometry.
 """
 
 from __future__ import annotations
@@ -12,6 +12,8 @@ from typing import Annotated
 
 import numpy as np
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_validator
+
+from services.geometry import matrix_to_quaternion, quaternion_to_matrix, rpy_to_matrix
 
 FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
 Vec3 = Annotated[list[FiniteFloat], Field(min_length=3, max_length=3)]
@@ -45,27 +47,6 @@ class Pose(Frozen):
     quaternion: Quat = [0.0, 0.0, 0.0, 1.0]
 
 
-def rpy_to_matrix(rpy: list[float] | tuple[float, ...]) -> np.ndarray:
-    r, p, y = rpy
-    cr, sr, cp, sp, cy, sy = (math.cos(r), math.sin(r), math.cos(p), math.sin(p),
-                              math.cos(y), math.sin(y))
-    return np.array([
-        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-        [-sp, cp * sr, cp * cr],
-    ])
-
-
-def matrix_to_quaternion(rot: np.ndarray) -> list[float]:
-    """Unit quaternion (x, y, z, w) of a rotation matrix, w >= 0."""
-    import pinocchio as pin
-
-    q = pin.Quaternion(np.asarray(rot, float))
-    q.normalize()
-    xyzw = [q.x, q.y, q.z, q.w]
-    return [-c for c in xyzw] if xyzw[3] < 0 else xyzw
-
-
 class PoseInput(Frozen):
     """A pose as a user writes it: a position and at most one way of giving the orientation.
 
@@ -94,10 +75,7 @@ class PoseInput(Frozen):
         if self.rotation is not None:
             return np.asarray(self.rotation, float)
         if self.quaternion is not None:
-            import pinocchio as pin
-
-            x, y, z, w = self.quaternion
-            return pin.Quaternion(w, x, y, z).toRotationMatrix()
+            return quaternion_to_matrix(self.quaternion)
         if self.rpy is not None:
             return rpy_to_matrix(self.rpy)
         if self.rpy_deg is not None:

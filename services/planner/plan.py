@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pinocchio as pin
 
+from services.geometry import matrix_to_quaternion
 from services.kinematics.floating import FreeFloating, integrate_joint_path
 from services.messages import (
     ApproachSegment,
@@ -21,7 +22,6 @@ from services.messages import (
     PlannedJoints,
     PlannedLine,
     Pose,
-    matrix_to_quaternion,
 )
 from services.robot import Robot
 

@@ -13,14 +13,14 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from services.geometry import quaternion_to_matrix
 from services.messages import Plan, PlannedCircle, PlannedHold, PlannedJoints, PlannedLine, Pose
 
 from .profiles import angle_profile, quintic_in_time
 
 
 def pose_matrix(pose: Pose) -> tuple[np.ndarray, np.ndarray]:
-    x, y, z, w = pose.quaternion
-    return np.array(pose.position, float), pin.Quaternion(w, x, y, z).toRotationMatrix()
+    return np.array(pose.position, float), quaternion_to_matrix(pose.quaternion)
 
 
 Target = tuple[np.ndarray | None, np.ndarray | None, np.ndarray | None]

@@ -18,9 +18,10 @@ from matplotlib.figure import Figure
 from matplotlib.transforms import blended_transform_factory
 from mpl_toolkits.mplot3d.axes3d import Axes3D
 
+from services.geometry import quaternion_to_matrix, rotation_angle
 from services.messages import CircleClosure, CollisionSummary, MissionSummary, Plan
 
-from .trace import Trace, quat_matrix
+from .trace import Trace
 
 DPI = 110
 # Log-scale floor: the error is exactly 0 at t = 0 (the probe starts on its reference).
@@ -46,7 +47,7 @@ def write_plots(trace: Trace, plan: Plan, summary: MissionSummary, out_dir: Path
     # Built lazily, one at a time: only one figure's memory is held while it is saved.
     builders: dict[str, Callable[[], Figure]] = {
         "joints.png": lambda: _joints_figure(data, trace.joint_names, plan, summary),
-        "base_drift.png": lambda: _base_drift_figure(data, trace.base_rotation, plan, summary),
+        "base_drift.png": lambda: _base_drift_figure(data, data["base_rotation"], plan, summary),
         "tracking.png": lambda: _tracking_figure(data, plan, summary),
         "path.png": lambda: _path_figure(data, np.array(trace.base_position), plan, summary),
     }
@@ -168,7 +169,7 @@ def _joints_figure(data: dict[str, np.ndarray], names: Sequence[str], plan: Plan
 # --- base_drift.png (Fig. 8) ----------------------------------------------------------------
 
 
-def _base_drift_figure(data: dict[str, np.ndarray], rotations: Sequence[np.ndarray], plan: Plan,
+def _base_drift_figure(data: dict[str, np.ndarray], rotations: np.ndarray, plan: Plan,
                        summary: MissionSummary) -> Figure:
     fig = Figure(figsize=(10, 6.5), layout="constrained")
     ax_pos, ax_rot = _time_axes(fig, 2, [1, 1])
@@ -195,7 +196,7 @@ def _base_drift_figure(data: dict[str, np.ndarray], rotations: Sequence[np.ndarr
     return fig
 
 
-def _circle_rotations(ax: Axes, t: np.ndarray, rotations: Sequence[np.ndarray], plan: Plan,
+def _circle_rotations(ax: Axes, t: np.ndarray, rotations: np.ndarray, plan: Plan,
                       summary: MissionSummary) -> None:
     """Fig. 8's point, drawn and said on each circle: the probe closes its path, the carrier
     does not. The curve is the base's rotation angle since the circle began, so its end value
@@ -207,7 +208,7 @@ def _circle_rotations(ax: Axes, t: np.ndarray, rotations: Sequence[np.ndarray], 
         if i0 >= len(t) or i1 - i0 < 2:
             continue  # the mission stopped before this circle
         r0 = rotations[i0]
-        angle = np.degrees([_rotation_angle(r0.T @ r) for r in rotations[i0:i1]])
+        angle = np.degrees(rotation_angle(r0.T @ rotations[i0:i1]))
         ax.plot(t[i0:i1], angle, color="tab:orange", lw=2.0,
                 label="rotation since the\ncircle began" if n == 0 else None)
         closure = _closure_for(summary, seg.t0)
@@ -224,12 +225,6 @@ def _circle_rotations(ax: Axes, t: np.ndarray, rotations: Sequence[np.ndarray], 
                     ha="center", va="top", fontsize=8.5,
                     bbox={"boxstyle": "round", "fc": "white", "ec": "tab:orange", "alpha": 0.95},
                     arrowprops={"arrowstyle": "->", "color": "tab:orange", "lw": 1.2})
-
-
-def _rotation_angle(r: np.ndarray) -> float:
-    """Angle of a rotation matrix, via atan2 so it stays accurate near 0 and π."""
-    axis = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
-    return float(np.arctan2(0.5 * np.linalg.norm(axis), 0.5 * (np.trace(r) - 1.0)))
 
 
 def _length(metres: float) -> str:
@@ -310,7 +305,7 @@ def _view_angles(plan: Plan) -> tuple[float, float]:
     circle = next((s for s in plan.segments if s.type == "circle"), None)
     if circle is None:
         return 30.0, -60.0
-    n = quat_matrix(circle.frame.quaternion)[:, 2]
+    n = quaternion_to_matrix(circle.frame.quaternion)[:, 2]
     if n[2] < 0:
         n = -n  # either side shows the circle; look from above so "up" stays up
     elev = np.degrees(np.arcsin(np.clip(n[2], -1.0, 1.0)))

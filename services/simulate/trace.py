@@ -5,14 +5,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import pinocchio as pin
 
+from services.geometry import matrix_to_rpy, quaternion_to_matrix, rotation_angle
 from services.messages import Clearance, RobotState
-
-
-def quat_matrix(q: list[float]) -> np.ndarray:
-    x, y, z, w = q
-    return pin.Quaternion(w, x, y, z).toRotationMatrix()
 
 
 @dataclass
@@ -21,7 +16,7 @@ class Trace:
     t: list[float] = field(default_factory=list)
     q: list[list[float]] = field(default_factory=list)
     base_position: list[list[float]] = field(default_factory=list)
-    base_rotation: list[np.ndarray] = field(default_factory=list)
+    base_quaternion: list[list[float]] = field(default_factory=list)
     ee: list[list[float]] = field(default_factory=list)
     ee_ref: list[list[float]] = field(default_factory=list)
     com: list[list[float]] = field(default_factory=list)
@@ -36,7 +31,7 @@ class Trace:
         self.t.append(s.t)
         self.q.append(s.q)
         self.base_position.append(s.base.position)
-        self.base_rotation.append(quat_matrix(s.base.quaternion))
+        self.base_quaternion.append(s.base.quaternion)
         self.ee.append(s.ee.position)
         self.ee_ref.append(s.ee_ref.position)
         self.com.append(s.com)
@@ -50,16 +45,18 @@ class Trace:
         self.clearance.append(c.min_distance)
 
     def arrays(self) -> dict[str, np.ndarray]:
-        """t, q (N×n), base_xyz (N×3, change from start), base_rpy (N×3 rad, attitude change
-        R₀ᵀR as roll-pitch-yaw), base_angle (N, rad), ee, ee_ref, com, err_pos, err_rot."""
-        r0 = self.base_rotation[0]
-        rel = [r0.T @ r for r in self.base_rotation]
+        """t, q (N×n), base_xyz (N×3, change from start), base_rotation (N×3×3), base_rpy
+        (N×3 rad, attitude change R₀ᵀR as roll-pitch-yaw), base_angle (N, rad), ee, ee_ref,
+        com, err_pos, err_rot."""
+        rotations = quaternion_to_matrix(self.base_quaternion)
+        rel = rotations[0].T @ rotations
         return {
             "t": np.array(self.t),
             "q": np.array(self.q),
             "base_xyz": np.array(self.base_position) - np.array(self.base_position[0]),
-            "base_rpy": np.array([pin.rpy.matrixToRpy(r) for r in rel]),
-            "base_angle": np.array([np.linalg.norm(pin.log3(r)) for r in rel]),
+            "base_rotation": rotations,
+            "base_rpy": matrix_to_rpy(rel),
+            "base_angle": rotation_angle(rel),
             "ee": np.array(self.ee),
             "ee_ref": np.array(self.ee_ref),
             "com": np.array(self.com),

@@ -10,7 +10,6 @@ not fit its robot becomes a `Problem` of its mission, shown in the GUI, never an
 
 from __future__ import annotations
 
-import math
 import threading
 import time
 from collections import OrderedDict
@@ -22,6 +21,7 @@ from pydantic import BaseModel
 
 from services.bus import DecodeError, decode
 from services.bus.keys import topic_models
+from services.geometry import quaternion_angle, relative_rpy, rotate
 from services.messages import (
     Clearance,
     CollisionSummary,
@@ -72,31 +72,6 @@ class Problem:
     text: str
     count: int = 1
     wall: float = field(default_factory=time.time)
-
-
-def rotate(q_xyzw: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """v rotated by the unit quaternion q (x, y, z, w)."""
-    u, w = q_xyzw[:3], q_xyzw[3]
-    return v + 2.0 * np.cross(u, np.cross(u, v) + w * v)
-
-
-def relative_rpy_deg(q0: np.ndarray, qs: np.ndarray) -> np.ndarray:
-    """Roll, pitch, yaw (deg, URDF convention) of R0ᵀ R for each row of qs (x, y, z, w):
-    how far the base has turned since the start, about its own start axes."""
-    x0, y0, z0, w0 = -q0[0], -q0[1], -q0[2], q0[3]  # conjugate of q0
-    x1, y1, z1, w1 = qs[:, 0], qs[:, 1], qs[:, 2], qs[:, 3]
-    w = w0 * w1 - x0 * x1 - y0 * y1 - z0 * z1
-    x = w0 * x1 + x0 * w1 + y0 * z1 - z0 * y1
-    y = w0 * y1 - x0 * z1 + y0 * w1 + z0 * x1
-    z = w0 * z1 + x0 * y1 - y0 * x1 + z0 * w1
-    roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
-    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    return np.degrees(np.stack([roll, pitch, yaw], axis=1))
-
-
-def rotation_angle_deg(q0: np.ndarray, q1: np.ndarray) -> float:
-    return math.degrees(2.0 * math.acos(min(1.0, abs(float(np.dot(q0, q1))))))
 
 
 def clearance_colour(distance: float, margin: float, in_collision: bool,
@@ -523,8 +498,9 @@ class ViewerModel:
                 rows = np.vstack([rows, v.states.last[None, :]])
             rows = thin(rows, limit)
             q0 = v.states.rows[0, BASE_Q]
-            rpy = relative_rpy_deg(q0, rows[:, BASE_Q])
-            angle = np.degrees(2 * np.arccos(np.clip(np.abs(rows[:, BASE_Q] @ q0), 0, 1)))
+            # How far the base has turned since the start, about its own start axes.
+            rpy = np.degrees(relative_rpy(q0, rows[:, BASE_Q]))
+            angle = np.degrees(quaternion_angle(q0, rows[:, BASE_Q]))
             c = thin(v.clearances.view(), limit)
             return Plots(rows[:, T].copy(), np.degrees(rows[:, Q:]), np.column_stack([rpy, angle]),
                          c[:, C_T].copy(), c[:, C_DIST].copy(), v.margin)

@@ -19,19 +19,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from services.messages import rpy_to_matrix
-
-
-def wxyz(rotation: np.ndarray) -> tuple[float, float, float, float]:
-    """viser's quaternion order (w, x, y, z) from a rotation matrix."""
-    q = pin.Quaternion(np.asarray(rotation, float))
-    q.normalize()
-    return (q.w, q.x, q.y, q.z)
-
-
-def xyzw_to_wxyz(q: np.ndarray) -> np.ndarray:
-    """Wire order (x, y, z, w) to viser's (w, x, y, z)."""
-    return np.array([q[3], q[0], q[1], q[2]])
+from services.geometry import matrix_to_wxyz, rpy_to_matrix
 
 
 @dataclass(frozen=True)
@@ -75,14 +63,14 @@ class RobotScene:
                 return n
         raise KeyError(link)
 
-    def poses(self, q: np.ndarray) -> list[tuple[str, np.ndarray, tuple[float, float, float, float]]]:
+    def poses(self, q: np.ndarray) -> list[tuple[str, np.ndarray, np.ndarray]]:
         """(path, position, wxyz) of every moving node, each relative to its parent node; the
         root is the base pose in the world. `q` is Pinocchio's configuration."""
         pin.forwardKinematics(self.model, self.data, q)
         out = []
         for n in self.moving:
             m = self.data.liMi[n.joint]
-            out.append((n.path, m.translation.copy(), wxyz(m.rotation)))
+            out.append((n.path, m.translation.copy(), matrix_to_wxyz(m.rotation)))
         return out
 
     def world(self, q: np.ndarray, link: str) -> pin.SE3:

@@ -4,18 +4,19 @@ which viser serialises)."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
-import pinocchio as pin
 import viser
 
+from services.geometry import matrix_to_wxyz, quaternion_angle, quaternion_to_matrix, to_wxyz
 from services.robot import load_fixed, load_robot, resolve_urdf
 
 from . import model as m
-from .robot_scene import RobotScene, Visual, build_scene, robot_q, wxyz, xyzw_to_wxyz
+from .robot_scene import RobotScene, Visual, build_scene, robot_q
 
 PATH_COLOUR = (60, 200, 255)  # planned path: cyan
 TRACE_COLOUR = (255, 120, 30)  # probe trace: orange
@@ -101,7 +102,7 @@ class SceneDriver:
     def _add_visuals(self, parent: str, visuals: tuple[Visual, ...]) -> None:
         for i, v in enumerate(visuals):
             name = f"{parent}/visual{i}" if len(visuals) > 1 else f"{parent}/visual"
-            pose = {"position": v.origin.translation, "wxyz": wxyz(v.origin.rotation)}
+            pose = {"position": v.origin.translation, "wxyz": matrix_to_wxyz(v.origin.rotation)}
             colour = tuple(int(255 * c) for c in (v.rgba or (0.7, 0.7, 0.72, 1.0))[:3])
             if v.kind == "mesh" and v.mesh is not None and v.mesh.suffix.lower() == ".glb":
                 # The GLB as it is: its PBR materials (gold foil, solar cells, metal) survive.
@@ -132,7 +133,8 @@ class SceneDriver:
             pose = node.placement
             self.nodes[node.path] = self.scene.add_frame(
                 node.path, show_axes=self.layers.joint_frames and node.joint is not None,
-                axes_length=0.18, axes_radius=0.007, position=pose.translation, wxyz=wxyz(pose.rotation),
+                axes_length=0.18, axes_radius=0.007, position=pose.translation,
+                wxyz=matrix_to_wxyz(pose.rotation),
                 visible=self.layers.robot if node.path.count("/") == 2 else True)
             self._add_visuals(node.path, node.visuals)
         self.robot, self.robot_key = tree, (name, ee_frame)
@@ -163,14 +165,14 @@ class SceneDriver:
             self.target_node = self.scene.add_frame("/target", show_axes=False, visible=False)
             for node in tree.nodes:
                 self.scene.add_frame(node.path, show_axes=False, position=node.placement.translation,
-                                     wxyz=wxyz(node.placement.rotation))
+                                     wxyz=matrix_to_wxyz(node.placement.rotation))
                 self._add_visuals(node.path, node.visuals)
             self.target_model = model
         if position is not None and rotation is not None:
             if self.preloaded:
                 self._unpreload()
             self.target_node.position = position
-            self.target_node.wxyz = wxyz(rotation)
+            self.target_node.wxyz = matrix_to_wxyz(rotation)
             self.target_node.visible = self.layers.target
 
     def preload(self, robot: str = "chaser", ee_frame: str = "probe", target: str = "target") -> None:
@@ -203,7 +205,7 @@ class SceneDriver:
             node.position = position
             node.wxyz = quat
         self.now_axes.position = row[m.BASE_COM]
-        self.now_axes.wxyz = xyzw_to_wxyz(row[m.BASE_Q])
+        self.now_axes.wxyz = to_wxyz(row[m.BASE_Q])
 
     def draw_clearance(self, c: tuple | None) -> None:
         if c is None or not self.layers.clearance:
@@ -228,13 +230,13 @@ class SceneDriver:
         self.trail.visible = drift and len(ov.trail) > 1
         if ov.base_start is not None:
             c0 = ov.base_start[:3]
-            r0 = pin.Quaternion(*xyzw_to_wxyz(ov.base_start[3:])).toRotationMatrix()
+            r0 = quaternion_to_matrix(ov.base_start[3:])
             self.start_axes.points = np.array(
                 [[c0, c0 + ATTITUDE_AXIS * r0[:, i]] for i in range(3)], np.float32)
             self.start_axes.colors = np.array([[c, c] for c in START_AXES], np.uint8)
         self.start_axes.visible = self.now_axes.visible = drift and row is not None
         if row is not None and ov.base_start is not None:
-            turned = m.rotation_angle_deg(ov.base_start[3:], row[m.BASE_Q])
+            turned = math.degrees(quaternion_angle(ov.base_start[3:], row[m.BASE_Q]))
             moved = float(np.linalg.norm(row[m.BASE_COM] - ov.base_start[:3]))
             self.drift_label.text = f"base drift {turned:.2f}°, {moved * 1000:.1f} mm"
             self.drift_label.position = ov.base_start[:3] + np.array([0.0, 0.0, 0.6])
