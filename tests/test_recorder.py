@@ -42,7 +42,6 @@ from services.recorder import (
     TextLog,
     csv_header,
     csv_row,
-    csv_row_json,
     open_recording,
 )
 from services.recorder.archive import Archive
@@ -293,7 +292,7 @@ def test_csv_row_json_is_csv_row(recorded):
     _, _, seen = recorded
     states = [p for t, p in seen if t == "state"]
     for p in states[::50]:
-        assert csv_row_json(pydantic_core.from_json(p)) == csv_row(RobotState.model_validate_json(p))
+        assert csv_row(pydantic_core.from_json(p)) == csv_row(RobotState.model_validate_json(p))
 
 
 # --- crash safety, recover ------------------------------------------------------------------

@@ -5,8 +5,10 @@ from __future__ import annotations
 import csv
 from pathlib import Path
 
+import pydantic_core
+
 from services.messages import Pose, RobotState
-from services.recorder import TextLog, csv_header
+from services.recorder import TextLog, csv_header, csv_row
 
 
 def state(seq: int) -> RobotState:
@@ -64,3 +66,33 @@ def test_directory_is_created(tmp_path: Path):
     log = TextLog(tmp_path / "a" / "b" / "states.csv", joints=2, batch=1)
     log.add(state(0))
     assert (tmp_path / "a" / "b" / "states.csv").exists()
+
+
+def test_the_columns_are_the_documented_ones():
+    """DESIGN.md's fixed layout, then the extra columns: users' spreadsheets depend on it."""
+    assert csv_header(2) == [
+        "t", "base_x", "base_y", "base_z", "base_qx", "base_qy", "base_qz", "base_qw",
+        "q1", "q2", "dq1", "dq2", "ee_x", "ee_y", "ee_z", "ee_qx", "ee_qy", "ee_qz", "ee_qw",
+        "err_pos", "err_rot", "com_x", "com_y", "com_z", "sigma_min", "rate_limited", "segment",
+        "seq"]
+
+
+def test_a_row_from_the_state_and_from_its_json_is_the_same_text():
+    s = state(3)
+    expected = ["0.03", "0.30000000000000004", "0.2", "0.3", "0.0", "0.0", "0.0", "1.0",
+                "0.1", "0.2", "0.0", "0.3333333333333333", "0.30000000000000004", "0.2", "0.3",
+                "0.0", "0.0", "0.0", "1.0", "1e-09", "2e-09", "0.0", "0.0", "0.0", "0.5", "0",
+                "circle", "3"]
+    assert csv_row(s) == expected
+    assert csv_row(pydantic_core.from_json(s.model_dump_json())) == expected
+    # A payload may leave out the fields that have defaults.
+    sparse = s.model_dump()
+    del sparse["rate_limited"], sparse["segment"]
+    assert csv_row(sparse)[-3:] == ["0", "", "3"]
+
+
+def test_the_column_table_in_the_docs_is_current():
+    from services.recorder.textlog_doc import DOC, with_column_table
+
+    text = DOC.read_text()
+    assert with_column_table(text) == text, "run python -m services.recorder.textlog_doc"

@@ -5,7 +5,7 @@ Layout and conventions: docs/recording.md.
 """
 
 from .recording import Recording, RecordingError, open_recording
-from .textlog import TextLog, csv_header, csv_row, csv_row_json
+from .textlog import TextLog, csv_header, csv_row
 
-__all__ = ["Recording", "RecordingError", "TextLog", "csv_header", "csv_row", "csv_row_json",
+__all__ = ["Recording", "RecordingError", "TextLog", "csv_header", "csv_row",
            "open_recording"]

@@ -36,7 +36,7 @@ from .foxglove import (
     urdf_root_link,
 )
 from .schemas import FOXGLOVE_CHANNELS, MODELS, model_schema
-from .textlog import TextLog, csv_row_json
+from .textlog import TextLog, csv_row
 
 CHUNK_SIZE = 64 * 1024  # bytes: a chunk is lost whole if the process dies before it is written
 FLUSH_INTERVAL = 0.5  # s: half the one-second crash budget, the rest covers queueing
@@ -206,7 +206,7 @@ class Recording:
         if self.text_log_path is not None:
             if self.text_log is None:
                 self.text_log = TextLog(self.text_log_path, len(m["q"]), max_delay=self.flush_interval)
-            self.text_log.add_row(csv_row_json(m))
+            self.text_log.add_row(csv_row(m))
 
     def _transforms(self, m: dict, log_ns: int, received_ns: int) -> None:
         tf = self.frames.transforms(m, log_ns) if self.frames else base_only_transforms(m, log_ns)

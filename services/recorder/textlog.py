@@ -1,46 +1,125 @@
 """The paper's local text storage: one CSV row per state, the file opened for append at every
 write and created again (with its header) if it was deleted meanwhile.
 
-Columns (fixed, documented in docs/messages.md): t, base_x, base_y, base_z, base_qx, base_qy,
-base_qz, base_qw, q1 … qn, dq1 … dqn, ee_x, ee_y, ee_z, ee_qx, ee_qy, ee_qz, ee_qw, err_pos,
-err_rot, com_x, com_y, com_z, then sigma_min, rate_limited, segment, seq.
+The columns are fixed: `COLUMNS` below says each one's name and where in a RobotState it is
+read; the header, every row and the table in docs/messages.md (services.recorder.textlog_doc)
+are made from it.
 """
 
 from __future__ import annotations
 
 import os
 import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from operator import attrgetter, itemgetter
 from pathlib import Path
+from typing import Any
 
 from services.messages import RobotState
 
-EXTRA = ("sigma_min", "rate_limited", "segment", "seq")
+
+def _flag(v: Any) -> str:
+    return str(int(v))
+
+
+@dataclass(frozen=True)
+class Column:
+    """The text-log columns of one RobotState field: `field` is its dotted path, `names` one
+    per value (`q{i}`: one column per joint, i = 1 … n). Numbers are written with repr(),
+    which round-trips a float exactly (the log holds the very same numbers); other fields
+    with `write`. A JSON payload may leave out a field that has a default (`default`)."""
+
+    field: str
+    names: tuple[str, ...]
+    unit: str
+    meaning: str
+    write: Callable[[Any], str] | None = None
+    default: Any = None
+
+    @property
+    def per_joint(self) -> bool:
+        return "{i}" in self.names[0]
+
+    @property
+    def many(self) -> bool:
+        return self.per_joint or len(self.names) > 1
+
+    def header(self, joints: int) -> list[str]:
+        if self.per_joint:
+            return [self.names[0].format(i=i) for i in range(1, joints + 1)]
+        return list(self.names)
+
+    def dict_reader(self) -> Callable[[dict], Any]:
+        """The field from a parsed JSON payload (nested dicts)."""
+        *outer, last = self.field.split(".")
+        default = self.default
+        if default is not None:
+            if outer:
+                raise ValueError(f"{self.field}: a default is for a top-level field")
+            return lambda s: s.get(last, default)
+        if not outer:
+            return itemgetter(last)
+        (head,) = outer
+        return lambda s: s[head][last]
+
+
+def _xyz(prefix: str) -> tuple[str, ...]:
+    return tuple(f"{prefix}_{a}" for a in "xyz")
+
+
+def _quaternion(prefix: str) -> tuple[str, ...]:
+    return tuple(f"{prefix}_q{a}" for a in "xyzw")
+
+
+COLUMNS: tuple[Column, ...] = (
+    Column("t", ("t",), "s", "mission time"),
+    Column("base.position", _xyz("base"), "m", "carrier base position (inertial frame)"),
+    Column("base.quaternion", _quaternion("base"), "", "carrier base attitude, unit quaternion"),
+    Column("q", ("q{i}",), "rad", "joint angles, joint 1 … n"),
+    Column("dq", ("dq{i}",), "rad/s", "joint rates"),
+    Column("ee.position", _xyz("ee"), "m", "probe (end-effector) position"),
+    Column("ee.quaternion", _quaternion("ee"), "", "probe attitude, unit quaternion"),
+    Column("err_pos", ("err_pos",), "m", "probe position error against the plan"),
+    Column("err_rot", ("err_rot",), "rad", "probe attitude error against the plan"),
+    Column("com", _xyz("com"), "m", "system centre of mass (fixed, if the physics is right)"),
+    Column("sigma_min", ("sigma_min",), "", "smallest singular value of the generalized Jacobian J*"),
+    Column("rate_limited", ("rate_limited",), "", "1 if a joint rate limit scaled the command",
+           write=_flag, default=False),
+    Column("segment", ("segment",), "", "label of the plan segment", write=str, default=""),
+    Column("seq", ("seq",), "", "state number in the mission", write=str),
+)
+
+
+# csv_row's plan, worked out once: how to read each column from a RobotState and from its
+# parsed JSON. The numbers come first, so that one pass of builtins formats them all.
+_NUMBERS = tuple(c for c in COLUMNS if c.write is None)
+_OTHERS = COLUMNS[len(_NUMBERS):]
+if COLUMNS[:len(_NUMBERS)] != _NUMBERS:
+    raise AssertionError("text-log columns: the numbers first, then the others")
+_FROM_MODEL = ([(attrgetter(c.field), c.many) for c in _NUMBERS],
+               [(attrgetter(c.field), c.write) for c in _OTHERS])
+_FROM_DICT = ([(c.dict_reader(), c.many) for c in _NUMBERS],
+              [(c.dict_reader(), c.write) for c in _OTHERS])
 
 
 def csv_header(n: int) -> list[str]:
-    return [
-        "t", "base_x", "base_y", "base_z", "base_qx", "base_qy", "base_qz", "base_qw",
-        *(f"q{i}" for i in range(1, n + 1)), *(f"dq{i}" for i in range(1, n + 1)),
-        "ee_x", "ee_y", "ee_z", "ee_qx", "ee_qy", "ee_qz", "ee_qw", "err_pos", "err_rot",
-        "com_x", "com_y", "com_z", *EXTRA,
-    ]
+    return [name for c in COLUMNS for name in c.header(n)]
 
 
-def csv_row(s: RobotState) -> list[str]:
-    # repr() of a float round-trips exactly: the text log holds the very same numbers.
-    nums = [s.t, *s.base.position, *s.base.quaternion, *s.q, *s.dq, *s.ee.position,
-            *s.ee.quaternion, s.err_pos, s.err_rot, *s.com, s.sigma_min]
-    return [repr(float(v)) for v in nums] + [str(int(s.rate_limited)), s.segment, str(s.seq)]
-
-
-def csv_row_json(s: dict) -> list[str]:
-    """`csv_row` of a RobotState already parsed from its JSON payload (the recorder's fast path:
-    no model validation per state). The same strings, field for field."""
-    base, ee = s["base"], s["ee"]
-    nums = [s["t"], *base["position"], *base["quaternion"], *s["q"], *s["dq"], *ee["position"],
-            *ee["quaternion"], s["err_pos"], s["err_rot"], *s["com"], s["sigma_min"]]
-    return [repr(float(v)) for v in nums] + [str(int(s.get("rate_limited", False))),
-                                             s.get("segment", ""), str(s["seq"])]
+def csv_row(s: RobotState | dict) -> list[str]:
+    """One state's row, from the RobotState or from its JSON payload already parsed (the
+    recorder's fast path: no model validation per state); the same strings either way."""
+    numbers, others = _FROM_DICT if isinstance(s, dict) else _FROM_MODEL
+    values: list = []
+    for read, many in numbers:
+        if many:
+            values += read(s)
+        else:
+            values.append(read(s))
+    row = list(map(repr, map(float, values)))
+    row += [write(read(s)) for read, write in others]
+    return row
 
 
 class TextLog:
@@ -61,7 +140,7 @@ class TextLog:
         self.recreated = 0
         self._oldest = 0.0  # monotonic time of the first buffered row
 
-    def add(self, state: RobotState) -> None:
+    def add(self, state: RobotState | dict) -> None:
         self.add_row(csv_row(state))
 
     def add_row(self, row: list[str]) -> None:
@@ -91,3 +170,4 @@ class TextLog:
             f.write("\n".join(self.rows) + "\n")
         self.written += len(self.rows)
         self.rows.clear()
+
