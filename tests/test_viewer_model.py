@@ -21,7 +21,7 @@ from services.simulate import run_mission
 from services.viewer import model as vm
 from services.viewer.history import History, thin
 from services.viewer.playback import Playhead
-from services.viewer.recording import RecordingError, load_recording, mission_topic
+from services.viewer.recording import RecordingError, load_recording, mission_topic, read_messages
 from services.viewer.robot_scene import build_scene, robot_q
 
 from .conftest import short_paper
@@ -331,6 +331,20 @@ def test_truncated_and_bad_recordings(tmp_path, short_messages):
         load_recording(model, bad)
     assert mission_topic("x/y/missions/m-1/state") == ("m-1", "state")
     assert mission_topic("/tf") is None
+
+
+def test_an_upload_reads_like_the_file(tmp_path, short_messages):
+    """The GUI's upload hands over bytes, `flyalong view` an open file: the same missions."""
+    path = write_mcap(tmp_path / "full.mcap", "paper-short", short_messages, chunk_size=16 * 1024)
+    data = path.read_bytes()
+    with path.open("rb") as f:
+        from_stream = list(read_messages(f))
+    assert list(read_messages(data)) == from_stream == list(read_messages(path))
+    model = vm.ViewerModel()
+    assert load_recording(model, data[: len(data) * 2 // 3], name="up.mcap") == ["paper-short (up.mcap)"]
+    assert 0 < model.missions["paper-short (up.mcap)"].states_received < len(from_stream)
+    with pytest.raises(RecordingError):
+        load_recording(model, b"\x89MCAP0\r\n" + bytes(100))  # an MCAP's start, then nothing
 
 
 def test_robot_info_of_the_chaser():

@@ -9,10 +9,13 @@ rest is read. `verify()` is the strict check of a finished file (every CRC, the 
 from __future__ import annotations
 
 import io
+import os
 import struct
 from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import BinaryIO
 
 from mcap.exceptions import EndOfFile, McapError
 from mcap.opcode import Opcode
@@ -23,6 +26,10 @@ MAGIC = b"\x89MCAP0\r\n"
 # Records a reader needs; the rest (indexes, statistics, summary offsets) is rebuilt on writing.
 WANTED = {Opcode.HEADER, Opcode.SCHEMA, Opcode.CHANNEL, Opcode.MESSAGE, Opcode.CHUNK,
           Opcode.ATTACHMENT, Opcode.METADATA, Opcode.FOOTER}
+
+
+# What scan() reads: a path, the bytes of a file, or a binary file open at its start.
+Source = str | Path | bytes | BinaryIO
 
 
 class NotARecording(ValueError):
@@ -87,15 +94,15 @@ def _records(raw: bytes) -> list:
     return out
 
 
-def scan(path: str | Path, into: Scan | None = None) -> Iterator[Recorded]:
+def scan(source: Source, into: Scan | None = None) -> Iterator[Recorded]:
     """Every message of the file in file order (the order it was written), tolerating a cut-off
-    end. Pass a Scan to learn about schemas, channels, attachments, metadata and damage."""
+    end. `source` is a path, the file's bytes (an upload) or a binary file open at its start.
+    Pass a Scan to learn about schemas, channels, attachments, metadata and damage."""
     found = into if into is not None else Scan()
-    path = Path(path)
-    with open(path, "rb") as f:
-        found.size = path.stat().st_size
+    with _opened(source) as (f, size, name):
+        found.size = size
         if f.read(MAGIC_SIZE) != MAGIC:
-            raise NotARecording(f"{path}: not an MCAP file (bad magic)")
+            raise NotARecording(f"{name}: not an MCAP file (bad magic)")
         pos = MAGIC_SIZE
         found.valid_bytes = pos
         while True:
@@ -143,6 +150,21 @@ def scan(path: str | Path, into: Scan | None = None) -> Iterator[Recorded]:
                     if found.footer:
                         found.valid_bytes = pos + MAGIC_SIZE
                     return
+
+
+@contextmanager
+def _opened(source: Source) -> Iterator[tuple[BinaryIO, int, str]]:
+    """(file, size, name for messages) of a scan's source; a file the caller opened stays open."""
+    if isinstance(source, bytes | bytearray | memoryview):
+        yield io.BytesIO(source), len(source), "the recording"
+    elif isinstance(source, str | Path):
+        with open(source, "rb") as f:
+            yield f, os.fstat(f.fileno()).st_size, str(source)
+    else:
+        start = source.tell()
+        size = source.seek(0, io.SEEK_END)
+        source.seek(start)
+        yield source, size, str(getattr(source, "name", "the recording"))
 
 
 def read_all(path: str | Path) -> tuple[list[Recorded], Scan]:

@@ -3,22 +3,18 @@
 The recorder's layout: one channel per Zenoh key (`<prefix>/missions/<id>/<topic>`), message
 encoding "json", schema named after the message class, payload the message's JSON, exactly
 the bytes the bus carried. Other channels (Foxglove's) are skipped. The file is read in the
-order it was written with the non-seeking reader, so a recording cut short by a crash still
-opens up to its last complete chunk.
+order it was written by the recorder's own reader (services.recorder.reading.scan), so a
+recording cut short by a crash still opens up to its last complete chunk.
 """
 
 from __future__ import annotations
 
-import io
 from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import IO
-
-from mcap.exceptions import McapError
-from mcap.reader import NonSeekingReader
 
 from services.bus.keys import TOPICS
 from services.messages import MESSAGES
+from services.recorder.reading import NotARecording, Scan, Source, scan
 
 from .model import ViewerModel
 
@@ -37,48 +33,42 @@ def mission_topic(channel_topic: str) -> tuple[str, str] | None:
     return None
 
 
-def read_messages(stream: IO[bytes]) -> Iterator[tuple[str, str, bytes]]:
-    """(mission id, topic, payload) of every Flyalong message in the file, in file order.
-    A truncated tail ends the iteration quietly; garbage at the start raises RecordingError."""
+def read_messages(source: Source) -> Iterator[tuple[str, str, bytes]]:
+    """(mission id, topic, payload) of every Flyalong message in the file (a path, its bytes
+    or an open binary file), in file order. A truncated tail ends the iteration quietly;
+    garbage at the start raises RecordingError."""
+    found = Scan()
     seen = 0
     try:
-        for schema, channel, message in NonSeekingReader(stream).iter_messages(log_time_order=False):
-            if channel.message_encoding != "json" or schema is None or schema.name not in SCHEMAS:
+        for m in scan(source, found):
+            if m.schema not in SCHEMAS or found.channels[m.channel_id].message_encoding != "json":
                 continue
-            where = mission_topic(channel.topic)
+            where = mission_topic(m.topic)
             if where is None:
                 continue
             seen += 1
-            yield where[0], where[1], message.data
-    except (McapError, EOFError, ValueError, OSError, AssertionError) as err:
+            yield where[0], where[1], m.data
+    except (NotARecording, OSError) as err:
         if seen == 0:
             raise RecordingError(f"not a readable MCAP recording: {err}") from None
-        # A file cut short (the recorder was killed): what came before is still good.
+        # A file that cannot be read on (a disk error): what came before is still good.
 
 
 def load_recording(model: ViewerModel, source: Path | bytes, name: str | None = None,
                    progress: Callable[[int], None] | None = None) -> list[str]:
     """Read a recording into `model`, each mission as "<id> (<file name>)"; returns their view
     ids. Recorded missions are selected to play from their start."""
-    if isinstance(source, Path):
-        name = name or source.name
-        stream: IO[bytes] = source.open("rb")
-    else:
-        name = name or "upload.mcap"
-        stream = io.BytesIO(source)
+    name = name or (source.name if isinstance(source, Path) else "upload.mcap")
     views: list[str] = []
-    try:
-        for i, (mission_id, topic, payload) in enumerate(read_messages(stream)):
-            view_id = f"{mission_id} ({name})"
-            if view_id not in views:
-                views.append(view_id)
-                with model.lock:  # a file opened again starts afresh
-                    model.missions.pop(view_id, None)
-            model.ingest(mission_id, topic, payload, view_id=view_id, source=name)
-            if progress is not None and i % 5000 == 0:
-                progress(i)
-    finally:
-        stream.close()
+    for i, (mission_id, topic, payload) in enumerate(read_messages(source)):
+        view_id = f"{mission_id} ({name})"
+        if view_id not in views:
+            views.append(view_id)
+            with model.lock:  # a file opened again starts afresh
+                model.missions.pop(view_id, None)
+        model.ingest(mission_id, topic, payload, view_id=view_id, source=name)
+        if progress is not None and i % 5000 == 0:
+            progress(i)
     if not views:
         raise RecordingError(f"{name}: no Flyalong mission in this file")
     with model.lock:
