@@ -18,6 +18,7 @@ from services.geometry import quaternion_angle
 from services.messages import Clearance, MissionSpec, PairDistance, RobotState
 from services.robot import load_fixed, load_robot, resolve_urdf
 from services.simulate import run_mission
+from services.viewer import mission as ms
 from services.viewer import model as vm
 from services.viewer.history import History, thin
 from services.viewer.playback import Playhead
@@ -181,7 +182,7 @@ def test_model_draws_a_real_mission(short_messages):
     assert v.status == "completed" and v.states_received == len(states) and not v.problems
     f = model.frame()
     assert f.mode == "live" and f.t == states[-1].t and f.robot == "chaser"
-    assert np.allclose(f.state[vm.EE], states[-1].ee.position)
+    assert np.allclose(f.state[ms.EE], states[-1].ee.position)
     assert f.target_model == "target" and np.allclose(f.target_position, [1.74, -0.485, -0.741])
     ov = model.overlays(f.t)
     assert np.allclose(ov.path, plan.path)
@@ -200,7 +201,7 @@ def test_model_draws_a_real_mission(short_messages):
     f = model.frame()
     mid = min(states, key=lambda s: abs(s.t - 10.0) if s.t <= 10.0 else 1e9)
     assert f.mode == "paused" and f.t == 10.0
-    assert np.allclose(f.state[vm.EE], mid.ee.position, atol=1e-3)
+    assert np.allclose(f.state[ms.EE], mid.ee.position, atol=1e-3)
     assert model.overlays(f.t).trace.shape[0] < ov.trace.shape[0]
     clock.now += 100.0
     assert model.frame().t == 10.0  # paused holds
@@ -230,8 +231,8 @@ def test_clearance_is_drawn_with_its_colour(short_messages):
         c = model.frame().clearance
         colours[t] = c[3]
         assert c[4] == ("link5", "target/bus")
-    assert colours == {1.5: vm.GREEN, 2.5: vm.AMBER, 3.5: vm.RED}
-    assert vm.clearance_colour(0.5, 0.05, True, False) == vm.RED
+    assert colours == {1.5: ms.GREEN, 2.5: ms.AMBER, 3.5: ms.RED}
+    assert ms.clearance_colour(0.5, 0.05, True, False) == ms.RED
 
 
 def test_memory_stays_flat_over_a_long_stream(chaser):
@@ -252,7 +253,7 @@ def test_memory_stays_flat_over_a_long_stream(chaser):
             sizes.append(model.memory())
     assert len(set(sizes)) == 1, sizes
     v = model.missions["long"]
-    assert v.states.count <= 2048 and v.states.last[vm.T] == pytest.approx(29.999)
+    assert v.states.count <= 2048 and v.states.last[ms.T] == pytest.approx(29.999)
 
 
 # ---- bad input: problems, never exceptions
@@ -348,6 +349,6 @@ def test_an_upload_reads_like_the_file(tmp_path, short_messages):
 
 
 def test_robot_info_of_the_chaser():
-    info = vm.default_robot_info("chaser", "probe")
+    info = ms.default_robot_info("chaser", "probe")
     assert info.joints == 6 and info.base_lever == (0.0, 0.0, 0.0)
     assert load_robot("chaser").n == 6

@@ -22,6 +22,7 @@ import viser
 
 from services.bus.runner import log
 
+from . import mission as ms
 from . import model as m
 from . import panel as p
 from .config import ViewerConfig
@@ -273,7 +274,7 @@ class ViewerApp:
         mode = self.gui.camera.value
         if mode == p.CAMERAS[0] or f.state is None:
             return
-        point = f.state[m.EE] if mode == p.CAMERAS[1] else f.state[m.BASE_COM]
+        point = f.state[ms.EE] if mode == p.CAMERAS[1] else f.state[ms.BASE_COM]
         if self._follow is not None and np.allclose(point, self._follow, atol=1e-4):
             return
         for client in self.server.get_clients().values():

@@ -15,6 +15,7 @@ import numpy as np
 import viser
 import viser.uplot as up
 
+from . import mission as ms
 from . import model as m
 from .playback import SPEEDS
 
@@ -138,7 +139,7 @@ class Plotter:
                   (pl.clearance_t, pl.clearance, np.full(len(pl.clearance_t), pl.margin)))
 
 
-def status_markdown(f: m.Frame, v: m.MissionView | None) -> str:
+def status_markdown(f: m.Frame, v: ms.MissionView | None) -> str:
     if v is None:
         return "Waiting for a mission on the bus ..."
     mode = {"live": "● live", "playing": f"▶ playing {speed_label(f.speed)}", "paused": "paused"}[f.mode]
@@ -149,14 +150,14 @@ def status_markdown(f: m.Frame, v: m.MissionView | None) -> str:
     else:
         lines.append(f"{mode} · no states yet")
     if f.state is not None:
-        lines.append(f"tracking error {f.state[m.ERR_POS] * 1e3:.3g} mm, "
-                     f"{np.degrees(f.state[m.ERR_ROT]):.3g}° · σmin {f.state[m.SIGMA]:.3g}")
+        lines.append(f"tracking error {f.state[ms.ERR_POS] * 1e3:.3g} mm, "
+                     f"{np.degrees(f.state[ms.ERR_ROT]):.3g}° · σmin {f.state[ms.SIGMA]:.3g}")
     if f.clearance is not None:
         lines.append(f"closest {f.clearance[4][0]} / {f.clearance[4][1]}: {f.clearance[2] * 100:.1f} cm")
     return "  \n".join(lines)
 
 
-def missions_markdown(views: list[m.MissionView]) -> str:
+def missions_markdown(views: list[ms.MissionView]) -> str:
     if not views:
         return ""
     rows = ["| mission | source | status | states |", "|---|---|---|---|"]

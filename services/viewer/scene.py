@@ -15,6 +15,7 @@ import viser
 from services.geometry import matrix_to_wxyz, quaternion_angle, quaternion_to_matrix, to_wxyz
 from services.robot import load_fixed, load_robot, resolve_urdf
 
+from . import mission as ms
 from . import model as m
 from .robot_scene import RobotScene, Visual, build_scene, robot_q
 
@@ -95,7 +96,7 @@ class SceneDriver:
         self.drift_label = s.add_label("/drift/label", "", visible=False, anchor="bottom-right")
         self.com = s.add_icosphere("/drift/system_com", radius=0.03, color=(255, 255, 255),
                                    visible=False)
-        self.gap = s.add_line_segments("/overlays/clearance", polyline(np.zeros((0, 3))), m.GREEN,
+        self.gap = s.add_line_segments("/overlays/clearance", polyline(np.zeros((0, 3))), ms.GREEN,
                                        thickness=0.012, visible=False)
         self.gap_label = s.add_label("/overlays/clearance_label", "", visible=False, anchor="bottom-left")
 
@@ -199,13 +200,13 @@ class SceneDriver:
     def draw_state(self, row: np.ndarray) -> None:
         assert self.robot is not None
         self._unpreload()
-        q = robot_q(self.robot.model, row[m.BASE], row[m.BASE_Q], row[m.Q:])
+        q = robot_q(self.robot.model, row[ms.BASE], row[ms.BASE_Q], row[ms.Q:])
         for path, position, quat in self.robot.poses(q):
             node = self.nodes[path]
             node.position = position
             node.wxyz = quat
-        self.now_axes.position = row[m.BASE_COM]
-        self.now_axes.wxyz = to_wxyz(row[m.BASE_Q])
+        self.now_axes.position = row[ms.BASE_COM]
+        self.now_axes.wxyz = to_wxyz(row[ms.BASE_Q])
 
     def draw_clearance(self, c: tuple | None) -> None:
         if c is None or not self.layers.clearance:
@@ -236,8 +237,8 @@ class SceneDriver:
             self.start_axes.colors = np.array([[c, c] for c in START_AXES], np.uint8)
         self.start_axes.visible = self.now_axes.visible = drift and row is not None
         if row is not None and ov.base_start is not None:
-            turned = math.degrees(quaternion_angle(ov.base_start[3:], row[m.BASE_Q]))
-            moved = float(np.linalg.norm(row[m.BASE_COM] - ov.base_start[:3]))
+            turned = math.degrees(quaternion_angle(ov.base_start[3:], row[ms.BASE_Q]))
+            moved = float(np.linalg.norm(row[ms.BASE_COM] - ov.base_start[:3]))
             self.drift_label.text = f"base drift {turned:.2f}°, {moved * 1000:.1f} mm"
             self.drift_label.position = ov.base_start[:3] + np.array([0.0, 0.0, 0.6])
         self.drift_label.visible = drift and row is not None

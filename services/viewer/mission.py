@@ -1,0 +1,234 @@
+"""One mission as the viewer knows it: its spec, plan, events and outcome, a bounded history
+of its states and clearances (services.viewer.history: fixed memory however long the mission)
+as rows of numbers, and the problems with its stream. A bad payload, an unknown robot or a
+state that does not fit its robot becomes a `Problem` of its mission, shown in the GUI, never
+an exception. services.viewer.model holds the many missions of a viewer.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import OrderedDict
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from services.geometry import rotate
+from services.messages import (
+    Clearance,
+    CollisionSummary,
+    MissionEvent,
+    MissionSpec,
+    MissionSummary,
+    Plan,
+    RobotState,
+)
+
+from .history import History
+
+# State row columns (History): time, base pose, probe, system CoM, carrier CoM, errors, joints.
+T, BASE, BASE_Q, EE, COM, BASE_COM, ERR_POS, ERR_ROT, SIGMA, SEQ, Q = (
+    0, slice(1, 4), slice(4, 8), slice(8, 11), slice(11, 14), slice(14, 17), 17, 18, 19, 20, 21)
+# Clearance row columns.
+C_T, C_DIST, C_HIT, C_BELOW, C_PA, C_PB, C_PAIR = 0, 1, 2, 3, slice(4, 7), slice(7, 10), 10
+CLEARANCE_COLUMNS = 11
+MAX_PAIR_NAMES = 1024  # distinct collision pairs remembered per mission
+MAX_PROBLEMS = 16  # kinds of problem remembered per mission (and per viewer)
+STREAMING = ("accepted", "planned", "running")
+GREEN, AMBER, RED = (40, 200, 80), (255, 176, 0), (230, 40, 40)
+
+
+@dataclass(frozen=True)
+class RobotInfo:
+    """What the viewer needs of a robot model to accept its states."""
+
+    name: str
+    joints: int
+    base_lever: tuple[float, float, float]  # carrier CoM in the base frame
+
+
+def default_robot_info(name: str, ee_frame: str) -> RobotInfo:
+    from services.robot import load_robot
+
+    robot = load_robot(name, ee_frame)
+    return RobotInfo(robot.name, robot.n, tuple(float(v) for v in robot.model.inertias[1].lever))
+
+
+@dataclass
+class Problem:
+    """One kind of trouble with a mission's stream: how often, and the latest words."""
+
+    what: str
+    text: str
+    count: int = 1
+    wall: float = field(default_factory=time.time)
+
+
+def note_problem(problems: OrderedDict[str, Problem], what: str, text: str) -> None:
+    """Count one more `what` in `problems`, with its latest words; the 16 newest kinds kept."""
+    p = problems.get(what)
+    if p is None:
+        problems[what] = Problem(what, text)
+        while len(problems) > MAX_PROBLEMS:
+            problems.popitem(last=False)
+    else:
+        p.count, p.text, p.wall = p.count + 1, text, time.time()
+
+
+def clearance_colour(distance: float, margin: float, in_collision: bool,
+                     below_margin: bool) -> tuple[int, int, int]:
+    """Red: touching or inside the mission's safety clearance; amber: within twice it."""
+    if in_collision or below_margin or distance < margin:
+        return RED
+    if distance < 2.0 * margin:
+        return AMBER
+    return GREEN
+
+
+class MissionView:
+    """Everything received about one mission (live, or read from a recording)."""
+
+    def __init__(self, view_id: str, mission_id: str, source: str, capacity: int) -> None:
+        self.view_id = view_id
+        self.mission_id = mission_id
+        self.source = source  # "live" or the recording's file name
+        self.capacity = capacity
+        self.spec: MissionSpec | None = None
+        self.plan: Plan | None = None
+        self.summary: MissionSummary | None = None
+        self.verdict: CollisionSummary | None = None
+        self.status = "streaming" if source == "live" else "recorded"
+        self.status_detail = ""
+        self.robot: RobotInfo | None = None
+        self.robot_error: str | None = None
+        self.states: History | None = None
+        self.clearances = History(CLEARANCE_COLUMNS, capacity)
+        self.pairs: list[tuple[str, str]] = []
+        self.problems: OrderedDict[str, Problem] = OrderedDict()
+        self.states_received = 0
+        self.states_rejected = 0
+        self.last_activity = time.monotonic()
+
+    # ---- what it is
+
+    @property
+    def streaming(self) -> bool:
+        """Still receiving: a live mission that has not ended."""
+        return self.source == "live" and self.status in (*STREAMING, "streaming")
+
+    @property
+    def margin(self) -> float:
+        return self.spec.safety_clearance if self.spec is not None else 0.05
+
+    def span(self) -> tuple[float, float] | None:
+        if self.states is None or self.states.last is None:
+            return None
+        return float(self.states.rows[0, T]), float(self.states.last[T])
+
+    def problem(self, what: str, text: str) -> None:
+        note_problem(self.problems, what, text)
+
+    # ---- what arrives
+
+    def on_spec(self, spec: MissionSpec, robots: Callable[[str, str], RobotInfo]) -> None:
+        self.spec = spec
+        self._use_robot(spec.robot, spec.ee_frame, robots)
+
+    def _use_robot(self, name: str, ee_frame: str, robots: Callable[[str, str], RobotInfo]) -> None:
+        try:
+            info = robots(name, ee_frame)
+        except Exception as err:  # RobotModelError, or a model file that cannot be read
+            self.robot, self.robot_error = None, f"robot {name!r}: {err}"
+            self.problem("robot", self.robot_error)
+            return
+        if self.robot is not None and self.robot.joints != info.joints:
+            self.states = None  # a different robot: the history no longer fits
+        self.robot, self.robot_error = info, None
+
+    def on_state(self, state: RobotState, robots: Callable[[str, str], RobotInfo]) -> None:
+        self.states_received += 1
+        if self.robot is None and self.robot_error is None:
+            # No spec seen (the viewer started after it was published): the spec's default.
+            default = MissionSpec.model_fields
+            self._use_robot(default["robot"].default, default["ee_frame"].default, robots)
+            if self.robot is not None:
+                self.problem("spec", "no spec received (viewer started late?): assuming robot "
+                             f"{self.robot.name!r} and no target")
+        if self.robot is None:
+            self.states_rejected += 1
+            self.problem("state", f"{self.states_rejected} states not drawn: {self.robot_error}")
+            return
+        n = self.robot.joints
+        if len(state.q) != n:
+            self.states_rejected += 1
+            self.problem("state", f"state seq {state.seq}: q has {len(state.q)} values, robot "
+                         f"{self.robot.name!r} has {n} joints ({self.states_rejected} rejected)")
+            return
+        row = np.empty(Q + n)
+        row[T] = state.t
+        row[BASE] = state.base.position
+        row[BASE_Q] = state.base.quaternion
+        row[EE] = state.ee.position
+        row[COM] = state.com
+        row[BASE_COM] = row[BASE] + rotate(row[BASE_Q], np.asarray(self.robot.base_lever))
+        row[ERR_POS], row[ERR_ROT], row[SIGMA], row[SEQ] = state.err_pos, state.err_rot, \
+            state.sigma_min, state.seq
+        row[Q:] = state.q
+        if not np.isfinite(row).all():
+            self.states_rejected += 1
+            self.problem("state", f"state seq {state.seq}: non-finite values "
+                         f"({self.states_rejected} rejected)")
+            return
+        if self.states is None:
+            self.states = History(len(row), self.capacity)
+        elif self.states.last is not None and state.t < self.states.last[T]:
+            self.states_rejected += 1
+            self.problem("state", f"state seq {state.seq}: time {state.t:g} s goes back from "
+                         f"{self.states.last[T]:g} s ({self.states_rejected} rejected)")
+            return
+        self.states.append(row)
+        if self.source == "live" and self.status == "streaming":
+            self.status = "running"
+
+    def on_clearance(self, c: Clearance) -> None:
+        pair = (c.closest.a, c.closest.b)
+        try:
+            index = self.pairs.index(pair)
+        except ValueError:
+            if len(self.pairs) < MAX_PAIR_NAMES:
+                self.pairs.append(pair)
+                index = len(self.pairs) - 1
+            else:
+                index = -1
+        row = np.empty(CLEARANCE_COLUMNS)
+        row[C_T], row[C_DIST], row[C_HIT], row[C_BELOW] = c.t, c.min_distance, c.in_collision, \
+            c.below_margin
+        row[C_PA], row[C_PB], row[C_PAIR] = c.closest.point_a, c.closest.point_b, index
+        last = self.clearances.last
+        if not np.isfinite(row).all() or (last is not None and c.t < last[C_T]):
+            self.problem("clearance", f"clearance seq {c.seq}: not usable (non-finite or out of order)")
+            return
+        self.clearances.append(row)
+
+    def on_event(self, e: MissionEvent) -> None:
+        if self.source == "live" or e.kind in ("completed", "failed"):
+            self.status = e.kind
+        self.status_detail = (f"{e.reason}: " if e.reason else "") + e.detail
+        if e.kind == "failed":
+            self.problem("failed", f"mission failed ({e.reason}): {e.detail}")
+
+    # ---- what is shown
+
+    def sample(self, t: float) -> np.ndarray | None:
+        return self.states.at(t) if self.states is not None else None
+
+    def clearance_at(self, t: float) -> np.ndarray | None:
+        row = self.clearances.at(t)
+        if row is None or row[C_T] > t:
+            return None
+        return row
+
+    def pair_name(self, row: np.ndarray) -> tuple[str, str]:
+        i = int(row[C_PAIR])
+        return self.pairs[i] if 0 <= i < len(self.pairs) else ("?", "?")
