@@ -48,6 +48,7 @@ from services.recorder.archive import Archive
 from services.recorder.catalog import listing, table
 from services.recorder.clock import LogClock, Outcome
 from services.recorder.foxglove import WORLD, FrameTree, ProbeTrace
+from services.recorder.foxglove_channels import Attachment, ChannelMessage, FoxgloveChannels, Metadata
 from services.recorder.reading import NotARecording, read_all, verify
 from services.recorder.recover import recover
 from services.recorder.replay import load, rewrite_id, run
@@ -240,6 +241,29 @@ def test_tf_rate_is_capped_for_fast_missions(paper_spec, tmp_path):
 
 
 # --- pure pieces ----------------------------------------------------------------------------
+
+def test_foxglove_channels_alone_derive_what_the_file_holds(recorded):
+    """Fed the recording's mission messages at their log and receipt times, FoxgloveChannels
+    yields exactly the file's Foxglove messages, attachments and robot metadata, in order."""
+    _, path, _ = recorded
+    messages, info = read_all(path)
+    fox = FoxgloveChannels()
+    derived = []
+    for m in messages:
+        if not m.topic.startswith("/"):
+            derived += fox.feed(m.topic.rsplit("/", 1)[1], pydantic_core.from_json(m.data),
+                                m.log_time, m.publish_time)
+    assert list(fox.end(messages[-1].log_time, 0)) == []  # the summary ended the stream
+    assert [(r.channel, r.log_ns, pydantic_core.to_json(r.doc), r.publish_ns)
+            for r in derived if isinstance(r, ChannelMessage)] == \
+        [(m.topic, m.log_time, m.data, m.publish_time) for m in messages if m.topic.startswith("/")]
+    assert [(a.name, a.media_type, a.data, a.create_ns, a.log_ns)
+            for a in derived if isinstance(a, Attachment)] == \
+        [(a.name, a.media_type, a.data, a.create_time, a.log_time) for a in info.attachments]
+    [robot] = [r for r in derived if isinstance(r, Metadata)]
+    assert robot.name == "flyalong.robot" and robot.values == info.meta("flyalong.robot")
+
+
 
 def test_frame_tree_names_the_urdf_links(chaser):
     tree = FrameTree(chaser)

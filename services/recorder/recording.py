@@ -3,7 +3,8 @@ mission's messages arrive.
 
 Layout (docs/recording.md): one channel per mission key, topic = the full key
 (`<prefix>/missions/<id>/<topic>`), JSON payloads exactly as they travelled, schema = the
-message class name with its JSON schema; then the Foxglove channels derived from them.
+message class name with its JSON schema; then the Foxglove channels derived from them
+(services.recorder.foxglove_channels).
 
 Crash safety: small chunks, and a flush (the chunk in progress is closed and written, the file
 buffer handed to the OS) at least every `flush_interval` seconds, so a killed process loses at
@@ -14,7 +15,6 @@ A file cut short is made whole again by `services.recorder.recover`.
 from __future__ import annotations
 
 import json
-import math
 import os
 import time
 from pathlib import Path
@@ -27,29 +27,22 @@ from services.bus import encode
 from services.bus.keys import Keys
 
 from .clock import LogClock, Outcome
-from .foxglove import (
-    FrameTree,
-    ProbeTrace,
-    base_only_transforms,
-    description_for_foxglove,
-    planned_path,
-    urdf_root_link,
+from .foxglove_channels import (
+    FOXGLOVE_RATE_HZ,
+    MALFORMED,
+    Attachment,
+    ChannelMessage,
+    FoxgloveChannels,
+    Metadata,
+    Record,
 )
 from .schemas import FOXGLOVE_CHANNELS, MODELS, model_schema
 from .textlog import TextLog, csv_row
 
 CHUNK_SIZE = 64 * 1024  # bytes: a chunk is lost whole if the process dies before it is written
 FLUSH_INTERVAL = 0.5  # s: half the one-second crash budget, the rest covers queueing
-# Transforms for Foxglove at most this often (per simulated second): a 3D view draws ~60 frames
-# a second, and at 1 kHz the transforms would be the largest part of the file. The states
-# themselves are all recorded; a mission at <= 100 Hz (the paper's) gets a transform per state.
-FOXGLOVE_RATE_HZ = 100.0
 PROFILE = ""  # no MCAP profile: JSON channels with JSON schemas need none
 LIBRARY = "flyalong-recorder"
-
-
-# What a payload that is not the message its key says raises while Foxglove extras are derived.
-MALFORMED = (KeyError, TypeError, ValueError, IndexError)
 
 
 class RecordingError(RuntimeError):
@@ -105,12 +98,7 @@ class Recording:
         self.outcome = Outcome()
         self.messages = 0  # bus messages written (the Foxglove ones not counted)
         self.closed = False
-        self.frames: FrameTree | None = None
-        self.frames_tried = False
-        self.trace = ProbeTrace()
-        self.foxglove_rate_hz = foxglove_rate_hz  # None: a transform for every state
-        self._tf_slot = -1
-        self._untransformed: tuple[dict, int, int] | None = None  # the last state left out
+        self.foxglove = FoxgloveChannels(foxglove_rate_hz)
         self.text_log_path = Path(text_log) if text_log is not None else None
         self.text_log: TextLog | None = None
         self._seq: dict[int, int] = {}
@@ -176,96 +164,26 @@ class Recording:
         self._writer.add_message(cid, log_time=log_ns, data=data, publish_time=publish_ns,
                                  sequence=seq)
 
-    def _add_json(self, channel: str, log_ns: int, doc: dict, publish_ns: int) -> None:
-        self._add(channel, log_ns, pydantic_core.to_json(doc), publish_ns)
-
     def _derive(self, topic: str, m: dict, log_ns: int, received_ns: int) -> None:
+        """What a parsed message adds: its Foxglove records, and a state's text-log row."""
         try:
-            if topic == "state":
-                self._state(m, log_ns, received_ns)
-            elif topic == "spec" and not self.frames_tried:
-                self._spec(m, log_ns, received_ns)
-            elif topic == "plan" and isinstance(m.get("path"), list):
-                self._add_json("/scene/planned_path", log_ns, planned_path(m, log_ns), received_ns)
-            elif topic == "summary":
-                self._end_of_stream(received_ns)
+            for r in self.foxglove.feed(topic, m, log_ns, received_ns):
+                self._put(r)
+            if topic == "state" and self.text_log_path is not None:
+                if self.text_log is None:
+                    self.text_log = TextLog(self.text_log_path, len(m["q"]), max_delay=self.flush_interval)
+                self.text_log.add_row(csv_row(m))
         except MALFORMED:
             pass  # a payload that is not the message it should be: kept, not drawn
 
-    def _state(self, m: dict, log_ns: int, received_ns: int) -> None:
-        t = float(m["t"])
-        slot = self._tf_slot + 1 if self.foxglove_rate_hz is None else \
-            math.floor(t * self.foxglove_rate_hz + 1e-6)
-        if slot != self._tf_slot:
-            self._tf_slot = slot
-            self._transforms(m, log_ns, received_ns)
-        else:
-            self._untransformed = (m, log_ns, received_ns)
-        if self.trace.add(t, m["ee"]["position"]):
-            self._add_json("/scene/probe_trace", log_ns, self.trace.update(log_ns), received_ns)
-        if self.text_log_path is not None:
-            if self.text_log is None:
-                self.text_log = TextLog(self.text_log_path, len(m["q"]), max_delay=self.flush_interval)
-            self.text_log.add_row(csv_row(m))
-
-    def _transforms(self, m: dict, log_ns: int, received_ns: int) -> None:
-        tf = self.frames.transforms(m, log_ns) if self.frames else base_only_transforms(m, log_ns)
-        self._add_json("/tf", log_ns, tf, received_ns)
-        self._untransformed = None
-
-    def _end_of_stream(self, received_ns: int) -> None:
-        """At the summary (or the close): the last state's transforms and the whole trace, so
-        the recording ends on the final pose exactly."""
-        try:
-            if self._untransformed is not None:
-                self._transforms(*self._untransformed)
-            if self.trace.pending:
-                ns = self.clock.last_ns
-                self._add_json("/scene/probe_trace", ns, self.trace.update(ns), received_ns)
-        except MALFORMED:
-            self._untransformed = None
-
-    def _spec(self, m: dict, log_ns: int, received_ns: int) -> None:
-        """The robot description (attachment, metadata, /robot_description) and the frame tree,
-        from the first spec; a robot that cannot be loaded only loses the Foxglove extras."""
-        from services.messages import MissionSpec
-        from services.robot import RobotModelError, load_robot, resolve_urdf
-
-        self.frames_tried = True
-        try:  # reading the models: an OSError here is no recording error
-            spec = MissionSpec.model_validate(m)
-            robot = load_robot(spec.robot, spec.ee_frame)
-            urdf, urdf_time = robot.urdf.read_bytes(), robot.urdf.stat().st_mtime_ns
-            description = description_for_foxglove(robot.urdf)
-        except (ValueError, RobotModelError, OSError):
-            return
-        static: list[tuple[str, str, list[float]]] = []
-        target: tuple[Path, bytes, int, str] | None = None
-        if spec.target is not None:
-            try:
-                target_urdf = resolve_urdf(spec.target.model)
-                target = (target_urdf, target_urdf.read_bytes(), target_urdf.stat().st_mtime_ns,
-                          description_for_foxglove(target_urdf))
-                pose = spec.target.pose.to_pose()
-                static.append(("world", urdf_root_link(target[1].decode()), [*pose.position,
-                                                                              *pose.quaternion]))
-            except (RobotModelError, OSError, UnicodeDecodeError):
-                target = None
-        self.frames = FrameTree(robot, static)
-        w = self._writer
-        w.add_attachment(create_time=urdf_time, log_time=log_ns, name=robot.urdf.name,
-                         media_type="application/xml", data=urdf)
-        w.add_metadata("flyalong.robot", {
-            "name": robot.name, "urdf": str(robot.urdf), "attachment": robot.urdf.name,
-            "ee_frame": robot.ee_frame, "base_frame": self.frames.base,
-            "joints": ",".join(robot.joint_names), "frame_topic": "/tf",
-            "description_topic": "/robot_description"})
-        self._add_json("/robot_description", log_ns, {"data": description}, received_ns)
-        if target is not None:
-            path, data, created, text = target
-            w.add_attachment(create_time=created, log_time=log_ns, name=f"target-{path.name}",
-                             media_type="application/xml", data=data)
-            self._add_json("/target_description", log_ns, {"data": text}, received_ns)
+    def _put(self, r: Record) -> None:
+        if isinstance(r, ChannelMessage):
+            self._add(r.channel, r.log_ns, pydantic_core.to_json(r.doc), r.publish_ns)
+        elif isinstance(r, Attachment):
+            self._writer.add_attachment(create_time=r.create_ns, log_time=r.log_ns, name=r.name,
+                                        media_type=r.media_type, data=r.data)
+        elif isinstance(r, Metadata):
+            self._writer.add_metadata(r.name, r.values)
 
     # --- time and the end -------------------------------------------------------------------
 
@@ -291,7 +209,8 @@ class Recording:
             return
         self.closed = True
         try:
-            self._end_of_stream(time.time_ns())
+            for r in self.foxglove.end(self.clock.last_ns, time.time_ns()):
+                self._put(r)
             if self.text_log is not None:
                 self.text_log.flush()
             self._writer.add_metadata("flyalong.result", {

@@ -1,0 +1,151 @@
+"""The Foxglove channels of one mission's recording, derived from the mission's own messages:
+the frame tree (/tf), the probe's trace and the planned path (/scene/...), the robot and
+target descriptions, and the attachments and metadata that go with them.
+
+`FoxgloveChannels.feed` takes each mission message (parsed JSON) with its log and receipt
+times and yields what to write, in the order to write it; `Recording` writes it. Nothing here
+touches a file, so the recorder service and `flyalong simulate` derive the very same records.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+from .foxglove import (
+    FrameTree,
+    ProbeTrace,
+    base_only_transforms,
+    description_for_foxglove,
+    planned_path,
+    urdf_root_link,
+)
+
+# Transforms for Foxglove at most this often (per simulated second): a 3D view draws ~60 frames
+# a second, and at 1 kHz the transforms would be the largest part of the file. The states
+# themselves are all recorded; a mission at <= 100 Hz (the paper's) gets a transform per state.
+FOXGLOVE_RATE_HZ = 100.0
+
+# What a payload that is not the message its key says raises while Foxglove extras are derived.
+MALFORMED = (KeyError, TypeError, ValueError, IndexError)
+
+
+@dataclass(frozen=True)
+class ChannelMessage:
+    """A message for one of the Foxglove channels (schemas.FOXGLOVE_CHANNELS)."""
+
+    channel: str
+    log_ns: int
+    doc: dict
+    publish_ns: int
+
+
+@dataclass(frozen=True)
+class Attachment:
+    name: str
+    media_type: str
+    data: bytes
+    create_ns: int
+    log_ns: int
+
+
+@dataclass(frozen=True)
+class Metadata:
+    name: str
+    values: dict[str, str]
+
+
+Record = ChannelMessage | Attachment | Metadata
+
+
+class FoxgloveChannels:
+    """What a Foxglove 3D panel needs of one mission, as its messages arrive. A payload that is
+    not the message its topic says raises one of MALFORMED from `feed` (what was yielded
+    before stays good); a robot that cannot be loaded only costs the frame tree's links."""
+
+    def __init__(self, rate_hz: float | None = FOXGLOVE_RATE_HZ) -> None:
+        self.rate_hz = rate_hz  # None: a transform for every state
+        self.frames: FrameTree | None = None
+        self.frames_tried = False
+        self.trace = ProbeTrace()
+        self._tf_slot = -1
+        self._untransformed: tuple[dict, int, int] | None = None  # the last state left out
+
+    def feed(self, topic: str, m: dict, log_ns: int, received_ns: int) -> Iterator[Record]:
+        if topic == "state":
+            yield from self._state(m, log_ns, received_ns)
+        elif topic == "spec" and not self.frames_tried:
+            yield from self._spec(m, log_ns, received_ns)
+        elif topic == "plan" and isinstance(m.get("path"), list):
+            yield ChannelMessage("/scene/planned_path", log_ns, planned_path(m, log_ns), received_ns)
+        elif topic == "summary":
+            yield from self.end(log_ns, received_ns)
+
+    def end(self, last_ns: int, received_ns: int) -> Iterator[Record]:
+        """At the summary (or the close): the last state's transforms and the whole trace, so
+        the recording ends on the final pose exactly. `last_ns` is the latest log time."""
+        try:
+            if self._untransformed is not None:
+                yield self._transforms(*self._untransformed)
+            if self.trace.pending:
+                yield ChannelMessage("/scene/probe_trace", last_ns, self.trace.update(last_ns),
+                                     received_ns)
+        except MALFORMED:
+            self._untransformed = None
+
+    def _state(self, m: dict, log_ns: int, received_ns: int) -> Iterator[Record]:
+        t = float(m["t"])
+        slot = self._tf_slot + 1 if self.rate_hz is None else math.floor(t * self.rate_hz + 1e-6)
+        if slot != self._tf_slot:
+            self._tf_slot = slot
+            yield self._transforms(m, log_ns, received_ns)
+        else:
+            self._untransformed = (m, log_ns, received_ns)
+        if self.trace.add(t, m["ee"]["position"]):
+            yield ChannelMessage("/scene/probe_trace", log_ns, self.trace.update(log_ns), received_ns)
+
+    def _transforms(self, m: dict, log_ns: int, received_ns: int) -> ChannelMessage:
+        tf = self.frames.transforms(m, log_ns) if self.frames else base_only_transforms(m, log_ns)
+        self._untransformed = None
+        return ChannelMessage("/tf", log_ns, tf, received_ns)
+
+    def _spec(self, m: dict, log_ns: int, received_ns: int) -> Iterator[Record]:
+        """The robot description (attachment, metadata, /robot_description) and the frame tree,
+        from the first spec; a robot that cannot be loaded only loses the Foxglove extras."""
+        from services.messages import MissionSpec
+        from services.robot import RobotModelError, load_robot, resolve_urdf
+
+        self.frames_tried = True
+        try:  # reading the models: an OSError here is no recording error
+            spec = MissionSpec.model_validate(m)
+            robot = load_robot(spec.robot, spec.ee_frame)
+            urdf, urdf_time = robot.urdf.read_bytes(), robot.urdf.stat().st_mtime_ns
+            description = description_for_foxglove(robot.urdf)
+        except (ValueError, RobotModelError, OSError):
+            return
+        static: list[tuple[str, str, list[float]]] = []
+        target: tuple[Path, bytes, int, str] | None = None
+        if spec.target is not None:
+            try:
+                target_urdf = resolve_urdf(spec.target.model)
+                target = (target_urdf, target_urdf.read_bytes(), target_urdf.stat().st_mtime_ns,
+                          description_for_foxglove(target_urdf))
+                pose = spec.target.pose.to_pose()
+                static.append(("world", urdf_root_link(target[1].decode()), [*pose.position,
+                                                                              *pose.quaternion]))
+            except (RobotModelError, OSError, UnicodeDecodeError):
+                target = None
+        self.frames = FrameTree(robot, static)
+        yield Attachment(robot.urdf.name, "application/xml", urdf, urdf_time, log_ns)
+        yield Metadata("flyalong.robot", {
+            "name": robot.name, "urdf": str(robot.urdf), "attachment": robot.urdf.name,
+            "ee_frame": robot.ee_frame, "base_frame": self.frames.base,
+            "joints": ",".join(robot.joint_names), "frame_topic": "/tf",
+            "description_topic": "/robot_description"})
+        yield ChannelMessage("/robot_description", log_ns, {"data": description}, received_ns)
+        if target is not None:
+            path, data, created, text = target
+            yield Attachment(f"target-{path.name}", "application/xml", data, created, log_ns)
+            yield ChannelMessage("/target_description", log_ns, {"data": text}, received_ns)
