@@ -1,7 +1,7 @@
 """Rotations, the one home for them: unit quaternions, rotation matrices, roll-pitch-yaw and
 rotation angles. Pure numpy (no Pinocchio, no Zenoh), so every layer can use it.
 
-Conventions (docs/messages.md):
+Conventions (docs/physics.md):
 - a quaternion is (x, y, z, w), Hamilton product, q and −q the same rotation; viser wants
   (w, x, y, z): `to_wxyz` / `from_wxyz` at that edge only;
 - roll-pitch-yaw are angles about the fixed x, y, z axes, R = Rz(yaw) Ry(pitch) Rx(roll)

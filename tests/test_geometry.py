@@ -5,6 +5,8 @@ tests, as viser tests its Lie groups)."""
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pinocchio as pin
@@ -248,3 +250,11 @@ def test_relative_rpy_is_the_rpy_of_the_relative_matrix(qs):
     assert np.allclose(rpy[0], 0.0, atol=1e-7)
     for q, angles_ in zip(qs, rpy, strict=True):  # the angles rebuild R0ᵀ R
         assert np.allclose(g.rpy_to_matrix(angles_), r0.T @ g.quaternion_to_matrix(q), atol=1e-12)
+
+
+def test_the_module_needs_numpy_only():
+    """The bottom layer: importing it pulls in neither Pinocchio nor Zenoh."""
+    code = ("import sys, services.geometry; "
+            "print([m for m in ('pinocchio', 'zenoh', 'pydantic') if m in sys.modules])")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
