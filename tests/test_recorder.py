@@ -312,7 +312,7 @@ def test_probe_trace_stays_bounded_and_whole():
     assert xs == sorted(xs) and xs[-1] == 10.0 and len(xs) <= 51
 
 
-def test_csv_row_json_is_csv_row(recorded):
+def test_csv_row_of_the_parsed_json_is_csv_row_of_the_state(recorded):
     _, _, seen = recorded
     states = [p for t, p in seen if t == "state"]
     for p in states[::50]:
