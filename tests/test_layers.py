@@ -32,8 +32,9 @@ BELOW: dict[str, set[str]] = {
 }
 WIRING = {"service.py", "cli.py", "app.py"}  # app.py: the viewer's viser wiring
 TOP = {"client.py", "cli.py", "supervisor.py", "registry.py"}
+BOTTOM = {"geometry"}  # services/geometry.py: numpy only, below everything
 CORES = [
-    "services.messages", "services.robot", "services.floating", "services.planner",
+    "services.geometry", "services.messages", "services.robot", "services.floating", "services.planner",
     "services.planner.plan", "services.kinematics", "services.kinematics.flight",
     "services.kinematics.gate", "services.collision", "services.collision.stream",
     "services.recorder", "services.recorder.archive", "services.recorder.catalog",
@@ -74,10 +75,13 @@ def test_a_module_imports_only_what_is_below_it(path: Path):
     if path.parent == SERVICES:
         if path.name in TOP or path.name == "__init__.py":
             return
+        if path.stem in BOTTOM:
+            assert not imported_packages(path), f"{path.name} must import nothing of services"
+            return
         raise AssertionError(f"{path.name}: a new top-level module: give it a layer here")
     package = path.relative_to(SERVICES).parts[0]
     assert package in BELOW, f"{package}: a new package: give it a layer in this test"
-    allowed = BELOW[package] | {package}
+    allowed = BELOW[package] | {package} | BOTTOM
     if package == "bus":
         allowed.add("zenoh")  # the one place a session is made
     if path.name in WIRING:
