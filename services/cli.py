@@ -56,6 +56,9 @@ def _service(args: argparse.Namespace) -> int:
     from services.supervisor import follow_supervisor
 
     follow_supervisor()  # started by `flyalong up`: die with it
+    from services.robot import registered_only
+
+    registered_only()  # specs come from the network: robots and targets are model names
 
     if args.name not in SERVICES:
         print(f"flyalong: error: service: unknown service {args.name!r} "

@@ -25,7 +25,7 @@ from services.messages import MissionFileError, MissionSpec, MissionSummary, Pos
 from services.robot import RobotModelError, load_robot
 from services.simulate import run_mission
 
-from .conftest import ROOT
+from .conftest import ROOT, short_paper
 from .test_collision_geometry import BOX1, duo_urdf
 
 ARM = ["link1", "link2", "link3", "link4", "link5", "end_detector"]
@@ -145,7 +145,9 @@ def test_a_bad_exclusion_entry_is_refused_by_name(tmp_path, entry, message):
     assert message in str(err.value) and "duo.srdf: disable_collisions[0]" in str(err.value)
 
 
-def test_a_robot_without_collision_shapes_is_refused(tmp_path, paper_spec):
+def test_a_kinematics_only_robot_flies_with_its_verdict_unchecked(tmp_path, paper_spec):
+    """A URDF without <collision> shapes is a common kinematics-only model: it flies, and the
+    verdict says the check did not run, never `safe`."""
     text = (ROOT / "models" / "chaser" / "chaser.urdf").read_text()
     bare = tmp_path / "bare"
     bare.mkdir()
@@ -158,13 +160,14 @@ def test_a_robot_without_collision_shapes_is_refused(tmp_path, paper_spec):
         if "</collision>" in ln:
             skip = False
     (bare / "bare.urdf").write_text("\n".join(out))
-    with pytest.raises(RobotModelError, match=r"robot 'chaser' has no collision shapes"):
-        load_robot(bare / "bare.urdf")
-    spec = MissionSpec.model_validate({**paper_spec.model_dump(exclude_none=True),
+    assert load_robot(bare / "bare.urdf").collision.ngeoms == 0
+    spec = MissionSpec.model_validate({**short_paper(paper_spec).model_dump(exclude_none=True),
                                        "robot": str(bare / "bare.urdf")})
-    summary = run_mission(spec).summary
-    assert summary.status == "failed" and summary.failure.reason == "invalid"
-    assert "has no collision shapes" in summary.failure.detail
+    result = run_mission(spec)
+    s = result.summary
+    assert (s.status, s.verdict, s.collision.states_checked) == ("completed", "unchecked", 0)
+    assert s.collision.detail == "robot 'chaser' has no collision shapes (a kinematics-only model)"
+    assert result.exit_code == 4 and s.states > 0
 
 
 def test_a_capsule_that_urdfdom_drops_is_an_error_not_an_unchecked_body(tmp_path):

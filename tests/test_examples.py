@@ -46,3 +46,11 @@ def test_schema_files_are_current(tmp_path):
     for fresh in write_schemas(tmp_path):
         committed = ROOT / "docs" / "schemas" / fresh.name
         assert committed.read_text() == fresh.read_text(), "run python -m services.messages docs/schemas"
+
+
+
+def test_message_tables_in_the_docs_are_current():
+    from services.messages.__main__ import DOC, with_message_tables
+
+    text = DOC.read_text()
+    assert with_message_tables(text) == text, "run python -m services.messages"

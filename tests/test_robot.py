@@ -112,3 +112,44 @@ def test_a_rewritten_urdf_is_loaded_again(tmp_path: Path):
     first = load_robot(p).mass
     p.write_text(src.replace('<mass value="700"/>', '<mass value="900"/>'))
     assert load_robot(p).mass == pytest.approx(first + 200.0)
+
+
+def test_a_process_on_the_bus_loads_registered_models_by_name_only(tmp_path):
+    """`flyalong service` calls registered_only(): a spec from the network names a model; it
+    cannot make the service open a file of its choosing (tried with paths, `..` and a link)."""
+    import os
+    import shutil
+    import subprocess
+    import sys
+
+    (tmp_path / "outside.urdf").write_text((ROOT / "models" / "chaser" / "chaser.urdf").read_text())
+    models = tmp_path / "models"
+    for name in ("chaser", "target"):
+        shutil.copytree(ROOT / "models" / name, models / name)
+    (models / "sneaky").mkdir()
+    (models / "sneaky" / "sneaky.urdf").symlink_to(tmp_path / "outside.urdf")
+    code = """
+import sys
+from services.robot import RobotModelError, load_robot, registered_only, resolve_urdf
+registered_only()
+print(load_robot("chaser").n)
+for name in sys.argv[1:]:
+    try:
+        resolve_urdf(name)
+        print("LOADED", name)
+    except RobotModelError as err:
+        print(err)
+"""
+    bad = ["/etc/passwd", "../chaser", str(ROOT / "models" / "chaser"), "chaser/../target",
+           "sneaky", "Chaser", "hubble"]
+    r = subprocess.run([sys.executable, "-c", code, *bad], capture_output=True, text=True,
+                       cwd=ROOT, env={**os.environ, "FLYALONG_MODELS": str(models)},
+                       timeout=120)
+    assert r.returncode == 0, r.stderr
+    lines = r.stdout.splitlines()
+    assert lines[0] == "6" and not any(x.startswith("LOADED") for x in lines)
+    assert "robot '/etc/passwd': on the bus a robot is the name of a registered model" in lines[1]
+    assert "not a path" in lines[2] and "not a path" in lines[3] and "not a path" in lines[4]
+    assert "robot 'sneaky': its URDF leads out of" in lines[5]
+    assert "unknown robot 'hubble': no such registered model (known: ['chaser', 'sneaky', " \
+           "'target'])" in lines[7]

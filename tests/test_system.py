@@ -200,6 +200,20 @@ def next_event(inbox, kinds: tuple[str, ...], timeout: float = 30.0) -> MissionE
     raise AssertionError(f"no {'/'.join(kinds)} event within {timeout:g} s")
 
 
+def test_a_path_as_robot_is_refused_on_the_bus(system, tmp_path, paper_spec):
+    """On the bus robots and targets are model names: a path in a spec makes no service open it."""
+    for field, value in (("robot", "/etc/passwd"), ("robot", "../models/chaser")):
+        spec = MissionSpec.model_validate({**short_paper(paper_spec).model_dump(exclude_none=True),
+                                           "id": "by-path", field: value})
+        r = system.run("submit", str(mission_file(tmp_path, spec)), "--rtf", "inf")
+        assert r.returncode == 2, r.stdout + r.stderr
+        assert f"robot: robot {value!r}: on the bus a robot is the name of a registered model" in r.stdout
+    data = short_paper(paper_spec).model_dump(exclude_none=True)
+    data.update(id="target-by-path", target={**data["target"], "model": "/etc/passwd"})
+    r = system.run("submit", str(mission_file(tmp_path, MissionSpec.model_validate(data))), "--rtf", "inf")
+    assert r.returncode == 2 and "target.model: target '/etc/passwd': on the bus" in r.stdout, r.stdout
+
+
 def test_too_close_completes_with_its_violation_the_same_as_simulate(system, tmp_path):
     spec = short_paper(load_mission(ROOT / "models" / "missions" / "too-close.yaml"))
     local = run_mission(spec).summary

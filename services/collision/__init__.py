@@ -21,9 +21,16 @@ class MissionCollisionError(CollisionSetupError, MissionFileError, RobotModelErr
     field of the mission file rather than a traceback."""
 
 
+def nothing_to_check(robot: Robot) -> str:
+    """Why a mission of this robot gets no checker (its verdict is `unchecked`)."""
+    if robot.collision.ngeoms == 0:
+        return f"robot {robot.name!r} has no collision shapes (a kinematics-only model)"
+    return f"robot {robot.name!r} has no pair of bodies to check"
+
+
 def checker_for(spec: MissionSpec, robot: Robot) -> ClearanceChecker | None:
-    """The mission's checker; None if the robot has no pair to monitor. Raises
-    MissionCollisionError naming the field (`target.model: ...`)."""
+    """The mission's checker; None if the robot has no pair to monitor (nothing_to_check says
+    why). Raises MissionCollisionError naming the field (`target.model: ...`)."""
     try:
         world = CollisionWorld(robot, spec.target)
     except CollisionSetupError as err:
@@ -36,5 +43,5 @@ def checker_for(spec: MissionSpec, robot: Robot) -> ClearanceChecker | None:
 __all__ = [
     "CLOSEST", "ClearanceChecker", "CollisionSetupError", "CollisionWorld", "Crossing", "Exclusion",
     "ExclusionFileError", "MissionCollisionError", "Pair", "Shape", "VerdictTracker", "checker_for",
-    "exclusion_file", "first_crossing", "read_exclusions",
+    "exclusion_file", "first_crossing", "nothing_to_check", "read_exclusions",
 ]

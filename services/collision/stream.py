@@ -15,7 +15,7 @@ from collections.abc import Callable
 from services.messages import Clearance, CollisionSummary, MissionSpec, RobotState
 from services.robot import Robot, RobotModelError, load_robot
 
-from . import MissionCollisionError, checker_for
+from . import MissionCollisionError, checker_for, nothing_to_check
 from .checker import ClearanceChecker
 
 GRACE = 2.0  # s without a state after another service ended the mission
@@ -62,7 +62,7 @@ class MissionWatch:
             try:
                 self.checker = checker_for(spec, robot)
                 if self.checker is None:
-                    self.error = f"robot {spec.robot!r} has no pair of bodies to check"
+                    self.error = nothing_to_check(robot)
             except MissionCollisionError as err:
                 self.error = f"the collision world could not be built: {err}"
             if self.checker is None:

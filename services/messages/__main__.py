@@ -1,4 +1,5 @@
-"""`python -m services.messages OUT_DIR`: write every message's JSON schema to OUT_DIR."""
+"""`python -m services.messages [OUT_DIR]`: write every message's JSON schema to OUT_DIR
+(default docs/schemas) and the message tables of docs/messages.md."""
 
 from __future__ import annotations
 
@@ -7,6 +8,9 @@ import sys
 from pathlib import Path
 
 from . import MESSAGES, json_schema
+from ._docs import BEGIN, END, message_tables, replace_between
+
+DOC = Path(__file__).resolve().parents[2] / "docs" / "messages.md"
 
 
 def write_schemas(out: Path) -> list[Path]:
@@ -19,6 +23,12 @@ def write_schemas(out: Path) -> list[Path]:
     return paths
 
 
+def with_message_tables(text: str) -> str:
+    return replace_between(text, BEGIN, END, message_tables())
+
+
 if __name__ == "__main__":
     for p in write_schemas(Path(sys.argv[1] if len(sys.argv) > 1 else "docs/schemas")):
         print(p)
+    DOC.write_text(with_message_tables(DOC.read_text()))
+    print(DOC)

@@ -115,6 +115,9 @@ class TargetSpec(Frozen):
 
 
 class MissionSpec(Frozen):
+    """What a user submits: a mission file (YAML or JSON) is one of these. Angles in radians
+    unless a field says `_deg`; `realtime_factor` inf flies as fast as possible."""
+
     id: MissionId
     description: str = ""
     robot: str = "chaser"  # a folder of models/ or a path to a URDF

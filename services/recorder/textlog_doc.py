@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from services.messages._docs import replace_between
+
 from .textlog import COLUMNS
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "messages.md"
@@ -13,22 +15,18 @@ END = "<!-- end of csv columns -->"
 
 
 def column_table() -> str:
-    """The table, between its markers."""
-    lines = [BEGIN, "", "| column | RobotState field | unit | meaning |", "|---|---|---|---|"]
+    """The table."""
+    lines = ["| column | RobotState field | unit | meaning |", "|---|---|---|---|"]
     for c in COLUMNS:
         names = f"`{c.names[0].format(i=1)}` … `{c.names[0].format(i='n')}`" if c.per_joint \
             else ", ".join(f"`{n}`" for n in c.names)
         lines.append(f"| {names} | `{c.field}` | {c.unit} | {c.meaning} |")
-    return "\n".join([*lines, "", END])
+    return "\n".join(lines)
 
 
 def with_column_table(text: str) -> str:
     """`text` (docs/messages.md) with the table between the markers replaced by the current one."""
-    head, begun, rest = text.partition(BEGIN)
-    _, ended, tail = rest.partition(END)
-    if not (begun and ended):
-        raise ValueError(f"no {BEGIN} … {END} block to replace")
-    return head + column_table() + tail
+    return replace_between(text, BEGIN, END, column_table())
 
 
 if __name__ == "__main__":

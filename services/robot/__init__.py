@@ -1,5 +1,16 @@
 """Robot models: URDF → Pinocchio with a free-flyer root, mass properties, collision shapes."""
 
-from ._loader import MODELS_DIR, Robot, RobotModelError, load_fixed, load_robot, resolve_urdf
+from ._loader import (
+    MODELS_DIR,
+    Robot,
+    RobotModelError,
+    known_models,
+    load_fixed,
+    load_robot,
+    model_dirs,
+    registered_only,
+    resolve_urdf,
+)
 
-__all__ = ["MODELS_DIR", "Robot", "RobotModelError", "load_fixed", "load_robot", "resolve_urdf"]
+__all__ = ["MODELS_DIR", "Robot", "RobotModelError", "known_models", "load_fixed", "load_robot",
+           "model_dirs", "registered_only", "resolve_urdf"]

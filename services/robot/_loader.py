@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -13,6 +14,27 @@ import pinocchio as pin
 from services.messages import MissionError
 
 MODELS_DIR = Path(os.environ.get("FLYALONG_MODELS", Path(__file__).resolve().parents[2] / "models"))
+# A registered model's name: one folder of a models directory.
+MODEL_NAME = re.compile(r"^[a-z0-9][a-z0-9_-]{0,63}$")
+_registered_only = False
+
+
+def registered_only() -> None:
+    """From now on this process loads registered models only, by name: a process on the bus
+    takes its specs from the network, which must not make it open a file of its choosing."""
+    global _registered_only
+    _registered_only = True
+
+
+def model_dirs() -> list[Path]:
+    """Where registered models are: models/ and, if set, FLYALONG_ROBOTS (uploaded models)."""
+    extra = os.environ.get("FLYALONG_ROBOTS")
+    return [MODELS_DIR, *([Path(extra)] if extra else [])]
+
+
+def known_models() -> list[str]:
+    return sorted({d.name for root in model_dirs() if root.is_dir() for d in root.iterdir()
+                   if d.is_dir() and MODEL_NAME.match(d.name) and any(d.glob("*.urdf"))})
 
 
 class RobotModelError(MissionError):
@@ -22,8 +44,11 @@ class RobotModelError(MissionError):
 
 
 def resolve_urdf(name: str | Path, kind: str = "robot") -> Path:
-    """`chaser` → models/chaser/chaser.urdf; a folder → its one URDF; a file → itself.
-    `kind` names what is looked for in the error ("robot", "target")."""
+    """`chaser` → models/chaser/chaser.urdf; a folder → its one URDF; a file → itself (paths
+    only where `registered_only` was not called). `kind` names what is looked for in the
+    error ("robot", "target")."""
+    if _registered_only:
+        return _registered(str(name), kind)
     p = Path(name)
     candidates = [p] if p.suffix == ".urdf" else [MODELS_DIR / str(name), p]
     for c in candidates:
@@ -35,8 +60,27 @@ def resolve_urdf(name: str | Path, kind: str = "robot") -> Path:
                 return urdfs[0].resolve()
             if urdfs:
                 raise RobotModelError(f"{c}: several URDF files, name one of {[u.name for u in urdfs]}")
-    known = sorted(d.name for d in MODELS_DIR.iterdir() if d.is_dir() and any(d.glob("*.urdf")))
-    raise RobotModelError(f"unknown {kind} {str(name)!r}: no such URDF file or model (known: {known})")
+    raise RobotModelError(f"unknown {kind} {str(name)!r}: no such URDF file or model "
+                          f"(known: {known_models()})")
+
+
+def _registered(name: str, kind: str) -> Path:
+    """The one URDF of a registered model, which must not lead out of its models directory."""
+    if not MODEL_NAME.match(name):
+        raise RobotModelError(f"{kind} {name!r}: on the bus a {kind} is the name of a registered "
+                              f"model (known: {known_models()}), not a path")
+    for root in model_dirs():
+        folder = root / name
+        if not folder.is_dir():
+            continue
+        urdfs = sorted(folder.glob("*.urdf"))
+        if len(urdfs) != 1:
+            raise RobotModelError(f"{kind} {name!r}: its folder holds {len(urdfs)} URDF files, not one")
+        path = urdfs[0].resolve()
+        if root.resolve() not in path.parents:
+            raise RobotModelError(f"{kind} {name!r}: its URDF leads out of {root} (a link?)")
+        return path
+    raise RobotModelError(f"unknown {kind} {name!r}: no such registered model (known: {known_models()})")
 
 
 @dataclass(frozen=True)
@@ -124,12 +168,9 @@ def _load_robot_cached(urdf_path: str, mtime_ns: int, size: int, ee_frame: str) 
             )
     if len(names) == 0:
         raise RobotModelError(f"{urdf}: robot {model.name!r} has no movable joints")
+    # A robot without <collision> shapes is a kinematics-only model: it flies, and its
+    # missions' collision verdict is `unchecked` (services.collision.checker_for says why).
     collision = _load_geometry(model, urdf, pin.COLLISION)
-    if collision.ngeoms == 0:
-        # Every mission is checked for self, carrier and target clearance (services.collision):
-        # a robot with nothing to check would pass every mission as collision-free.
-        raise RobotModelError(f"{urdf}: robot {model.name!r} has no collision shapes (no <collision> "
-                              "element on any link): the collision check needs them")
     return Robot(
         name=model.name,
         urdf=urdf,

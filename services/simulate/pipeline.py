@@ -71,15 +71,13 @@ def failed_summary(mission_id: str, reason: str, detail: str, safety_clearance: 
 
 def clearance_checker(spec: MissionSpec, robot: Robot):
     """(the mission's collision checker or None, why not): services.collision.checker_for."""
-    from services.collision import MissionCollisionError, checker_for
+    from services.collision import MissionCollisionError, checker_for, nothing_to_check
 
     try:
         checker = checker_for(spec, robot)
     except MissionCollisionError as err:
         return None, f"the collision world could not be built: {err}"
-    if checker is None:
-        return None, f"robot {robot.name!r} has no pair of bodies to check"
-    return checker, ""
+    return checker, "" if checker is not None else nothing_to_check(robot)
 
 
 def run_mission(spec: MissionSpec, sinks: Iterable[StateSink] = (),
