@@ -151,3 +151,20 @@ def test_random_circles_close_after_whole_turns(chaser, paper_spec, radius, turn
     rc = CompiledPlan(plan).parts[1].e2  # r·y axis of T_c
     v0 = ref.at(c.t0 + 0.01 * duration).velocity
     assert (v0 @ rc > 0) == (not cw)
+
+
+def test_the_work_a_mission_asks_for_is_bounded(paper_spec):
+    from services.planner import plan_mission
+    from services.planner.limits import Limits
+
+    long = MissionSpec.model_validate({**paper_spec.model_dump(exclude_none=True),
+                                       "trajectory": [{"type": "joints", "duration": 1e6,
+                                                       "waypoints": [[3.0, -0.7, -2.0, 0.0, 4.1, 0.1]]}]})
+    with pytest.raises(MissionError, match=r"trajectory: 1,000,000,000 control steps .* more than the "
+                                           r"limit of 20,000,000 \(FLYALONG_MAX_STEPS\)"):
+        plan_mission(long)  # refused before the joint path is integrated (it would take hours)
+    with pytest.raises(MissionError, match=r"state_rate_hz: 8,500 states .* limit of 1,000"):
+        plan_mission(paper_spec, Limits(max_states=1000))
+    assert Limits.from_env({"FLYALONG_MAX_STEPS": "5"}).max_steps == 5
+    with pytest.raises(ValueError, match="FLYALONG_MAX_STEPS"):
+        Limits.from_env({"FLYALONG_MAX_STEPS": "lots"})

@@ -10,6 +10,7 @@ Up to MAX_MISSIONS fly at once; more wait their turn, `queued`, up to MAX_QUEUED
 from __future__ import annotations
 
 import math
+import os
 import threading
 import time
 from collections import deque
@@ -32,8 +33,9 @@ from .mailbox import Mailbox, Mailboxes
 from .outcome import unchecked
 from .simulation import Simulation
 
-MAX_MISSIONS = 4  # flying at once
-MAX_QUEUED = 64  # waiting for a slot; beyond, a plan is refused (`busy`)
+MAX_MISSIONS = int(os.environ.get("FLYALONG_KINEMATICS_SLOTS", 4))  # flying at once
+# Waiting for a slot; beyond, a plan is refused (`busy`) rather than held without end.
+MAX_QUEUED = int(os.environ.get("FLYALONG_KINEMATICS_QUEUE", 64))
 VERDICT_WAIT = 3.0  # s for the collision service's answer at the end
 
 

@@ -10,6 +10,7 @@ from services.floating import FreeFloating, start_configuration, start_state
 from services.messages import MissionError, MissionEvent, MissionSpec, Plan, failure_of, mission_event
 from services.robot import Robot, RobotModelError, load_fixed, load_robot
 
+from .limits import Limits
 from .reference import CompiledPlan
 from .segments import KINDS, Cursor, PlanningError, pose
 
@@ -82,10 +83,12 @@ def _with_path(plan: Plan, reach: _Reach, spec: MissionSpec) -> Plan:
 
 
 
-def plan_mission(spec: MissionSpec) -> tuple[Robot, Plan]:
-    """Everything the planner checks and resolves before a mission may fly: the robot, the
-    target model, the start state and every segment. Raises MissionError (its reason and a
-    detail naming the field)."""
+def plan_mission(spec: MissionSpec, limits: Limits | None = None) -> tuple[Robot, Plan]:
+    """Everything the planner checks and resolves before a mission may fly: the work it asks
+    for, the robot, the target model, the start state and every segment. Raises MissionError
+    (its reason and a detail naming the field)."""
+    limits = limits or Limits.from_env()
+    limits.check_spec(spec)
     try:
         robot = load_robot(spec.robot, spec.ee_frame)
     except RobotModelError as err:
@@ -95,7 +98,9 @@ def plan_mission(spec: MissionSpec) -> tuple[Robot, Plan]:
             load_fixed(spec.target.model)
         except RobotModelError as err:
             raise MissionError(f"target.model: {err}") from None
-    return robot, build_plan(spec, robot)
+    plan = build_plan(spec, robot)
+    limits.check_plan(plan)
+    return robot, plan
 
 
 def accepted_event(mission_id: str, service: str) -> MissionEvent:
