@@ -141,6 +141,16 @@ class Bus:
         (`query.reply(...)`, then `query.drop()`), later and from its own thread if it likes."""
         self._handles.append(self.session.declare_queryable(key, inbox.put))
 
+    def request(self, key: str, inbox: Inbox, timeout: float = 5.0) -> None:
+        """Ask `key`'s queryables without waiting: each reply comes into `inbox` later, as
+        Received(its key, its payload), like a published message."""
+
+        def on_reply(reply: zenoh.Reply) -> None:
+            if reply.ok is not None:
+                inbox.put(Received(str(reply.ok.key_expr), reply.ok.payload.to_bytes()))
+
+        self.session.get(key, on_reply, timeout=timeout)
+
     def ask(self, key: str, message: BaseModel, timeout: float) -> list[bytes]:
         """Query `key` with `message` as the payload; the payloads of the replies that came
         within `timeout` seconds (none at once when no queryable matches)."""

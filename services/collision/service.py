@@ -81,9 +81,15 @@ class CollisionService(Service):
         elif topic == "state":
             state = self.decoded(RobotState, item)
             if state is not None:
-                clearance = self.watch(mid, now).on_state(state, now)
+                watch = self.watch(mid, now)
+                clearance = watch.on_state(state, now)
                 if clearance is not None:
                     self.publisher(mid)(clearance)
+                elif watch.spec is None and not watch.spec_requested:
+                    # States of a mission whose spec we never saw (this service restarted
+                    # mid-mission): ask the planner for it, and check from then on.
+                    watch.spec_requested = True
+                    self.bus.request(self.bus.keys.mission(mid, "spec"), self.inbox)
         elif topic == "events":
             e = self.decoded(MissionEvent, item)
             if e is not None and e.kind in TERMINAL and mid in self.watches:

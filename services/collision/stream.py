@@ -41,6 +41,7 @@ class MissionWatch:
         self.pending: deque[RobotState] = deque(maxlen=MAX_PENDING)
         self.ended_at: float | None = None
         self.asked: tuple[int, float] | None = None  # (states flown, deadline) of a verdict query
+        self.spec_requested = False  # asked the bus for a spec we missed
         self._load = robot_loader
 
     @property

@@ -3,6 +3,9 @@
 A spec is acknowledged with `accepted` (or ended `failed`/`invalid`). Submitters publish a
 spec again until they see the acknowledgement, so the same spec may come more than once: while
 its mission runs, a repeat is acknowledged again and not planned twice.
+
+While a mission runs the planner also answers queries for its spec and plan (on the same
+keys): a service that restarts mid-mission (collision, recorder) asks for what it missed.
 """
 
 from __future__ import annotations
@@ -10,6 +13,7 @@ from __future__ import annotations
 import hashlib
 import threading
 from collections import OrderedDict
+from dataclasses import dataclass
 
 from services.bus import Bus, Received
 from services.bus.runner import Service, log
@@ -20,11 +24,19 @@ from services.messages import (
     MissionFileError,
     MissionSpec,
     decode,
+    encode,
 )
 
 from .plan import accepted_event, failed_event, plan_mission, planned_event
 
 IN_FLIGHT_MEMORY = 4096  # missions remembered until their terminal event
+
+
+@dataclass
+class InFlight:
+    digest: str  # of the spec's payload: a resend is recognised
+    spec: bytes
+    plan: bytes | None = None
 
 
 class PlannerService(Service):
@@ -34,7 +46,9 @@ class PlannerService(Service):
         super().__init__(bus, stop, instance)
         self.inbox = bus.subscribe(bus.keys.all_missions("spec"))
         bus.subscribe(bus.keys.all_missions("events"), self.inbox)
-        self.in_flight: OrderedDict[str, str] = OrderedDict()  # mission id -> spec digest
+        bus.queryable(bus.keys.all_missions("spec"), self.inbox)
+        bus.queryable(bus.keys.all_missions("plan"), self.inbox)
+        self.in_flight: OrderedDict[str, InFlight] = OrderedDict()
 
     def run(self) -> None:
         while not self.stop.is_set():
@@ -42,9 +56,23 @@ class PlannerService(Service):
             if item is None:
                 continue
             try:
-                self.handle(item)
+                if isinstance(item, Received):
+                    self.handle(item)
+                else:
+                    self.answer(item)
             except Exception as err:  # noqa: BLE001 - a bug must not take the service down
-                log(self.name, f"{item.key}: {err!r}")
+                log(self.name, f"{getattr(item, 'key', item)}: {err!r}")
+
+    def answer(self, query) -> None:
+        """A query for the spec or plan of a mission in flight (a restarted service's)."""
+        try:
+            parsed = self.bus.keys.parse_mission(str(query.key_expr))
+            known = self.in_flight.get(parsed[0]) if parsed is not None else None
+            payload = None if known is None else known.spec if parsed[1] == "spec" else known.plan
+            if payload is not None:
+                query.reply(str(query.key_expr), payload)
+        finally:
+            query.drop()
 
     def handle(self, item: Received) -> None:
         parsed = self.bus.keys.parse_mission(item.key)
@@ -55,7 +83,8 @@ class PlannerService(Service):
             self.on_event(mission_id, item.payload)
             return
         digest = hashlib.sha256(item.payload).hexdigest()
-        if self.in_flight.get(mission_id) == digest:  # a submitter's retry: acknowledge again
+        known = self.in_flight.get(mission_id)
+        if known is not None and known.digest == digest:  # a submitter's retry: acknowledge again
             self.bus.put(self.bus.keys.mission(mission_id, "events"), accepted_event(mission_id, self.me))
             return
         try:
@@ -63,7 +92,7 @@ class PlannerService(Service):
         except MissionFileError as err:
             self.bus.put(self.bus.keys.mission(mission_id, "events"), failed_event(mission_id, err, self.me))
             return
-        self.in_flight[mission_id] = digest
+        self.in_flight[mission_id] = InFlight(digest, item.payload)
         while len(self.in_flight) > IN_FLIGHT_MEMORY:
             self.in_flight.popitem(last=False)
         events = self.bus.keys.mission(mission_id, "events")
@@ -75,6 +104,8 @@ class PlannerService(Service):
             self.bus.put(events, failed_event(mission_id, err, self.me))
             return
         self.put(mission_id, "plan", plan)
+        if mission_id in self.in_flight:
+            self.in_flight[mission_id].plan = encode(plan)
         self.bus.put(events, planned_event(plan, self.me))
 
     def on_event(self, mission_id: str, payload: bytes) -> None:

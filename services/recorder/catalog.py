@@ -39,6 +39,7 @@ class Entry:
     verdict: str  # safe / clearance-violated / collision / unchecked
     reason: str
     state: str  # "ok", "truncated", "unreadable: ..."
+    gap: str = ""  # what the file misses of the mission (it started late)
 
     @property
     def started(self) -> str:
@@ -73,7 +74,8 @@ def describe(path: Path) -> Entry:
                 st = summary.statistics
                 return Entry(path, mission, st.message_start_time, st.message_end_time,
                              st.message_count, size, result.get("status", "unfinished"),
-                             result.get("verdict", "unchecked"), result.get("reason", ""), "ok")
+                             result.get("verdict", "unchecked"), result.get("reason", ""), "ok",
+                             result.get("gap", ""))
     except Exception:  # noqa: BLE001 - no footer, no summary, too short: scanned below
         pass
     return _describe_unfinished(path, size)
@@ -83,6 +85,7 @@ def _describe_unfinished(path: Path, size: int) -> Entry:
     info = Scan()
     outcome = Outcome()
     first = last = count = 0
+    count_states = 0
     try:
         for m in scan(path, info):
             count += 1
@@ -90,19 +93,20 @@ def _describe_unfinished(path: Path, size: int) -> Entry:
             last = max(last, m.log_time)
             key = mission_key(m.topic)
             topic = key[1] if key else ""
-            if topic in ("events", "summary", "verdict"):
+            if topic in ("events", "summary", "verdict") or (topic == "state" and not count_states):
                 try:
                     doc = pydantic_core.from_json(m.data)
                 except ValueError:
                     continue
                 outcome.see(topic, doc if isinstance(doc, dict) else None)
+                count_states += topic == "state"
     except (NotARecording, OSError) as err:
         return Entry(path, "?", 0, 0, 0, size, "", "", "", f"unreadable: {err}")
     mission = info.meta("flyalong.mission").get("mission_id") or _mission_of(
         [c.topic for c in info.channels.values()])
     state = "ok" if info.footer else "truncated"
     return Entry(path, mission, first, last, count, size, outcome.status or "unfinished",
-                 outcome.verdict or "unchecked", outcome.reason, state)
+                 outcome.verdict or "unchecked", outcome.reason, state, outcome.gap)
 
 
 def listing(directory: Path) -> list[Entry]:
@@ -127,6 +131,8 @@ def table(entries: list[Entry], root: Path) -> list[str]:
         status = e.status + (f" ({e.reason})" if e.reason else "")
         if e.state != "ok":
             status += " [truncated]" if e.state == "truncated" else f" [{e.state}]"
+        if e.gap:
+            status += f" [{e.gap}]"
         try:
             name = str(e.path.relative_to(root))
         except ValueError:

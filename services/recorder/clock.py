@@ -60,6 +60,14 @@ class Outcome:
     terminal: bool = False
     summary: bool = False
     counts: dict[str, int] = field(default_factory=dict)
+    first_state_t: float | None = None  # > 0: the file misses the mission's first states
+
+    @property
+    def gap(self) -> str:
+        """What the file misses of the mission's state stream ("" if nothing known)."""
+        if self.first_state_t is not None and self.first_state_t > 0.0:
+            return f"no states before t={self.first_state_t:.3f} s"
+        return ""
 
     @property
     def collision(self) -> bool:
@@ -70,7 +78,9 @@ class Outcome:
         self.counts[topic] = self.counts.get(topic, 0) + 1
         if message is None:
             return
-        if topic == "events" and message.get("kind") in TERMINAL:
+        if topic == "state" and self.first_state_t is None and isinstance(message.get("t"), float | int):
+            self.first_state_t = float(message["t"])
+        elif topic == "events" and message.get("kind") in TERMINAL:
             if not self.terminal:
                 self.status = str(message["kind"])
                 self.reason = str(message.get("reason") or "")
@@ -90,5 +100,5 @@ class Outcome:
 
     def metadata(self) -> dict[str, str]:
         return {"status": self.status or "unfinished", "verdict": self.verdict or "unchecked",
-                "reason": self.reason, "detail": self.detail,
+                "reason": self.reason, "detail": self.detail, "gap": self.gap,
                 **{f"messages.{k}": str(v) for k, v in sorted(self.counts.items())}}

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import zenoh
 
-from services.bus import Bus
+from services.bus import Bus, Inbox
 from services.bus.runner import Service, log
 
 from .archive import Archive, Problem
@@ -42,12 +42,16 @@ class RecorderService(Service):
         # congestion control BLOCK) rather than lose anything.
         self.subscriber = bus.session.declare_subscriber(bus.keys.all_missions("**"),
                                                          zenoh.handlers.FifoChannel(INBOX))
+        self.replies = Inbox()  # the spec and plan of missions whose start we missed
+        self.asked: set[str] = set()
         log(self.name, f"recording into {self.directory.resolve()}")
 
     def run(self) -> None:
         try:
             while not self.stop.is_set():
                 self.drain(wait=0.1)
+                while (reply := self.replies.get(timeout=0)) is not None:
+                    self.report(self.archive.receive(reply.key, reply.payload, time.time_ns()))
                 self.report(self.archive.tick())
         finally:
             # What was sent before the stop is kept too: drain until the bus has been quiet a
@@ -70,11 +74,28 @@ class RecorderService(Service):
                     return
                 time.sleep(0.002)
                 continue
-            self.report(self.archive.receive(str(sample.key_expr), sample.payload.to_bytes(),
-                                             time.time_ns()))
+            key = str(sample.key_expr)
+            self.report(self.archive.receive(key, sample.payload.to_bytes(), time.time_ns()))
+            self.ask_for_the_start(key)
             idle_since = now
             if now - started > limit:
                 return
+
+    def ask_for_the_start(self, key: str) -> None:
+        """A recording that began without its spec (this recorder started mid-mission): ask the
+        planner for the spec and the plan, so the file has them (its states before now are
+        not in it; `flyalong recordings` shows the gap)."""
+        parsed = self.bus.keys.parse_mission(key)
+        if parsed is None or parsed[1] == "spec" or parsed[0] in self.asked:
+            return
+        entry = self.archive.open.get(parsed[0])
+        if entry is None or entry.recording.outcome.counts.get("spec"):
+            return
+        self.asked.add(parsed[0])
+        if len(self.asked) > 4096:
+            self.asked.clear()
+        for topic in ("spec", "plan"):
+            self.bus.request(self.bus.keys.mission(parsed[0], topic), self.replies)
 
     def report(self, problems: list[Problem]) -> None:
         for p in problems:
