@@ -57,12 +57,15 @@ class VerdictTracker:
         self.min_distance = float("inf")
         self.min_time = 0.0
         self.min_pair = -1
+        self.first_t: float | None = None
         self.contact: Crossing | None = None
         self.violation: Crossing | None = None
         self._prev: tuple[float, np.ndarray] | None = None
 
     def update(self, t: float, d: np.ndarray) -> tuple[bool, bool]:
         """Take one state's distances; (contact began now, margin first violated now)."""
+        if self.first_t is None:
+            self.first_t = t
         k = int(np.argmin(d))
         m = float(d[k])
         if m < self.min_distance:
@@ -94,5 +97,5 @@ class VerdictTracker:
             min_time=self.min_time, min_pair=self.names[self.min_pair],
             first_time=first.time if first else None,
             first_pair=self.names[first.pair] if first else None,
-            pairs_checked=len(self.names), states_checked=self.states,
+            pairs_checked=len(self.names), states_checked=self.states, checked_from=self.first_t,
         )

@@ -49,9 +49,11 @@ def decide(failure: Failure | None, collision: CollisionSummary, states: int,
     `failure` is the kinematics' own (or a cancel: reason `cancelled`), `states` how many
     states were flown, `contact` the first Clearance in contact the flight saw, if any."""
     if collision.verdict == "safe" and collision.states_checked < states:
+        start = collision.checked_from
         collision = collision.model_copy(update={
             "verdict": "unchecked",
-            "detail": f"{collision.states_checked} of {states} states checked"})
+            "detail": f"{collision.states_checked} of {states} states checked"
+                      + (f", from t={start:.2f} s" if start else "")})
     elif contact is not None and collision.verdict != "collision":
         collision = collision.model_copy(update={"verdict": "collision"})
     hit = _contact(collision, contact)

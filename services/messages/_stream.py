@@ -234,6 +234,7 @@ class CollisionSummary(Frozen):
     first_pair: tuple[str, str] | None = None
     pairs_checked: int = 0
     states_checked: int = 0
+    checked_from: float | None = None  # t of the first state checked (> 0: the start was missed)
     detail: str = ""
 
 

@@ -48,6 +48,10 @@ def resolve_urdf(name: str | Path, kind: str = "robot") -> Path:
     only where `registered_only` was not called). `kind` names what is looked for in the
     error ("robot", "target")."""
     if _registered_only:
+        if isinstance(name, Path):  # one this process resolved itself (a spec's are strings)
+            inside = any(r.resolve() in name.resolve().parents for r in model_dirs())
+            if inside and name.is_file():
+                return name.resolve()
         return _registered(str(name), kind)
     p = Path(name)
     candidates = [p] if p.suffix == ".urdf" else [MODELS_DIR / str(name), p]

@@ -1,0 +1,138 @@
+"""The fault matrix (docs/reliability.md): kill -9 of each service in the middle of a mission,
+with real processes on loopback. Each row: what the mission ends as, and what the restarted
+service does. (The kinematics' row is tests/test_system.py's killed-kinematics test.)"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from services.messages import MissionEvent, MissionSpec, MissionSummary, decode
+from services.recorder.catalog import listing
+
+from .conftest import short_paper
+from .system import System
+
+pytestmark = pytest.mark.system
+
+
+@pytest.fixture(scope="module")
+def system():
+    s = System(prefix="faults")
+    s.start()
+    yield s
+    s.stop()
+
+
+def current_pid(bus, service: str) -> int:
+    """The pid of the live instance of `service` (instance names are host-pid)."""
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline:
+        alive = [i for s, i in bus.alive(service) if s == service]
+        if alive:
+            return int(alive[0].rsplit("-", 1)[1])
+        time.sleep(0.2)
+    raise AssertionError(f"no live {service} instance")
+
+
+def fly_and_kill(system: System, tmp_path: Path, paper_spec, mission_id: str, victim: str,
+                 after_states: int = 200) -> tuple[MissionEvent, MissionSummary | None, str, int]:
+    """Submit a short mission at 3x wall clock, kill -9 `victim` once `after_states` states
+    have gone out, follow the mission to its end. (terminal event, summary, submit's output,
+    the killed pid)."""
+    spec = MissionSpec.model_validate({**short_paper(paper_spec).model_dump(exclude_none=True),
+                                       "id": mission_id, "realtime_factor": 3.0})
+    f = tmp_path / f"{mission_id}.yaml"
+    f.write_text(yaml.safe_dump(spec.model_dump(mode="json", exclude_none=True)))
+    with system.bus() as bus:
+        pid = current_pid(bus, victim)
+        events = bus.subscribe(bus.keys.mission(mission_id, "events"))
+        bus.subscribe(bus.keys.mission(mission_id, "summary"), events)
+        states = bus.subscribe(bus.keys.mission(mission_id, "state"))
+        sub = subprocess.Popen(system.cli("submit", str(f)), env=system.env, text=True,
+                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+        seen = 0
+        deadline = time.monotonic() + 60
+        while seen < after_states and time.monotonic() < deadline:
+            if states.get(timeout=0.5) is not None:
+                seen += 1
+        assert seen == after_states, "the mission did not fly"
+        os.kill(pid, signal.SIGKILL)
+        terminal = summary = None
+        deadline = time.monotonic() + 60
+        while terminal is None and time.monotonic() < deadline:
+            item = events.get(timeout=0.5)
+            if item is None:
+                continue
+            if item.key.endswith("/summary"):
+                summary = decode(MissionSummary, item.payload)
+            elif (e := decode(MissionEvent, item.payload)).terminal:
+                terminal = e
+        out, _ = sub.communicate(timeout=30)
+        assert terminal is not None, out
+        # The supervisor restarts it: a new instance comes up.
+        deadline = time.monotonic() + 30
+        while current_pid(bus, victim) == pid and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert current_pid(bus, victim) != pid, f"{victim} was not restarted"
+    return terminal, summary, out, pid
+
+
+def recording_entries(system: System, mission_id: str):
+    folder = Path(system.env["FLYALONG_RECORDINGS"])
+    return [e for e in listing(folder) if e.mission_id == mission_id]
+
+
+def test_planner_killed_mid_mission_the_mission_flies_on(system, tmp_path, paper_spec):
+    e, summary, out, _ = fly_and_kill(system, tmp_path, paper_spec, "kill-planner", "planner")
+    assert (e.kind, e.verdict) == ("completed", "safe"), out
+    assert summary is not None and summary.status == "completed"
+
+
+def test_monitor_killed_mid_mission_the_mission_flies_on(system, tmp_path, paper_spec):
+    e, _, out, _ = fly_and_kill(system, tmp_path, paper_spec, "kill-monitor", "monitor")
+    assert (e.kind, e.verdict) == ("completed", "safe"), out
+
+
+def test_collision_killed_mid_mission_the_verdict_is_unchecked_never_safe(system, tmp_path, paper_spec):
+    e, summary, out, _ = fly_and_kill(system, tmp_path, paper_spec, "kill-collision", "collision")
+    assert (e.kind, e.verdict) == ("completed", "unchecked"), out
+    assert summary is not None
+    c = summary.collision
+    # The restarted service asked the planner for the spec and checked what came after it.
+    assert 0 < c.states_checked < summary.states, c
+    assert c.checked_from is not None and c.checked_from > 0
+    assert c.detail.startswith(f"{c.states_checked} of {summary.states} states checked, from t=")
+    assert "collision verdict: UNCHECKED" in out and c.detail in out
+
+
+def test_recorder_killed_mid_mission_the_cut_file_is_recoverable_and_the_gap_is_said(
+        system, tmp_path, paper_spec):
+    e, _, out, _ = fly_and_kill(system, tmp_path, paper_spec, "kill-recorder", "recorder")
+    assert (e.kind, e.verdict) == ("completed", "safe"), out
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline:
+        entries = recording_entries(system, "kill-recorder")
+        if any(x.status == "completed" and x.state == "ok" for x in entries):
+            break
+        time.sleep(0.5)
+    cut = [x for x in entries if x.state == "truncated"]  # the killed recorder's
+    later = [x for x in entries if x.state == "ok"]
+    assert len(cut) == 1 and len(later) == 1, entries
+    # The restarted recorder's file: the spec and plan asked for, the gap in its metadata.
+    assert later[0].gap.startswith("no states before t="), later[0]
+    r = system.run("recordings", str(Path(system.env["FLYALONG_RECORDINGS"])))
+    assert "[no states before t=" in r.stdout and "[truncated]" in r.stdout, r.stdout
+    r = system.run("recover", str(cut[0].path), "-o", str(tmp_path / "saved.mcap"))
+    assert r.returncode == 0, r.stderr
+
+
+def test_viewer_killed_mid_mission_the_mission_flies_on(system, tmp_path, paper_spec):
+    e, _, out, _ = fly_and_kill(system, tmp_path, paper_spec, "kill-viewer", "viewer")
+    assert (e.kind, e.verdict) == ("completed", "safe"), out
