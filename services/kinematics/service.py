@@ -60,11 +60,14 @@ class KinematicsService(Service):
         try:
             while not self.stop.is_set():
                 item = self.inbox.get(timeout=0.05)
-                if isinstance(item, Received):
-                    self.receive(item)
-                elif isinstance(item, Liveliness):
-                    (self.collision.add if item.alive else self.collision.discard)(item.instance)
-                self.dispatch()
+                try:
+                    if isinstance(item, Received):
+                        self.receive(item)
+                    elif isinstance(item, Liveliness):
+                        (self.collision.add if item.alive else self.collision.discard)(item.instance)
+                    self.dispatch()
+                except Exception as err:  # noqa: BLE001 - a bug must not take the service down
+                    log(self.name, f"{getattr(item, 'key', 'dispatch')}: {err!r}")
         finally:
             self.mail.wake_all()
             self.pool.shutdown(wait=True, cancel_futures=True)

@@ -17,11 +17,13 @@ Publish time is always the receipt time (wall clock) at the recorder.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from services.messages import TERMINAL
 
 TIMED = ("state", "clearance")
+MAX_NS = 2**63  # MCAP's log times are unsigned 64-bit nanoseconds; this leaves room to add
 
 
 @dataclass
@@ -42,8 +44,12 @@ class LogClock:
                     natural = round(float(message["wall_time"]) * 1e9)
                     if message.get("kind") == "running" and self.start_ns is None:
                         self.start_ns = natural - round(float(message.get("sim_time") or 0.0) * 1e9)
-            except (KeyError, TypeError, ValueError):
+            except (KeyError, TypeError, ValueError, OverflowError):
                 natural = received_ns  # not the message it claims to be: recorded as received
+        if not 0 <= natural < MAX_NS:  # a time MCAP cannot hold (a bad payload): the receipt's
+            natural = received_ns
+        if self.start_ns is not None and not -MAX_NS < self.start_ns < MAX_NS:
+            self.start_ns = None
         self.last_ns = max(natural, self.last_ns)
         return self.last_ns
 
@@ -78,8 +84,10 @@ class Outcome:
         self.counts[topic] = self.counts.get(topic, 0) + 1
         if message is None:
             return
-        if topic == "state" and self.first_state_t is None and isinstance(message.get("t"), float | int):
-            self.first_state_t = float(message["t"])
+        if topic == "state" and self.first_state_t is None:
+            t = message.get("t")
+            if isinstance(t, float | int) and not isinstance(t, bool) and math.isfinite(t):
+                self.first_state_t = float(t)
         elif topic == "events" and message.get("kind") in TERMINAL:
             if not self.terminal:
                 self.status = str(message["kind"])
@@ -92,7 +100,8 @@ class Outcome:
             if not self.terminal:
                 self.status = str(message["status"])
                 self.verdict = str(message.get("verdict") or "")
-                failure = message.get("failure") or {}
+                failure = message.get("failure")
+                failure = failure if isinstance(failure, dict) else {}  # a bad payload: none
                 self.reason = str(failure.get("reason") or "")
                 self.detail = str(failure.get("detail") or "")
         elif topic == "verdict" and "verdict" in message and not self.verdict:

@@ -75,8 +75,11 @@ class RecorderService(Service):
                 time.sleep(0.002)
                 continue
             key = str(sample.key_expr)
-            self.report(self.archive.receive(key, sample.payload.to_bytes(), time.time_ns()))
-            self.ask_for_the_start(key)
+            try:
+                self.report(self.archive.receive(key, sample.payload.to_bytes(), time.time_ns()))
+                self.ask_for_the_start(key)
+            except Exception as err:  # noqa: BLE001 - a bug with one message must not stop the rest
+                log(self.name, f"{key}: not recorded: {err!r}")
             idle_since = now
             if now - started > limit:
                 return
