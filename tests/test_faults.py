@@ -136,3 +136,24 @@ def test_recorder_killed_mid_mission_the_cut_file_is_recoverable_and_the_gap_is_
 def test_viewer_killed_mid_mission_the_mission_flies_on(system, tmp_path, paper_spec):
     e, _, out, _ = fly_and_kill(system, tmp_path, paper_spec, "kill-viewer", "viewer")
     assert (e.kind, e.verdict) == ("completed", "safe"), out
+
+
+def test_specs_published_while_the_planner_restarts_are_all_answered(system, tmp_path, paper_spec):
+    """kill -9 of the planner, then missions submitted while it is down: `flyalong submit`
+    sends each spec again until a planner acknowledges it, so every one is answered."""
+    short = short_paper(paper_spec, rate_hz=200.0)
+    with system.bus() as bus:
+        pid = current_pid(bus, "planner")
+        os.kill(pid, signal.SIGKILL)
+        subs = []
+        for i in range(3):
+            spec = short.model_copy(update={"id": f"while-down-{i}", "realtime_factor": float("inf")})
+            f = tmp_path / f"{spec.id}.yaml"
+            f.write_text(yaml.safe_dump(spec.model_dump(mode="json", exclude_none=True)))
+            subs.append(subprocess.Popen(system.cli("submit", str(f)), env=system.env, text=True,
+                                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT))
+        outs = [p.communicate(timeout=120)[0] for p in subs]
+        assert current_pid(bus, "planner") != pid
+    for i, (p, out) in enumerate(zip(subs, outs, strict=True)):
+        assert p.returncode == 0, out
+        assert f"while-down-{i} accepted" in out and f"while-down-{i} completed" in out

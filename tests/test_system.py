@@ -268,11 +268,10 @@ def test_ctrl_c_on_submit_cancels_the_mission(system, tmp_path, paper_spec):
     assert sub.returncode == 5 and "CANCELLED (cancelled)" in out
 
 
-def test_missions_beyond_the_slots_wait_queued_and_all_complete(system, paper_spec):
-    from services.kinematics.service import MAX_MISSIONS
-
+def test_twenty_missions_at_once_wait_queued_and_all_complete(system, paper_spec):
+    """Load is not loss: beyond the kinematics' slots missions wait `queued`, and all finish."""
     short = short_paper(paper_spec, rate_hz=200.0)
-    ids = [f"crowd-{i}" for i in range(MAX_MISSIONS + 2)]
+    ids = [f"crowd-{i}" for i in range(20)]
     with system.bus() as bus:
         inbox = bus.subscribe(bus.keys.all_missions("events"))
         time.sleep(0.2)
@@ -293,7 +292,7 @@ def test_missions_beyond_the_slots_wait_queued_and_all_complete(system, paper_sp
                 elif e.terminal:
                     ends[e.mission_id] = e
     assert {m: e.kind for m, e in ends.items()} == {m: "completed" for m in ids}
-    assert len(queued) >= 2, queued  # the ones beyond the slots waited their turn
+    assert len(queued) >= 20 - 4 - 2, queued  # the ones beyond the slots waited their turn
 
 
 def finished(system, mission_id: str, timeout: float = 20.0) -> dict[str, str]:
