@@ -46,3 +46,19 @@ def test_the_image_builds_from_the_repository():
     for path in ("services", "models", "pyproject.toml"):
         assert (ROOT / path).exists()
         assert path in docker
+
+
+def test_the_secure_override_gives_every_client_tls_a_user_and_the_shipped_config():
+    secure = yaml.safe_load((ROOT / "compose.secure.yaml").read_text())["services"]
+    assert set(secure) == set(compose()["services"])
+    router = secure["router"]
+    assert build_parser().parse_args(router["command"][1:]).listen == "tls/0.0.0.0:7447"
+    assert router["environment"]["FLYALONG_CONFIG"] == "/etc/flyalong/bus/router-secure.yaml"
+    for name, svc in secure.items():
+        if name == "router":
+            continue
+        env = {k: str(v) for k, v in svc["environment"].items()}
+        assert env["FLYALONG_CONFIG"] == "/etc/flyalong/bus/client-secure.yaml", name
+        assert env["FLYALONG_ZENOH_USER"] == "flyalong-service", name
+        assert env["FLYALONG_ZENOH_CONNECT"] == "tls/router:7447", name
+        assert any(v.startswith("./deploy/bus:/etc/flyalong/bus") for v in svc["volumes"]), name

@@ -6,7 +6,11 @@
 | FLYALONG_ZENOH_LISTEN | tcp/127.0.0.1:0 (peer), none (client) | comma-separated endpoints |
 | FLYALONG_ZENOH_CONNECT | tcp/127.0.0.1:7447 | comma-separated endpoints |
 | FLYALONG_PREFIX | flyalong | first chunk of every key, for several deployments on one bus |
-| FLYALONG_CONFIG | (none) | a YAML/JSON file with the keys mode, listen, connect, prefix |
+| FLYALONG_CONFIG | (none) | a YAML/JSON file: mode, listen, connect, prefix, zenoh (raw keys) |
+| FLYALONG_ZENOH_USER | (none) | username at a router that asks for one (docs/security.md) |
+| FLYALONG_ZENOH_PASSWORD | (none) | its password (kept out of config files) |
+
+The `zenoh` section takes raw Zenoh keys: TLS, passwords, access control (deploy/bus/).
 
 On one machine the defaults make every process a peer on loopback that listens on a port of
 its own and connects to the seed port 7447, where `flyalong up` listens; Zenoh's gossip then
@@ -88,5 +92,11 @@ def load_config(env: dict[str, str] | None = None) -> BusConfig:
     prefix = env.get("FLYALONG_PREFIX", data.get("prefix", "flyalong"))
     if not prefix or any(c in prefix for c in "*$#?") or prefix.startswith("/") or prefix.endswith("/"):
         raise BusConfigError(f"FLYALONG_PREFIX: not a usable key prefix: {prefix!r}")
+    extra = dict(data.get("zenoh", {}))
+    user, password = env.get("FLYALONG_ZENOH_USER"), env.get("FLYALONG_ZENOH_PASSWORD")
+    if bool(user) != bool(password):
+        raise BusConfigError("FLYALONG_ZENOH_USER and FLYALONG_ZENOH_PASSWORD go together")
+    if user:  # kept out of the config file: a secret belongs to the process, not the folder
+        extra.update({"transport/auth/usrpwd/user": user, "transport/auth/usrpwd/password": password})
     return BusConfig(mode=mode, listen=tuple(listen), connect=tuple(connect), prefix=prefix,
-                     extra=dict(data.get("zenoh", {})))
+                     extra=extra)
