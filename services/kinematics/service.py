@@ -52,6 +52,7 @@ class KinematicsService(Service):
         bus.watch_services(self.inbox, service="collision")
         self.collision: set[str] = set()  # live collision instances
         self.queue: deque[Plan] = deque()
+        self.announced: set[str] = set()  # queued missions whose `queued` event is out
         self.pool = ThreadPoolExecutor(max_workers=MAX_MISSIONS, thread_name_prefix="mission")
         self.flying: set[str] = set()
         self.lock = threading.Lock()
@@ -95,11 +96,6 @@ class KinematicsService(Service):
                                "on this kinematics service: try again later")
             return
         self.queue.append(plan)
-        with self.lock:
-            full = len(self.flying) >= MAX_MISSIONS
-        if full:
-            self.publish_event(mid, "queued", detail=f"{len(self.queue)} waiting for one of "
-                               f"{MAX_MISSIONS} slots")
 
     def dispatch(self) -> None:
         """Start what fits; end at once the waiting missions that were cancelled."""
@@ -107,6 +103,7 @@ class KinematicsService(Service):
             request = self.mail.pending_cancel(plan.mission_id)
             if request is not None:
                 self.queue.remove(plan)
+                self.announced.discard(plan.mission_id)
                 self.mail.forget_cancel(plan.mission_id)
                 self.publish_event(plan.mission_id, "cancelled", reason="cancelled", sim_time=0.0,
                                    verdict="unchecked", detail=_cancel_detail(request.requested_by,
@@ -114,11 +111,20 @@ class KinematicsService(Service):
         while self.queue:
             with self.lock:
                 if len(self.flying) >= MAX_MISSIONS:
-                    return
+                    break
                 plan = self.queue.popleft()
                 self.flying.add(plan.mission_id)
+            self.announced.discard(plan.mission_id)
             box = self.mail.open_for(plan.mission_id)
             self.pool.submit(self.fly, plan, box)
+        # Whatever did not get a slot now waits, and says so (the monitor then knows that this
+        # service holds it: no "nobody took it" for a mission in the queue).
+        for place, plan in enumerate(self.queue, 1):
+            if plan.mission_id not in self.announced:
+                self.announced.add(plan.mission_id)
+                self.publish_event(plan.mission_id, "queued",
+                                   detail=f"{place} of {len(self.queue)} waiting for one of "
+                                   f"{MAX_MISSIONS} slots")
 
     def fly(self, plan: Plan, box: Mailbox) -> None:
         mid = plan.mission_id

@@ -222,6 +222,13 @@ class Recording:
             raise self._error(err) from err
         finally:
             self._file.close()
+            self._release()
+
+    def _release(self) -> None:
+        """Let go of what only writing needs (the writer's indexes, the frame tree, the probe
+        trace: megabytes per mission): a finished recording is kept as a record only."""
+        self._writer = None  # type: ignore[assignment]
+        self.foxglove = None  # type: ignore[assignment]
 
     def _error(self, err: OSError) -> RecordingError:
         """Name the file that failed: the text log's errors carry its name, the MCAP's none."""
@@ -232,6 +239,7 @@ class Recording:
         """Close the file as it is, without a footer (after a write error): what was flushed
         stays readable, `flyalong recover` makes it whole."""
         self.closed = True
+        self._release()
         try:
             self._file.close()
         except OSError:

@@ -19,7 +19,7 @@ from .catalog import recordings_dir
 
 SETTLE = 0.3  # s without a message before the recorder stops taking them
 SHUTDOWN_DRAIN = 3.0  # s at most (the supervisor waits 5 before SIGKILL)
-INBOX = 200_000  # messages: 100 s of a 1 kHz mission's states and clearances (~300 MB at most)
+INBOX = 20_000  # messages waiting (~30 MB at most): beyond, publishers are held back (BLOCK), not dropped
 
 
 class RecorderService(Service):

@@ -1,0 +1,126 @@
+"""Soak: `flyalong up` with N missions in flight at all times for a while: every mission must end
+(none lost), every service must stay the same process, and its memory must stay flat.
+
+Prints a table and writes bench/results/soak.json (or --json PATH). Figures, not pass/fail;
+the suite runs a short version (tests/test_soak.py) and checks its JSON.
+
+    python bench/soak.py [--minutes 30] [--concurrent 20]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from services.bus import Received  # noqa: E402
+from services.client import wait_for_services  # noqa: E402
+from services.messages import MissionEvent, MissionSpec, decode, load_mission  # noqa: E402
+from services.registry import NAMES  # noqa: E402
+from tests.system import System  # noqa: E402
+
+PAPER = ROOT / "models" / "missions" / "paper-circle.yaml"
+
+
+def mission(i: int) -> MissionSpec:
+    """A short paper mission (the circle in 16 s, 200 Hz control), flown as fast as it goes."""
+    data = load_mission(PAPER).model_dump(exclude_none=True)
+    data.update(id=f"soak-{i}", realtime_factor=float("inf"), state_rate_hz=50.0)
+    data["control"]["rate_hz"] = 200.0
+    for seg, duration in zip(data["trajectory"], (8.0, 16.0, 0.5), strict=True):
+        seg["duration"] = duration
+    return MissionSpec.model_validate(data)
+
+
+def rss_kib(pid: int) -> int:
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1])
+    return 0
+
+
+def soak(minutes: float, concurrent: int) -> dict:
+    system = System(prefix="soak")
+    system.start()
+    try:
+        with system.bus() as bus:
+            seen = wait_for_services(bus, NAMES, timeout=60)
+            pids = {s: int(i[0].rsplit("-", 1)[1]) for s, i in seen.items() if s in NAMES}
+            events = bus.subscribe(bus.keys.all_missions("events"))
+            started: dict[str, float] = {}
+            ended: dict[str, str] = {}
+            timelines: dict[str, list[str]] = {}
+            rss: dict[str, list[tuple[float, int]]] = {s: [] for s in pids}
+            t0 = time.monotonic()
+            deadline = t0 + minutes * 60
+            n = next_sample = 0
+            while time.monotonic() < deadline or len(ended) < len(started):
+                now = time.monotonic()
+                if now > deadline + 300:
+                    break  # what has not ended by now is lost
+                while now < deadline and len(started) - len(ended) < concurrent:
+                    spec = mission(n)
+                    bus.put(bus.keys.mission(spec.id, "spec"), spec)
+                    started[spec.id] = now
+                    n += 1
+                if now >= next_sample:
+                    for s, pid in pids.items():
+                        rss[s].append((now - t0, rss_kib(pid)))
+                    next_sample = now + 5.0
+                item = events.get(timeout=0.2)
+                if isinstance(item, Received):
+                    e = decode(MissionEvent, item.payload)
+                    timelines.setdefault(e.mission_id, []).append(
+                        f"{time.monotonic() - t0:7.2f} {e.kind} [{e.service}] {e.detail[:60]}")
+                    if e.terminal and e.mission_id in started and e.mission_id not in ended:
+                        ended[e.mission_id] = f"{e.kind}/{e.verdict}" + \
+                            (f" ({e.reason}: {e.detail})" if e.kind != "completed" else "")
+            after = {s: sorted(i) for s, i in wait_for_services(bus, NAMES, timeout=10).items()}
+        wall = time.monotonic() - t0
+    finally:
+        system.stop()
+    restarted = [s for s in pids if after.get(s) != sorted(seen[s])]
+    outcomes: dict[str, int] = {}
+    for v in ended.values():
+        outcomes[v] = outcomes.get(v, 0) + 1
+    memory = {}
+    for s, samples in rss.items():
+        k = max(1, len(samples) // 4)  # the first and last quarters, past the warm-up
+        first = max(v for _, v in samples[k:2 * k] or samples[:k])
+        last = max(v for _, v in samples[-k:])
+        memory[s] = {"rss_start_kib": first, "rss_end_kib": last, "rss_max_kib": max(v for _, v in samples),
+                     "growth_kib": last - first}
+    return {"minutes": minutes, "concurrent": concurrent, "wall_s": round(wall, 1),
+            "missions": len(started), "ended": len(ended), "lost": len(started) - len(ended),
+            "outcomes": outcomes, "missions_per_minute": round(len(ended) / (wall / 60), 1),
+            "restarted": restarted, "memory": memory,
+            "not_completed": {m: timelines.get(m, []) for m, v in ended.items() if not v.startswith("completed")}, "machine": platform.node(),
+            "cpus": __import__("os").cpu_count()}
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--minutes", type=float, default=30.0)
+    p.add_argument("--concurrent", type=int, default=20)
+    p.add_argument("--json", type=Path, default=ROOT / "bench" / "results" / "soak.json")
+    args = p.parse_args()
+    result = soak(args.minutes, args.concurrent)
+    print(f"soak: {result['missions']} missions in {result['wall_s']} s, {result['concurrent']} at once: "
+          f"{result['ended']} ended, {result['lost']} lost, {result['missions_per_minute']}/min; "
+          f"outcomes {result['outcomes']}; restarted {result['restarted'] or 'none'}")
+    print(f"{'service':<12} {'RSS start':>10} {'RSS end':>10} {'growth':>10}  (KiB)")
+    for s, m in result["memory"].items():
+        print(f"{s:<12} {m['rss_start_kib']:>10} {m['rss_end_kib']:>10} {m['growth_kib']:>10}")
+    args.json.parent.mkdir(parents=True, exist_ok=True)
+    args.json.write_text(json.dumps(result, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
