@@ -100,7 +100,8 @@ def soak(minutes: float, concurrent: int) -> dict:
             "missions": len(started), "ended": len(ended), "lost": len(started) - len(ended),
             "outcomes": outcomes, "missions_per_minute": round(len(ended) / (wall / 60), 1),
             "restarted": restarted, "memory": memory,
-            "not_completed": {m: timelines.get(m, []) for m, v in ended.items() if not v.startswith("completed")}, "machine": platform.node(),
+            "not_completed": {m: timelines.get(m, []) for m, v in ended.items()
+                              if not v.startswith("completed")}, "machine": platform.node(),
             "cpus": __import__("os").cpu_count()}
 
 

@@ -61,17 +61,24 @@ class ArmLink:
     lower: float = -2 * math.pi
     upper: float = 2 * math.pi
     rate: float = 0.35
-    effort: float = 60.0
+    # N m. The paper gives no actuator data: these are the order of small space-manipulator
+    # joints (a brushless motor through a harmonic drive: tens of N m at the shoulder, a few at
+    # the wrist), and 80 to 10 000 times what the paper mission needs (docs/physics.md).
+    effort: float = 25.0
 
 
 ARM = (
     ArmLink("link1", "module", 6.0, 0.075),
     ArmLink("link2", "boom", 4.0, 0.055, lower=-math.pi, upper=math.pi),
-    ArmLink("link3", "module", 5.0, 0.07, lower=-math.radians(170), upper=math.radians(170)),
-    ArmLink("link4", "boom", 3.0, 0.05),
-    ArmLink("link5", "module", 3.0, 0.06),
-    ArmLink("end_detector", "detector", 2.5, 0.05),
+    ArmLink("link3", "module", 5.0, 0.07, lower=-math.radians(170), upper=math.radians(170),
+            effort=15.0),
+    ArmLink("link4", "boom", 3.0, 0.05, effort=8.0),
+    ArmLink("link5", "module", 3.0, 0.06, effort=5.0),
+    ArmLink("end_detector", "detector", 2.5, 0.05, effort=5.0),
 )
+# The same chaser with a shoulder-pitch motor too weak for the paper mission (joint2 needs up to
+# 0.30 N m there): models/chaser-weak, flown by models/missions/weak-shoulder.yaml.
+WEAK_JOINT, WEAK_EFFORT = "link2", 0.2
 JOINT_NAMES = tuple(f"joint{i}" for i in range(1, 7))
 EE_FRAME = "probe"
 

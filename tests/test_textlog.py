@@ -73,18 +73,21 @@ def test_the_columns_are_the_documented_ones():
     assert csv_header(2) == [
         "t", "base_x", "base_y", "base_z", "base_qx", "base_qy", "base_qz", "base_qw",
         "q1", "q2", "dq1", "dq2", "ee_x", "ee_y", "ee_z", "ee_qx", "ee_qy", "ee_qz", "ee_qw",
-        "err_pos", "err_rot", "com_x", "com_y", "com_z", "sigma_min", "rate_limited", "segment",
-        "seq"]
+        "err_pos", "err_rot", "com_x", "com_y", "com_z", "tau1", "tau2", "sigma_min",
+        "rate_limited", "segment", "seq"]
 
 
 def test_a_row_from_the_state_and_from_its_json_is_the_same_text():
     s = state(3)
     expected = ["0.03", "0.30000000000000004", "0.2", "0.3", "0.0", "0.0", "0.0", "1.0",
                 "0.1", "0.2", "0.0", "0.3333333333333333", "0.30000000000000004", "0.2", "0.3",
-                "0.0", "0.0", "0.0", "1.0", "1e-09", "2e-09", "0.0", "0.0", "0.0", "0.5", "0",
-                "circle", "3"]
-    assert csv_row(s) == expected
+                "0.0", "0.0", "0.0", "1.0", "1e-09", "2e-09", "0.0", "0.0", "0.0", "nan", "nan",
+                "0.5", "0", "circle", "3"]
+    assert csv_row(s) == expected  # no torques in this state: nan, the row keeps its shape
     assert csv_row(pydantic_core.from_json(s.model_dump_json())) == expected
+    with_tau = s.model_copy(update={"tau": [0.25, -1.5]})
+    expected[24:26] = ["0.25", "-1.5"]
+    assert csv_row(with_tau) == csv_row(pydantic_core.from_json(with_tau.model_dump_json())) == expected
     # A payload may leave out the fields that have defaults.
     sparse = s.model_dump()
     del sparse["rate_limited"], sparse["segment"]

@@ -119,42 +119,42 @@
     <child link="link1"/>
     <origin xyz="0.55 0 0.55" rpy="0 0 -3.100211"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-6.283185" upper="6.283185" velocity="0.35" effort="60"/>
+    <limit lower="-6.283185" upper="6.283185" velocity="0.35" effort="25"/>
   </joint>
   <joint name="joint2" type="revolute">
     <parent link="link1"/>
     <child link="link2"/>
     <origin xyz="0 0 0.25" rpy="0 1.563448 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-3.141593" upper="3.141593" velocity="0.35" effort="60"/>
+    <limit lower="-3.141593" upper="3.141593" velocity="0.35" effort="25"/>
   </joint>
   <joint name="joint3" type="revolute">
     <parent link="link2"/>
     <child link="link3"/>
     <origin xyz="0 0 1" rpy="3.141593 0.178809 3.141593"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-2.96706" upper="2.96706" velocity="0.35" effort="60"/>
+    <limit lower="-2.96706" upper="2.96706" velocity="0.35" effort="15"/>
   </joint>
   <joint name="joint4" type="revolute">
     <parent link="link3"/>
     <child link="link4"/>
     <origin xyz="0 0 0.2" rpy="0 0 2.964337"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-6.283185" upper="6.283185" velocity="0.35" effort="60"/>
+    <limit lower="-6.283185" upper="6.283185" velocity="0.35" effort="8"/>
   </joint>
   <joint name="joint5" type="revolute">
     <parent link="link4"/>
     <child link="link5"/>
     <origin xyz="0 0 0.9" rpy="0 0.194308 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-6.283185" upper="6.283185" velocity="0.35" effort="60"/>
+    <limit lower="-6.283185" upper="6.283185" velocity="0.35" effort="5"/>
   </joint>
   <joint name="joint6" type="revolute">
     <parent link="link5"/>
     <child link="end_detector"/>
     <origin xyz="0 0 0.15" rpy="0 0 2.787902"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-6.283185" upper="6.283185" velocity="0.35" effort="60"/>
+    <limit lower="-6.283185" upper="6.283185" velocity="0.35" effort="5"/>
   </joint>
   <link name="probe"/>
   <joint name="probe_mount" type="fixed">

@@ -21,6 +21,7 @@ import numpy as np
 import pinocchio as pin
 
 from services.floating import FreeFloating, magnus4, start_configuration
+from services.floating.dynamics import FreeFloatingDynamics
 from services.geometry import matrix_to_quaternion, matrix_to_rpy, rotation_angle
 from services.messages import (
     CircleClosure,
@@ -33,6 +34,7 @@ from services.messages import (
     PlannedCircle,
     Pose,
     RobotState,
+    TorquePeak,
 )
 from services.planner.reference import CompiledPlan
 from services.robot import Robot, load_robot
@@ -59,6 +61,8 @@ class _Stats:
     rate_limited_steps: int = 0
     max_momentum: float = 0.0
     max_com_drift: float = 0.0
+    tau_peak: np.ndarray | float = 0.0  # |τ| per joint, and when
+    tau_peak_t: np.ndarray | float = 0.0
     q_min: np.ndarray | None = None
     q_max: np.ndarray | None = None
     snapshots: dict[int, tuple[pin.SE3, np.ndarray]] = field(default_factory=dict)
@@ -76,6 +80,7 @@ class Simulation:
         self.control = plan.control
         # Anything with FreeFloating's methods will do (bench/ runs the numpy SpaceDyn here).
         self.ff = kinematics if kinematics is not None else FreeFloating(self.robot)
+        self.dynamics = FreeFloatingDynamics(self.robot)
         self.base0, self.joints0 = start_configuration(plan.start)
         self.rate = self.control.rate_hz
         self.dt = 1.0 / self.rate
@@ -124,6 +129,7 @@ class Simulation:
         st.q_min, st.q_max = theta.copy(), theta.copy()
         p_ref, r_ref, q_ref = target(0.0)
         zero3 = np.zeros(3)
+        prev_rates = np.zeros(robot.n)  # at rest before the start
         check_in = 0
         self._max_step = dt * robot.rate_limit
         for k in range(self.steps_total + 1):
@@ -159,8 +165,7 @@ class Simulation:
                 p_show, r_show = p_ref, r_ref
             ratio = float((np.abs(rates) * inv_limit).max())
             limited = ratio > 1.0
-            if limited:  # keep the direction, slow down as a whole
-                rates = rates / ratio
+            if limited:
                 st.rate_limited_steps += 1
             if e_pos > st.max_err_pos:
                 st.max_err_pos = e_pos
@@ -172,13 +177,18 @@ class Simulation:
                 st.snapshots[k] = (x, p_e.copy())
             v0 = ev.base_map @ rates
             failing = self._check(t, e_pos, e_rot, sigma)
+            if limited and not failing:  # the motors cannot: the mission as planned is not flyable
+                self._fail_rate_limit(t, rates)
+                failing = True
             publish = k % self.decimation == 0 or last or failing
             if publish and sigma is None:  # known to be above the threshold; now its value
                 sigma = sigma_min(ev.jacobian)
                 st.min_sigma = min(st.min_sigma, sigma)
             if publish:
+                tau = self._torques(t, theta, ev.base_map, rates, prev_rates)
+                failing = failing or self.failure is not None
                 yield self._state(k, t, x, theta, rates, v0, p_e, r_e, p_show, r_show, e_pos,
-                                  e_rot, ev.com, com0, sigma, limited)
+                                  e_rot, ev.com, com0, sigma, limited, tau)
             self.t_reached = t
             if last or failing:
                 return
@@ -188,18 +198,21 @@ class Simulation:
             elif (margin := self._limit_margin(theta_next)) < 0.0:
                 self._fail_joint_limit(t, theta_next)
                 sigma = sigma_min(ev.jacobian) if sigma is None else sigma
+                tau = self._torques(t, theta, ev.base_map, rates, prev_rates)
                 yield self._state(k, t, x, theta, rates, v0, p_e, r_e, p_show, r_show, e_pos,
-                                  e_rot, ev.com, com0, sigma, limited)
+                                  e_rot, ev.com, com0, sigma, limited, tau)
                 return
             else:
-                # Rates never exceed their limits, so no joint can reach a limit sooner than
-                # `margin` / (its largest step): the check can wait until then, exactly.
+                # Rates never exceed their limits (that ends the mission), so no joint can reach
+                # a limit sooner than `margin` / (its largest step): the check can wait until
+                # then, exactly.
                 check_in = min(int(margin) - 1, 100)
             vm = ff.base_twist(0.5 * (theta + theta_next), rates)
             ev = ff.evaluate(theta_next)
             x = x * pin.exp6(magnus4(v0, vm, ev.base_map @ rates, dt))
             self._last_base = x
             theta = theta_next
+            prev_rates = rates
             p_ref, r_ref, q_ref = p_next, r_next, q_next
             self.steps = k + 1
 
@@ -233,7 +246,7 @@ class Simulation:
     def _state(self, k: int, t: float, x: pin.SE3, theta: np.ndarray, rates: np.ndarray,
                v0: np.ndarray, p_e: np.ndarray, r_e: np.ndarray, p_ref: np.ndarray,
                r_ref: np.ndarray, e_pos: float, e_rot: float, com_base: np.ndarray,
-               com0: np.ndarray, sigma: float, limited: bool) -> RobotState:
+               com0: np.ndarray, sigma: float, limited: bool, tau: np.ndarray) -> RobotState:
         h = self.ff.momentum(x, theta, v0, rates)
         com = x.act(com_base)
         st = self._stats
@@ -249,8 +262,39 @@ class Simulation:
             mission_id=self.plan.mission_id, seq=k, t=t, base=se3_pose(x), base_twist=v0.tolist(),
             q=theta.tolist(), dq=rates.tolist(), ee=rp_pose(p_e, r_e), ee_ref=rp_pose(p_ref, r_ref),
             err_pos=e_pos, err_rot=e_rot, momentum=h.tolist(), com=com.tolist(),
-            sigma_min=sigma, rate_limited=limited, segment=label,
+            sigma_min=sigma, rate_limited=limited, segment=label, tau=tau.tolist(),
         )
+
+    def _torques(self, t: float, theta: np.ndarray, base_map: np.ndarray, rates: np.ndarray,
+                 prev_rates: np.ndarray) -> np.ndarray:
+        """The joint torques the flight needs at this state (services.floating.dynamics); their
+        peaks, and the effort limit (the first state over it ends the mission, `torque-limit`).
+
+        A commanded rate θ̇_k is held over [t_k, t_k+dt]: it is the mean joint velocity over that
+        step, i.e. the velocity of the smooth motion through the states at the step's middle.
+        At the state itself that motion has θ̇ = (θ̇_{k−1} + θ̇_k)/2 and θ̈ = (θ̇_k − θ̇_{k−1})/dt
+        (central differences: second order), and the base twist G(θ_k) θ̇ that goes with it."""
+        smooth = 0.5 * (rates + prev_rates)
+        accel = (rates - prev_rates) * self.rate
+        tau = self.dynamics.torques(theta, base_map @ smooth, smooth, accel)
+        st = self._stats
+        mag = np.abs(tau)
+        higher = mag > st.tau_peak
+        st.tau_peak = np.where(higher, mag, st.tau_peak)
+        st.tau_peak_t = np.where(higher, t, st.tau_peak_t)
+        over = mag > self.robot.effort_limit
+        if over.any() and self.failure is None:
+            j = int(np.argmax(mag / self.robot.effort_limit))
+            r = self.robot
+            self._fail("torque-limit", t, f"{r.joint_names[j]} needs {tau[j]:+.3f} N m, over its "
+                       f"effort limit of {r.effort_limit[j]:g} N m")
+        return tau
+
+    def _fail_rate_limit(self, t: float, rates: np.ndarray) -> None:
+        r = self.robot
+        j = int(np.argmax(np.abs(rates) / r.rate_limit))
+        self._fail("rate-limit", t, f"{r.joint_names[j]} needs {rates[j]:+.4f} rad/s, over its "
+                   f"velocity limit of {r.rate_limit[j]:g} rad/s")
 
     def summary(self, collision: CollisionSummary,
                 contact: Clearance | None = None) -> MissionSummary:
@@ -287,6 +331,11 @@ class Simulation:
             circles=closures,
             joint_ranges=[JointRange(name=n, min_deg=math.degrees(a), max_deg=math.degrees(b))
                           for n, a, b in zip(self.robot.joint_names, qmin, qmax, strict=True)],
+            torque_peaks=[TorquePeak(name=n, peak=float(p), time=float(tp), limit=float(lim))
+                          for n, p, tp, lim in zip(self.robot.joint_names,
+                                                   np.broadcast_to(st.tau_peak, self.robot.n),
+                                                   np.broadcast_to(st.tau_peak_t, self.robot.n),
+                                                   self.robot.effort_limit, strict=True)],
             max_momentum=st.max_momentum,
             max_com_drift=st.max_com_drift,
             min_sigma=st.min_sigma if math.isfinite(st.min_sigma) else 0.0,

@@ -109,8 +109,9 @@ class RobotState(Frozen):
     momentum: Vec6  # about the system CoM: linear (kg m/s), angular (kg m²/s)
     com: Vec3
     sigma_min: float  # smallest singular value of the generalized Jacobian J*
-    rate_limited: bool = False
+    rate_limited: bool = False  # the command was over a joint's velocity limit (ends the mission)
     segment: str = ""
+    tau: list[float] = []  # N m, the joint torques it takes (no base wrench, no gravity)
 
 
 # `warning`: something went wrong beside the flight (a recording that cannot be written); the
@@ -122,8 +123,8 @@ TERMINAL: tuple[str, ...] = ("completed", "failed", "cancelled")
 # The collision check's verdict: `unchecked` whenever the check did not see the whole mission.
 Verdict = Literal["safe", "clearance-violated", "collision", "unchecked"]
 FailureReason = Literal[
-    "invalid", "unreachable", "singular", "joint-limit", "tracking", "collision", "internal",
-    "service-lost", "io", "cancelled", "busy",
+    "invalid", "unreachable", "singular", "joint-limit", "rate-limit", "torque-limit", "tracking",
+    "collision", "internal", "service-lost", "io", "cancelled", "busy",
 ]
 
 
@@ -177,6 +178,15 @@ class JointRange(Frozen):
     name: str
     min_deg: float
     max_deg: float
+
+
+class TorquePeak(Frozen):
+    """The largest |τ| a joint needed over the mission, when, and its effort limit."""
+
+    name: str
+    peak: float  # N m
+    time: float  # s
+    limit: float  # N m
 
 
 class Failure(Frozen):
@@ -255,6 +265,7 @@ class MissionSummary(Frozen):
     base_rpy_change_deg: Vec3
     circles: list[CircleClosure]
     joint_ranges: list[JointRange]
+    torque_peaks: list[TorquePeak] = []
     max_momentum: FiniteFloat  # max |h| over the mission
     max_com_drift: FiniteFloat  # m
     min_sigma: float

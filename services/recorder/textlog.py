@@ -83,6 +83,8 @@ COLUMNS: tuple[Column, ...] = (
     Column("err_pos", ("err_pos",), "m", "probe position error against the plan"),
     Column("err_rot", ("err_rot",), "rad", "probe attitude error against the plan"),
     Column("com", _xyz("com"), "m", "system centre of mass (fixed, if the physics is right)"),
+    Column("tau", ("tau{i}",), "N m", "joint torques the motion takes (nan: not computed)",
+           default=()),
     Column("sigma_min", ("sigma_min",), "", "smallest singular value of the generalized Jacobian J*"),
     Column("rate_limited", ("rate_limited",), "", "1 if a joint rate limit scaled the command",
            write=_flag, default=False),
@@ -97,10 +99,11 @@ _NUMBERS = tuple(c for c in COLUMNS if c.write is None)
 _OTHERS = COLUMNS[len(_NUMBERS):]
 if COLUMNS[:len(_NUMBERS)] != _NUMBERS:
     raise AssertionError("text-log columns: the numbers first, then the others")
-_FROM_MODEL = ([(attrgetter(c.field), c.many) for c in _NUMBERS],
+_FROM_MODEL = ([(attrgetter(c.field), c.many, c.per_joint) for c in _NUMBERS],
                [(attrgetter(c.field), c.write) for c in _OTHERS])
-_FROM_DICT = ([(c.dict_reader(), c.many) for c in _NUMBERS],
+_FROM_DICT = ([(c.dict_reader(), c.many, c.per_joint) for c in _NUMBERS],
               [(c.dict_reader(), c.write) for c in _OTHERS])
+_NAN = float("nan")
 
 
 def csv_header(n: int) -> list[str]:
@@ -112,11 +115,17 @@ def csv_row(s: RobotState | dict) -> list[str]:
     recorder's fast path: no model validation per state); the same strings either way."""
     numbers, others = _FROM_DICT if isinstance(s, dict) else _FROM_MODEL
     values: list = []
-    for read, many in numbers:
-        if many:
-            values += read(s)
-        else:
+    joints = 0
+    for read, many, per_joint in numbers:
+        if not many:
             values.append(read(s))
+            continue
+        got = read(s)
+        if per_joint:
+            # A per-joint field a state leaves out (torques in an older recording): nan.
+            got = got if got or not joints else [_NAN] * joints
+            joints = joints or len(got)
+        values += got
     row = list(map(repr, map(float, values)))
     row += [write(read(s)) for read, write in others]
     return row

@@ -100,7 +100,8 @@ class Robot:
     joint_names: tuple[str, ...]
     lower: np.ndarray = field(repr=False)
     upper: np.ndarray = field(repr=False)
-    rate_limit: np.ndarray = field(repr=False)
+    rate_limit: np.ndarray = field(repr=False)  # rad/s, the URDF's velocity limits
+    effort_limit: np.ndarray = field(repr=False)  # N m, the URDF's effort limits
 
     @property
     def n(self) -> int:
@@ -186,6 +187,7 @@ def _load_robot_cached(urdf_path: str, mtime_ns: int, size: int, ee_frame: str) 
         lower=np.array(model.lowerPositionLimit[7:]),
         upper=np.array(model.upperPositionLimit[7:]),
         rate_limit=np.array(model.velocityLimit[6:]),
+        effort_limit=np.array(model.effortLimit[6:]),
     )
 
 

@@ -198,6 +198,11 @@ def describe(summary: MissionSummary) -> list[str]:
         lines.append(f"closed circle {c.t_start:.1f}-{c.t_end:.1f} s: probe back within "
                      f"{c.ee_return_error * 1e3:.3g} mm, base turned {c.base_rotation_deg:.3f} deg "
                      f"and moved {c.base_translation * 1e3:.2f} mm (non-holonomic drift)")
+    if summary.torque_peaks:
+        top = max(summary.torque_peaks, key=lambda p: p.peak / p.limit if p.limit else p.peak)
+        lines.append(f"peak joint torque {top.peak:.3g} N m ({top.name} at t={top.time:.2f} s, "
+                     f"{100 * top.peak / top.limit:.1f} % of its limit); all joints: "
+                     + ", ".join(f"{p.peak:.2g}" for p in summary.torque_peaks) + " N m")
     if summary.steps:
         lines.append(f"base over the mission: {summary.base_rotation_deg:.3f} deg, "
                      f"{summary.base_translation * 1e3:.2f} mm; CoM drift {summary.max_com_drift:.2g} m, "

@@ -37,8 +37,8 @@ XYZ_COLOURS = ("tab:red", "tab:green", "tab:blue")
 
 
 def write_plots(trace: Trace, plan: Plan, summary: MissionSummary, out_dir: Path) -> list[Path]:
-    """Write joints.png, base_drift.png, tracking.png and path.png into out_dir, and
-    clearance.png when the trace holds clearances; their paths."""
+    """Write joints.png, base_drift.png, tracking.png, path.png and torques.png into out_dir,
+    and clearance.png when the trace holds clearances; their paths."""
     if not trace.t:
         raise ValueError("write_plots: the trace holds no states")
     out_dir = Path(out_dir)
@@ -51,6 +51,8 @@ def write_plots(trace: Trace, plan: Plan, summary: MissionSummary, out_dir: Path
         "tracking.png": lambda: _tracking_figure(data, plan, summary),
         "path.png": lambda: _path_figure(data, np.array(trace.base_position), plan, summary),
     }
+    if trace.tau and all(trace.tau):
+        builders["torques.png"] = lambda: _torques_figure(data, trace.joint_names, plan, summary)
     if trace.clearance:
         builders["clearance.png"] = lambda: _clearance_figure(
             np.array(trace.clearance_t), np.array(trace.clearance), plan, summary)
@@ -162,6 +164,35 @@ def _joints_figure(data: dict[str, np.ndarray], names: Sequence[str], plan: Plan
     _shade_phases([ax], plan, summary, label_on=ax)
     ax.set_ylabel("joint angle [deg]")
     ax.set_title(_title(summary, "joint angles"))
+    _legend_right(ax)
+    return fig
+
+
+# --- torques.png ------------------------------------------------------------------------------
+
+
+def _torques_figure(data: dict[str, np.ndarray], names: Sequence[str], plan: Plan,
+                    summary: MissionSummary) -> Figure:
+    """τ per joint over time, each peak marked; the effort limits drawn when they are near
+    enough to the curves to read (else they are in the legend)."""
+    fig = Figure(figsize=(9, 5), layout="constrained")
+    (ax,) = _time_axes(fig, 1, [1])
+    tau = data["tau"]
+    peaks = {p.name: p for p in summary.torque_peaks}
+    top = float(np.abs(tau).max()) or 1.0
+    for j, name in enumerate(names):
+        line, = ax.plot(data["t"], tau[:, j], lw=1.4,
+                        label=f"{name} (limit {peaks[name].limit:g} N m)" if name in peaks else name)
+        p = peaks.get(name)
+        if p is not None and p.peak > 0.05 * top:
+            k = int(np.argmin(np.abs(data["t"] - p.time)))
+            ax.plot(p.time, tau[k, j], "o", color=line.get_color(), ms=5)
+        if p is not None and p.limit < 3 * top:
+            for sign in (1, -1):
+                ax.axhline(sign * p.limit, color=line.get_color(), lw=1.0, ls="--")
+    _shade_phases([ax], plan, summary, label_on=ax)
+    ax.set_ylabel("joint torque [N m]")
+    ax.set_title(_title(summary, "joint torques (no base wrench, no gravity)"))
     _legend_right(ax)
     return fig
 

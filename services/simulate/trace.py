@@ -24,6 +24,7 @@ class Trace:
     err_rot: list[float] = field(default_factory=list)
     sigma: list[float] = field(default_factory=list)
     segment: list[str] = field(default_factory=list)
+    tau: list[list[float]] = field(default_factory=list)
     clearance_t: list[float] = field(default_factory=list)
     clearance: list[float] = field(default_factory=list)
 
@@ -39,6 +40,7 @@ class Trace:
         self.err_rot.append(s.err_rot)
         self.sigma.append(s.sigma_min)
         self.segment.append(s.segment)
+        self.tau.append(s.tau)
 
     def add_clearance(self, c: Clearance) -> None:
         self.clearance_t.append(c.t)
@@ -63,4 +65,5 @@ class Trace:
             "err_pos": np.array(self.err_pos),
             "err_rot": np.array(self.err_rot),
             "sigma": np.array(self.sigma),
+            "tau": np.array(self.tau) if self.tau and all(self.tau) else np.zeros((len(self.t), 0)),
         }
