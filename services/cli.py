@@ -9,6 +9,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+from services.api.config import ApiConfigError
 from services.bus.config import BusConfigError
 from services.bus.session import BusUnreachable
 from services.messages import MissionFileError, load_mission
@@ -68,6 +69,7 @@ SERVICES = {
     "collision": "services.collision.service:CollisionService",
     "recorder": "services.recorder.service:RecorderService",
     "viewer": "services.viewer.service:ViewerService",
+    "api": "services.api.service:ApiService",
 }
 # Packages that add subcommands of their own: each has a `cli.register(subparsers)`.
 EXTENSIONS: tuple[str, ...] = ("services.recorder", "services.viewer")
@@ -182,6 +184,10 @@ def _up(args: argparse.Namespace) -> int:
             from services.viewer.config import load_viewer_config
 
             print(f"viewer: {load_viewer_config().url}", flush=True)
+        if "api" in sup.services:
+            from services.api.config import load_api_config
+
+            print(f"api: {load_api_config().url}", flush=True)
         del instances
         if args.submit:
             import threading
@@ -282,7 +288,7 @@ def main(argv: list[str] | None = None) -> int:
     except MissionFileError as err:
         print(f"flyalong: error: {err}", file=sys.stderr)
         return 2
-    except BusConfigError as err:
+    except (BusConfigError, ApiConfigError) as err:
         print(f"flyalong: error: {err}", file=sys.stderr)
         return 2
     except BusUnreachable as err:

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from services.bus import Bus, BusConfig, Liveliness
 from services.bus.runner import log
 
-SERVICES = ("planner", "kinematics", "monitor", "collision", "recorder", "viewer")
+SERVICES = ("planner", "kinematics", "monitor", "collision", "recorder", "viewer", "api")
 GRACE = 5.0
 
 
