@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed-stamp
 MISSION ?= models/missions/paper-circle.yaml
 OUT ?= runs/paper-circle
 
-.PHONY: install up test lint bench models clean
+.PHONY: install up test test-deps lint bench models clean
 
 install: $(STAMP)
 
@@ -19,9 +19,18 @@ $(STAMP): pyproject.toml
 up: $(STAMP)
 	$(VENV)/bin/flyalong up --submit $(MISSION)
 
-test: $(STAMP)
+test: $(STAMP) test-deps
 	$(PY) -m ruff check services tests bench models
 	$(PY) -m pytest -q
+
+# System packages the tests need: PostgreSQL (the API's tests start a server of their own).
+test-deps:
+	@ls /usr/lib/postgresql/*/bin/initdb >/dev/null 2>&1 || { \
+	  if [ "$$(id -u)" = 0 ]; then \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq postgresql; \
+	  else \
+	    echo "make test needs PostgreSQL: apt-get install -y postgresql (as root)" >&2; exit 1; \
+	  fi; }
 
 bench: $(STAMP)
 	$(PY) bench/kinematics.py

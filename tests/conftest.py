@@ -53,3 +53,24 @@ def configuration(robot: Robot, base_pos, base_quat, q) -> np.ndarray:
 
 def rotation_angle_deg(r: np.ndarray) -> float:
     return math.degrees(float(np.linalg.norm(pin.log3(r))))
+
+
+@pytest.fixture(scope="session")
+def postgres():
+    """A PostgreSQL server of the test session's own (tests/postgres.py)."""
+    from .postgres import PostgresServer
+
+    try:
+        server = PostgresServer().start()
+    except RuntimeError as err:
+        pytest.fail(str(err))
+    yield server
+    server.stop()
+
+
+@pytest.fixture(params=["sqlite", "postgresql"])
+def database_url(request, tmp_path) -> str:
+    """A fresh database of each kind the API runs on."""
+    if request.param == "sqlite":
+        return f"sqlite:///{tmp_path / 'api.db'}"
+    return request.getfixturevalue("postgres").new_database()

@@ -134,7 +134,8 @@ def resolve(data: object, presets: Callable[[str], dict | None],
             raise SubmissionError(f"{extra[0]}: Extra inputs are not permitted (a preset takes "
                                   "only preset and overrides)",
                                   [FieldError(k, "Extra inputs are not permitted") for k in extra])
-        name, overrides = data["preset"], data.get("overrides") or {}
+        name, overrides = data["preset"], data.get("overrides", {})
+        overrides = {} if overrides is None else overrides
         if not isinstance(name, str):
             raise SubmissionError("preset: Input should be a valid string",
                                   [FieldError("preset", "Input should be a valid string")])
