@@ -16,7 +16,8 @@ from pathlib import Path
 
 from .system import free_port
 
-INSTALL_HINT = "PostgreSQL is needed for these tests: apt-get install -y postgresql (make test does it as root)"
+INSTALL_HINT = ("PostgreSQL is needed for these tests: apt-get install -y postgresql "
+                "(make test does it as root)")
 
 
 def binaries() -> Path | None:

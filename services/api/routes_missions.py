@@ -87,9 +87,9 @@ async def submit(request: Request, ctx: Annotated[Context, Depends(context)],
             await run_in_threadpool(ctx.follower.publish_spec, spec, spec.id)
         except Exception as err:  # noqa: BLE001 - stored: the follower sends it again
             log.warning("%s: publishing the spec failed (%r); it is sent again", spec.id, err)
-    m = await run_in_threadpool(ctx.store.get, spec.id)
+    m = await run_in_threadpool(ctx.store.get, admission.mission.id)
     if m is None:  # deleted in between
-        raise ProblemError(409, "id-conflict", f"mission {spec.id!r} was deleted meanwhile")
+        raise ProblemError(409, "id-conflict", f"mission {admission.mission.id!r} was deleted meanwhile")
     return await run_in_threadpool(_resource_response, ctx, m, 202 if admission.created else 200,
                                    {} if admission.created else {"Idempotent-Replayed": "true"})
 
