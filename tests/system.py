@@ -43,17 +43,22 @@ def processes_with(marker: str) -> list[int]:
 class System:
     """`flyalong up` on its own seed port and prefix."""
 
-    def __init__(self, prefix: str = "flyalong", only: tuple[str, ...] = ()) -> None:
+    def __init__(self, prefix: str = "flyalong", only: tuple[str, ...] = (), **env: str) -> None:
         self.only = only  # start only these services (default: all)
         self.port = free_port()
         self.endpoint = f"tcp/127.0.0.1:{self.port}"
         self.viewer_port = free_port()  # the viewer's web port, its own like the bus port
+        self.api_port = free_port()
+        self.data = tempfile.mkdtemp(prefix="flyalong-data-")  # the API's database
         self.env = {**os.environ, "FLYALONG_ZENOH_CONNECT": self.endpoint,
                     "FLYALONG_PREFIX": prefix, "PYTHONPATH": str(ROOT),
                     "FLYALONG_TEST_MARKER": self.endpoint,
                     "FLYALONG_VIEWER_PORT": str(self.viewer_port),
+                    "FLYALONG_API_PORT": str(self.api_port), "FLYALONG_DATA": self.data,
                     # The recorder that `up` starts writes here, not into the checkout.
-                    "FLYALONG_RECORDINGS": tempfile.mkdtemp(prefix="flyalong-rec-")}
+                    "FLYALONG_RECORDINGS": tempfile.mkdtemp(prefix="flyalong-rec-"), **env}
+        self.recordings = Path(self.env["FLYALONG_RECORDINGS"])
+        self.api_url = f"http://127.0.0.1:{self.api_port}"
         self.config = BusConfig(connect=(self.endpoint,), prefix=prefix)
         self.proc: subprocess.Popen | None = None
         self.output: list[str] = []

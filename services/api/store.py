@@ -25,6 +25,9 @@ from .models import Artifact, Event, Mission
 from .submission import spec_document, spec_hash
 
 
+VERDICTS = ("safe", "clearance-violated", "collision", "unchecked")
+
+
 def now() -> dt.datetime:
     return dt.datetime.now(dt.UTC)
 
@@ -302,7 +305,7 @@ class Store:
             m.summary = json.loads(summary.model_dump_json())
             m.collision = json.loads(summary.collision.model_dump_json()) \
                 if getattr(summary, "collision", None) is not None else m.collision
-            if m.verdict is None:
+            if m.verdict is None and summary.verdict in VERDICTS:
                 m.verdict = summary.verdict
             m.updated = now()
             return True
@@ -313,6 +316,8 @@ class Store:
             if m is None:
                 return False
             m.collision = json.loads(verdict.model_dump_json())
+            if m.verdict is None:  # the terminal event's verdict, when it comes, has the last word
+                m.verdict = verdict.verdict
             m.updated = now()
             return True
 

@@ -1,0 +1,229 @@
+"""The mission service end to end: `flyalong up` (every service its own process, the API
+among them) on SQLite and on a real PostgreSQL, driven over HTTP as a script or a dashboard
+would. Nothing is mocked."""
+
+from __future__ import annotations
+
+import os
+import signal
+import threading
+import time
+
+import httpx
+import pytest
+
+from services.api.protocol import CancelRequest, decode
+from services.messages import MissionEvent, MissionSummary, load_mission
+from services.recorder.reading import read_all, verify
+
+from . import sse_client
+from .conftest import PAPER, short_paper
+from .system import System
+
+TERMINAL = ("completed", "failed", "cancelled")
+
+
+@pytest.fixture(scope="module", params=["sqlite", "postgresql"])
+def system(request, tmp_path_factory):
+    env = {"FLYALONG_API_MAX_WAITING": "8", "FLYALONG_API_RETRY_AFTER": "1"}
+    if request.param == "postgresql":
+        env["FLYALONG_DATABASE_URL"] = request.getfixturevalue("postgres").new_database()
+    s = System(prefix=f"api-sys-{request.param}", **env)
+    s.start(timeout=120)
+    yield s
+    s.stop()
+
+
+@pytest.fixture
+def http(system):
+    with httpx.Client(base_url=system.api_url, timeout=60) as c:
+        yield c
+
+
+def short(rtf: float, **changes) -> dict:
+    doc = short_paper(load_mission(PAPER)).model_dump(mode="json", exclude_none=True)
+    doc["realtime_factor"] = "Infinity" if rtf == float("inf") else rtf  # JSON has no inf
+    del doc["id"]
+    doc.update(changes)
+    return doc
+
+
+def until(check, timeout: float = 60.0, what: str = "condition"):
+    deadline = time.monotonic() + timeout
+    while True:
+        value = check()
+        if value:
+            return value
+        if time.monotonic() > deadline:
+            raise AssertionError(f"{what} not met within {timeout} s")
+        time.sleep(0.1)
+
+
+def follow(http, mission_id: str, timeout: float = 120.0) -> list[sse_client.Message]:
+    code, messages = sse_client.collect(http, f"/missions/{mission_id}/events", timeout=timeout)
+    assert code == 200
+    return messages
+
+
+def follow_after(http, mission_id: str, last: int) -> list[sse_client.Message]:
+    code, messages = sse_client.collect(http, f"/missions/{mission_id}/events", last_event_id=last)
+    assert code == 200
+    return messages
+
+
+def finished_recording(http, mission_id: str) -> httpx.Response:
+    """The recording, once the recorder has finished it (it is served `no-store` before)."""
+    return until(lambda: (r := http.head(f"/missions/{mission_id}/recording")).status_code == 200
+                 and r.headers["cache-control"] == "no-cache" and r, timeout=60,
+                 what="the finished recording")
+
+
+def test_up_prints_the_api(system):
+    assert f"api: {system.api_url}" in system.read_output()
+    health = httpx.get(f"{system.api_url}/health").json()
+    assert health["status"] == "ok" and health["missing"] == []
+    assert set(health["services"]) >= {"planner", "kinematics", "collision", "recorder", "api"}
+
+
+def test_paper_mission_through_the_api(system, http, tmp_path):
+    r = http.post("/missions", json={"preset": "paper-circle", "overrides": {"realtime_factor": "Infinity"}})
+    assert r.status_code == 202
+    mid = r.json()["id"]
+    events = follow(http, mid)
+    assert [m.id for m in events] == [str(i) for i in range(1, len(events) + 1)]
+    assert events[-1].json()["kind"] == "completed"
+    m = http.get(f"/missions/{mid}").json()
+    assert m["status"] == "completed" and m["verdict"] == "safe"
+    summary = MissionSummary.model_validate(m["summary"])
+    assert summary.circles[0].base_rotation_deg == pytest.approx(1.755, abs=5e-4)
+    assert summary.states == 8501
+    assert http.get(f"/missions/{mid}/summary").json() == m["summary"]
+
+    head = finished_recording(http, mid)
+    size = int(head.headers["content-length"])
+    whole = http.get(f"/missions/{mid}/recording")
+    assert whole.status_code == 200 and len(whole.content) == size
+    path = tmp_path / "paper.mcap"
+    path.write_bytes(whole.content)
+    messages, info = read_all(path)
+    assert info.footer and verify(path) == len(messages)
+    assert sum(1 for x in messages if x.topic.endswith(f"/{mid}/state")) == 8501
+    part = http.get(f"/missions/{mid}/recording", headers={"Range": "bytes=100-1099"})
+    assert part.status_code == 206 and part.content == whole.content[100:1100]
+    assert part.headers["content-range"] == f"bytes 100-1099/{size}"
+    assert http.get(f"/missions/{mid}/recording", headers={"Range": f"bytes={size + 10}-"}).status_code == 416
+    csv = http.get(f"/missions/{mid}/states.csv")
+    assert csv.status_code == 200 and csv.text.startswith("t,base_x") and csv.text.count("\n") == 8502
+    png = http.get(f"/missions/{mid}/plots/base_drift.png")
+    assert png.status_code == 200 and png.content[:8] == b"\x89PNG\r\n\x1a\n"
+    assert http.get(f"/missions/{mid}/plots/nonsense.png").status_code == 422
+    assert set(http.get(f"/missions/{mid}").json()["artifacts"]) >= {"recording", "states.csv",
+                                                                     "base_drift.png"}
+
+
+def test_kill_9_of_the_api_mid_mission(system, http):
+    with system.bus() as bus:
+        heard = bus.subscribe(bus.keys.all_missions("events"))
+        time.sleep(0.3)
+        r = http.post("/missions", json=short(6.0))  # ~4 s of wall time: it ends while the API is down
+        mid = r.json()["id"]
+        seen: list[sse_client.Message] = []
+        with http.stream("GET", f"/missions/{mid}/events") as stream:
+            for message in sse_client.read(stream):
+                seen.append(message)
+                if message.json()["kind"] == "running":
+                    break
+        api_pid = system.pids()["api"]
+        os.kill(api_pid, signal.SIGKILL)
+        # `flyalong up` restarts it; it takes in what it missed from the recording.
+        until(lambda: _answers(system.api_url), timeout=60, what="the API back")
+        until(lambda: http.get(f"/missions/{mid}").json()["status"] in TERMINAL, timeout=60,
+              what="the mission's end")
+        listed = [m["id"] for m in http.get("/missions", params={"limit": 500}).json()["items"]]
+        assert mid in listed
+        last = http.get(f"/missions/{mid}").json()["events"][-1]["seq"]
+        rest = follow_after(http, mid, int(seen[-1].id)) if int(seen[-1].id) < last else []
+        on_bus = []
+        while (item := heard.get(timeout=1.0)) is not None:
+            e = decode(MissionEvent, item.payload)
+            if e.mission_id == mid:
+                on_bus.append(e)
+    got = seen + rest
+    assert [int(m.id) for m in got] == list(range(1, len(got) + 1))  # each exactly once, in order
+    assert sorted(MissionEvent.model_validate(m.json()).model_dump_json() for m in got) == \
+        sorted(e.model_dump_json() for e in on_bus)
+    m = http.get(f"/missions/{mid}").json()
+    assert m["status"] == "completed" and m["summary"] is not None
+    assert "api" in system.read_output() and f"(pid {api_pid}) exited" in system.read_output()
+
+
+def _answers(url: str) -> bool:
+    try:
+        return httpx.get(f"{url}/health", timeout=2).status_code == 200
+    except httpx.HTTPError:
+        return False
+
+
+def test_twenty_concurrent_posts(system, http):
+    results: dict[int, httpx.Response] = {}
+    key = f"burst-{time.time_ns()}"
+
+    def post(i: int) -> None:
+        with httpx.Client(base_url=system.api_url, timeout=60) as c:
+            results[i] = c.post("/missions", json=short(float("inf"), description=f"{key}-{i}"),
+                                headers={"Idempotency-Key": f"{key}-{i}"})
+
+    threads = [threading.Thread(target=post, args=(i,)) for i in range(20)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert all(r.status_code in (202, 429) for r in results.values())
+    refused = [i for i, r in results.items() if r.status_code == 429]
+    assert all(int(results[i].headers["retry-after"]) >= 1 for i in refused)
+    assert 0 < len(refused) < 20  # the bound of 8 waiting missions held some back
+    # The refused retry as told, with the same key: nothing is lost or made twice.
+    for i in refused:
+        while results[i].status_code == 429:
+            time.sleep(int(results[i].headers["retry-after"]))
+            results[i] = http.post("/missions", json=short(float("inf"), description=f"{key}-{i}"),
+                                   headers={"Idempotency-Key": f"{key}-{i}"})
+        assert results[i].status_code == 202
+    ids = {r.json()["id"] for r in results.values()}
+    assert len(ids) == 20
+    until(lambda: all(http.get(f"/missions/{i}").json()["status"] in TERMINAL for i in ids),
+          timeout=180, what="20 missions' ends")
+    mine = [m for m in http.get("/missions", params={"limit": 500}).json()["items"]
+            if m["description"].startswith(key)]
+    assert sorted(m["id"] for m in mine) == sorted(ids)
+    assert {m["status"] for m in mine} == {"completed"}
+    for i in ids:
+        kinds = [e["event"]["kind"] for e in http.get(f"/missions/{i}").json()["events"]]
+        assert kinds.count("completed") == 1
+
+
+def test_cancel_stops_a_flying_mission_within_half_a_second(system, http, tmp_path):
+    with system.bus() as bus:
+        cancels = bus.subscribe(bus.keys.all_missions("cancel"))
+        mid = http.post("/missions", json=short(1.0)).json()["id"]
+        with http.stream("GET", f"/missions/{mid}/events") as stream:
+            for message in sse_client.read(stream):
+                if message.json()["kind"] == "running":
+                    break
+        time.sleep(1.0)
+        r = http.post(f"/missions/{mid}/cancel")
+        assert r.status_code == 202
+        request = decode(CancelRequest, until(lambda: cancels.get(timeout=0.2)).payload)
+        events = follow(http, mid)
+    end = MissionEvent.model_validate(events[-1].json())
+    assert end.kind == "cancelled" and end.wall_time - request.wall_time <= 0.5
+    m = http.get(f"/missions/{mid}").json()
+    assert m["status"] == "cancelled" and m["reason"] == "cancelled"
+    assert http.post(f"/missions/{mid}/cancel").status_code == 200
+    finished_recording(http, mid)
+    path = tmp_path / "cancelled.mcap"
+    path.write_bytes(http.get(f"/missions/{mid}/recording").content)
+    assert verify(path) > 0
+    assert http.delete(f"/missions/{mid}").status_code == 204
+    assert http.get(f"/missions/{mid}/recording").status_code == 404
+    assert not list(system.recordings.glob(f"{mid}-*"))
