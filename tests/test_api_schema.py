@@ -1,0 +1,80 @@
+"""schemathesis against the API's own OpenAPI document: every operation, a few hundred
+generated requests; no 5xx, and every response (status, content type, headers, body) is one
+the document declares. A stand-in planner on the bus ends every mission at once (failed,
+invalid), so that event streams end and the waiting queue never fills."""
+
+from __future__ import annotations
+
+import threading
+
+import pytest
+import schemathesis
+from hypothesis import HealthCheck, given, settings
+from schemathesis import checks
+
+from services.api.protocol import mission_event
+
+from .api_process import ApiProcess
+
+TOKEN = "schema-token"
+CHECKS = [checks.not_a_server_error, checks.status_code_conformance, checks.content_type_conformance,
+          checks.response_headers_conformance, checks.response_schema_conformance]
+
+
+@pytest.fixture(scope="module")
+def api_schema(tmp_path_factory):
+    api = ApiProcess(f"sqlite:///{tmp_path_factory.mktemp('schema') / 'api.db'}", token=TOKEN).start()
+    stop = threading.Event()
+    with api.bus() as bus:
+        bus.token("planner", "stand-in")
+        specs = bus.subscribe(bus.keys.all_missions("spec"))
+
+        def reject() -> None:
+            while not stop.is_set():
+                item = specs.get(timeout=0.1)
+                if item is None:
+                    continue
+                parsed = bus.keys.parse_mission(item.key)
+                if parsed:
+                    bus.put(bus.keys.mission(parsed[0], "events"),
+                            mission_event(parsed[0], "failed", "planner/stand-in", reason="invalid",
+                                          detail="rejected by the schema test's stand-in planner"))
+
+        t = threading.Thread(target=reject, daemon=True)
+        t.start()
+        try:
+            yield schemathesis.openapi.from_url(f"{api.url}/openapi.json")
+        finally:
+            stop.set()
+            t.join(timeout=5)
+            api.stop()
+
+
+EXAMPLES = 20  # per operation: about 400 requests in all
+
+
+def test_every_response_is_declared(api_schema):
+    # Driven by hand (schemathesis' pytest plugin does not load under pytest 9): each operation
+    # gets its own hypothesis run, and every failing operation is reported, not only the first.
+    failures: dict[str, str] = {}
+    calls = 0
+    operations = [result.ok() for result in api_schema.get_all_operations()]
+    assert len(operations) >= 15
+    for operation in operations:
+
+        @settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=list(HealthCheck),
+                  database=None)
+        @given(case=operation.as_strategy())
+        def run(case) -> None:
+            nonlocal calls
+            calls += 1
+            case.call_and_validate(headers={"Authorization": f"Bearer {TOKEN}"}, checks=CHECKS,
+                                   timeout=30)
+
+        try:
+            run()
+        except Exception as err:  # noqa: BLE001 - schemathesis' failure groups, hypothesis' errors
+            failures[operation.label] = str(err)[:3000]
+    assert not failures, "\n\n".join(f"{k}:\n{v}" for k, v in failures.items())
+    print(f"schemathesis: {calls} requests over {len(operations)} operations")
+    assert calls >= 200
