@@ -24,6 +24,7 @@ from .protocol import CancelRequest, DecodeError, decode, encode, mission_event
 from .store import Store
 
 RESEND = 2.0  # s without an answer before a spec or a cancel request goes out again
+RESEND_BATCH = 50  # specs sent again per tick at most (a backlog must not flood the bus)
 ARTIFACT_WAIT = 60.0  # s after its end that a mission's recording is looked for
 LIVELINESS_SETTLE = 1.0  # s for the liveliness of every running service to reach a new session
 
@@ -123,6 +124,8 @@ class Follower:
         if isinstance(item, Liveliness):
             group = self.alive.setdefault(item.service, set())
             (group.add if item.alive else group.discard)(item.instance)
+            if item.service == "planner" and item.alive:
+                self._sent.clear()  # a planner appeared: what waits goes out at the next tick
             return
         if not isinstance(item, Received):
             return
@@ -164,8 +167,10 @@ class Follower:
 
     def tick(self) -> None:
         now = time.monotonic()
-        for m in self.store.unacknowledged():
-            if m.status == "submitted" and now - self._sent.get(m.id, 0.0) >= RESEND:
+        if self.alive.get("planner"):  # nobody to hear it otherwise
+            due = [m for m in self.store.unacknowledged()
+                   if m.status == "submitted" and now - self._sent.get(m.id, 0.0) >= RESEND]
+            for m in due[:RESEND_BATCH]:
                 self.publish_spec(m.spec, m.id)
         for m in self.store.cancelling():
             if now - self._cancel_sent.get(m.id, 0.0) >= RESEND:

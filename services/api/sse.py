@@ -83,7 +83,10 @@ async def stream(store: Store, hub: EventHub, states: LatestStates, mission_id: 
                     if m is None or m.status in TERMINAL:
                         return  # deleted, or ended by an event this stream already sent
             if state_period is not None and now >= next_state:
-                next_state = now + state_period
+                # On a fixed grid (not "now + period"): the loop's own delays must not thin
+                # the stream below the rate asked for.
+                next_state = next_state + state_period if now - next_state < state_period \
+                    else now + state_period
                 latest = states.get(mission_id)
                 if latest is not None and latest[0] != sent_state:
                     sent_state = latest[0]

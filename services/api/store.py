@@ -24,7 +24,6 @@ from .db import ADMISSION_LOCK, connect, migrate
 from .models import Artifact, Event, Mission
 from .submission import spec_document, spec_hash
 
-
 VERDICTS = ("safe", "clearance-violated", "collision", "unchecked")
 
 

@@ -1,0 +1,220 @@
+"""Mission-service figures, in one run, against the API as its own process (uvicorn) with this
+bench playing the other services on a real Zenoh bus:
+
+- submissions accepted per second (POST /missions, 8 concurrent clients), SQLite and PostgreSQL;
+- SSE fan-out: 50 clients following one mission with `?states=10` while states flow at 100 Hz;
+- latency from a MissionEvent published on the bus to an SSE client (median, p99), alone and
+  during the fan-out.
+
+Prints a table and writes bench/results/api.json. Figures only, never pass/fail.
+
+    python bench/api.py [--posts 300] [--clients 50] [--seconds 10] [--no-postgres]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import httpx  # noqa: E402
+
+from services.api.protocol import mission_event  # noqa: E402
+from services.messages import MissionEvent, RobotState, load_mission  # noqa: E402
+from services.simulate import run_mission  # noqa: E402
+from tests import sse_client  # noqa: E402
+from tests.api_process import ApiProcess  # noqa: E402
+from tests.conftest import short_paper  # noqa: E402
+
+PAPER = ROOT / "models" / "missions" / "paper-circle.yaml"
+
+
+def percentile(xs: list[float], p: float) -> float:
+    xs = sorted(xs)
+    return xs[min(len(xs) - 1, int(round(p / 100 * (len(xs) - 1))))] if xs else float("nan")
+
+
+def submissions(api: ApiProcess, posts: int, workers: int = 8) -> dict:
+    counter = iter(range(posts))
+    lock = threading.Lock()
+    codes: list[int] = []
+
+    def work() -> None:
+        with api.client() as c:
+            while True:
+                with lock:
+                    i = next(counter, None)
+                if i is None:
+                    return
+                r = c.post("/missions", json={"preset": "paper-circle"})
+                with lock:
+                    codes.append(r.status_code)
+
+    threads = [threading.Thread(target=work) for _ in range(workers)]
+    start = time.perf_counter()
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    took = time.perf_counter() - start
+    return {"posts": posts, "clients": workers, "accepted": codes.count(202), "seconds": round(took, 3),
+            "accepted_per_s": round(codes.count(202) / took, 1)}
+
+
+def running(api: ApiProcess, bus, mission_id: str) -> None:
+    with api.client() as c:
+        assert c.post("/missions", json={"preset": "paper-circle", "overrides": {"id": mission_id}}
+                      ).status_code in (200, 202)
+        bus.put(bus.keys.mission(mission_id, "events"),
+                mission_event(mission_id, "running", "kinematics/bench", sim_time=0.0))
+        deadline = time.monotonic() + 10
+        while c.get(f"/missions/{mission_id}").json()["status"] != "running":
+            if time.monotonic() > deadline:
+                raise RuntimeError("the mission did not start")
+            time.sleep(0.05)
+
+
+def latency(api: ApiProcess, bus, mission_id: str, events: int, rate: float) -> dict:
+    """Publish `events` MissionEvents at `rate`; one SSE client notes when each arrives."""
+    got: list[float] = []
+    ready = threading.Event()
+
+    def listen() -> None:
+        with api.client() as c, c.stream("GET", f"/missions/{mission_id}/events",
+                                         timeout=httpx.Timeout(60, read=60)) as r:
+            ready.set()
+            for m in sse_client.read(r):
+                if m.event != "message":
+                    continue
+                e = MissionEvent.model_validate_json(m.data)
+                if e.detail.startswith("bench"):
+                    got.append(time.time() - e.wall_time)
+                    if len(got) >= events:
+                        return
+
+    t = threading.Thread(target=listen, daemon=True)
+    t.start()
+    ready.wait(10)
+    time.sleep(0.5)
+    for i in range(events):
+        bus.put(bus.keys.mission(mission_id, "events"),
+                mission_event(mission_id, "running", "kinematics/bench", sim_time=float(i),
+                              detail=f"bench {i}"))
+        time.sleep(1.0 / rate)
+    t.join(timeout=30)
+    ms = [x * 1e3 for x in got]
+    return {"events": events, "received": len(ms),
+            "median_ms": round(statistics.median(ms), 2) if ms else None,
+            "p99_ms": round(percentile(ms, 99), 2), "max_ms": round(max(ms), 2) if ms else None}
+
+
+def fan_out(api: ApiProcess, bus, mission_id: str, clients: int, seconds: float, payloads: list[bytes],
+            rate: float = 100.0) -> tuple[dict, dict]:
+    counts = [0] * clients
+    stop = threading.Event()
+
+    def follow(k: int) -> None:
+        with api.client() as c, c.stream("GET", f"/missions/{mission_id}/events", params={"states": 10},
+                                         timeout=httpx.Timeout(60, read=60)) as r:
+            for m in sse_client.read(r):
+                if m.event == "state":
+                    counts[k] += 1
+                if stop.is_set():
+                    return
+
+    threads = [threading.Thread(target=follow, args=(k,), daemon=True) for k in range(clients)]
+    for t in threads:
+        t.start()
+    time.sleep(1.0)
+
+    def publish() -> None:
+        pub = bus.publisher(bus.keys.mission(mission_id, "state"))
+        start = time.perf_counter()
+        i = 0
+        while not stop.is_set():
+            delay = start + i / rate - time.perf_counter()
+            if delay > 0:
+                time.sleep(delay)
+            pub._pub.put(payloads[i % len(payloads)])
+            i += 1
+        pub.close()
+
+    p = threading.Thread(target=publish, daemon=True)
+    p.start()
+    time.sleep(0.5)
+    base = list(counts)
+    start = time.perf_counter()
+    during = latency(api, bus, mission_id, events=int(seconds * 10), rate=10.0)
+    took = time.perf_counter() - start
+    per_client = [(c - b) / took for c, b in zip(counts, base, strict=True)]
+    stop.set()
+    p.join(timeout=5)
+    return ({"clients": clients, "states_published_hz": rate, "asked_hz": 10, "seconds": round(took, 2),
+             "per_client_states_per_s_median": round(statistics.median(per_client), 2),
+             "per_client_states_per_s_min": round(min(per_client), 2),
+             "total_states_per_s": round(sum(per_client), 1)}, during)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--posts", type=int, default=300)
+    ap.add_argument("--clients", type=int, default=50)
+    ap.add_argument("--seconds", type=float, default=10.0)
+    ap.add_argument("--no-postgres", action="store_true")
+    args = ap.parse_args()
+    states: list[RobotState] = []
+    run_mission(short_paper(load_mission(PAPER), rate_hz=200.0), [states.append])
+    payloads = [s.model_dump_json().encode() for s in states[:500]]
+    results: dict = {"submissions": {}}
+    servers = []
+    if not args.no_postgres:
+        from tests.postgres import PostgresServer
+
+        pg = PostgresServer().start()
+        servers.append(pg)
+    try:
+        backends = {"sqlite": None}
+        if servers:
+            backends["postgresql"] = servers[0].new_database()
+        for name, url in backends.items():
+            api = ApiProcess(url or f"sqlite:///{tempfile.mkdtemp(prefix='flyalong-bench-')}/api.db",
+                             FLYALONG_API_MAX_WAITING="1000000").start()
+            try:
+                results["submissions"][name] = submissions(api, args.posts)
+            finally:
+                api.stop()
+        # Streams on an API of their own (the submissions above would still be waiting there).
+        api = ApiProcess(f"sqlite:///{tempfile.mkdtemp(prefix='flyalong-bench-')}/api.db").start()
+        for name in ("sqlite",):
+            try:
+                if name == "sqlite":
+                    with api.bus() as bus:
+                        bus.token("kinematics", "bench")
+                        time.sleep(0.5)
+                        running(api, bus, "bench-latency")
+                        results["latency_idle"] = latency(api, bus, "bench-latency", 200, 20.0)
+                        running(api, bus, "bench-fan")
+                        results["fan_out"], results["latency_during_fan_out"] = fan_out(
+                            api, bus, "bench-fan", args.clients, args.seconds, payloads)
+            finally:
+                api.stop()
+    finally:
+        for s in servers:
+            s.stop()
+    print(json.dumps(results, indent=2))
+    out = ROOT / "bench" / "results" / "api.json"
+    out.write_text(json.dumps(results, indent=2) + "\n")
+    print(f"written to {out.relative_to(ROOT)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
