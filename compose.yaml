@@ -51,3 +51,29 @@ services:
       FLYALONG_VIEWER_HOST: 0.0.0.0
       FLYALONG_VIEWER_PORT: "8080"
     ports: ["8080:8080"]
+
+  api:
+    <<: *flyalong
+    command: ["flyalong", "service", "api"]
+    depends_on: [router, postgres]
+    environment:
+      <<: *client-env
+      FLYALONG_API_HOST: 0.0.0.0
+      FLYALONG_API_PORT: "8000"
+      FLYALONG_DATABASE_URL: postgresql://flyalong:flyalong@postgres:5432/flyalong
+      # Beyond this machine the API needs a token: set one (`openssl rand -hex 32`).
+      FLYALONG_API_TOKEN: ${FLYALONG_API_TOKEN:?set FLYALONG_API_TOKEN for the API}
+      # The recorder's folder, shared: the API serves the recordings from it.
+      FLYALONG_RECORDINGS: /data/recordings
+    volumes: ["./recordings:/data/recordings"]
+    ports: ["8000:8000"]
+
+  # The API's database across hosts (on one machine it is SQLite in var/).
+  postgres:
+    image: postgres:16
+    restart: unless-stopped
+    environment:
+      POSTGRES_USER: flyalong
+      POSTGRES_PASSWORD: flyalong
+      POSTGRES_DB: flyalong
+    volumes: ["./var/postgres:/var/lib/postgresql/data"]

@@ -10,15 +10,20 @@ from services.cli import SERVICES, build_parser
 from .conftest import ROOT
 
 
+NOT_FLYALONG = ("postgres",)  # the API's database: an image of its own
+
+
 def compose() -> dict:
     return yaml.safe_load((ROOT / "compose.yaml").read_text())
 
 
 def test_every_service_has_a_container_and_every_command_parses():
     services = compose()["services"]
-    assert set(services) == {"router", *SERVICES}
+    assert set(services) == {"router", *NOT_FLYALONG, *SERVICES}
     parser = build_parser()
     for name, svc in services.items():
+        if name in NOT_FLYALONG:
+            continue
         argv = svc["command"]
         assert argv[0] == "flyalong", name
         args = parser.parse_args(argv[1:])  # exits (fails the test) on an unknown command
@@ -31,7 +36,7 @@ def test_every_service_has_a_container_and_every_command_parses():
 def test_clients_reach_the_router_by_its_service_name():
     services = compose()["services"]
     for name, svc in services.items():
-        if name == "router":
+        if name == "router" or name in NOT_FLYALONG:
             continue
         env = {k: str(v) for k, v in svc["environment"].items()}
         config = load_config(env)
@@ -46,3 +51,16 @@ def test_the_image_builds_from_the_repository():
     for path in ("services", "models", "pyproject.toml"):
         assert (ROOT / path).exists()
         assert path in docker
+
+
+def test_the_api_keeps_its_missions_in_the_postgres_container():
+    from services.api.config import load_api_config
+
+    services = compose()["services"]
+    env = {k: str(v) for k, v in services["api"]["environment"].items()}
+    env["FLYALONG_API_TOKEN"] = "x"
+    config = load_api_config(env)
+    assert config.database_url.startswith("postgresql+psycopg://flyalong:flyalong@postgres:5432/")
+    assert "postgres" in services["api"]["depends_on"]
+    assert services["postgres"]["environment"]["POSTGRES_DB"] == config.database_url.rsplit("/", 1)[1]
+    assert services["api"]["volumes"] == services["recorder"]["volumes"]

@@ -1,0 +1,1 @@
+"""Flyalong: simulation of a free-floating space inspection robot."""

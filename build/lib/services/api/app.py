@@ -1,0 +1,82 @@
+"""The FastAPI application: routes, errors as problem details, the token, the body limit."""
+
+from __future__ import annotations
+
+import asyncio
+from contextlib import asynccontextmanager
+from typing import Annotated
+
+from fastapi import Depends, FastAPI, Request
+from fastapi.openapi.utils import get_openapi
+from fastapi.security import HTTPAuthorizationCredentials
+from pydantic import BaseModel, Field
+
+from . import problems, routes_artifacts, routes_catalog, routes_events, routes_missions, routes_system
+from .context import Context
+from .guards import BodyLimit, bearer, require_token
+
+DESCRIPTION = """Submit missions to a running Flyalong, follow them live, cancel them and fetch what
+they produced. Missions and their numbered events live in the API's database; the bus drives
+their status. Errors are RFC 9457 problem details (`application/problem+json`). See docs/api.md."""
+
+
+class PresetSubmission(BaseModel):
+    """A preset (GET /presets) with fields changed: mappings merge key by key, anything else
+    (lists too) replaces the preset's value. A fresh id is made unless `overrides` gives one."""
+
+    model_config = {"extra": "forbid"}
+    preset: str = Field(examples=["paper-circle"])
+    overrides: dict = Field(default_factory=dict, examples=[{"realtime_factor": 4}])
+
+
+def create_app(ctx: Context) -> FastAPI:
+    @asynccontextmanager
+    async def lifespan(_app: FastAPI):
+        ctx.hub.bind(asyncio.get_running_loop())
+        yield
+
+    app = FastAPI(title="Flyalong mission service", version="1", description=DESCRIPTION,
+                  lifespan=lifespan)
+    app.state.ctx = ctx
+    problems.install(app)
+    app.add_middleware(BodyLimit, limit=ctx.config.max_body)
+
+    def auth(request: Request,
+             credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(bearer)]) -> None:
+        require_token(request, credentials)
+
+    guarded = [Depends(auth)]
+    for module in (routes_missions, routes_events, routes_artifacts, routes_catalog):
+        app.include_router(module.router, dependencies=guarded)
+    # /health stays open (probes, `flyalong up`); /metrics needs the token like the rest.
+    app.add_api_route("/health", routes_system.health, methods=["GET"], tags=["system"],
+                      response_model=routes_system.Health,
+                      summary="The live instances of every service",
+                      description=routes_system.HEALTH_DESCRIPTION,
+                      responses=problems.responses(503))
+    app.add_api_route("/metrics", routes_system.metrics, methods=["GET"], tags=["system"],
+                      dependencies=guarded, response_class=routes_system.PlainTextResponse,
+                      summary="Prometheus metrics", responses=routes_system.METRICS_RESPONSES)
+
+    @app.get("/", tags=["system"], summary="Where things are", responses=problems.responses(401),
+             dependencies=guarded)
+    def index() -> dict[str, str]:
+        return {"missions": "/missions", "presets": "/presets", "robots": "/robots",
+                "health": "/health", "metrics": "/metrics", "openapi": "/openapi.json", "docs": "/docs"}
+
+    def openapi() -> dict:
+        if app.openapi_schema is None:
+            schema = get_openapi(title=app.title, version=app.version, description=app.description,
+                                 routes=app.routes)
+            comps = schema.setdefault("components", {}).setdefault("schemas", {})
+            for model in (problems.Problem, PresetSubmission):
+                doc = model.model_json_schema(ref_template="#/components/schemas/{model}")
+                comps.update(doc.pop("$defs", {}))
+                comps[model.__name__] = doc
+            if "MissionSpec" not in comps and "MissionSpec-Input" in comps:
+                comps["MissionSpec"] = {"$ref": "#/components/schemas/MissionSpec-Input"}
+            app.openapi_schema = schema
+        return app.openapi_schema
+
+    app.openapi = openapi  # type: ignore[method-assign]
+    return app

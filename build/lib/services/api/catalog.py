@@ -1,0 +1,71 @@
+"""What the API offers to build missions from: the robots of models/ and the mission presets of
+models/missions/."""
+
+from __future__ import annotations
+
+import re
+from functools import lru_cache
+from pathlib import Path
+
+import yaml
+
+from services.messages import MissionFileError, MissionSpec, load_mission
+from services.robot import MODELS_DIR, Robot, RobotModelError, load_robot
+
+from .submission import work
+
+NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
+
+
+def presets_dir() -> Path:
+    return MODELS_DIR / "missions"
+
+
+def preset_names() -> list[str]:
+    return sorted(p.stem for p in presets_dir().glob("*.yaml") if NAME.match(p.stem))
+
+
+def preset_document(name: str) -> dict | None:
+    """The preset's YAML as a mapping (what overrides are merged onto), None if no such preset."""
+    if not NAME.match(name) or name not in preset_names():
+        return None
+    data = yaml.safe_load((presets_dir() / f"{name}.yaml").read_text())
+    return data if isinstance(data, dict) else None
+
+
+def preset(name: str) -> MissionSpec | None:
+    if preset_document(name) is None:
+        return None
+    try:
+        return load_mission(presets_dir() / f"{name}.yaml")
+    except MissionFileError:
+        return None
+
+
+def preset_duration(spec: MissionSpec) -> float:
+    return work(spec).duration
+
+
+def robot_names() -> list[str]:
+    out = []
+    for d in sorted(MODELS_DIR.iterdir()):
+        if d.is_dir() and NAME.match(d.name) and len(list(d.glob("*.urdf"))) == 1 and robot(d.name):
+            out.append(d.name)
+    return out
+
+
+@lru_cache(maxsize=32)
+def _robot(name: str, mtime_ns: int) -> Robot | None:
+    try:
+        return load_robot(name)
+    except RobotModelError:
+        return None  # not a free-floating robot with a probe (the target, say)
+
+
+def robot(name: str) -> Robot | None:
+    if not NAME.match(name) or not (MODELS_DIR / name).is_dir():
+        return None
+    urdfs = list((MODELS_DIR / name).glob("*.urdf"))
+    if len(urdfs) != 1:
+        return None
+    return _robot(name, urdfs[0].stat().st_mtime_ns)

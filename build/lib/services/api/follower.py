@@ -1,0 +1,245 @@
+"""The bus -> database ingestion: every mission's events, summary and verdict (and specs that
+other clients publish) go into the database, numbered; the latest states go to the live
+streams. It also keeps the API's promises on the bus: a spec is published again until the
+planner answers it, a cancel request until the mission ends, and after a restart every mission
+the database says is not over is reconciled (what its recording holds is taken in first).
+
+Zenoh callbacks only enqueue (or store the latest state); all the work is on this thread.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from services.bus import Bus, Inbox, Liveliness, Received
+from services.messages import CollisionSummary, MissionEvent, MissionSpec, MissionSummary
+
+from . import artifacts, lifecycle
+from .live import EventHub, LatestStates
+from .protocol import CancelRequest, DecodeError, decode, encode, mission_event
+from .store import Store
+
+RESEND = 2.0  # s without an answer before a spec or a cancel request goes out again
+RESEND_BATCH = 50  # specs sent again per tick at most (a backlog must not flood the bus)
+ARTIFACT_WAIT = 60.0  # s after its end that a mission's recording is looked for
+LIVELINESS_SETTLE = 1.0  # s for the liveliness of every running service to reach a new session
+
+
+@dataclass
+class Counters:
+    events: int = 0
+    duplicates: int = 0
+    unknown: int = 0
+    specs_sent: int = 0
+    cancels_sent: int = 0
+    backfilled: int = 0
+    lost: int = 0
+
+
+@dataclass
+class Follower:
+    bus: Bus
+    store: Store
+    states: LatestStates
+    hub: EventHub
+    recordings: Path
+    me: str  # "api/<instance>"
+    log: Callable[[str], None] = lambda _text: None
+    inbox: Inbox = field(default_factory=Inbox)
+    alive: dict[str, set[str]] = field(default_factory=dict)
+    counters: Counters = field(default_factory=Counters)
+    reconciled: threading.Event = field(default_factory=threading.Event)
+
+    def __post_init__(self) -> None:
+        keys = self.bus.keys
+        self._sent: dict[str, float] = {}  # mission -> monotonic time its spec last went out
+        self._cancel_sent: dict[str, float] = {}
+        self._artifacts_due: dict[str, float] = {}
+        for topic in ("spec", "events", "summary", "verdict"):
+            self.bus.subscribe(keys.all_missions(topic), self.inbox)
+        self.bus.watch_services(self.inbox)
+
+        def on_state(sample) -> None:  # Zenoh's thread: store the payload, nothing else
+            self.states.offer(str(sample.key_expr).rsplit("/", 2)[-2], sample.payload.to_bytes())
+
+        self._state_sub = self.bus.session.declare_subscriber(keys.all_missions("state"), on_state)
+
+    # --- what the HTTP side calls ---------------------------------------------------------
+
+    def publish_spec(self, spec: MissionSpec | dict, mission_id: str) -> None:
+        payload = encode(spec) if isinstance(spec, MissionSpec) else encode(MissionSpec.model_validate(spec))
+        self._sent[mission_id] = time.monotonic()
+        self.bus.put(self.bus.keys.mission(mission_id, "spec"), payload)
+        self.counters.specs_sent += 1
+
+    def publish_cancel(self, mission_id: str, detail: str = "") -> None:
+        self._cancel_sent[mission_id] = time.monotonic()
+        self.bus.put(self.bus.keys.mission(mission_id, "cancel"),
+                     CancelRequest(mission_id=mission_id, requested_by=self.me, wall_time=time.time(),
+                                   detail=detail))
+        self.counters.cancels_sent += 1
+
+    def end(self, mission_id: str, kind: str, reason: str | None, detail: str,
+            sim_time: float | None = None) -> None:
+        """End a mission from here (nobody else can): on the bus, for everyone, and stored."""
+        e = mission_event(mission_id, kind, self.me, reason=reason, detail=detail, sim_time=sim_time,
+                          verdict="unchecked")
+        try:
+            self.bus.put(self.bus.keys.mission(mission_id, "events"), e)
+        finally:
+            self.ingest(e)
+
+    def services(self) -> dict[str, list[str]]:
+        return {s: sorted(i) for s, i in sorted(self.alive.items()) if i}
+
+    # --- the thread -----------------------------------------------------------------------
+
+    def run(self, stop: threading.Event) -> None:
+        try:
+            self.reconcile(stop)
+        except Exception as err:  # noqa: BLE001 - the API serves on; the log says why
+            self.log(f"reconciling after start failed: {err!r}")
+        finally:
+            self.reconciled.set()
+        next_tick = 0.0
+        while not stop.is_set():
+            item = self.inbox.get(timeout=0.1)
+            try:
+                if item is not None:
+                    self.handle(item)
+                if time.monotonic() >= next_tick:
+                    next_tick = time.monotonic() + 0.5
+                    self.tick()
+            except Exception as err:  # noqa: BLE001 - one bad message (or a database hiccup)
+                self.log(f"follower: {err!r}")
+
+    def close(self) -> None:
+        self._state_sub.undeclare()
+
+    def handle(self, item: object) -> None:
+        if isinstance(item, Liveliness):
+            group = self.alive.setdefault(item.service, set())
+            (group.add if item.alive else group.discard)(item.instance)
+            if item.service == "planner" and item.alive:
+                self._sent.clear()  # a planner appeared: what waits goes out at the next tick
+            return
+        if not isinstance(item, Received):
+            return
+        parsed = self.bus.keys.parse_mission(item.key)
+        if parsed is None:
+            return
+        mission_id, topic = parsed
+        try:
+            if topic == "events":
+                self.ingest(decode(MissionEvent, item.payload))
+            elif topic == "summary":
+                summary = decode(MissionSummary, item.payload)
+                if self.store.record_summary(summary):
+                    self.hub.notify(mission_id)
+            elif topic == "verdict":
+                self.store.record_verdict(mission_id, decode(CollisionSummary, item.payload))
+            elif topic == "spec":
+                spec = decode(MissionSpec, item.payload)
+                if spec.id == mission_id and self.store.record_spec(spec):
+                    self.log(f"{mission_id}: submitted on the bus by another client; recorded")
+        except DecodeError:
+            return  # the planner reports bad specs; bad events are nobody's outcome
+
+    def ingest(self, e: MissionEvent) -> None:
+        recorded = self.store.record_event(e)
+        if recorded.seq is None:
+            if self.store.get(e.mission_id) is None:
+                self.counters.unknown += 1
+            else:
+                self.counters.duplicates += 1
+            return
+        self.counters.events += 1
+        self._sent.pop(e.mission_id, None)
+        if recorded.step is not None and recorded.step.ended:
+            self.states.forget(e.mission_id)
+            self._cancel_sent.pop(e.mission_id, None)
+            self._artifacts_due[e.mission_id] = time.monotonic() + ARTIFACT_WAIT
+        self.hub.notify(e.mission_id)
+
+    def tick(self) -> None:
+        now = time.monotonic()
+        if self.alive.get("planner"):  # nobody to hear it otherwise
+            due = [m for m in self.store.unacknowledged()
+                   if m.status == "submitted" and now - self._sent.get(m.id, 0.0) >= RESEND]
+            for m in due[:RESEND_BATCH]:
+                self.publish_spec(m.spec, m.id)
+        for m in self.store.cancelling():
+            if now - self._cancel_sent.get(m.id, 0.0) >= RESEND:
+                self.publish_cancel(m.id, "cancel requested through the API (sent again)")
+        for mission_id, deadline in list(self._artifacts_due.items()):
+            if self.locate(mission_id, final=True) or now > deadline:
+                del self._artifacts_due[mission_id]
+
+    def locate(self, mission_id: str, final: bool = False) -> bool:
+        """Note where the mission's recording and text log are; True once the recording is
+        finished (final) or found at all."""
+        m = self.store.get(mission_id)
+        if m is None:
+            return True
+        path = artifacts.find_recording(self.recordings, mission_id, m.created)
+        if path is None:
+            return False
+        done = artifacts.finished(path)
+        self.store.set_artifact(mission_id, "recording", str(path), artifacts.MEDIA["recording"],
+                                path.stat().st_size)
+        csv = artifacts.text_log_of(path)
+        if csv.is_file():
+            self.store.set_artifact(mission_id, "states.csv", str(csv), artifacts.MEDIA["states.csv"],
+                                    csv.stat().st_size)
+        return done or not final
+
+    # --- after a restart ------------------------------------------------------------------
+
+    def reconcile(self, stop: threading.Event) -> None:
+        unfinished = self.store.unfinished()
+        if not unfinished:
+            return
+        # Liveliness history arrives through the inbox like any change: take it in first.
+        settle = time.monotonic() + LIVELINESS_SETTLE
+        deferred = []
+        while time.monotonic() < settle and not stop.is_set():
+            item = self.inbox.get(timeout=0.05)
+            if isinstance(item, Liveliness):
+                self.handle(item)
+            elif item is not None:
+                deferred.append(item)
+        alive = {f"{s}/{i}" for s, group in self.alive.items() for i in group}
+        for m in unfinished:
+            self.backfill(m.id, m.created)
+        for item in deferred:  # heard while settling: after what the recordings held
+            self.handle(item)
+        for m in self.store.unfinished():
+            action = lifecycle.reconcile(lifecycle.Progress(m.status, m.holder, m.reason, m.detail,
+                                                            m.verdict, m.sim_time),
+                                         m.acknowledged, alive)
+            if action == "republish" and m.origin == "api":
+                self.publish_spec(m.spec, m.id)
+            elif action == "lost":
+                self.counters.lost += 1
+                self.log(f"{m.id}: {m.holder} is gone since the API last heard of the mission")
+                self.end(m.id, "failed", "service-lost",
+                         f"{m.holder} is no longer running: the mission was {m.status} when the "
+                         "API last heard of it (the API restarted)", m.sim_time)
+            elif m.cancel_requested is not None:
+                self.publish_cancel(m.id, "cancel requested through the API (sent again after a restart)")
+
+    def backfill(self, mission_id: str, created) -> None:
+        """Take in what the mission's recording holds (events missed while the API was down)."""
+        path = artifacts.find_recording(self.recordings, mission_id, created)
+        if path is None:
+            return
+        before = self.counters.events
+        for topic, payload in artifacts.outcome_messages(path):
+            self.handle(Received(self.bus.keys.mission(mission_id, topic), payload))
+        self.counters.backfilled += self.counters.events - before
+        if self.counters.events > before:
+            self.log(f"{mission_id}: {self.counters.events - before} events taken from {path.name}")

@@ -1,0 +1,85 @@
+"""A mission's status as the API tracks it, driven by the bus's events. Pure: no I/O.
+
+    submitted ─▶ accepted ─▶ queued ─▶ planned ─▶ running ─▶ completed | failed | cancelled
+
+`submitted` is the API's own (in the database, spec on the bus, no answer yet); the rest are
+MissionEvent kinds. Events of different services can arrive out of order (the planner's
+`planned` after the kinematics' `running`), so a status never steps back, and the first
+terminal event is the outcome: later events are kept in the timeline but change nothing.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+from services.messages import MissionEvent
+
+Status = Literal["submitted", "accepted", "queued", "planned", "running", "completed", "failed",
+                 "cancelled"]
+WAITING: tuple[str, ...] = ("submitted", "accepted", "queued", "planned")
+ACTIVE: tuple[str, ...] = (*WAITING, "running")
+TERMINAL: tuple[str, ...] = ("completed", "failed", "cancelled")
+STATUSES: tuple[str, ...] = (*ACTIVE, *TERMINAL)
+RANK = {s: i for i, s in enumerate(ACTIVE)}
+
+
+@dataclass(frozen=True)
+class Progress:
+    """What the database holds about where a mission is."""
+
+    status: str
+    holder: str | None = None  # "service/instance" of the last event that moved it
+    reason: str | None = None
+    detail: str = ""
+    verdict: str | None = None
+    sim_time: float | None = None
+
+    @property
+    def terminal(self) -> bool:
+        return self.status in TERMINAL
+
+
+@dataclass(frozen=True)
+class Step:
+    """What one event does to a mission."""
+
+    progress: Progress
+    changed: bool  # the status moved
+    started: bool = False  # it began to fly
+    ended: bool = False  # it reached its outcome
+
+
+def advance(current: Progress, event: MissionEvent) -> Step:
+    if current.terminal:
+        return Step(current, False)
+    kind = event.kind
+    sim_time = event.sim_time if event.sim_time is not None else current.sim_time
+    if kind in TERMINAL:
+        verdict = getattr(event, "verdict", None) or current.verdict
+        return Step(Progress(kind, event.service, event.reason, event.detail, verdict, sim_time),
+                    True, ended=True)
+    if RANK.get(kind, -1) <= RANK[current.status]:
+        # Stale or repeated: remember the newer simulated time, keep the status.
+        return Step(Progress(current.status, current.holder, None, current.detail, current.verdict,
+                             sim_time), False)
+    return Step(Progress(kind, event.service, None, event.detail, current.verdict, sim_time), True,
+                started=kind == "running")
+
+
+Action = Literal["republish", "follow", "lost"]
+
+
+def reconcile(progress: Progress, acknowledged: bool, alive: set[str]) -> Action:
+    """What to do, after an API restart, with a mission the database says is not over, once
+    what the recordings hold has been taken in: publish its spec again (nobody answered it),
+    keep following it (its holder lives), or end it `failed: service-lost`."""
+    if not acknowledged or progress.status == "submitted":
+        return "republish"
+    if progress.holder in alive:
+        return "follow"
+    # A planned mission waits for a kinematics, not for its planner: the monitor gives up on
+    # it if none takes it.
+    if progress.status == "planned" or progress.holder is None:
+        return "follow"
+    return "lost"

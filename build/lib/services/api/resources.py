@@ -1,0 +1,123 @@
+"""The API's resource envelopes: what wraps the messages of services.messages (which are
+served as they are, never copied) into REST resources with their links."""
+
+from __future__ import annotations
+
+import datetime as dt
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict
+
+from services.messages import CollisionSummary, MissionEvent, MissionSpec, MissionSummary
+
+from .lifecycle import Status
+
+Verdict = Literal["safe", "clearance-violated", "collision", "unchecked"]
+
+
+class Envelope(BaseModel):
+    # The messages inside carry inf (a real-time factor) as "Infinity": so does the envelope.
+    model_config = ConfigDict(ser_json_inf_nan="strings")
+
+
+class MissionLinks(Envelope):
+    self: str
+    events: str
+    cancel: str
+    recording: str
+    states_csv: str
+    summary: str
+    plots: dict[str, str]
+
+
+class EventRecord(Envelope):
+    seq: int  # 1, 2, ... per mission: the SSE id
+    received: dt.datetime  # when the API stored it
+    event: MissionEvent
+
+
+class Mission(Envelope):
+    """A mission: what was asked (spec), where it is (status), how it ended (reason, verdict,
+    summary), what happened (events, numbered) and where its files are (links)."""
+
+    id: str
+    status: Status
+    reason: str | None = None  # why it failed or was cancelled
+    detail: str = ""
+    verdict: Verdict | None = None  # the collision verdict, once known
+    robot: str
+    description: str = ""
+    origin: Literal["api", "bus"]  # POSTed here, or published on the bus by another client
+    created: dt.datetime
+    updated: dt.datetime
+    started: dt.datetime | None = None
+    ended: dt.datetime | None = None
+    cancel_requested: dt.datetime | None = None
+    sim_time: float | None = None  # s simulated, as of the last event
+    spec: MissionSpec
+    events: list[EventRecord]
+    summary: MissionSummary | None = None
+    collision: CollisionSummary | None = None
+    artifacts: dict[str, int]  # name -> bytes, of the files known so far
+    links: MissionLinks
+
+
+class MissionBrief(Envelope):
+    """A mission in a listing."""
+
+    id: str
+    status: Status
+    reason: str | None = None
+    verdict: Verdict | None = None
+    robot: str
+    description: str = ""
+    created: dt.datetime
+    updated: dt.datetime
+    sim_time: float | None = None
+    links: MissionLinks
+
+
+class MissionPage(Envelope):
+    items: list[MissionBrief]
+    next_cursor: str | None = None  # pass as ?cursor= for the next (older) page
+    next: str | None = None  # the next page's URL
+
+
+class JointInfo(BaseModel):
+    name: str
+    lower: float  # rad
+    upper: float  # rad
+    velocity: float  # rad/s
+
+
+class RobotInfo(BaseModel):
+    name: str  # the model folder (MissionSpec.robot)
+    model: str  # the URDF's robot name
+    dof: int
+    mass: float  # kg
+    joints: list[JointInfo]
+    frames: list[str]
+    collision_bodies: int
+    urdf: str  # URL of the URDF
+
+
+class PresetInfo(BaseModel):
+    name: str
+    id: str
+    description: str
+    robot: str
+    duration: float  # s simulated
+    spec: str  # URL of the MissionSpec
+
+
+class ServiceHealth(BaseModel):
+    instances: list[str]
+
+
+class Health(BaseModel):
+    status: Literal["ok", "degraded"]  # degraded: a service a mission needs has no instance
+    api: str  # this instance
+    database: str  # backend
+    bus_prefix: str
+    services: dict[str, ServiceHealth]
+    missing: list[str]

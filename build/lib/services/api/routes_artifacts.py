@@ -1,0 +1,125 @@
+"""A mission's files: recording (MCAP, with Range), text log, summary, plots."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Literal
+
+from fastapi import APIRouter, Depends
+from fastapi.responses import FileResponse
+
+from services.messages import MissionSummary
+
+from . import artifacts, lifecycle
+from .context import Context, context
+from .problems import ProblemError, responses
+from .routes_missions import found
+
+router = APIRouter(tags=["artifacts"])
+PlotName = Literal["joints", "base_drift", "tracking", "path", "clearance"]
+
+
+def _recording(ctx: Context, mission_id: str) -> Path:
+    m = found(ctx, mission_id)
+    known = ctx.store.artifacts(mission_id).get("recording")
+    path = None
+    if known is not None and Path(known.path).is_file():
+        path = artifacts.inside(ctx.config.recordings, Path(known.path))
+    if path is None:
+        path = artifacts.find_recording(ctx.config.recordings, mission_id, m.created)
+    if path is None:
+        raise ProblemError(404, "no-recording",
+                           f"no recording of mission {mission_id!r} in {ctx.config.recordings} "
+                           "(is a recorder service running, and writing there?)",
+                           title="Recording not found")
+    ctx.store.set_artifact(mission_id, "recording", str(path), artifacts.MEDIA["recording"],
+                           path.stat().st_size)
+    return path
+
+
+def _file(path: Path, media_type: str, finished: bool) -> FileResponse:
+    # A recording still being written grows: clients must not cache what they got.
+    headers = {"Cache-Control": "no-cache" if finished else "no-store"}
+    return FileResponse(path, media_type=media_type, filename=path.name, headers=headers)
+
+
+@router.api_route(
+    "/missions/{mission_id}/recording", methods=["GET", "HEAD"], summary="The mission's MCAP recording",
+    description="The file the recorder wrote (Foxglove opens it). HTTP Range requests are "
+                "served (206). While the mission flies the file is still growing.",
+    response_class=FileResponse,
+    responses={200: {"content": {"application/x-mcap": {"schema": {"type": "string", "format": "binary"}}},
+                     "description": "The recording"},
+               206: {"content": {"application/x-mcap": {"schema": {"type": "string", "format": "binary"}}},
+                     "description": "Part of the recording"},
+               416: {"description": "Range Not Satisfiable"},
+               **responses(401, 404)})
+def recording(mission_id: str, ctx: Annotated[Context, Depends(context)]) -> FileResponse:
+    path = _recording(ctx, mission_id)
+    return _file(path, artifacts.MEDIA["recording"], artifacts.finished(path))
+
+
+@router.api_route(
+    "/missions/{mission_id}/states.csv", methods=["GET", "HEAD"], summary="The mission's text log",
+    description="One row per state, the columns of docs/messages.md (open it in a spreadsheet).",
+    response_class=FileResponse,
+    responses={200: {"content": {"text/csv": {"schema": {"type": "string"}}}, "description": "The text log"},
+               206: {"content": {"text/csv": {"schema": {"type": "string"}}}, "description": "Part of it"},
+               416: {"description": "Range Not Satisfiable"},
+               **responses(401, 404)})
+def states_csv(mission_id: str, ctx: Annotated[Context, Depends(context)]) -> FileResponse:
+    path = artifacts.text_log_of(_recording(ctx, mission_id))
+    if not path.is_file():
+        raise ProblemError(404, "no-text-log", f"the recorder wrote no text log for {mission_id!r}",
+                           title="Text log not found")
+    ctx.store.set_artifact(mission_id, "states.csv", str(path), artifacts.MEDIA["states.csv"],
+                           path.stat().st_size)
+    return _file(path, artifacts.MEDIA["states.csv"], artifacts.finished(path.with_suffix(".mcap")))
+
+
+@router.get("/missions/{mission_id}/summary", response_model=MissionSummary,
+            summary="The mission's summary", description="What the mission measured and how it "
+            "ended; there once the mission has ended (404 before).", responses=responses(401, 404))
+def summary(mission_id: str, ctx: Annotated[Context, Depends(context)]) -> MissionSummary:
+    m = found(ctx, mission_id)
+    if m.summary is None:
+        raise ProblemError(404, "no-summary", f"mission {mission_id!r} has no summary "
+                           f"({'it ended before it flew' if m.status in lifecycle.TERMINAL else m.status})",
+                           title="Summary not found")
+    return MissionSummary.model_validate(m.summary)
+
+
+@router.get(
+    "/missions/{mission_id}/plots/{name}.png", summary="A plot of the mission",
+    description="The plots `flyalong simulate` writes, made from the recording once the mission "
+                "has ended (the first request takes a few seconds).",
+    response_class=FileResponse,
+    responses={200: {"content": {"image/png": {"schema": {"type": "string", "format": "binary"}}},
+                     "description": "The plot"},
+               **responses(401, 404, 409)})
+def plot(mission_id: str, name: PlotName, ctx: Annotated[Context, Depends(context)]) -> FileResponse:
+    m = found(ctx, mission_id)
+    out = ctx.config.plots_dir / mission_id
+    target = artifacts.inside(ctx.config.plots_dir, out / f"{name}.png")
+    if not target.is_file():
+        if m.status not in lifecycle.TERMINAL:
+            raise ProblemError(409, "not-finished", f"mission {mission_id!r} is {m.status}: its plots "
+                               "are made once it has ended", title="Mission not finished")
+        path = _recording(ctx, mission_id)
+        if not artifacts.finished(path):
+            raise ProblemError(409, "not-finished", "the recorder has not finished the recording yet "
+                               "(it does a second or two after the mission ends)",
+                               title="Recording not finished")
+        with artifacts.plot_lock(mission_id):
+            if not target.is_file():
+                try:
+                    made = artifacts.make_plots(path, out)
+                except artifacts.ArtifactMissing as err:
+                    raise ProblemError(404, "no-plot", str(err), title="Plot not available") from None
+                for p in made:
+                    ctx.store.set_artifact(mission_id, p.name, str(p), "image/png", p.stat().st_size)
+        if not target.is_file():
+            raise ProblemError(404, "no-plot", f"no {name} plot for {mission_id!r} (no clearances "
+                               "were recorded)" if name == "clearance" else f"no {name} plot",
+                               title="Plot not available")
+    return FileResponse(target, media_type="image/png")

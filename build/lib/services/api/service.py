@@ -1,0 +1,66 @@
+"""The API service: the database, the follower (bus -> database) and uvicorn serving the app,
+in one process with the bus session `run_service` opens. Its token is declared once the HTTP
+port listens, so `flyalong up` prints the URL only when it answers."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import uvicorn
+
+from services.bus import Bus
+from services.bus.runner import Service, log
+
+from .app import create_app
+from .config import load_api_config
+from .context import Context
+from .follower import Follower
+from .live import EventHub, LatestStates
+from .store import Store
+
+START_TIMEOUT = 30.0
+
+
+class ApiService(Service):
+    name = "api"
+
+    def __init__(self, bus: Bus, stop: threading.Event, instance: str | None = None) -> None:
+        super().__init__(bus, stop, instance)
+        self.config = load_api_config()
+        self.store = Store(self.config.database_url)
+        hub, states = EventHub(), LatestStates()
+        self.follower = Follower(bus, self.store, states, hub, self.config.recordings, self.me,
+                                 log=lambda text: log(self.name, text))
+        ctx = Context(self.config, self.store, self.follower, hub, states, self.instance,
+                      bus.keys.prefix)
+        self.server = uvicorn.Server(uvicorn.Config(
+            create_app(ctx), host=self.config.host, port=self.config.port, log_level="warning",
+            access_log=False, lifespan="on", timeout_graceful_shutdown=2))
+        self.follow_thread = threading.Thread(target=self.follower.run, args=(stop,), name="follower",
+                                              daemon=True)
+        self.follow_thread.start()
+        self.http_thread = threading.Thread(target=self.server.run, name="http", daemon=True)
+        self.http_thread.start()
+        deadline = time.monotonic() + START_TIMEOUT
+        while not self.server.started:
+            if not self.http_thread.is_alive() or time.monotonic() > deadline:
+                self.stop.set()
+                raise RuntimeError(f"the API cannot listen on {self.config.host}:{self.config.port} "
+                                   "(FLYALONG_API_HOST, FLYALONG_API_PORT): see the error above")
+            time.sleep(0.02)
+        where = self.store.engine.url.render_as_string(hide_password=True)
+        log(self.name, f"serving {self.config.url} (database {where})")
+        if not self.config.loopback and self.config.token is None:
+            log(self.name, f"warning: listening on {self.config.host} without FLYALONG_API_TOKEN: "
+                "anyone who reaches this address can submit and delete missions")
+
+    def run(self) -> None:
+        try:
+            self.stop.wait()
+        finally:
+            self.server.should_exit = True
+            self.http_thread.join(timeout=5)
+            self.follow_thread.join(timeout=5)
+            self.follower.close()
+            self.store.close()

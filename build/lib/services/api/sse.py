@@ -1,0 +1,105 @@
+"""Server-Sent Events of a mission: every stored event (`id:` its sequence number, so a client
+resuming with Last-Event-ID gets each event exactly once, across API restarts too: they come
+from the database), and thinned live states (`event: state`, no id) when asked for.
+
+After the terminal event the stream ends; a client that reconnects to a mission that has
+nothing more to say gets 204, which tells EventSource to stop reconnecting.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import time
+from collections.abc import AsyncIterator
+
+from starlette.concurrency import run_in_threadpool
+
+from services.messages import MissionEvent
+
+from .lifecycle import TERMINAL
+from .live import EventHub, LatestStates
+from .store import Store
+
+KEEPALIVE = 15.0  # s: a comment line, so proxies and clients know the stream lives
+POLL = 1.0  # s: events another API process stored reach this one's clients this late
+RETRY_MS = 1000
+
+
+def frame(data: str | bytes, event: str | None = None, id: int | None = None) -> bytes:
+    """One SSE message. `data` is one line of JSON (compact JSON has no newline)."""
+    text = data.decode() if isinstance(data, bytes) else data
+    if "\n" in text or "\r" in text:
+        text = json.dumps(json.loads(text), separators=(",", ":"))
+    out = ""
+    if event is not None:
+        out += f"event: {event}\n"
+    if id is not None:
+        out += f"id: {id}\n"
+    return (out + f"data: {text}\n\n").encode()
+
+
+def event_frame(seq: int, e: MissionEvent) -> bytes:
+    return frame(e.model_dump_json(), id=seq)
+
+
+def parse_last_event_id(value: str | None) -> int | None:
+    """The sequence number a client has seen; None if absent. Raises ValueError if it is no
+    number this API gave out."""
+    if value is None or value.strip() == "":
+        return None
+    n = int(value.strip())
+    if n < 0:
+        raise ValueError(value)
+    return n
+
+
+async def stream(store: Store, hub: EventHub, states: LatestStates, mission_id: str, after: int,
+                 states_hz: float = 0.0) -> AsyncIterator[bytes]:
+    hub.clients += 1
+    wake = hub.waiter(mission_id)
+    try:
+        yield f"retry: {RETRY_MS}\n\n".encode()
+        last = after
+        state_period = 1.0 / states_hz if states_hz > 0 else None
+        next_state = time.monotonic()
+        sent_state = 0
+        next_keepalive = time.monotonic() + KEEPALIVE
+        next_poll = 0.0
+        while True:
+            now = time.monotonic()
+            if wake.is_set() or now >= next_poll:
+                wake.clear()
+                next_poll = now + POLL
+                events = await run_in_threadpool(store.events_after, mission_id, last)
+                for seq, e in events:
+                    yield event_frame(seq, e)
+                    last = seq
+                    next_keepalive = time.monotonic() + KEEPALIVE
+                if events and events[-1][1].kind in TERMINAL:
+                    return
+                if not events:
+                    m = await run_in_threadpool(store.get, mission_id)
+                    if m is None or m.status in TERMINAL:
+                        return  # deleted, or ended by an event this stream already sent
+            if state_period is not None and now >= next_state:
+                # On a fixed grid (not "now + period"): the loop's own delays must not thin
+                # the stream below the rate asked for.
+                next_state = next_state + state_period if now - next_state < state_period \
+                    else now + state_period
+                latest = states.get(mission_id)
+                if latest is not None and latest[0] != sent_state:
+                    sent_state = latest[0]
+                    yield frame(latest[1], event="state")
+            if now >= next_keepalive:
+                next_keepalive = now + KEEPALIVE
+                yield b": keepalive\n\n"
+            deadline = min(next_poll, next_keepalive, next_state if state_period else next_poll)
+            timeout = max(0.0, deadline - time.monotonic())
+            try:
+                await asyncio.wait_for(wake.wait(), timeout=timeout)
+            except TimeoutError:
+                pass
+    finally:
+        hub.release(mission_id, wake)
+        hub.clients -= 1

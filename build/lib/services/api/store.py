@@ -1,0 +1,338 @@
+"""The database operations the API needs, each one transaction. Thread-safe (one engine,
+sessions per call): the routes run in FastAPI's thread pool, the follower on its own thread.
+"""
+
+from __future__ import annotations
+
+import base64
+import binascii
+import datetime as dt
+import hashlib
+import json
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+
+from sqlalchemy import delete, func, or_, select, text, update
+from sqlalchemy.exc import IntegrityError
+from sqlalchemy.orm import Session, sessionmaker
+
+from services.messages import CollisionSummary, MissionEvent, MissionSpec, MissionSummary
+
+from . import lifecycle
+from .db import ADMISSION_LOCK, connect, migrate
+from .models import Artifact, Event, Mission
+from .submission import spec_document, spec_hash
+
+VERDICTS = ("safe", "clearance-violated", "collision", "unchecked")
+
+
+def now() -> dt.datetime:
+    return dt.datetime.now(dt.UTC)
+
+
+class IdConflict(Exception):
+    """The id is taken by another spec."""
+
+
+class IdempotencyMismatch(Exception):
+    """The Idempotency-Key was used with another body."""
+
+    def __init__(self, mission_id: str) -> None:
+        super().__init__(mission_id)
+        self.mission_id = mission_id
+
+
+class Busy(Exception):
+    """Too many missions wait already."""
+
+    def __init__(self, waiting: int) -> None:
+        super().__init__(waiting)
+        self.waiting = waiting
+
+
+class BadCursor(ValueError):
+    pass
+
+
+@dataclass(frozen=True)
+class Admission:
+    mission: Mission
+    created: bool  # False: the same submission again (the mission it made is returned)
+
+
+@dataclass(frozen=True)
+class Recorded:
+    """An event stored (seq), or heard before (seq None)."""
+
+    seq: int | None
+    step: lifecycle.Step | None
+
+
+def fingerprint(e: MissionEvent) -> str:
+    return hashlib.sha256(e.model_dump_json().encode()).hexdigest()
+
+
+def encode_cursor(created: dt.datetime, mission_id: str) -> str:
+    raw = json.dumps([created.isoformat(), mission_id], separators=(",", ":")).encode()
+    return base64.urlsafe_b64encode(raw).decode().rstrip("=")
+
+
+def decode_cursor(cursor: str) -> tuple[dt.datetime, str]:
+    try:
+        raw = base64.urlsafe_b64decode(cursor + "=" * (-len(cursor) % 4))
+        created, mission_id = json.loads(raw)
+        when = dt.datetime.fromisoformat(created)
+        if when.tzinfo is None or not isinstance(mission_id, str):
+            raise ValueError
+        return when, mission_id
+    except (ValueError, TypeError, binascii.Error, UnicodeDecodeError):
+        raise BadCursor("not a cursor this API gave out (use next_cursor of the previous page)") from None
+
+
+def to_event(row: Event) -> MissionEvent:
+    doc = {"mission_id": row.mission_id, "kind": row.kind, "service": row.service,
+           "wall_time": row.wall_time, "sim_time": row.sim_time, "reason": row.reason,
+           "detail": row.detail}
+    if row.verdict is not None:
+        doc["verdict"] = row.verdict
+    return MissionEvent.model_validate(doc)
+
+
+def progress_of(m: Mission) -> lifecycle.Progress:
+    return lifecycle.Progress(m.status, m.holder, m.reason, m.detail, m.verdict, m.sim_time)
+
+
+class Store:
+    def __init__(self, url: str, migrate_schema: bool = True) -> None:
+        self.url = url
+        self.engine, self.writer = connect(url)
+        if migrate_schema:
+            migrate(self.engine)
+        self._read = sessionmaker(self.engine, expire_on_commit=False)
+        self._write = sessionmaker(self.writer, expire_on_commit=False)
+        self.backend = self.engine.dialect.name
+
+    def close(self) -> None:
+        self.engine.dispose()
+
+    @contextmanager
+    def reading(self) -> Iterator[Session]:
+        with self._read() as s, s.begin():
+            yield s
+
+    @contextmanager
+    def writing(self) -> Iterator[Session]:
+        with self._write() as s, s.begin():
+            yield s
+
+    def ping(self) -> None:
+        with self.reading() as s:
+            s.execute(text("SELECT 1"))
+
+    # --- missions -------------------------------------------------------------------------
+
+    def admit(self, spec: MissionSpec, request_hash: str, idempotency_key: str | None,
+              max_waiting: int, origin: str = "api") -> Admission:
+        """Store a new mission, or find the one this same submission made before.
+        Raises IdempotencyMismatch, IdConflict or Busy."""
+        digest = spec_hash(spec)
+        with self.writing() as s:
+            if self.backend == "postgresql":
+                # Count-then-insert must not interleave between API processes.
+                s.execute(text("SELECT pg_advisory_xact_lock(:k)"), {"k": ADMISSION_LOCK})
+            if idempotency_key is not None:
+                prior = s.scalar(select(Mission).where(Mission.idempotency_key == idempotency_key))
+                if prior is not None:
+                    if prior.request_hash != request_hash:
+                        raise IdempotencyMismatch(prior.id)
+                    return Admission(prior, False)
+            prior = s.get(Mission, spec.id)
+            if prior is not None:
+                if prior.spec_hash != digest:
+                    raise IdConflict(spec.id)
+                return Admission(prior, False)
+            waiting = s.scalar(select(func.count()).select_from(Mission)
+                               .where(Mission.status.in_(lifecycle.WAITING))) or 0
+            if waiting >= max_waiting:
+                raise Busy(waiting)
+            t = now()
+            m = Mission(id=spec.id, created=t, updated=t, origin=origin, status="submitted",
+                        reason=None, detail="", verdict=None, robot=spec.robot,
+                        description=spec.description, spec=spec_document(spec), spec_hash=digest,
+                        request_hash=request_hash, idempotency_key=idempotency_key, last_seq=0,
+                        acknowledged=False)
+            s.add(m)
+        return Admission(m, True)
+
+    def record_spec(self, spec: MissionSpec) -> bool:
+        """A spec seen on the bus (published by someone else): remembered as a mission of
+        origin "bus". False if the id is known already."""
+        t = now()
+        try:
+            with self.writing() as s:
+                if s.get(Mission, spec.id) is not None:
+                    return False
+                s.add(Mission(id=spec.id, created=t, updated=t, origin="bus", status="submitted",
+                              detail="", robot=spec.robot, description=spec.description,
+                              spec=spec_document(spec), spec_hash=spec_hash(spec), last_seq=0,
+                              acknowledged=False))
+            return True
+        except IntegrityError:  # a POST of the same id won the race
+            return False
+
+    def get(self, mission_id: str) -> Mission | None:
+        with self.reading() as s:
+            return s.get(Mission, mission_id)
+
+    def page(self, limit: int, cursor: str | None = None, status: str | None = None,
+             verdict: str | None = None, robot: str | None = None) -> tuple[list[Mission], str | None]:
+        """Newest first; the cursor is the (created, id) of the last row of the previous page."""
+        q = select(Mission)
+        if status is not None:
+            q = q.where(Mission.status == status)
+        if verdict is not None:
+            q = q.where(Mission.verdict == verdict)
+        if robot is not None:
+            q = q.where(Mission.robot == robot)
+        if cursor is not None:
+            created, mid = decode_cursor(cursor)
+            q = q.where(or_(Mission.created < created, (Mission.created == created) & (Mission.id < mid)))
+        q = q.order_by(Mission.created.desc(), Mission.id.desc()).limit(limit + 1)
+        with self.reading() as s:
+            rows = list(s.scalars(q))
+        more = len(rows) > limit
+        rows = rows[:limit]
+        return rows, encode_cursor(rows[-1].created, rows[-1].id) if more and rows else None
+
+    def unfinished(self) -> list[Mission]:
+        with self.reading() as s:
+            return list(s.scalars(select(Mission).where(Mission.status.in_(lifecycle.ACTIVE))
+                                  .order_by(Mission.created)))
+
+    def unacknowledged(self) -> list[Mission]:
+        with self.reading() as s:
+            return list(s.scalars(select(Mission).where(
+                Mission.origin == "api", Mission.acknowledged.is_(False),
+                Mission.status.in_(lifecycle.ACTIVE))))
+
+    def cancelling(self) -> list[Mission]:
+        with self.reading() as s:
+            return list(s.scalars(select(Mission).where(Mission.cancel_requested.is_not(None),
+                                                        Mission.status.in_(lifecycle.ACTIVE))))
+
+    def request_cancel(self, mission_id: str) -> Mission | None:
+        with self.writing() as s:
+            m = s.get(Mission, mission_id)
+            if m is None:
+                return None
+            if m.status in lifecycle.ACTIVE and m.cancel_requested is None:
+                m.cancel_requested = m.updated = now()
+            return m
+
+    def counts(self) -> dict[str, int]:
+        with self.reading() as s:
+            rows = s.execute(select(Mission.status, func.count()).group_by(Mission.status)).all()
+        out = dict.fromkeys(lifecycle.STATUSES, 0)
+        out.update({status: n for status, n in rows})
+        return out
+
+    def delete(self, mission_id: str) -> list[str]:
+        """Remove a mission, its events and artifact rows; the artifact paths it had."""
+        with self.writing() as s:
+            paths = list(s.scalars(select(Artifact.path).where(Artifact.mission_id == mission_id)))
+            s.execute(delete(Event).where(Event.mission_id == mission_id))
+            s.execute(delete(Artifact).where(Artifact.mission_id == mission_id))
+            s.execute(delete(Mission).where(Mission.id == mission_id))
+        return paths
+
+    # --- events ---------------------------------------------------------------------------
+
+    def record_event(self, e: MissionEvent) -> Recorded:
+        """Number and store an event, and move the mission's status. Unknown missions and
+        events heard before give Recorded(None, None)."""
+        fp = fingerprint(e)
+        for _attempt in range(5):
+            try:
+                with self.writing() as s:
+                    m = s.get(Mission, e.mission_id)
+                    if m is None:
+                        return Recorded(None, None)
+                    if s.scalar(select(Event.id).where(Event.mission_id == e.mission_id,
+                                                       Event.fingerprint == fp)) is not None:
+                        return Recorded(None, None)
+                    # The row lock of this UPDATE orders concurrent writers (PostgreSQL).
+                    seq = s.execute(update(Mission).where(Mission.id == e.mission_id)
+                                    .values(last_seq=Mission.last_seq + 1)
+                                    .returning(Mission.last_seq)).scalar_one()
+                    s.refresh(m)
+                    t = now()
+                    s.add(Event(mission_id=e.mission_id, seq=seq, kind=e.kind, service=e.service,
+                                wall_time=e.wall_time, sim_time=e.sim_time, reason=e.reason,
+                                detail=e.detail, verdict=getattr(e, "verdict", None),
+                                fingerprint=fp, received=t))
+                    step = lifecycle.advance(progress_of(m), e)
+                    p = step.progress
+                    m.status, m.holder, m.reason, m.detail = p.status, p.holder, p.reason, p.detail
+                    m.verdict, m.sim_time, m.updated = p.verdict, p.sim_time, t
+                    m.acknowledged = True
+                    if step.started and m.started is None:
+                        m.started = t
+                    if step.ended:
+                        m.ended = t
+                    return Recorded(seq, step)
+            except IntegrityError:
+                continue  # another writer numbered or stored it first: look again
+        raise RuntimeError(f"could not store an event of {e.mission_id} after 5 attempts")
+
+    def events_after(self, mission_id: str, after: int, limit: int = 1000) -> list[tuple[int, MissionEvent]]:
+        with self.reading() as s:
+            rows = s.scalars(select(Event).where(Event.mission_id == mission_id, Event.seq > after)
+                             .order_by(Event.seq).limit(limit))
+            return [(r.seq, to_event(r)) for r in rows]
+
+    def timeline(self, mission_id: str) -> list[tuple[int, dt.datetime, MissionEvent]]:
+        with self.reading() as s:
+            rows = s.scalars(select(Event).where(Event.mission_id == mission_id).order_by(Event.seq))
+            return [(r.seq, r.received, to_event(r)) for r in rows]
+
+    def record_summary(self, summary: MissionSummary) -> bool:
+        with self.writing() as s:
+            m = s.get(Mission, summary.mission_id)
+            if m is None:
+                return False
+            m.summary = json.loads(summary.model_dump_json())
+            m.collision = json.loads(summary.collision.model_dump_json()) \
+                if getattr(summary, "collision", None) is not None else m.collision
+            if m.verdict is None and summary.verdict in VERDICTS:
+                m.verdict = summary.verdict
+            m.updated = now()
+            return True
+
+    def record_verdict(self, mission_id: str, verdict: CollisionSummary) -> bool:
+        with self.writing() as s:
+            m = s.get(Mission, mission_id)
+            if m is None:
+                return False
+            m.collision = json.loads(verdict.model_dump_json())
+            if m.verdict is None:  # the terminal event's verdict, when it comes, has the last word
+                m.verdict = verdict.verdict
+            m.updated = now()
+            return True
+
+    # --- artifacts ------------------------------------------------------------------------
+
+    def set_artifact(self, mission_id: str, name: str, path: str, media_type: str, size: int) -> None:
+        with self.writing() as s:
+            if s.get(Mission, mission_id) is None:
+                return
+            a = s.get(Artifact, (mission_id, name))
+            if a is None:
+                s.add(Artifact(mission_id=mission_id, name=name, path=path, media_type=media_type,
+                               size=size, created=now()))
+            else:
+                a.path, a.media_type, a.size = path, media_type, size
+
+    def artifacts(self, mission_id: str) -> dict[str, Artifact]:
+        with self.reading() as s:
+            return {a.name: a for a in s.scalars(select(Artifact).where(Artifact.mission_id == mission_id))}

@@ -1,0 +1,196 @@
+"""What a POST /missions body becomes: a MissionSpec, from JSON, YAML or a preset with
+overrides, with every bad field named as the CLI names it. Pure: no I/O (presets are passed in).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import re
+import secrets
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import yaml
+from pydantic import ValidationError
+
+from services.messages import MissionSpec
+
+from .protocol import format_validation_error
+
+# An approach without a duration takes distance / max_speed; the distance is only known once
+# planned, so the work bound counts it as this far (more than any arm here reaches).
+APPROACH_BOUND_M = 5.0
+ID_STEM = re.compile(r"[^a-z0-9-]+")
+
+
+@dataclass(frozen=True)
+class FieldError:
+    field: str
+    message: str
+
+
+class SubmissionError(ValueError):
+    """A body that is no mission; `errors` name each bad field."""
+
+    def __init__(self, detail: str, errors: list[FieldError] | None = None,
+                 kind: str = "validation") -> None:
+        super().__init__(detail)
+        self.detail = detail
+        self.errors = errors or []
+        self.kind = kind
+
+
+@dataclass(frozen=True)
+class Submission:
+    spec: MissionSpec
+    request_hash: str  # of the body as sent (Idempotency-Key compares these)
+    generated_id: bool
+
+
+def canonical(data: object) -> bytes:
+    return json.dumps(data, sort_keys=True, separators=(",", ":"), allow_nan=True).encode()
+
+
+def digest(data: object) -> str:
+    return hashlib.sha256(canonical(data)).hexdigest()
+
+
+def spec_hash(spec: MissionSpec) -> str:
+    return hashlib.sha256(spec.model_dump_json().encode()).hexdigest()
+
+
+def spec_document(spec: MissionSpec) -> dict:
+    """The spec as stored and served: its wire JSON (inf as "Infinity", which JSONB accepts)."""
+    return json.loads(spec.model_dump_json())
+
+
+YAML_TYPES = ("application/yaml", "application/x-yaml", "text/yaml", "text/x-yaml")
+
+
+def read_body(raw: bytes, content_type: str | None) -> object:
+    media = (content_type or "application/json").split(";")[0].strip().lower()
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise SubmissionError(f"the body is not UTF-8 text: {err}", kind="malformed") from None
+    if media in YAML_TYPES:
+        try:
+            return yaml.safe_load(text)
+        except yaml.YAMLError as err:
+            raise SubmissionError(f"not valid YAML: {err}", kind="malformed") from None
+    if media == "application/json" or media.endswith("+json"):
+        try:
+            return json.loads(text)
+        except json.JSONDecodeError as err:
+            raise SubmissionError(f"not valid JSON: {err}", kind="malformed") from None
+    raise SubmissionError(f"cannot read a mission from {media!r}: send application/json or "
+                          "application/yaml", kind="media-type")
+
+
+def new_id(stem: str) -> str:
+    stem = ID_STEM.sub("-", stem.lower()).strip("-")[:40] or "mission"
+    if not stem[0].isalnum():
+        stem = "m" + stem
+    return f"{stem}-{secrets.token_hex(4)}"
+
+
+def merge(base: dict, overrides: dict) -> dict:
+    """Overrides onto a preset: mappings merge key by key, anything else (lists included)
+    replaces what was there."""
+    out = dict(base)
+    for key, value in overrides.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = merge(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
+def validation_errors(err: ValidationError, root: str = "") -> list[FieldError]:
+    out = []
+    for line in format_validation_error(err):
+        field, _, message = line.partition(": ")
+        if root:
+            field = root if field == "(top level)" else f"{root}.{field}"
+        out.append(FieldError(field, message))
+    return out
+
+
+def resolve(data: object, presets: Callable[[str], dict | None],
+            make_id: Callable[[str], str] = new_id) -> Submission:
+    """A MissionSpec from a parsed body: a spec (its `id` may be left out: one is made), or
+    {"preset": NAME, "overrides": {...}} (a fresh id unless the overrides give one)."""
+    if data is None:
+        raise SubmissionError("the body is empty: send a MissionSpec or {\"preset\": NAME}")
+    if not isinstance(data, dict):
+        raise SubmissionError(f"a mission is a mapping of fields, got {type(data).__name__}",
+                              [FieldError("(top level)", "Input should be a valid dictionary")])
+    request = digest(data)
+    if "preset" in data:
+        extra = sorted(set(data) - {"preset", "overrides"})
+        if extra:
+            raise SubmissionError(f"{extra[0]}: Extra inputs are not permitted (a preset takes "
+                                  "only preset and overrides)",
+                                  [FieldError(k, "Extra inputs are not permitted") for k in extra])
+        name, overrides = data["preset"], data.get("overrides", {})
+        overrides = {} if overrides is None else overrides
+        if not isinstance(name, str):
+            raise SubmissionError("preset: Input should be a valid string",
+                                  [FieldError("preset", "Input should be a valid string")])
+        if not isinstance(overrides, dict):
+            raise SubmissionError("overrides: Input should be a valid dictionary",
+                                  [FieldError("overrides", "Input should be a valid dictionary")])
+        base = presets(name)
+        if base is None:
+            raise SubmissionError(f"preset: no preset named {name!r}",
+                                  [FieldError("preset", f"no preset named {name!r}")])
+        doc = merge(base, overrides)
+        generated = "id" not in overrides
+        if generated:
+            doc["id"] = make_id(name)
+        root = "overrides"
+    else:
+        doc = dict(data)
+        generated = "id" not in doc
+        if generated:
+            doc["id"] = make_id("mission")
+        root = ""
+    try:
+        spec = MissionSpec.model_validate(doc)
+    except ValidationError as err:
+        errors = validation_errors(err, root)
+        raise SubmissionError("; ".join(f"{e.field}: {e.message}" for e in errors), errors) from None
+    return Submission(spec, request, generated)
+
+
+@dataclass(frozen=True)
+class Work:
+    duration: float  # s simulated, at most
+    steps: int  # control steps
+    states: int  # states published
+
+
+def work(spec: MissionSpec) -> Work:
+    total = 0.0
+    for seg in spec.trajectory:
+        if seg.type == "approach":
+            total += seg.duration if seg.duration is not None else APPROACH_BOUND_M / seg.max_speed
+        elif seg.type == "joints":
+            total += seg.duration * len(seg.waypoints)
+        else:
+            total += seg.duration
+    return Work(total, math.ceil(total * spec.control.rate_hz), math.ceil(total * spec.state_rate_hz))
+
+
+def check_work(spec: MissionSpec, max_steps: int) -> Work:
+    w = work(spec)
+    if w.steps > max_steps:
+        raise SubmissionError(
+            f"the mission needs up to {w.steps:,} control steps ({w.duration:g} s at "
+            f"{spec.control.rate_hz:g} Hz); this service takes at most {max_steps:,} "
+            "(FLYALONG_API_MAX_STEPS): shorten it or lower control.rate_hz",
+            [FieldError("control.rate_hz", f"{w.steps:,} steps exceed the limit of {max_steps:,}")],
+            kind="too-large")
+    return w

@@ -1,0 +1,92 @@
+"""Bus configuration: from defaults, a config file and environment variables (in that order).
+
+| variable | default | what |
+|---|---|---|
+| FLYALONG_ZENOH_MODE | peer | peer, client or router |
+| FLYALONG_ZENOH_LISTEN | tcp/127.0.0.1:0 (peer), none (client) | comma-separated endpoints |
+| FLYALONG_ZENOH_CONNECT | tcp/127.0.0.1:7447 | comma-separated endpoints |
+| FLYALONG_PREFIX | flyalong | first chunk of every key, for several deployments on one bus |
+| FLYALONG_CONFIG | (none) | a YAML/JSON file with the keys mode, listen, connect, prefix |
+
+On one machine the defaults make every process a peer on loopback that listens on a port of
+its own and connects to the seed port 7447, where `flyalong up` listens; Zenoh's gossip then
+links the peers directly to each other. Multicast scouting is off.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Literal
+
+import yaml
+
+SEED_PORT = 7447
+Mode = Literal["peer", "client", "router"]
+
+
+class BusConfigError(ValueError):
+    pass
+
+
+@dataclass(frozen=True)
+class BusConfig:
+    mode: Mode = "peer"
+    listen: tuple[str, ...] = ("tcp/127.0.0.1:0",)
+    connect: tuple[str, ...] = (f"tcp/127.0.0.1:{SEED_PORT}",)
+    prefix: str = "flyalong"
+    extra: dict = field(default_factory=dict)  # raw Zenoh config keys, for experts
+
+    def seed(self) -> BusConfig:
+        """The configuration of the process the others connect to first (`flyalong up`): it
+        listens where they connect."""
+        return replace(self, listen=self.connect, connect=())
+
+    def zenoh(self):
+        import zenoh
+
+        c = zenoh.Config()
+        c.insert_json5("mode", json.dumps(self.mode))
+        c.insert_json5("scouting/multicast/enabled", "false")
+        c.insert_json5("listen/endpoints", json.dumps(list(self.listen)))
+        c.insert_json5("connect/endpoints", json.dumps(list(self.connect)))
+        for key, value in self.extra.items():
+            c.insert_json5(key, json.dumps(value))
+        return c
+
+
+def _split(v: str) -> tuple[str, ...]:
+    return tuple(x.strip() for x in v.split(",") if x.strip())
+
+
+def load_config(env: dict[str, str] | None = None) -> BusConfig:
+    env = dict(os.environ) if env is None else env
+    data: dict = {}
+    path = env.get("FLYALONG_CONFIG")
+    if path:
+        try:
+            data = yaml.safe_load(Path(path).read_text()) or {}
+        except (OSError, yaml.YAMLError) as err:
+            raise BusConfigError(f"FLYALONG_CONFIG={path}: cannot read: {err}") from None
+        if not isinstance(data, dict):
+            raise BusConfigError(f"FLYALONG_CONFIG={path}: expected a mapping")
+        unknown = set(data) - {"mode", "listen", "connect", "prefix", "zenoh"}
+        if unknown:
+            raise BusConfigError(f"FLYALONG_CONFIG={path}: unknown keys {sorted(unknown)}")
+    mode = env.get("FLYALONG_ZENOH_MODE", data.get("mode", "peer"))
+    if mode not in ("peer", "client", "router"):
+        raise BusConfigError(f"FLYALONG_ZENOH_MODE: expected peer, client or router, got {mode!r}")
+    default_listen = () if mode == "client" else ("tcp/127.0.0.1:0",)
+    listen = data.get("listen", default_listen)
+    connect = data.get("connect", (f"tcp/127.0.0.1:{SEED_PORT}",))
+    if "FLYALONG_ZENOH_LISTEN" in env:
+        listen = _split(env["FLYALONG_ZENOH_LISTEN"])
+    if "FLYALONG_ZENOH_CONNECT" in env:
+        connect = _split(env["FLYALONG_ZENOH_CONNECT"])
+    prefix = env.get("FLYALONG_PREFIX", data.get("prefix", "flyalong"))
+    if not prefix or any(c in prefix for c in "*$#?") or prefix.startswith("/") or prefix.endswith("/"):
+        raise BusConfigError(f"FLYALONG_PREFIX: not a usable key prefix: {prefix!r}")
+    return BusConfig(mode=mode, listen=tuple(listen), connect=tuple(connect), prefix=prefix,
+                     extra=dict(data.get("zenoh", {})))

@@ -1,0 +1,74 @@
+"""Running a service process: the bus, the liveliness token, signals, and a clean close."""
+
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+import time
+from collections.abc import Callable
+
+from pydantic import BaseModel
+
+from services.messages import MissionEvent
+
+from .config import BusConfig
+from .session import Bus, instance_name
+
+
+def event(mission_id: str, kind: str, service: str, *, reason: str | None = None,
+          detail: str = "", sim_time: float | None = None) -> MissionEvent:
+    return MissionEvent(mission_id=mission_id, kind=kind, service=service,  # type: ignore[arg-type]
+                        wall_time=time.time(), sim_time=sim_time, reason=reason,  # type: ignore[arg-type]
+                        detail=detail)
+
+
+def log(service: str, text: str) -> None:
+    print(f"[{service}] {text}", file=sys.stderr, flush=True)
+
+
+class Service:
+    """What every service shares: its name, instance, bus and stop flag."""
+
+    name = "service"
+
+    def __init__(self, bus: Bus, stop: threading.Event, instance: str | None = None) -> None:
+        self.bus = bus
+        self.stop = stop
+        self.instance = instance or instance_name()
+        self.me = f"{self.name}/{self.instance}"
+
+    def publish_event(self, mission_id: str, kind: str, **kw) -> None:
+        try:
+            self.bus.put(self.bus.keys.mission(mission_id, "events"), event(mission_id, kind, self.me, **kw))
+        except ValueError as err:  # a mission id that is no key chunk: nobody can listen to it
+            log(self.name, f"cannot report {kind} for {mission_id!r}: {err}")
+
+    def put(self, mission_id: str, topic: str, message: BaseModel) -> None:
+        self.bus.put(self.bus.keys.mission(mission_id, topic), message)
+
+    def run(self) -> None:  # pragma: no cover - each service overrides
+        raise NotImplementedError
+
+
+def run_service(factory: Callable[[Bus, threading.Event], Service],
+                config: BusConfig | None = None) -> int:
+    """Open the bus, start the service, declare its token once it listens, run until
+    SIGTERM/SIGINT, then close everything."""
+    stop = threading.Event()
+
+    def on_signal(signum: int, _frame: object) -> None:
+        stop.set()
+
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
+    with Bus(config) as bus:
+        service = factory(bus, stop)
+        bus.token(service.name, service.instance)
+        log(service.name, f"running as {service.me} (bus: {bus.config.mode}, prefix {bus.keys.prefix})")
+        try:
+            service.run()
+        finally:
+            stop.set()
+            log(service.name, "stopped")
+    return 0

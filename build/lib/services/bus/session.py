@@ -1,0 +1,175 @@
+"""One place that opens a Zenoh session for Flyalong, and the few things done with it.
+
+Zenoh forbids calling its API from inside a callback, and a callback that blocks stalls the
+session: every subscription here only puts what arrives into a queue (`Inbox`), read by the
+caller's own threads.
+"""
+
+from __future__ import annotations
+
+import os
+import queue
+import re
+import socket
+import threading
+import time
+from dataclasses import dataclass
+
+import zenoh
+from pydantic import BaseModel
+
+from .codec import ENCODING, encode
+from .config import BusConfig, load_config
+from .keys import Keys
+
+
+def instance_name() -> str:
+    """host-pid as a key chunk ([a-z0-9-])."""
+    host = re.sub(r"[^a-z0-9-]+", "-", socket.gethostname().lower()).strip("-") or "host"
+    return f"{host}-{os.getpid()}"
+
+
+@dataclass
+class Received:
+    key: str
+    payload: bytes
+
+
+@dataclass
+class Liveliness:
+    service: str
+    instance: str
+    alive: bool
+
+
+class Inbox:
+    """What a subscription delivers, waiting to be read; bounded so a slow reader cannot make
+    memory grow without end (the oldest messages go first, counted in `dropped`)."""
+
+    def __init__(self, maxsize: int = 100_000) -> None:
+        self.queue: queue.Queue = queue.Queue(maxsize=maxsize)
+        self.dropped = 0
+
+    def put(self, item: object) -> None:
+        try:
+            self.queue.put_nowait(item)
+        except queue.Full:
+            try:
+                self.queue.get_nowait()
+                self.dropped += 1
+            except queue.Empty:
+                pass
+            self.queue.put_nowait(item)
+
+    def get(self, timeout: float | None = None):
+        """The next item, or None after `timeout` seconds."""
+        try:
+            return self.queue.get(timeout=timeout)
+        except queue.Empty:
+            return None
+
+
+class BusUnreachable(RuntimeError):
+    pass
+
+
+class Publisher:
+    def __init__(self, pub: zenoh.Publisher) -> None:
+        self._pub = pub
+
+    def __call__(self, message: BaseModel) -> None:
+        self._pub.put(encode(message))
+
+    def close(self) -> None:
+        self._pub.undeclare()
+
+
+class Bus:
+    """A Zenoh session with Flyalong's key space. Use as a context manager: an unclosed
+    session with callback subscribers keeps a process from exiting."""
+
+    def __init__(self, config: BusConfig | None = None, open_timeout: float = 30.0) -> None:
+        self.config = config or load_config()
+        self.keys = Keys(self.config.prefix)
+        self.session = self._open(open_timeout)
+        self._closed = False
+        self._lock = threading.Lock()
+        self._handles: list = []
+
+    def _open(self, timeout: float) -> zenoh.Session:
+        """A client whose router is not up yet fails to open: wait for it (containers and
+        hosts start in any order), then say clearly what could not be reached."""
+        deadline = time.monotonic() + timeout
+        while True:
+            try:
+                return zenoh.open(self.config.zenoh())
+            except zenoh.ZError as err:
+                if time.monotonic() >= deadline:
+                    raise BusUnreachable(
+                        f"cannot open a Zenoh {self.config.mode} session to "
+                        f"{', '.join(self.config.connect) or '(no endpoint)'}: {err}") from None
+                time.sleep(0.5)
+
+    def __enter__(self) -> Bus:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        with self._lock:
+            if self._closed:
+                return
+            self._closed = True
+        self.session.close()
+
+    def publisher(self, key: str) -> Publisher:
+        """A declared publisher for a stream (cheaper per message than `put`); close it."""
+        return Publisher(self.session.declare_publisher(
+            key, encoding=zenoh.Encoding(ENCODING),
+            congestion_control=zenoh.CongestionControl.BLOCK))
+
+    def put(self, key: str, message: BaseModel | bytes) -> None:
+        payload = message if isinstance(message, bytes) else encode(message)
+        self.session.put(key, payload, encoding=zenoh.Encoding(ENCODING),
+                         congestion_control=zenoh.CongestionControl.BLOCK)
+
+    def subscribe(self, key: str, inbox: Inbox | None = None) -> Inbox:
+        """Everything published on `key` (a key expression) goes into the returned inbox as
+        Received(key, payload)."""
+        box = inbox or Inbox()
+        sub = self.session.declare_subscriber(
+            key, lambda s: box.put(Received(str(s.key_expr), s.payload.to_bytes())))
+        self._handles.append(sub)
+        return box
+
+    def token(self, service: str, instance: str | None = None) -> str:
+        """Declare this process's liveliness token; returns its key."""
+        key = self.keys.service(service, instance or instance_name())
+        self._handles.append(self.session.liveliness().declare_token(key))
+        return key
+
+    def watch_services(self, inbox: Inbox | None = None, service: str = "*") -> Inbox:
+        """Liveliness of services (those alive now, then every change) as Liveliness items."""
+        box = inbox or Inbox()
+
+        def on_sample(s: zenoh.Sample) -> None:
+            parsed = self.keys.parse_service(str(s.key_expr))
+            if parsed is not None:
+                box.put(Liveliness(parsed[0], parsed[1], s.kind == zenoh.SampleKind.PUT))
+
+        sub = self.session.liveliness().declare_subscriber(self.keys.all_services(service),
+                                                           on_sample, history=True)
+        self._handles.append(sub)
+        return box
+
+    def alive(self, service: str = "*", timeout: float = 2.0) -> list[tuple[str, str]]:
+        """The (service, instance) pairs alive now, by a liveliness query."""
+        replies = self.session.liveliness().get(self.keys.all_services(service), timeout=timeout)
+        out = []
+        for reply in replies:
+            if reply.ok is not None:
+                parsed = self.keys.parse_service(str(reply.ok.key_expr))
+                if parsed:
+                    out.append(parsed)
+        return out

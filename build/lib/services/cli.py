@@ -1,0 +1,306 @@
+"""The `flyalong` command."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+from services.api.config import ApiConfigError
+from services.bus.config import BusConfigError
+from services.bus.session import BusUnreachable
+from services.messages import MissionFileError, load_mission
+from services.recorder.recording import RecordingError
+
+
+def _simulate(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from services.simulate import describe, simulate_to
+
+    spec = load_mission(args.mission)
+    out = Path(args.out) if args.out else Path("runs") / spec.id
+    bar = None
+    if not args.quiet:
+        bar = tqdm(total=0.0, unit="s", unit_scale=False, desc=spec.id, dynamic_ncols=True,
+                   bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.1f} s sim "
+                              "[{elapsed}<{remaining}]")
+
+    def progress(t: float, total: float) -> None:
+        assert bar is not None
+        bar.total = total
+        bar.n = t
+        bar.refresh()
+
+    try:
+        result = simulate_to(spec, out, plots=not args.no_plots,
+                             progress=progress if bar is not None else None)
+    finally:
+        if bar is not None:
+            bar.close()
+    for line in describe(result.summary):
+        print(line)
+    plots = ", joints.png, base_drift.png, tracking.png, path.png, clearance.png"
+    print(f"results in {out}/ (states.csv, {spec.id}.mcap, summary.json, plan.json"
+          f"{plots if not args.no_plots else ''})")
+    collided = result.summary.collision is not None and result.summary.collision.verdict == "collision"
+    return 0 if result.summary.verdict == "completed" and not collided else 1
+
+
+def _service(args: argparse.Namespace) -> int:
+    from services.bus.runner import run_service
+
+    factories = _service_factories()
+    if args.name not in factories:
+        print(f"flyalong: error: service: unknown service {args.name!r} "
+              f"(known: {', '.join(factories)})", file=sys.stderr)
+        return 2
+    return run_service(factories[args.name])
+
+
+# Every service: its module and class (imported only when that service runs).
+SERVICES = {
+    "planner": "services.planner.service:PlannerService",
+    "kinematics": "services.kinematics.service:KinematicsService",
+    "monitor": "services.monitor.service:MonitorService",
+    "collision": "services.collision.service:CollisionService",
+    "recorder": "services.recorder.service:RecorderService",
+    "viewer": "services.viewer.service:ViewerService",
+    "api": "services.api.service:ApiService",
+}
+# Packages that add subcommands of their own: each has a `cli.register(subparsers)`.
+EXTENSIONS: tuple[str, ...] = ("services.recorder", "services.viewer")
+
+
+def _service_factories() -> dict:
+    import importlib
+
+    out = {}
+    for name, where in SERVICES.items():
+        module, cls = where.split(":")
+        out[name] = lambda bus, stop, m=module, c=cls: getattr(importlib.import_module(m), c)(bus, stop)
+    return out
+
+
+def _load_for_submit(args: argparse.Namespace):
+    spec = load_mission(args.mission)
+    update: dict = {}
+    if args.id:
+        update["id"] = args.id
+    if args.rtf is not None:
+        update["realtime_factor"] = args.rtf
+    if update:
+        from services.messages import MissionSpec
+
+        spec = MissionSpec.model_validate({**spec.model_dump(exclude_none=True), **update})
+    return spec
+
+
+def _submit(args: argparse.Namespace) -> int:
+    from services.bus import Bus
+    from services.client import NotRunning, describe_event, submit
+
+    spec = _load_for_submit(args)
+    with Bus() as bus:
+        try:
+            out = submit(bus, spec, on_event=lambda e: print(describe_event(e), flush=True),
+                         timeout=args.timeout)
+        except NotRunning as err:
+            print(f"flyalong: error: {err}", file=sys.stderr)
+            return 3
+    if out.summary is not None:
+        from services.simulate import describe
+
+        for line in describe(out.summary):
+            print(line)
+    if out.event.kind == "completed":
+        return 0
+    print(f"mission {spec.id} failed ({out.event.reason}): {out.event.detail}", file=sys.stderr)
+    return 1
+
+
+def _watch(args: argparse.Namespace) -> int:
+    import signal
+    import threading
+
+    from services.bus import Bus
+    from services.client import describe_item
+
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    with Bus() as bus:
+        key = bus.keys.one_mission(args.mission) if args.mission else bus.keys.all_missions("**")
+        inbox = bus.subscribe(key)
+        print(f"watching {key} (Ctrl-C to stop)", flush=True)
+        last_state: dict[str, float] = {}
+        try:
+            while not stop.is_set():
+                item = inbox.get(timeout=0.2)
+                if item is None:
+                    continue
+                if item.key.endswith("/state") and not args.all_states:
+                    # Print at most `--rate` states a second per mission: a person reads this.
+                    now = time.monotonic()
+                    if now - last_state.get(item.key, 0.0) < 1.0 / args.rate:
+                        continue
+                    last_state[item.key] = now
+                line = describe_item(bus, item)
+                if line:
+                    print(line, flush=True)
+        except KeyboardInterrupt:
+            pass
+    return 0
+
+
+def _up(args: argparse.Namespace) -> int:
+    import signal
+
+    from services.bus import load_config
+    from services.supervisor import SERVICES as ALL
+    from services.supervisor import Supervisor
+
+    only = tuple(x.strip() for x in args.only.split(",") if x.strip()) if args.only else ALL
+    unknown = [x for x in only if x not in SERVICES]
+    if unknown:
+        print(f"flyalong: error: --only: unknown service {unknown[0]!r} (known: {', '.join(SERVICES)})",
+              file=sys.stderr)
+        return 2
+    sup = Supervisor(load_config(), services=only)
+    signal.signal(signal.SIGTERM, lambda *_: sup.stop.set())
+    try:
+        instances = sup.up()
+    except RuntimeError as err:
+        print(f"flyalong: error: {err}", file=sys.stderr)
+        return 1
+    try:
+        print("Flyalong is up; bus: " + ", ".join(sup.config.connect)
+              + f" (prefix {sup.config.prefix})", flush=True)
+        for line in sup.table():
+            print("  " + line, flush=True)
+        if "viewer" in sup.services:
+            from services.viewer.config import load_viewer_config
+
+            print(f"viewer: {load_viewer_config().url}", flush=True)
+        if "api" in sup.services:
+            from services.api.config import load_api_config
+
+            print(f"api: {load_api_config().url}", flush=True)
+        del instances
+        if args.submit:
+            import threading
+
+            threading.Thread(target=_submit_in_background, args=(args.submit,), daemon=True).start()
+        print("Ctrl-C stops everything.", flush=True)
+        sup.watch()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        print("stopping ...", flush=True)
+        sup.down()
+        print("stopped.", flush=True)
+    return 0
+
+
+def _submit_in_background(mission: str) -> None:
+    ns = argparse.Namespace(mission=mission, id=None, rtf=None, timeout=None)
+    try:
+        code = _submit(ns)
+        print(f"(mission ended with exit code {code}; the system stays up)", flush=True)
+    except MissionFileError as err:
+        print(f"flyalong: error: {err}", file=sys.stderr, flush=True)
+
+
+def _router(args: argparse.Namespace) -> int:
+    import signal
+    import threading
+
+    from services.bus import Bus, load_config
+
+    config = load_config()
+    if "FLYALONG_ZENOH_LISTEN" not in os.environ:
+        config = replace(config, listen=(args.listen,))
+    config = replace(config, mode="router", connect=())
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    with Bus(config):
+        print(f"zenoh router listening on {', '.join(config.listen)}", flush=True)
+        stop.wait()
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="flyalong", description=__doc__)
+    sub = p.add_subparsers(dest="command", required=True)
+    s = sub.add_parser("simulate", help="run a mission in this process (no bus) and write results")
+    s.add_argument("mission", help="mission file (YAML or JSON)")
+    s.add_argument("--out", help="output folder (default runs/<mission id>)")
+    s.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
+    s.set_defaults(func=_simulate)
+
+    s = sub.add_parser("service", help=f"run one service ({', '.join(SERVICES)})")
+    s.add_argument("name")
+    s.set_defaults(func=_service)
+
+    s = sub.add_parser("up", help="start every service on this machine; Ctrl-C stops them")
+    s.add_argument("--submit", metavar="MISSION", help="submit this mission once all are up")
+    s.add_argument("--only", metavar="A,B", help="start only these services (default: all)")
+    s.set_defaults(func=_up)
+
+    s = sub.add_parser("submit", help="publish a mission and follow it to its end")
+    s.add_argument("mission", help="mission file (YAML or JSON)")
+    s.add_argument("--id", help="mission id to use instead of the file's")
+    s.add_argument("--rtf", type=float, help="real-time factor (1 = wall clock, inf = flat out)")
+    s.add_argument("--timeout", type=float, help="give up after this many seconds")
+    s.set_defaults(func=_submit)
+
+    s = sub.add_parser("watch", help="print what flows on the bus")
+    s.add_argument("mission", nargs="?", help="only this mission id")
+    s.add_argument("--rate", type=float, default=2.0, help="states printed per second per mission")
+    s.add_argument("--all-states", action="store_true", help="print every state")
+    s.set_defaults(func=_watch)
+
+    s = sub.add_parser("router", help="run a Zenoh router (for several hosts)")
+    s.add_argument("--listen", default="tcp/0.0.0.0:7447", help="endpoint to listen on")
+    s.set_defaults(func=_router)
+
+    import importlib
+    import importlib.util
+
+    for ext in EXTENSIONS:
+        try:
+            found = importlib.util.find_spec(f"{ext}.cli") is not None
+        except ModuleNotFoundError:
+            found = False
+        if found:
+            importlib.import_module(f"{ext}.cli").register(sub)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args))
+    except MissionFileError as err:
+        print(f"flyalong: error: {err}", file=sys.stderr)
+        return 2
+    except (BusConfigError, ApiConfigError) as err:
+        print(f"flyalong: error: {err}", file=sys.stderr)
+        return 2
+    except BusUnreachable as err:
+        print(f"flyalong: error: {err}", file=sys.stderr)
+        return 3
+    except (OSError, RecordingError) as err:  # results or a recording that cannot be written
+        print(f"flyalong: error: {err}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("flyalong: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

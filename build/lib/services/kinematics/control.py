@@ -1,0 +1,51 @@
+"""Resolved-motion-rate control with pose feedback and damped least squares.
+
+θ̇ = J*ᵀ (J* J*ᵀ + λ² I)⁻¹ (ẋ_d + K e), computed through the SVD J* = U Σ Vᵀ as
+θ̇ = V diag(σ_i / (σ_i² + λ²)) Uᵀ (ẋ_d + K e). The damping is zero while the smallest
+singular value σ_min stays above the threshold ε and grows smoothly below it
+(Nakamura & Hanafusa): λ² = λ_max² (1 − (σ_min/ε)²), so tracking is exact away from
+singularities and bounded near them. The pose error is e = [p_d − p; log(R_d Rᵀ)].
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.linalg.lapack import dgesdd, dgesv
+
+_EYE6 = np.eye(6)
+
+
+def dls_solve(jac: np.ndarray, x: np.ndarray, damping: float, threshold: float) -> tuple[np.ndarray, float]:
+    """Damped least-squares solution of J θ̇ = x; returns (θ̇, σ_min)."""
+    u, s, vt, info = dgesdd(jac, compute_uv=1, full_matrices=0)
+    if info != 0:
+        raise np.linalg.LinAlgError("SVD of the generalized Jacobian did not converge")
+    smin = float(s[-1]) if len(s) == jac.shape[0] else 0.0  # fewer joints than 6: rank < 6
+    if smin >= threshold:
+        return vt.T @ ((u.T @ x) / s), smin
+    lam2 = damping * damping * (1.0 - (smin / threshold) ** 2)
+    return vt.T @ ((s / (s * s + lam2)) * (u.T @ x)), smin
+
+
+def fast_solve(jac: np.ndarray, x: np.ndarray, damping: float,
+               threshold: float) -> tuple[np.ndarray, float | None]:
+    """dls_solve's result, cheaper when J is square and clearly regular.
+
+    σ_min ≥ 1/‖J⁻¹‖_F, so when that bound is at or above the threshold no damping applies
+    and θ̇ = J⁻¹x exactly; σ_min itself is then not computed (None). Otherwise, or when J is
+    not square or not invertible, this is dls_solve.
+    """
+    if jac.shape[0] == jac.shape[1] == 6:
+        _, _, inv, info = dgesv(jac, _EYE6)
+        if info == 0:
+            flat = inv.ravel()
+            if flat @ flat * threshold * threshold <= 1.0:
+                return inv @ x, None
+    return dls_solve(jac, x, damping, threshold)
+
+
+def sigma_min(jac: np.ndarray) -> float:
+    _, s, _, info = dgesdd(jac, compute_uv=0)
+    if info != 0:
+        raise np.linalg.LinAlgError("SVD of the generalized Jacobian did not converge")
+    return float(s[-1]) if len(s) == jac.shape[0] else 0.0

@@ -1,0 +1,127 @@
+"""Free-floating kinematics: the base motion and generalized Jacobian from zero momentum.
+
+With a free-flyer root, Pinocchio's velocity is v = [v_b; θ̇], v_b the base twist in the base
+frame. The centroidal momentum is h = A(q) v (A: the centroidal map, 6 × (6+n)). Starting at
+rest with no external force, h stays 0, so with A = [A_b  A_m]:
+
+    v_b = −A_b⁻¹ A_m θ̇ = G(θ) θ̇.
+
+The probe twist (linear, angular; world-aligned axes at the probe) is
+ẋ_e = J_b v_b + J_m θ̇ = (J_m + J_b G) θ̇ = J* θ̇ — the generalized Jacobian (Umetani &
+Yoshida). J_b, J_m are the columns of Pinocchio's LOCAL_WORLD_ALIGNED frame Jacobian; J_m is
+the paper's eq. (10) and J_b, for a base whose frame sits at its centre of mass, its eq. (8)
+rotated into the base frame (J_s [v_0; ω_0] = J_b [Rᵀv_0; Rᵀω_0]).
+
+The system is invariant under a rigid motion of the whole robot, so G, J* and the probe pose
+are computed once per θ with the base at the identity (everything in the base frame) and
+rotated into the world by the base pose when needed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+from scipy.linalg.lapack import dgesv
+
+from services.robot import Robot
+
+
+@dataclass
+class Evaluation:
+    """Everything at one θ, in the base frame (base at the identity)."""
+
+    base_map: np.ndarray  # G: v_b = G θ̇ (6 × n)
+    jacobian: np.ndarray  # J*: probe twist = J* θ̇, base-frame axes (6 × n)
+    ee_position: np.ndarray
+    ee_rotation: np.ndarray
+    com: np.ndarray
+
+
+class FreeFloating:
+    """Free-floating kinematics of one robot. Not thread-safe (it owns a pin.Data)."""
+
+    def __init__(self, robot: Robot) -> None:
+        self.robot = robot
+        self.model = robot.model
+        self.data = robot.model.createData()
+        self.fid = robot.ee_frame_id
+        self.n = robot.n
+        self._q = pin.neutral(self.model)  # base at the identity; joints written per call
+
+    def base_map(self, theta: np.ndarray) -> np.ndarray:
+        """G(θ) such that the base twist (base frame) is v_b = G θ̇."""
+        self._q[7:] = theta
+        a = pin.computeCentroidalMap(self.model, self.data, self._q)
+        _, _, g, info = dgesv(a[:, :6], a[:, 6:])
+        if info != 0:  # A_b is the locked system's spatial inertia: singular only if massless
+            raise np.linalg.LinAlgError("the base block of the centroidal map is singular")
+        return -g
+
+    def base_twist(self, theta: np.ndarray, rates: np.ndarray) -> np.ndarray:
+        """v_b = G(θ) θ̇ without forming G: one right-hand side instead of n."""
+        self._q[7:] = theta
+        a = pin.computeCentroidalMap(self.model, self.data, self._q)
+        _, _, y, info = dgesv(a[:, :6], a[:, 6:] @ rates)
+        if info != 0:
+            raise np.linalg.LinAlgError("the base block of the centroidal map is singular")
+        return -y
+
+    def evaluate(self, theta: np.ndarray) -> Evaluation:
+        """G, J* and the probe pose at θ, all in the base frame."""
+        m, d, q = self.model, self.data, self._q
+        q[7:] = theta
+        pin.computeJointJacobians(m, d, q)
+        oMf = pin.updateFramePlacement(m, d, self.fid)
+        jac = pin.getFrameJacobian(m, d, self.fid, pin.LOCAL_WORLD_ALIGNED)
+        a = pin.computeCentroidalMap(m, d, q)
+        _, _, h, info = dgesv(a[:, :6], a[:, 6:])  # h = A_b⁻¹ A_m = −G
+        if info != 0:
+            raise np.linalg.LinAlgError("the base block of the centroidal map is singular")
+        return Evaluation(-h, jac[:, 6:] - jac[:, :6] @ h, oMf.translation.copy(),
+                          oMf.rotation.copy(), d.com[0].copy())
+
+    def momentum(self, base: pin.SE3, theta: np.ndarray, base_twist: np.ndarray,
+                 rates: np.ndarray) -> np.ndarray:
+        """Centroidal momentum (world axes, about the CoM) of a full state: a check, not used
+        to move the robot."""
+        q = self.robot.configuration(base, theta)
+        v = np.concatenate([base_twist, rates])
+        return pin.computeCentroidalMomentum(self.model, self.data, q, v).vector.copy()
+
+
+def magnus4(v0: np.ndarray, vm: np.ndarray, v1: np.ndarray, dt: float) -> np.ndarray:
+    """One 4th-order Magnus step of Ẋ = X V(t) on SE(3) from V at the start, middle and end.
+
+    Returns ξ with X(t+dt) = X(t) Exp(ξ):  ξ = dt/6 (V0 + 4Vm + V1) + dt²/12 [V0, V1], the
+    bracket being se(3)'s (Pinocchio's Motion cross product). Because the base twist depends
+    on θ only, and θ is known over a control step, this is the exact structure Magnus
+    integrators are for; the local error is O(dt⁵), as for RK4.
+    """
+    # [V0, V1] = (ω0 × v1 + v0 × ω1, ω0 × ω1), on Python floats: for 3-vectors this is
+    # several times faster than np.cross, and this runs every control step.
+    a1, a2, a3, a4, a5, a6 = v0.tolist()
+    b1, b2, b3, b4, b5, b6 = v1.tolist()
+    br = np.array([
+        a5 * b3 - a6 * b2 + a2 * b6 - a3 * b5,
+        a6 * b1 - a4 * b3 + a3 * b4 - a1 * b6,
+        a4 * b2 - a5 * b1 + a1 * b5 - a2 * b4,
+        a5 * b6 - a6 * b5,
+        a6 * b4 - a4 * b6,
+        a4 * b5 - a5 * b4,
+    ])
+    return (dt / 6.0) * (v0 + 4.0 * vm + v1) + (dt * dt / 12.0) * br
+
+
+def integrate_joint_path(ff: FreeFloating, base: pin.SE3, thetas: np.ndarray, dt: float) -> pin.SE3:
+    """Base pose after the joints move through `thetas` (rows, dt apart, linear in between)."""
+    x = base
+    g0 = ff.base_map(thetas[0])
+    for k in range(len(thetas) - 1):
+        rate = (thetas[k + 1] - thetas[k]) / dt
+        gm = ff.base_map(0.5 * (thetas[k] + thetas[k + 1]))
+        g1 = ff.base_map(thetas[k + 1])
+        x = x * pin.exp6(magnus4(g0 @ rate, gm @ rate, g1 @ rate, dt))
+        g0 = g1
+    return x

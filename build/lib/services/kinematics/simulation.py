@@ -1,0 +1,292 @@
+"""The free-floating simulation of one mission: plan in, RobotStates out.
+
+Each control step of length dt (sample-and-hold, as a joint-rate-commanded arm runs):
+1. the command θ̇ = J*⁺(ẋ_ff + K e) from the measured pose, where ẋ_ff is the secant twist
+   of the plan over the step (exact for the plan), e the pose error now;
+2. joints move linearly, θ(t) = θ_k + (t − t_k) θ̇ (exact under the hold);
+3. the base follows v_b = G(θ(t)) θ̇, integrated on SE(3) with a 4th-order Magnus step
+   (floating.magnus4) from G at the start, middle and end of the step.
+The momentum is zero at every instant by construction; the centre of mass stays put up to
+the integration error, and both are reported in every state so that tests can check them.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from services.messages import (
+    CircleClosure,
+    ControlSpec,
+    Failure,
+    JointRange,
+    MissionSummary,
+    Plan,
+    PlannedCircle,
+    Pose,
+    RobotState,
+    matrix_to_quaternion,
+)
+from services.planner.reference import CompiledPlan
+from services.robot import Robot
+
+from .control import fast_solve, sigma_min
+from .floating import FreeFloating, magnus4
+
+
+# States are built by this module from checked numbers, hundreds of times a second: they skip
+# pydantic's validation (model_construct). Tests validate them against the schema.
+def se3_pose(x: pin.SE3) -> Pose:
+    return rp_pose(x.translation, x.rotation)
+
+
+def rp_pose(p: np.ndarray, r: np.ndarray) -> Pose:
+    return Pose.model_construct(position=p.tolist(), quaternion=matrix_to_quaternion(r))
+
+
+@dataclass
+class _Stats:
+    max_err_pos: float = 0.0
+    max_err_rot: float = 0.0
+    min_sigma: float = math.inf
+    rate_limited_steps: int = 0
+    max_momentum: float = 0.0
+    max_com_drift: float = 0.0
+    q_min: np.ndarray | None = None
+    q_max: np.ndarray | None = None
+    snapshots: dict[int, tuple[pin.SE3, np.ndarray]] = field(default_factory=dict)
+
+
+class Simulation:
+    """Run with `for state in sim.states(): ...`; then `sim.summary()` and `sim.failure`."""
+
+    def __init__(self, robot: Robot, plan: Plan, control: ControlSpec, base: pin.SE3,
+                 joints: np.ndarray, state_rate_hz: float,
+                 kinematics: FreeFloating | None = None) -> None:
+        self.robot = robot
+        self.plan = plan
+        self.reference = CompiledPlan(plan)
+        self.control = control
+        # Anything with FreeFloating's methods will do (bench/ runs the numpy SpaceDyn here).
+        self.ff = kinematics if kinematics is not None else FreeFloating(robot)
+        self.base0 = base
+        self.joints0 = np.asarray(joints, float)
+        self.rate = control.rate_hz
+        self.dt = 1.0 / self.rate
+        self.steps_total = int(round(plan.duration * self.rate))
+        self.decimation = max(1, int(round(self.rate / state_rate_hz)))
+        self.failure: Failure | None = None
+        self.steps = 0
+        self.states_out = 0
+        self.t_reached = 0.0
+        self.wall_time = 0.0
+        self._stats = _Stats()
+        self._last_base = base
+        self._circle_steps = {
+            int(round(s.t0 * self.rate)) for s in plan.segments if isinstance(s, PlannedCircle)
+        } | {
+            int(round((s.t0 + s.duration) * self.rate))
+            for s in plan.segments if isinstance(s, PlannedCircle)
+        }
+
+    def _fail(self, reason: str, t: float, detail: str) -> None:
+        self.failure = Failure(reason=reason, time=t, detail=detail)  # type: ignore[arg-type]
+
+    def states(self) -> Iterator[RobotState]:
+        started = time.perf_counter()
+        try:
+            yield from self._run()
+        finally:
+            self.wall_time = time.perf_counter() - started
+
+    def _run(self) -> Iterator[RobotState]:
+        c, robot, ff, dt, rate = self.control, self.robot, self.ff, self.dt, self.rate
+        kp, ko = c.gain_position, c.gain_orientation
+        inv_limit = 1.0 / robot.rate_limit
+        target = self.reference.target
+        x, theta = self.base0, self.joints0.copy()
+        ev = ff.evaluate(theta)
+        com0 = x.act(ev.com)
+        st = self._stats
+        st.q_min, st.q_max = theta.copy(), theta.copy()
+        p_ref, r_ref, q_ref = target(0.0)
+        zero3 = np.zeros(3)
+        check_in = 0
+        self._max_step = dt * robot.rate_limit
+        for k in range(self.steps_total + 1):
+            t = k / rate
+            last = k == self.steps_total
+            p_next, r_next, q_next = (p_ref, r_ref, q_ref) if last else target((k + 1) / rate)
+            rb = x.rotation
+            p_e = x.translation + rb @ ev.ee_position
+            r_e = rb @ ev.ee_rotation
+            if q_ref is not None:  # joint-space segment: track the joints directly
+                ff_rates = (q_next - q_ref) * rate if q_next is not None else 0.0
+                rates = ff_rates + kp * (q_ref - theta)
+                sigma = sigma_min(ev.jacobian)
+                p_show, r_show = p_e, r_e
+                e_pos = e_rot = 0.0
+            else:
+                assert p_ref is not None and r_ref is not None
+                e_lin = p_ref - p_e
+                e_ang = pin.log3(r_ref @ r_e.T)
+                if p_next is None or r_next is None:
+                    v_ff, w_ff = zero3, zero3
+                else:
+                    # Secant twist of the plan over the step: exact for the plan.
+                    v_ff = (p_next - p_ref) * rate
+                    w_ff = zero3 if r_next is r_ref else pin.log3(r_next @ r_ref.T) * rate
+                # Both halves into the base frame at once: the rows of [a; b] R are (Rᵀa)ᵀ, (Rᵀb)ᵀ.
+                cmd = (np.array((v_ff + kp * e_lin, w_ff + ko * e_ang)) @ rb).ravel()
+                rates, sigma = fast_solve(ev.jacobian, cmd, c.damping, c.singular_threshold)
+                e1, e2, e3 = e_lin.tolist()
+                e4, e5, e6 = e_ang.tolist()
+                e_pos = math.sqrt(e1 * e1 + e2 * e2 + e3 * e3)
+                e_rot = math.sqrt(e4 * e4 + e5 * e5 + e6 * e6)
+                p_show, r_show = p_ref, r_ref
+            ratio = float((np.abs(rates) * inv_limit).max())
+            limited = ratio > 1.0
+            if limited:  # keep the direction, slow down as a whole
+                rates = rates / ratio
+                st.rate_limited_steps += 1
+            if e_pos > st.max_err_pos:
+                st.max_err_pos = e_pos
+            if e_rot > st.max_err_rot:
+                st.max_err_rot = e_rot
+            if sigma is not None and sigma < st.min_sigma:
+                st.min_sigma = sigma
+            if k in self._circle_steps:
+                st.snapshots[k] = (x, p_e.copy())
+            v0 = ev.base_map @ rates
+            failing = self._check(t, e_pos, e_rot, sigma)
+            publish = k % self.decimation == 0 or last or failing
+            if publish and sigma is None:  # known to be above the threshold; now its value
+                sigma = sigma_min(ev.jacobian)
+                st.min_sigma = min(st.min_sigma, sigma)
+            if publish:
+                yield self._state(k, t, x, theta, rates, v0, p_e, r_e, p_show, r_show, e_pos,
+                                  e_rot, ev.com, com0, sigma, limited)
+            self.t_reached = t
+            if last or failing:
+                return
+            theta_next = theta + dt * rates
+            if check_in > 0:
+                check_in -= 1
+            elif (margin := self._limit_margin(theta_next)) < 0.0:
+                self._fail_joint_limit(t, theta_next)
+                sigma = sigma_min(ev.jacobian) if sigma is None else sigma
+                yield self._state(k, t, x, theta, rates, v0, p_e, r_e, p_show, r_show, e_pos,
+                                  e_rot, ev.com, com0, sigma, limited)
+                return
+            else:
+                # Rates never exceed their limits, so no joint can reach a limit sooner than
+                # `margin` / (its largest step): the check can wait until then, exactly.
+                check_in = min(int(margin) - 1, 100)
+            vm = ff.base_twist(0.5 * (theta + theta_next), rates)
+            ev = ff.evaluate(theta_next)
+            x = x * pin.exp6(magnus4(v0, vm, ev.base_map @ rates, dt))
+            self._last_base = x
+            theta = theta_next
+            p_ref, r_ref, q_ref = p_next, r_next, q_next
+            self.steps = k + 1
+
+    def _limit_margin(self, theta: np.ndarray) -> float:
+        """Distance to the nearest joint limit, in steps of that joint at its rate limit."""
+        r = self.robot
+        return float((np.minimum(theta - r.lower, r.upper - theta) / self._max_step).min())
+
+    def _fail_joint_limit(self, t: float, theta_next: np.ndarray) -> None:
+        r = self.robot
+        j = int(np.argmax((theta_next < r.lower) | (theta_next > r.upper)))
+        self._fail("joint-limit", t, f"{r.joint_names[j]} would leave "
+                   f"[{math.degrees(r.lower[j]):.1f}, {math.degrees(r.upper[j]):.1f}] deg "
+                   f"(at {math.degrees(theta_next[j]):.3f} deg)")
+
+    def _check(self, t: float, e_pos: float, e_rot: float, sigma: float | None) -> bool:
+        c = self.control
+        if math.isnan(e_pos) or math.isnan(e_rot):
+            self._fail("internal", t, "the state is no longer finite")
+            return True
+        if e_pos > c.max_error_position or e_rot > math.radians(c.max_error_rotation_deg):
+            what = (f"tracking error {e_pos * 1000:.2f} mm / {math.degrees(e_rot):.3f} deg over "
+                    f"the bound {c.max_error_position * 1000:.2f} mm / {c.max_error_rotation_deg} deg")
+            if sigma is not None and sigma < c.singular_threshold:
+                self._fail("singular", t, f"{what}, near a singularity (sigma_min {sigma:.2e})")
+            else:
+                self._fail("tracking", t, what)
+            return True
+        return False
+
+    def _state(self, k: int, t: float, x: pin.SE3, theta: np.ndarray, rates: np.ndarray,
+               v0: np.ndarray, p_e: np.ndarray, r_e: np.ndarray, p_ref: np.ndarray,
+               r_ref: np.ndarray, e_pos: float, e_rot: float, com_base: np.ndarray,
+               com0: np.ndarray, sigma: float, limited: bool) -> RobotState:
+        h = self.ff.momentum(x, theta, v0, rates)
+        com = x.act(com_base)
+        st = self._stats
+        st.max_momentum = max(st.max_momentum, float(np.abs(h).max()))
+        d = com - com0
+        st.max_com_drift = max(st.max_com_drift, math.sqrt(float(d @ d)))
+        np.minimum(st.q_min, theta, out=st.q_min)
+        np.maximum(st.q_max, theta, out=st.q_max)
+        self.states_out += 1
+        label = self.plan.segments[self.reference.segment_index(t)].label
+        return RobotState.model_construct(
+            mission_id=self.plan.mission_id, seq=k, t=t, base=se3_pose(x), base_twist=v0.tolist(),
+            q=theta.tolist(), dq=rates.tolist(), ee=rp_pose(p_e, r_e), ee_ref=rp_pose(p_ref, r_ref),
+            err_pos=e_pos, err_rot=e_rot, momentum=h.tolist(), com=com.tolist(),
+            sigma_min=sigma, rate_limited=limited, segment=label,
+        )
+
+    def summary(self) -> MissionSummary:
+        st = self._stats
+        closures = []
+        for seg in self.plan.segments:
+            if not isinstance(seg, PlannedCircle):
+                continue
+            k0, k1 = int(round(seg.t0 * self.rate)), int(round((seg.t0 + seg.duration) * self.rate))
+            if k0 in st.snapshots and k1 in st.snapshots:
+                (xa, pa), (xb, pb) = st.snapshots[k0], st.snapshots[k1]
+                closures.append(_closure(seg.t0, seg.t0 + seg.duration, xa, pa, xb, pb))
+        x_end = self._last_base
+        drift = self.base0.inverse() * x_end
+        qmin = st.q_min if st.q_min is not None else self.joints0
+        qmax = st.q_max if st.q_max is not None else self.joints0
+        return MissionSummary(
+            mission_id=self.plan.mission_id,
+            verdict="failed" if self.failure else "completed",
+            failure=self.failure,
+            duration=self.t_reached,
+            steps=self.steps,
+            states=self.states_out,
+            max_err_pos=st.max_err_pos,
+            max_err_rot_deg=math.degrees(st.max_err_rot),
+            base_translation=float(np.linalg.norm(x_end.translation - self.base0.translation)),
+            base_rotation_deg=math.degrees(float(np.linalg.norm(pin.log3(drift.rotation)))),
+            base_rpy_change_deg=np.degrees(pin.rpy.matrixToRpy(drift.rotation)).tolist(),
+            circles=closures,
+            joint_ranges=[JointRange(name=n, min_deg=math.degrees(a), max_deg=math.degrees(b))
+                          for n, a, b in zip(self.robot.joint_names, qmin, qmax, strict=True)],
+            max_momentum=st.max_momentum,
+            max_com_drift=st.max_com_drift,
+            min_sigma=st.min_sigma if math.isfinite(st.min_sigma) else 0.0,
+            rate_limited_steps=st.rate_limited_steps,
+            wall_time=self.wall_time,
+            steps_per_second=self.steps / self.wall_time if self.wall_time > 0 else 0.0,
+        )
+
+
+def _closure(t0: float, t1: float, xa: pin.SE3, pa: np.ndarray, xb: pin.SE3,
+             pb: np.ndarray) -> CircleClosure:
+    rel = xa.rotation.T @ xb.rotation
+    return CircleClosure(
+        t_start=t0, t_end=t1, ee_return_error=float(np.linalg.norm(pb - pa)),
+        base_translation=float(np.linalg.norm(xb.translation - xa.translation)),
+        base_rotation_deg=math.degrees(float(np.linalg.norm(pin.log3(rel)))),
+        base_rpy_change_deg=np.degrees(pin.rpy.matrixToRpy(rel)).tolist(),
+    )

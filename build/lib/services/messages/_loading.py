@@ -1,0 +1,62 @@
+"""Reading mission files (YAML or JSON) into a MissionSpec, with errors that name the field."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import yaml
+from pydantic import ValidationError
+
+from ._mission import MissionSpec
+
+
+class MissionFileError(ValueError):
+    """A mission that cannot be read; the message names the file and each bad field."""
+
+
+def _field_path(loc: tuple) -> str:
+    out = ""
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        else:
+            out += ("." if out else "") + str(part)
+    return out or "(top level)"
+
+
+def format_validation_error(err: ValidationError) -> list[str]:
+    lines = []
+    for e in err.errors():
+        # Tagged-union members add their tag to the path ("trajectory[1].circle.radius"):
+        # keep it, it says which segment kind was being read.
+        msg = e["msg"].removeprefix("Value error, ")
+        lines.append(f"{_field_path(e['loc'])}: {msg}")
+    return lines
+
+
+def parse_mission(data: object, source: str = "mission") -> MissionSpec:
+    if data is None:
+        raise MissionFileError(f"{source}: the mission is empty")
+    if not isinstance(data, dict):
+        raise MissionFileError(f"{source}: a mission is a mapping of fields, got {type(data).__name__}")
+    try:
+        return MissionSpec.model_validate(data)
+    except ValidationError as err:
+        lines = format_validation_error(err)
+        raise MissionFileError(f"{source}: " + "; ".join(lines)) from None
+
+
+def load_mission(path: str | Path) -> MissionSpec:
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except FileNotFoundError:
+        raise MissionFileError(f"{p}: no such mission file") from None
+    except OSError as err:
+        raise MissionFileError(f"{p}: cannot read ({err.strerror})") from None
+    try:
+        data = json.loads(text) if p.suffix == ".json" else yaml.safe_load(text)
+    except (json.JSONDecodeError, yaml.YAMLError) as err:
+        raise MissionFileError(f"{p}: not valid {'JSON' if p.suffix == '.json' else 'YAML'}: {err}") from None
+    return parse_mission(data, str(p))

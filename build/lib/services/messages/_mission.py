@@ -1,0 +1,143 @@
+"""MissionSpec: what a user submits (a YAML or JSON mission file is one of these)."""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Literal
+
+from pydantic import Field, field_validator, model_validator
+
+from ._geometry import FiniteFloat, Frozen, PoseInput
+
+MissionId = Annotated[str, Field(pattern=r"^[a-z0-9][a-z0-9-]{0,62}$")]
+PositiveTime = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+Profile = Literal["quintic", "trapezoid"]
+
+
+class ApproachSegment(Frozen):
+    """Straight line from wherever the probe is to the start of the next segment."""
+
+    type: Literal["approach"]
+    duration: PositiveTime | None = None  # None: from max_speed
+    max_speed: Annotated[float, Field(gt=0, allow_inf_nan=False)] = 0.08  # m/s, peak
+
+
+class LineSegment(Frozen):
+    """Pose-to-pose straight line (position and orientation), quintic time scaling."""
+
+    type: Literal["line"]
+    to: PoseInput
+    duration: PositiveTime
+
+
+class CircleSegment(Frozen):
+    """The paper's circle, eq. (11)-(13): p = T_c [r cos(θc), r sin(θc), 0, 1]ᵀ.
+
+    `frame` is the centre frame {I_c}: its origin is the circle's centre and the circle lies
+    in its x-y plane. The probe's orientation is held. `turns` full turns (θc ends at
+    2π·turns); `direction` ccw turns positively about the frame's z axis.
+    """
+
+    type: Literal["circle"]
+    frame: PoseInput
+    radius: Annotated[float, Field(gt=0, allow_inf_nan=False)]
+    duration: PositiveTime
+    direction: Literal["ccw", "cw"] = "ccw"
+    profile: Profile = "trapezoid"
+    blend: Annotated[float, Field(gt=0, le=0.5, allow_inf_nan=False)] = 0.2
+    turns: Annotated[float, Field(gt=0, allow_inf_nan=False)] = 1.0
+
+
+class JointsSegment(Frozen):
+    """Joint-space path through waypoints, each reached at rest (quintic between them)."""
+
+    type: Literal["joints"]
+    waypoints: Annotated[list[list[FiniteFloat]], Field(min_length=1)]
+    unit: Literal["rad", "deg"] = "rad"
+    duration: PositiveTime  # per waypoint
+
+    def waypoints_rad(self) -> list[list[float]]:
+        if self.unit == "deg":
+            return [[math.radians(a) for a in w] for w in self.waypoints]
+        return [list(w) for w in self.waypoints]
+
+
+class HoldSegment(Frozen):
+    """Keep the probe where the previous segment left it."""
+
+    type: Literal["hold"]
+    duration: PositiveTime
+
+
+Segment = Annotated[
+    ApproachSegment | LineSegment | CircleSegment | JointsSegment | HoldSegment,
+    Field(discriminator="type"),
+]
+
+
+class InitialState(Frozen):
+    """Where the robot starts, at rest. Joint angles in `joints` (rad) or `joints_deg`."""
+
+    joints: list[FiniteFloat] | None = None
+    joints_deg: list[FiniteFloat] | None = None
+    base: PoseInput = PoseInput(position=[0.0, 0.0, 0.0])
+
+    @model_validator(mode="after")
+    def _one_joint_list(self) -> InitialState:
+        if (self.joints is None) == (self.joints_deg is None):
+            raise ValueError("give exactly one of joints (rad) or joints_deg")
+        return self
+
+    def joints_rad(self) -> list[float]:
+        if self.joints is not None:
+            return list(self.joints)
+        return [math.radians(a) for a in self.joints_deg or []]
+
+
+class ControlSpec(Frozen):
+    """Resolved-motion-rate control θ̇ = J*⁺(ẋ_d + K e) with damped least squares."""
+
+    rate_hz: Annotated[float, Field(gt=0, le=100_000, allow_inf_nan=False)] = 1000.0
+    gain_position: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 20.0  # 1/s
+    gain_orientation: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 20.0  # 1/s
+    # Damping grows from 0 to `damping` as σ_min(J*) falls below `singular_threshold`.
+    damping: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 0.05
+    singular_threshold: Annotated[float, Field(gt=0, allow_inf_nan=False)] = 0.02
+    max_error_position: Annotated[float, Field(gt=0, allow_inf_nan=False)] = 0.01  # m
+    max_error_rotation_deg: Annotated[float, Field(gt=0, allow_inf_nan=False)] = 2.0
+
+
+class TargetSpec(Frozen):
+    """The spacecraft under inspection: a model from models/ (or a URDF path) and its pose."""
+
+    model: str = "target"
+    pose: PoseInput
+
+
+class MissionSpec(Frozen):
+    id: MissionId
+    description: str = ""
+    robot: str = "chaser"  # a folder of models/ or a path to a URDF
+    ee_frame: str = "probe"
+    initial: InitialState
+    trajectory: Annotated[list[Segment], Field(min_length=1)]
+    target: TargetSpec | None = None
+    control: ControlSpec = ControlSpec()
+    state_rate_hz: Annotated[float, Field(gt=0, allow_inf_nan=False)] = 100.0
+    realtime_factor: Annotated[float, Field(gt=0)] = 1.0  # inf: as fast as possible
+    safety_clearance: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 0.05  # m
+
+    @field_validator("realtime_factor")
+    @classmethod
+    def _not_nan(cls, v: float) -> float:
+        if math.isnan(v):
+            raise ValueError("realtime_factor must be a number > 0 (inf allowed)")
+        return v
+
+    @model_validator(mode="after")
+    def _rates(self) -> MissionSpec:
+        if self.state_rate_hz > self.control.rate_hz:
+            raise ValueError("state_rate_hz cannot exceed control.rate_hz")
+        if self.trajectory[-1].type == "approach":
+            raise ValueError("trajectory: an approach needs a segment after it to approach")
+        return self

@@ -1,0 +1,1 @@
+"""The mission monitor: ends missions whose service died."""

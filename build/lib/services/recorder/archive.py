@@ -1,0 +1,221 @@
+"""The recorder's core: one open recording per mission, fed every message of every mission
+as it arrives, each finished when its mission is over. No bus here: the service feeds it.
+
+The recorder never knows in advance when a mission ends. A recording is finished when
+- the mission has ended (a terminal event, and its summary or `summary_wait` seconds), and the
+  collision verdict is known if clearances came (or `verdict_wait` seconds), and nothing more
+  has arrived for `linger` seconds (stragglers from slower services); or
+- nothing has arrived for `idle` seconds (its services died); or
+- the recorder stops; or the same mission id is submitted again after it ended.
+
+A recording that cannot be written (disk full, directory not writable, ...) becomes a
+`Problem`, reported once per mission (the service publishes it as a `failed` event, reason
+`io`); the mission's later messages are counted as lost, and the recorder goes on with the
+other missions.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pydantic_core
+
+from services.bus.keys import Keys
+
+from .clock import TERMINAL
+from .recording import FOXGLOVE_RATE_HZ, Recording, RecordingError
+
+LINGER = 1.0
+SUMMARY_WAIT = 3.0
+VERDICT_WAIT = 10.0
+IDLE = 60.0
+
+
+@dataclass
+class Problem:
+    mission_id: str
+    detail: str
+
+
+@dataclass
+class _Open:
+    recording: Recording
+    last: float  # monotonic time of the last message
+    ended_at: float | None = None
+
+
+@dataclass
+class _Lost:
+    """A mission whose recording failed: its messages from then on are counted, not written."""
+
+    error: str
+    count: int
+    last: float
+    counts: dict[str, int] = field(default_factory=dict)  # per topic, before and after the loss
+    ended: bool = False  # a terminal event came (not this recorder's own)
+
+
+class Archive:
+    def __init__(self, directory: str | Path, prefix: str = "flyalong", recorder: str = "",
+                 text_logs: bool = True, linger: float = LINGER, summary_wait: float = SUMMARY_WAIT,
+                 verdict_wait: float = VERDICT_WAIT, idle: float = IDLE,
+                 log: Callable[[str], None] = lambda _text: None,
+                 clock: Callable[[], float] = time.monotonic,
+                 foxglove_rate_hz: float | None = FOXGLOVE_RATE_HZ) -> None:
+        self.directory = Path(directory)
+        self.keys = Keys(prefix)
+        self.prefix = prefix
+        self.recorder = recorder
+        self.text_logs = text_logs
+        self.linger, self.summary_wait = linger, summary_wait
+        self.verdict_wait, self.idle = verdict_wait, idle
+        self.log = log
+        self.clock = clock
+        self.foxglove_rate_hz = foxglove_rate_hz
+        self.open: dict[str, _Open] = {}
+        self.lost: dict[str, _Lost] = {}
+        self.finished: list[Recording] = []
+        self._keys: dict[str, tuple[str, str] | None] = {}
+
+    def path_for(self, mission_id: str) -> Path:
+        """<dir>/<mission id>-<local start time>.mcap, never an existing file's name."""
+        stem = f"{mission_id}-{time.strftime('%Y%m%d-%H%M%S')}"
+        path, n = self.directory / f"{stem}.mcap", 1
+        while path.exists() or any(r.recording.path == path for r in self.open.values()):
+            n += 1
+            path = self.directory / f"{stem}-{n}.mcap"
+        return path
+
+    def _parse(self, key: str) -> tuple[str, str] | None:
+        """keys.parse_mission, remembered: a mission's few keys come thousands of times."""
+        try:
+            return self._keys[key]
+        except KeyError:
+            if len(self._keys) > 10_000:
+                self._keys.clear()
+            parsed = self._keys[key] = self.keys.parse_mission(key)
+            return parsed
+
+    def receive(self, key: str, payload: bytes, received_ns: int | None = None) -> list[Problem]:
+        parsed = self._parse(key)
+        if parsed is None:
+            return []
+        mission_id, topic = parsed
+        now = self.clock()
+        problems: list[Problem] = []
+        entry = self.open.get(mission_id)
+        if entry is not None and topic == "spec" and self._rerun(entry.recording.outcome.counts,
+                                                                 entry.recording.outcome.terminal):
+            problems += self._finish(mission_id)  # the same id again: a new mission, a new file
+            entry = None
+        if entry is None:
+            lost = self.lost.get(mission_id)
+            if lost is not None:
+                if not (topic == "spec" and self._rerun(lost.counts, lost.ended)):
+                    lost.count += 1
+                    lost.last = now
+                    lost.counts[topic] = lost.counts.get(topic, 0) + 1
+                    lost.ended = lost.ended or (topic == "events" and self._ends(payload))
+                    return problems
+                del self.lost[mission_id]  # flown again: try again (and report again)
+            path = self.path_for(mission_id)
+            try:
+                recording = Recording(path, mission_id, self.prefix,
+                                      text_log=path.with_suffix(".csv") if self.text_logs else None,
+                                      recorder=self.recorder, foxglove_rate_hz=self.foxglove_rate_hz)
+            except RecordingError as err:
+                return problems + [self._lose(mission_id, err, now, topic=topic)]
+            entry = self.open[mission_id] = _Open(recording, now)
+            self.log(f"{mission_id}: recording to {path}")
+        try:
+            entry.recording.write(topic, payload, received_ns)
+        except RecordingError as err:
+            self.open.pop(mission_id)
+            entry.recording.abandon()
+            return problems + [self._lose(mission_id, err, now, entry.recording)]
+        entry.last = now
+        if entry.ended_at is None and entry.recording.outcome.terminal:
+            entry.ended_at = now
+        return problems
+
+    @staticmethod
+    def _rerun(counts: dict[str, int], ended: bool) -> bool:
+        """Is a spec the start of another run of this mission id? Only once this run has had
+        its spec and has ended: messages from different services arrive in any order, so a
+        spec may come after the planner's first event, or after a `failed` event of another
+        recorder, and still be this run's."""
+        return ended and counts.get("spec", 0) > 0
+
+    def _ends(self, payload: bytes) -> bool:
+        """A terminal event from anyone but this recorder (its own `io` failure ends nothing)."""
+        try:
+            e = pydantic_core.from_json(payload)
+        except ValueError:
+            return False
+        return isinstance(e, dict) and e.get("kind") in TERMINAL and e.get("service") != self.recorder
+
+    def _lose(self, mission_id: str, err: RecordingError, now: float, recording: Recording | None = None,
+              topic: str = "") -> Problem:
+        seen = dict(recording.outcome.counts) if recording is not None else {}
+        if topic:
+            seen[topic] = seen.get(topic, 0) + 1
+        self.lost[mission_id] = _Lost(str(err), 1, now, seen,
+                                      recording is not None and recording.outcome.terminal)
+        kept = (f"; the {recording.messages} messages before are in {recording.path} "
+                "(run `flyalong recover` on it)" if recording is not None and recording.messages else "")
+        self.log(f"{mission_id}: {err}")
+        return Problem(mission_id, f"recorder: {err}: the rest of this mission is not recorded{kept}")
+
+    def _done(self, e: _Open, now: float) -> bool:
+        if now - e.last >= self.idle:
+            return True
+        outcome = e.recording.outcome
+        if e.ended_at is None or now - e.last < self.linger:
+            return False
+        if not outcome.summary and now - e.ended_at < self.summary_wait:
+            return False
+        # The collision verdict: its own message from the collision service, or in the summary.
+        waiting_verdict = outcome.counts.get("clearance") and not outcome.collision
+        return not (waiting_verdict and now - e.ended_at < self.verdict_wait)
+
+    def tick(self) -> list[Problem]:
+        """Flush what is due, finish the missions that are over, forget old losses."""
+        now = self.clock()
+        problems: list[Problem] = []
+        for mission_id, e in list(self.open.items()):
+            try:
+                e.recording.tick(now)
+            except RecordingError as err:
+                self.open.pop(mission_id)
+                e.recording.abandon()
+                problems.append(self._lose(mission_id, err, now, e.recording))
+                continue
+            if self._done(e, now):
+                problems += self._finish(mission_id)
+        for mission_id, lost in list(self.lost.items()):
+            if now - lost.last >= self.idle:
+                self.log(f"{mission_id}: {lost.count} messages were not recorded ({lost.error})")
+                del self.lost[mission_id]
+        return problems
+
+    def _finish(self, mission_id: str) -> list[Problem]:
+        e = self.open.pop(mission_id)
+        r = e.recording
+        try:
+            r.close()
+        except RecordingError as err:
+            return [self._lose(mission_id, err, self.clock(), r)]
+        self.finished.append(r)
+        del self.finished[:-100]  # a record for logs and tests, not a history
+        self.log(f"{mission_id}: {r.outcome.verdict or 'unfinished'}, {r.messages} messages "
+                 f"in {r.path}")
+        return []
+
+    def close_all(self) -> list[Problem]:
+        problems: list[Problem] = []
+        for mission_id in list(self.open):
+            problems += self._finish(mission_id)
+        return problems

@@ -1,0 +1,135 @@
+"""`flyalong recordings`: the recordings in a directory, one line each.
+
+A finished file is summarised from its summary section and metadata (no message is read); a
+file cut short is scanned to the end of its last whole record (and marked so: `flyalong
+recover` makes it whole).
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import pydantic_core
+from mcap.reader import make_reader
+
+from .clock import Outcome
+from .reading import NotARecording, Scan, mission_key, scan
+
+DEFAULT_DIR = "recordings"
+
+
+def recordings_dir(env: dict[str, str] | None = None) -> Path:
+    """Where the recorder writes: FLYALONG_RECORDINGS, else `recordings/` in the working directory."""
+    env = dict(os.environ) if env is None else env
+    return Path(env.get("FLYALONG_RECORDINGS") or DEFAULT_DIR).expanduser()
+
+
+@dataclass
+class Entry:
+    path: Path
+    mission_id: str
+    start_ns: int  # first log time (0: none)
+    end_ns: int
+    messages: int
+    size: int
+    verdict: str  # completed / failed / unfinished
+    reason: str
+    state: str  # "ok", "truncated", "unreadable: ..."
+
+    @property
+    def started(self) -> str:
+        if not self.start_ns:
+            return "-"
+        return dt.datetime.fromtimestamp(self.start_ns / 1e9).strftime("%Y-%m-%d %H:%M:%S")
+
+    @property
+    def duration(self) -> float:
+        return (self.end_ns - self.start_ns) / 1e9 if self.start_ns else 0.0
+
+
+def _mission_of(topics: list[str]) -> str:
+    for t in topics:
+        key = mission_key(t)
+        if key is not None:
+            return key[0]
+    return "?"
+
+
+def describe(path: Path) -> Entry:
+    size = path.stat().st_size
+    try:
+        with open(path, "rb") as f:
+            reader = make_reader(f)
+            summary = reader.get_summary()
+            if summary is not None and summary.statistics is not None:
+                meta = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+                mission = meta.get("flyalong.mission", {}).get("mission_id") or _mission_of(
+                    [c.topic for c in summary.channels.values()])
+                result = meta.get("flyalong.result", {})
+                st = summary.statistics
+                return Entry(path, mission, st.message_start_time, st.message_end_time,
+                             st.message_count, size, result.get("verdict", "unfinished"),
+                             result.get("reason", ""), "ok")
+    except Exception:  # noqa: BLE001 - no footer, no summary, too short: scanned below
+        pass
+    return _describe_unfinished(path, size)
+
+
+def _describe_unfinished(path: Path, size: int) -> Entry:
+    info = Scan()
+    outcome = Outcome()
+    first = last = count = 0
+    try:
+        for m in scan(path, info):
+            count += 1
+            first = first or m.log_time
+            last = max(last, m.log_time)
+            key = mission_key(m.topic)
+            topic = key[1] if key else ""
+            if topic in ("events", "summary", "verdict"):
+                try:
+                    doc = pydantic_core.from_json(m.data)
+                except ValueError:
+                    continue
+                outcome.see(topic, doc if isinstance(doc, dict) else None)
+    except (NotARecording, OSError) as err:
+        return Entry(path, "?", 0, 0, 0, size, "", "", f"unreadable: {err}")
+    mission = info.meta("flyalong.mission").get("mission_id") or _mission_of(
+        [c.topic for c in info.channels.values()])
+    state = "ok" if info.footer else "truncated"
+    return Entry(path, mission, first, last, count, size, outcome.verdict or "unfinished",
+                 outcome.reason, state)
+
+
+def listing(directory: Path) -> list[Entry]:
+    files = sorted(p for p in directory.rglob("*.mcap") if p.is_file())
+    entries = [describe(p) for p in files]
+    return sorted(entries, key=lambda e: (e.start_ns, str(e.path)))
+
+
+def human_size(n: int) -> str:
+    size = float(n)
+    for unit in ("B", "KiB", "MiB", "GiB"):
+        if size < 1024 or unit == "GiB":
+            return f"{size:.0f} {unit}" if unit == "B" else f"{size:.1f} {unit}"
+        size /= 1024
+    return f"{n} B"
+
+
+def table(entries: list[Entry], root: Path) -> list[str]:
+    lines = [f"{'mission':<24} {'started':<19} {'duration':>9} {'verdict':<22} {'messages':>9} "
+             f"{'size':>10}  file"]
+    for e in entries:
+        verdict = e.verdict + (f" ({e.reason})" if e.reason else "")
+        if e.state != "ok":
+            verdict += " [truncated]" if e.state == "truncated" else f" [{e.state}]"
+        try:
+            name = str(e.path.relative_to(root))
+        except ValueError:
+            name = str(e.path)
+        lines.append(f"{e.mission_id:<24} {e.started:<19} {e.duration:>8.1f}s {verdict:<22} "
+                     f"{e.messages:>9} {human_size(e.size):>10}  {name}")
+    return lines

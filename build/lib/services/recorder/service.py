@@ -1,0 +1,81 @@
+"""The recorder service: every message of every mission (…/missions/**) into one MCAP file and
+one CSV text log per mission, in FLYALONG_RECORDINGS (default `recordings/` in the working
+directory). A recording that cannot be written is reported as the mission's `failed` event
+(reason `io`); the recorder goes on. SIGTERM/SIGINT finish every open file."""
+
+from __future__ import annotations
+
+import threading
+import time
+from pathlib import Path
+
+import zenoh
+
+from services.bus import Bus
+from services.bus.runner import Service, log
+
+from .archive import Archive, Problem
+from .catalog import recordings_dir
+
+SETTLE = 0.3  # s without a message before the recorder stops taking them
+SHUTDOWN_DRAIN = 3.0  # s at most (the supervisor waits 5 before SIGKILL)
+INBOX = 200_000  # messages: 100 s of a 1 kHz mission's states and clearances (~300 MB at most)
+
+
+class RecorderService(Service):
+    name = "recorder"
+
+    def __init__(self, bus: Bus, stop: threading.Event, instance: str | None = None,
+                 directory: str | Path | None = None) -> None:
+        super().__init__(bus, stop, instance)
+        self.directory = Path(directory) if directory is not None else recordings_dir()
+        try:
+            self.directory.mkdir(parents=True, exist_ok=True)
+        except OSError as err:  # reported per mission, when one comes; the service stays up
+            log(self.name, f"cannot create the recordings directory {self.directory}: {err}")
+        self.archive = Archive(self.directory, bus.keys.prefix, recorder=self.me,
+                               log=lambda text: log(self.name, text))
+        # Samples wait in Zenoh's own FIFO channel (Rust side) until this thread takes them: no
+        # Python callback runs on Zenoh's thread per message, so the GIL stays with the writer
+        # (bench/recorder.py: 18k -> 22k messages/s against a callback into an Inbox). FIFO, not
+        # ring: a recorder INBOX messages behind holds the publishers back (they publish with
+        # congestion control BLOCK) rather than lose anything.
+        self.subscriber = bus.session.declare_subscriber(bus.keys.all_missions("**"),
+                                                         zenoh.handlers.FifoChannel(INBOX))
+        log(self.name, f"recording into {self.directory.resolve()}")
+
+    def run(self) -> None:
+        try:
+            while not self.stop.is_set():
+                self.drain(wait=0.1)
+                self.report(self.archive.tick())
+        finally:
+            # What was sent before the stop is kept too: drain until the bus has been quiet a
+            # moment (messages still in Zenoh's buffers are not in the channel yet), within the
+            # supervisor's grace period.
+            self.drain(wait=SETTLE, limit=SHUTDOWN_DRAIN)
+            self.report(self.archive.close_all())
+            self.subscriber.undeclare()
+
+    def drain(self, wait: float, limit: float = 0.05) -> None:
+        """Record what has arrived: for up to `limit` seconds (then the caller ticks, so flushes
+        never wait for a quiet bus), or until nothing came for `wait` seconds."""
+        started = time.monotonic()
+        idle_since = started
+        while True:
+            sample = self.subscriber.try_recv()
+            now = time.monotonic()
+            if sample is None:
+                if now - idle_since >= wait:
+                    return
+                time.sleep(0.002)
+                continue
+            self.report(self.archive.receive(str(sample.key_expr), sample.payload.to_bytes(),
+                                             time.time_ns()))
+            idle_since = now
+            if now - started > limit:
+                return
+
+    def report(self, problems: list[Problem]) -> None:
+        for p in problems:
+            self.publish_event(p.mission_id, "failed", reason="io", detail=p.detail)

@@ -1,0 +1,154 @@
+"""Load a URDF robot into Pinocchio with a free-flyer root, plus its collision geometry."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+MODELS_DIR = Path(os.environ.get("FLYALONG_MODELS", Path(__file__).resolve().parents[2] / "models"))
+
+
+class RobotModelError(ValueError):
+    """A robot that cannot be loaded: the message says which file and what is wrong."""
+
+
+def resolve_urdf(name: str | Path, kind: str = "robot") -> Path:
+    """`chaser` → models/chaser/chaser.urdf; a folder → its one URDF; a file → itself.
+    `kind` names what is looked for in the error ("robot", "target")."""
+    p = Path(name)
+    candidates = [p] if p.suffix == ".urdf" else [MODELS_DIR / str(name), p]
+    for c in candidates:
+        if c.is_file():
+            return c.resolve()
+        if c.is_dir():
+            urdfs = sorted(c.glob("*.urdf"))
+            if len(urdfs) == 1:
+                return urdfs[0].resolve()
+            if urdfs:
+                raise RobotModelError(f"{c}: several URDF files, name one of {[u.name for u in urdfs]}")
+    known = sorted(d.name for d in MODELS_DIR.iterdir() if d.is_dir() and any(d.glob("*.urdf")))
+    raise RobotModelError(f"unknown {kind} {str(name)!r}: no such URDF file or model (known: {known})")
+
+
+@dataclass(frozen=True)
+class Robot:
+    """A free-floating robot: root joint 0 is the free flyer, then the arm's 1-DOF joints."""
+
+    name: str
+    urdf: Path
+    model: pin.Model
+    collision: pin.GeometryModel
+    ee_frame: str
+    ee_frame_id: int
+    joint_names: tuple[str, ...]
+    lower: np.ndarray = field(repr=False)
+    upper: np.ndarray = field(repr=False)
+    rate_limit: np.ndarray = field(repr=False)
+
+    @property
+    def n(self) -> int:
+        return len(self.joint_names)
+
+    @property
+    def mass(self) -> float:
+        return float(sum(inertia.mass for inertia in self.model.inertias))
+
+    def configuration(self, base: pin.SE3, joints: np.ndarray) -> np.ndarray:
+        """Pinocchio q = [base position, base quaternion (x, y, z, w), joint angles]."""
+        return np.concatenate([pin.SE3ToXYZQUAT(base), np.asarray(joints, float)])
+
+
+def _load_geometry(model: pin.Model, urdf: Path, kind: pin.GeometryType) -> pin.GeometryModel:
+    try:
+        geometry = pin.buildGeomFromUrdf(model, str(urdf), kind, package_dirs=[str(urdf.parent)])
+    except (ValueError, RuntimeError) as err:
+        raise RobotModelError(f"{urdf}: cannot load its {kind.name.lower()} geometry: {err}") from None
+    if kind == pin.COLLISION:
+        _check_every_collision_loaded(model, urdf, geometry)
+    return geometry
+
+
+def _check_every_collision_loaded(model: pin.Model, urdf: Path, geometry: pin.GeometryModel) -> None:
+    """urdfdom drops a <collision> it cannot parse (a <capsule>, say) with only a message on
+    stderr: the body would then go unchecked. Count them against the URDF itself."""
+    import xml.etree.ElementTree as ET
+
+    loaded: dict[str, int] = {}
+    for g in geometry.geometryObjects:
+        link = model.frames[g.parentFrame].name
+        loaded[link] = loaded.get(link, 0) + 1
+    for link in ET.parse(urdf).getroot().iter("link"):
+        name = link.get("name", "")
+        geoms = [c.find("geometry") for c in link.findall("collision")]
+        if len(geoms) != loaded.get(name, 0):
+            kinds = sorted({g[0].tag for g in geoms if g is not None and len(g)})
+            raise RobotModelError(
+                f"{urdf}: link {name!r}: {len(geoms)} <collision> elements ({', '.join(kinds)}) but "
+                f"only {loaded.get(name, 0)} could be loaded (urdfdom reads box, cylinder, sphere "
+                "and mesh; it has no <capsule>)")
+
+
+def load_robot(name: str | Path = "chaser", ee_frame: str = "probe") -> Robot:
+    """Load a robot by model name (a folder of models/) or URDF path, with a free-flyer root."""
+    urdf = resolve_urdf(name)
+    st = urdf.stat()
+    # The file's size and time are part of the key: a URDF rewritten in place is loaded again.
+    return _load_robot_cached(str(urdf), st.st_mtime_ns, st.st_size, ee_frame)
+
+
+@lru_cache(maxsize=16)
+def _load_robot_cached(urdf_path: str, mtime_ns: int, size: int, ee_frame: str) -> Robot:
+    urdf = Path(urdf_path)
+    try:
+        model = pin.buildModelFromUrdf(str(urdf), pin.JointModelFreeFlyer())
+    except (ValueError, RuntimeError) as err:
+        raise RobotModelError(f"{urdf}: not a valid URDF: {str(err).strip()}") from None
+    if not model.existFrame(ee_frame):
+        frames = [f.name for f in model.frames if f.name not in ("universe", "root_joint")]
+        raise RobotModelError(f"{urdf}: robot {model.name!r} has no frame {ee_frame!r} (frames: {frames})")
+    names = tuple(model.names[2:])
+    for j in range(2, model.njoints):
+        if model.joints[j].nq != 1 or model.joints[j].nv != 1:
+            raise RobotModelError(
+                f"{urdf}: joint {model.names[j]!r} is not a 1-DOF joint with limits "
+                "(continuous joints are not supported: make it revolute with limits)"
+            )
+    if len(names) == 0:
+        raise RobotModelError(f"{urdf}: robot {model.name!r} has no movable joints")
+    collision = _load_geometry(model, urdf, pin.COLLISION)
+    if collision.ngeoms == 0:
+        # Every mission is checked for self, carrier and target clearance (services.collision):
+        # a robot with nothing to check would pass every mission as collision-free.
+        raise RobotModelError(f"{urdf}: robot {model.name!r} has no collision shapes (no <collision> "
+                              "element on any link): the collision check needs them")
+    return Robot(
+        name=model.name,
+        urdf=urdf,
+        model=model,
+        collision=collision,
+        ee_frame=ee_frame,
+        ee_frame_id=model.getFrameId(ee_frame),
+        joint_names=names,
+        lower=np.array(model.lowerPositionLimit[7:]),
+        upper=np.array(model.upperPositionLimit[7:]),
+        rate_limit=np.array(model.velocityLimit[6:]),
+    )
+
+
+def load_fixed(name: str | Path) -> tuple[pin.Model, pin.GeometryModel]:
+    """A model without a free flyer (the target): its kinematic model and collision geometry."""
+    urdf = resolve_urdf(name, kind="target")
+    try:
+        model = pin.buildModelFromUrdf(str(urdf))
+    except (ValueError, RuntimeError) as err:
+        raise RobotModelError(f"{urdf}: not a valid URDF: {str(err).strip()}") from None
+    geometry = _load_geometry(model, urdf, pin.COLLISION)
+    if geometry.ngeoms == 0:
+        raise RobotModelError(f"{urdf}: model {model.name!r} has no collision shapes (no <collision> "
+                              "element on any link): nothing to check the robot against")
+    return model, geometry

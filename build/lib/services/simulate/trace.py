@@ -1,0 +1,69 @@
+"""The per-state numbers a user plots, collected from the state stream as numpy arrays."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from services.messages import Clearance, RobotState
+
+
+def quat_matrix(q: list[float]) -> np.ndarray:
+    x, y, z, w = q
+    return pin.Quaternion(w, x, y, z).toRotationMatrix()
+
+
+@dataclass
+class Trace:
+    joint_names: tuple[str, ...]
+    t: list[float] = field(default_factory=list)
+    q: list[list[float]] = field(default_factory=list)
+    base_position: list[list[float]] = field(default_factory=list)
+    base_rotation: list[np.ndarray] = field(default_factory=list)
+    ee: list[list[float]] = field(default_factory=list)
+    ee_ref: list[list[float]] = field(default_factory=list)
+    com: list[list[float]] = field(default_factory=list)
+    err_pos: list[float] = field(default_factory=list)
+    err_rot: list[float] = field(default_factory=list)
+    sigma: list[float] = field(default_factory=list)
+    segment: list[str] = field(default_factory=list)
+    clearance_t: list[float] = field(default_factory=list)
+    clearance: list[float] = field(default_factory=list)
+
+    def add(self, s: RobotState) -> None:
+        self.t.append(s.t)
+        self.q.append(s.q)
+        self.base_position.append(s.base.position)
+        self.base_rotation.append(quat_matrix(s.base.quaternion))
+        self.ee.append(s.ee.position)
+        self.ee_ref.append(s.ee_ref.position)
+        self.com.append(s.com)
+        self.err_pos.append(s.err_pos)
+        self.err_rot.append(s.err_rot)
+        self.sigma.append(s.sigma_min)
+        self.segment.append(s.segment)
+
+    def add_clearance(self, c: Clearance) -> None:
+        self.clearance_t.append(c.t)
+        self.clearance.append(c.min_distance)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """t, q (N×n), base_xyz (N×3, change from start), base_rpy (N×3 rad, attitude change
+        R₀ᵀR as roll-pitch-yaw), base_angle (N, rad), ee, ee_ref, com, err_pos, err_rot."""
+        r0 = self.base_rotation[0]
+        rel = [r0.T @ r for r in self.base_rotation]
+        return {
+            "t": np.array(self.t),
+            "q": np.array(self.q),
+            "base_xyz": np.array(self.base_position) - np.array(self.base_position[0]),
+            "base_rpy": np.array([pin.rpy.matrixToRpy(r) for r in rel]),
+            "base_angle": np.array([np.linalg.norm(pin.log3(r)) for r in rel]),
+            "ee": np.array(self.ee),
+            "ee_ref": np.array(self.ee_ref),
+            "com": np.array(self.com),
+            "err_pos": np.array(self.err_pos),
+            "err_rot": np.array(self.err_rot),
+            "sigma": np.array(self.sigma),
+        }

@@ -1,0 +1,200 @@
+"""The viewer's GUI panel (viser): missions, playback, view options, plots, recordings.
+
+The GUI is shared by every browser on the viewer (one selection, one play head); each browser
+orbits its own camera. Programmatic updates of an input also fire its callback, with no
+client: callbacks act only on events a person caused (`event.client is not None`).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import viser
+import viser.uplot as up
+
+from . import model as m
+from .playback import SPEEDS
+
+NONE = "(no mission yet)"
+CAMERAS = ("Free orbit", "Follow probe", "Follow base")
+JOINT_COLOURS = ("#e6194b", "#3cb44b", "#ffe119", "#4363d8", "#f58231", "#911eb4", "#46f0f0",
+                 "#f032e6", "#bcf60c", "#fabebe")
+
+
+def speed_label(s: float) -> str:
+    return f"{s:g}×"
+
+
+def _series(labels: list[str], colours: list[str]) -> tuple:
+    return (up.Series(label="t (s)"),
+            *(up.Series(label=lab, stroke=c, width=1.5) for lab, c in zip(labels, colours, strict=True)))
+
+
+def x_scale(t0: float, t1: float) -> dict:
+    """x in seconds (not unix time) over exactly [t0, t1]. The range is set from here, again
+    whenever the data grows: left to uPlot in the browser, a growing chart kept the x range it
+    had when it was created (or when the browser re-created it), showing only its first seconds."""
+    return {"x": up.Scale(time=False, range=(float(t0), float(t1)))}
+
+
+@dataclass
+class Handles:
+    mission: viser.GuiDropdownHandle
+    status: viser.GuiMarkdownHandle
+    problems: viser.GuiMarkdownHandle
+    missions: viser.GuiMarkdownHandle
+    transport: viser.GuiButtonGroupHandle
+    time: viser.GuiSliderHandle
+    speed: viser.GuiDropdownHandle
+    camera: viser.GuiDropdownHandle
+    toggles: dict[str, viser.GuiCheckboxHandle]
+    recordings: viser.GuiDropdownHandle
+    open_button: viser.GuiButtonHandle
+    refresh_button: viser.GuiButtonHandle
+    upload: viser.GuiUploadButtonHandle
+    recording_status: viser.GuiMarkdownHandle
+    stats: viser.GuiMarkdownHandle
+    plots: viser.GuiFolderHandle
+
+
+def build_panel(server: viser.ViserServer) -> Handles:
+    gui = server.gui
+    gui.configure_theme(control_width="large", dark_mode=True, show_share_button=False,
+                        brand_color=(230, 160, 40))
+    problems = gui.add_markdown("", visible=False)
+    with gui.add_folder("Mission"):
+        mission = gui.add_dropdown("Mission", (NONE,), initial_value=NONE)
+        status = gui.add_markdown("Waiting for a mission on the bus ...")
+        missions = gui.add_markdown("")
+    with gui.add_folder("Playback"):
+        transport = gui.add_button_group("Play", ("Play", "Pause", "Live"))
+        time_slider = gui.add_slider("Time (s)", min=0.0, max=1.0, step=0.01, initial_value=0.0)
+        speed = gui.add_dropdown("Speed", tuple(speed_label(s) for s in SPEEDS),
+                                 initial_value=speed_label(1.0))
+    with gui.add_folder("View"):
+        camera = gui.add_dropdown("Camera", CAMERAS, initial_value=CAMERAS[0])
+        toggles = {
+            "robot": gui.add_checkbox("Robot", True),
+            "target": gui.add_checkbox("Target", True),
+            "joint_frames": gui.add_checkbox("Joint frames", False,
+                                             hint="The positioning modules: a frame at each joint axis"),
+            "path": gui.add_checkbox("Planned path", True),
+            "trace": gui.add_checkbox("Probe trace", True),
+            "drift": gui.add_checkbox("Base drift", True,
+                                      hint="Carrier CoM trail, attitude axes at start (dim) and now"),
+            "clearance": gui.add_checkbox("Closest pair", True),
+        }
+    # The plots are added once there is data to show (Plotter).
+    plots = gui.add_folder("Plots")
+    with gui.add_folder("Recordings", expand_by_default=False):
+        recordings = gui.add_dropdown("File", ("(none found)",))
+        refresh_button = gui.add_button("Refresh list")
+        open_button = gui.add_button("Open")
+        upload = gui.add_upload_button("Upload MCAP ...", mime_type=".mcap,application/octet-stream")
+        recording_status = gui.add_markdown("")
+    stats = gui.add_markdown("")
+    return Handles(mission, status, problems, missions, transport, time_slider, speed, camera, toggles,
+                   recordings, open_button, refresh_button, upload, recording_status, stats, plots)
+
+
+class Plotter:
+    """The three uPlot charts, each created on its first data (at least two samples) and
+    created again when its series change (another robot)."""
+
+    def __init__(self, server: viser.ViserServer, folder: viser.GuiFolderHandle) -> None:
+        self.server, self.folder = server, folder
+        self.charts: dict[str, tuple[tuple[str, ...], viser.GuiUplotHandle]] = {}
+
+    def show(self, name: str, order: float, title: str, labels: tuple[str, ...], colours: list[str],
+             data: tuple[np.ndarray, ...]) -> None:
+        if len(data[0]) < 2 or data[0][-1] <= data[0][0]:
+            return
+        have = self.charts.get(name)
+        scales = x_scale(data[0][0], data[0][-1])
+        if have is not None and have[0] == labels:
+            with self.server.atomic():
+                if have[1].scales != scales:
+                    have[1].scales = scales
+                have[1].data = data
+            return
+        if have is not None:
+            have[1].remove()
+        with self.folder:
+            chart = self.server.gui.add_uplot(data, _series(list(labels), colours), title=title,
+                                              scales=scales, aspect=1.8, order=order)
+        self.charts[name] = (labels, chart)
+
+    def update(self, pl: m.Plots) -> None:
+        n = pl.joints_deg.shape[1]
+        labels = tuple(f"q{i + 1}" for i in range(n))
+        self.show("joints", 1.0, "Joint angles (deg)", labels,
+                  [JOINT_COLOURS[i % len(JOINT_COLOURS)] for i in range(n)], (pl.t, *pl.joints_deg.T))
+        self.show("drift", 2.0, "Base attitude drift (deg)", ("roll", "pitch", "yaw", "angle"),
+                  ["#e6194b", "#3cb44b", "#4363d8", "#aaaaaa"], (pl.t, *pl.drift_deg.T))
+        self.show("clearance", 3.0, "Clearance (m)", ("clearance", "margin"), ["#3cb44b", "#e6194b"],
+                  (pl.clearance_t, pl.clearance, np.full(len(pl.clearance_t), pl.margin)))
+
+
+def status_markdown(f: m.Frame, v: m.MissionView | None) -> str:
+    if v is None:
+        return "Waiting for a mission on the bus ..."
+    mode = {"live": "● live", "playing": f"▶ playing {speed_label(f.speed)}", "paused": "paused"}[f.mode]
+    lines = [f"**{v.view_id}** — {v.status}" + (f" ({v.status_detail})" if v.status_detail else "")]
+    if f.span is not None:
+        duration = f" of {v.plan.duration:.1f}" if v.plan is not None else ""
+        lines.append(f"{mode} · t = {f.t:.2f} s (received {f.span[1]:.2f}{duration} s)")
+    else:
+        lines.append(f"{mode} · no states yet")
+    if f.state is not None:
+        lines.append(f"tracking error {f.state[m.ERR_POS] * 1e3:.3g} mm, "
+                     f"{np.degrees(f.state[m.ERR_ROT]):.3g}° · σmin {f.state[m.SIGMA]:.3g}")
+    if f.clearance is not None:
+        lines.append(f"closest {f.clearance[4][0]} / {f.clearance[4][1]}: {f.clearance[2] * 100:.1f} cm")
+    return "  \n".join(lines)
+
+
+def missions_markdown(views: list[m.MissionView]) -> str:
+    if not views:
+        return ""
+    rows = ["| mission | source | status | states |", "|---|---|---|---|"]
+    for v in views:
+        rows.append(f"| {v.view_id} | {v.source} | {v.status} | {v.states_received} |")
+    return "\n".join(rows)
+
+
+def problems_markdown(model: m.ViewerModel) -> str:
+    lines = []
+    with model.lock:  # the bus thread adds problems as this reads them
+        for v in model.listing():
+            for p in v.problems.values():
+                if p.what == "failed":
+                    continue  # a failed mission is its status, not a stream problem
+                lines.append(f"- **{v.view_id}** · {p.what}: {_escape(p.text)}"
+                             + (f" (×{p.count})" if p.count > 1 else ""))
+        for p in model.problems.values():
+            lines.append(f"- {p.what}: {_escape(p.text)}" + (f" (×{p.count})" if p.count > 1 else ""))
+    if not lines:
+        return ""
+    return "### ⚠ Stream problems\n" + "\n".join(lines[-12:])
+
+
+def _escape(text: str) -> str:
+    text = text if len(text) < 400 else text[:400] + " ..."
+    return text.replace("|", "\\|").replace("<", "&lt;").replace("*", "\\*").replace("_", "\\_")
+
+
+class Debounce:
+    """True at most every `period` seconds."""
+
+    def __init__(self, period: float, clock: Callable[[], float] = time.monotonic) -> None:
+        self.period, self.clock, self.last = period, clock, -1e18
+
+    def __call__(self) -> bool:
+        now = self.clock()
+        if now - self.last >= self.period:
+            self.last = now
+            return True
+        return False

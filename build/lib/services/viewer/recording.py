@@ -1,0 +1,99 @@
+"""Reading a mission recording (MCAP) into the viewer model.
+
+The recorder's layout: one channel per Zenoh key (`<prefix>/missions/<id>/<topic>`), message
+encoding "json", schema named after the message class, payload the message's JSON, exactly
+the bytes the bus carried. Other channels (Foxglove's) are skipped. The file is read in the
+order it was written with the non-seeking reader, so a recording cut short by a crash still
+opens up to its last complete chunk.
+"""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import IO
+
+from mcap.exceptions import McapError
+from mcap.reader import NonSeekingReader
+
+from services.bus.keys import TOPICS
+from services.messages import MESSAGES
+
+from .model import ViewerModel
+
+SCHEMAS = {*MESSAGES, "CollisionSummary"}
+
+
+class RecordingError(ValueError):
+    """A file that is not a readable MCAP recording."""
+
+
+def mission_topic(channel_topic: str) -> tuple[str, str] | None:
+    """(mission id, topic) of `…/missions/<id>/<topic>`, whatever the prefix."""
+    parts = channel_topic.split("/")
+    if len(parts) >= 3 and parts[-3] == "missions" and parts[-1] in TOPICS:
+        return parts[-2], parts[-1]
+    return None
+
+
+def read_messages(stream: IO[bytes]) -> Iterator[tuple[str, str, bytes]]:
+    """(mission id, topic, payload) of every Flyalong message in the file, in file order.
+    A truncated tail ends the iteration quietly; garbage at the start raises RecordingError."""
+    seen = 0
+    try:
+        for schema, channel, message in NonSeekingReader(stream).iter_messages(log_time_order=False):
+            if channel.message_encoding != "json" or schema is None or schema.name not in SCHEMAS:
+                continue
+            where = mission_topic(channel.topic)
+            if where is None:
+                continue
+            seen += 1
+            yield where[0], where[1], message.data
+    except (McapError, EOFError, ValueError, OSError, AssertionError) as err:
+        if seen == 0:
+            raise RecordingError(f"not a readable MCAP recording: {err}") from None
+        # A file cut short (the recorder was killed): what came before is still good.
+
+
+def load_recording(model: ViewerModel, source: Path | bytes, name: str | None = None,
+                   progress: Callable[[int], None] | None = None) -> list[str]:
+    """Read a recording into `model`, each mission as "<id> (<file name>)"; returns their view
+    ids. Recorded missions are selected to play from their start."""
+    if isinstance(source, Path):
+        name = name or source.name
+        stream: IO[bytes] = source.open("rb")
+    else:
+        name = name or "upload.mcap"
+        stream = io.BytesIO(source)
+    views: list[str] = []
+    try:
+        for i, (mission_id, topic, payload) in enumerate(read_messages(stream)):
+            view_id = f"{mission_id} ({name})"
+            if view_id not in views:
+                views.append(view_id)
+                with model.lock:  # a file opened again starts afresh
+                    model.missions.pop(view_id, None)
+            model.ingest(mission_id, topic, payload, view_id=view_id, source=name)
+            if progress is not None and i % 5000 == 0:
+                progress(i)
+    finally:
+        stream.close()
+    if not views:
+        raise RecordingError(f"{name}: no Flyalong mission in this file")
+    with model.lock:
+        for view_id in views:
+            v = model.missions.get(view_id)
+            if v is not None and v.status == "recorded" and v.summary is not None:
+                v.status = v.summary.verdict
+        if views[0] in model.missions:
+            model.select(views[0])
+    return views
+
+
+def find_recordings(root: Path, limit: int = 50) -> list[Path]:
+    """The newest MCAP files under `root` (a runs/ folder), for the GUI's list."""
+    if not root.is_dir():
+        return []
+    found = sorted(root.glob("**/*.mcap"), key=lambda p: p.stat().st_mtime, reverse=True)
+    return found[:limit]

@@ -1,0 +1,198 @@
+"""A robot as a scene tree, the way the paper's Fig. 3 builds it in Open Inventor: each link is
+a child node of the link it hangs from, so moving a joint moves everything beyond it.
+
+    /chaser/base                     the carrier, at its free-floating pose (world frame)
+    /chaser/base/link1               pose relative to its parent: Pinocchio's liMi[joint]
+    /chaser/base/link1/…/end_detector
+    /chaser/base/…/end_detector/probe   a fixed frame (static placement)
+
+Each node holds the link's URDF visuals. Nothing here talks to viser: `poses()` gives each
+moving node's (position, wxyz) relative to its parent, `visuals` what to load once.
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from services.messages import rpy_to_matrix
+
+
+def wxyz(rotation: np.ndarray) -> tuple[float, float, float, float]:
+    """viser's quaternion order (w, x, y, z) from a rotation matrix."""
+    q = pin.Quaternion(np.asarray(rotation, float))
+    q.normalize()
+    return (q.w, q.x, q.y, q.z)
+
+
+def xyzw_to_wxyz(q: np.ndarray) -> np.ndarray:
+    """Wire order (x, y, z, w) to viser's (w, x, y, z)."""
+    return np.array([q[3], q[0], q[1], q[2]])
+
+
+@dataclass(frozen=True)
+class Visual:
+    """One URDF <visual>: a mesh file or a primitive, at `origin` in its link's node."""
+
+    kind: str  # mesh, box, cylinder or sphere
+    origin: pin.SE3
+    mesh: Path | None = None
+    scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    size: tuple[float, ...] = ()  # box: x y z; cylinder: radius, length; sphere: radius
+    rgba: tuple[float, float, float, float] | None = None
+
+
+@dataclass(frozen=True)
+class Node:
+    path: str
+    link: str
+    joint: int | None  # Pinocchio joint whose liMi is this node's pose; None: static
+    placement: pin.SE3  # static pose relative to the parent node (when joint is None)
+    visuals: tuple[Visual, ...] = ()
+
+
+@dataclass
+class RobotScene:
+    """The scene tree of one robot model and the forward kinematics that drives it."""
+
+    root: str
+    nodes: list[Node]
+    model: pin.Model
+    data: pin.Data = field(repr=False)
+    free_flyer: bool
+
+    @property
+    def moving(self) -> list[Node]:
+        return [n for n in self.nodes if n.joint is not None]
+
+    def node(self, link: str) -> Node:
+        for n in self.nodes:
+            if n.link == link:
+                return n
+        raise KeyError(link)
+
+    def poses(self, q: np.ndarray) -> list[tuple[str, np.ndarray, tuple[float, float, float, float]]]:
+        """(path, position, wxyz) of every moving node, each relative to its parent node; the
+        root is the base pose in the world. `q` is Pinocchio's configuration."""
+        pin.forwardKinematics(self.model, self.data, q)
+        out = []
+        for n in self.moving:
+            m = self.data.liMi[n.joint]
+            out.append((n.path, m.translation.copy(), wxyz(m.rotation)))
+        return out
+
+    def world(self, q: np.ndarray, link: str) -> pin.SE3:
+        """World pose of a node (for checks and cameras)."""
+        pin.forwardKinematics(self.model, self.data, q)
+        n = self.node(link)
+        if n.joint is not None:
+            return self.data.oMi[n.joint]
+        frame = self.model.getFrameId(link)
+        return self.data.oMi[self.model.frames[frame].parentJoint] * self.model.frames[frame].placement
+
+
+def _origin(el: ET.Element | None) -> pin.SE3:
+    if el is None:
+        return pin.SE3.Identity()
+    xyz = [float(v) for v in el.get("xyz", "0 0 0").split()]
+    rpy = [float(v) for v in el.get("rpy", "0 0 0").split()]
+    return pin.SE3(rpy_to_matrix(rpy), np.array(xyz))
+
+
+def _mesh_path(filename: str, urdf: Path) -> Path:
+    """URDF mesh references: relative to the URDF, file://, or package://<pkg>/rest (looked
+    up next to the URDF: models/ keeps each model's meshes in its own folder)."""
+    if filename.startswith("file://"):
+        return Path(filename[len("file://"):])
+    if filename.startswith("package://"):
+        rest = filename[len("package://"):].split("/", 1)
+        candidates = [urdf.parent / rest[-1], urdf.parent.parent / "/".join(rest)]
+        return next((c for c in candidates if c.exists()), candidates[0])
+    p = Path(filename)
+    return p if p.is_absolute() else urdf.parent / p
+
+
+def read_visuals(urdf: Path) -> dict[str, tuple[Visual, ...]]:
+    """Each link's visuals, from the URDF (Pinocchio keeps collision shapes, not looks)."""
+    root = ET.parse(urdf).getroot()
+    materials = {m.get("name"): m for m in root.findall("material")}
+    out: dict[str, tuple[Visual, ...]] = {}
+    for link in root.findall("link"):
+        visuals = []
+        for v in link.findall("visual"):
+            geom = v.find("geometry")
+            if geom is None or len(geom) == 0:
+                continue
+            g = geom[0]
+            rgba = None
+            mat = v.find("material")
+            if mat is not None:
+                color = mat.find("color")
+                if color is None and mat.get("name") in materials:
+                    color = materials[mat.get("name")].find("color")
+                if color is not None:
+                    rgba = tuple(float(c) for c in color.get("rgba", "0.7 0.7 0.7 1").split())
+            origin = _origin(v.find("origin"))
+            if g.tag == "mesh":
+                scale = tuple(float(s) for s in g.get("scale", "1 1 1").split())
+                visuals.append(Visual("mesh", origin, mesh=_mesh_path(g.get("filename", ""), urdf),
+                                      scale=scale, rgba=rgba))  # type: ignore[arg-type]
+            elif g.tag == "box":
+                visuals.append(Visual("box", origin, size=tuple(float(s) for s in g.get("size").split()),
+                                      rgba=rgba))  # type: ignore[arg-type]
+            elif g.tag == "cylinder":
+                size = (float(g.get("radius", "0")), float(g.get("length", "0")))
+                visuals.append(Visual("cylinder", origin, size=size, rgba=rgba))  # type: ignore[arg-type]
+            elif g.tag == "sphere":
+                visuals.append(Visual("sphere", origin, size=(float(g.get("radius")),),
+                                      rgba=rgba))  # type: ignore[arg-type]
+        out[link.get("name", "")] = tuple(visuals)
+    return out
+
+
+def build_scene(model: pin.Model, urdf: Path, root: str, base_name: str = "base") -> RobotScene:
+    """The tree of `model` (Pinocchio, from `urdf`) under `root`. With a free-flyer root joint
+    its link is `<root>/<base_name>`, moved by the base pose; a fixed model's root link sits
+    at `<root>/<its name>` and does not move."""
+    visuals = read_visuals(urdf)
+    free_flyer = model.njoints > 1 and model.joints[1].nq == 7
+    nodes: list[Node] = []
+    joint_path: dict[int, str] = {}
+    for f in model.frames:
+        if f.type != pin.FrameType.BODY:
+            continue
+        j = f.parentJoint
+        if j not in joint_path:
+            # The first body on a joint is the link the joint moves: its frame is the joint's.
+            if j == 0:
+                path = f"{root}/{f.name}"
+                node = Node(path, f.name, None, f.placement, visuals.get(f.name, ()))
+            else:
+                parent = model.parents[j]
+                name = base_name if (free_flyer and j == 1) else f.name
+                path = f"{joint_path[parent]}/{name}" if parent in joint_path else f"{root}/{name}"
+                node = Node(path, f.name, j, pin.SE3.Identity(), visuals.get(f.name, ()))
+            joint_path[j] = path
+        else:
+            # A link on a fixed joint: a static child of the link it is bolted to. Its
+            # placement is relative to the joint, which is the first link's frame except at
+            # the world (joint 0), where the first link may sit anywhere.
+            placement = f.placement
+            if j == 0:
+                placement = nodes[0].placement.inverse() * f.placement
+            node = Node(f"{joint_path[j]}/{f.name}", f.name, None, placement, visuals.get(f.name, ()))
+        nodes.append(node)
+    return RobotScene(root, nodes, model, model.createData(), free_flyer)
+
+
+def robot_q(robot_model: pin.Model, base_position, base_xyzw, joints) -> np.ndarray:
+    """Pinocchio's q of a free-flyer robot from the wire's base pose and joint angles."""
+    q = np.empty(robot_model.nq)
+    q[:3] = base_position
+    q[3:7] = np.asarray(base_xyzw) / np.linalg.norm(base_xyzw)
+    q[7:] = joints
+    return q
