@@ -179,3 +179,25 @@ def test_cursor_round_trip_and_garbage():
     for bad in ("", "x", "!!!", encode_cursor(t, "a")[:-3]):
         with pytest.raises(BadCursor):
             decode_cursor(bad)
+
+
+# --- artifacts ------------------------------------------------------------------------------
+
+
+def test_artifact_paths_never_leave_their_folder(tmp_path):
+    from services.api.artifacts import ArtifactMissing, find_recording, inside
+
+    root = tmp_path / "rec"
+    root.mkdir()
+    (tmp_path / "secret").write_text("x")
+    (root / "link.mcap").symlink_to(tmp_path / "secret")
+    for bad in (root / ".." / "secret", root / "link.mcap"):
+        with pytest.raises(ArtifactMissing):
+            inside(root, bad)
+    assert inside(root, root / "a.mcap") == (root / "a.mcap").resolve()
+    for name in ("m-20260101-120000.mcap", "m-20260101-130000.mcap", "m-20260101-130000-2.mcap",
+                 "m-x-20260101-140000.mcap", "m-20260101-150000.csv", "m-junk.mcap"):
+        (root / name).write_bytes(b"")
+    assert find_recording(root, "m").name == "m-20260101-130000-2.mcap"
+    assert find_recording(root, "m-x").name == "m-x-20260101-140000.mcap"
+    assert find_recording(root, "n") is None and find_recording(tmp_path / "none", "m") is None

@@ -9,7 +9,6 @@ from services.cli import SERVICES, build_parser
 
 from .conftest import ROOT
 
-
 NOT_FLYALONG = ("postgres",)  # the API's database: an image of its own
 
 

@@ -8,6 +8,8 @@ import threading
 import time
 
 import uvicorn
+from sqlalchemy.engine import make_url
+from sqlalchemy.exc import SQLAlchemyError
 
 from services.bus import Bus
 from services.bus.runner import Service, log
@@ -28,7 +30,11 @@ class ApiService(Service):
     def __init__(self, bus: Bus, stop: threading.Event, instance: str | None = None) -> None:
         super().__init__(bus, stop, instance)
         self.config = load_api_config()
-        self.store = Store(self.config.database_url)
+        try:
+            self.store = Store(self.config.database_url)
+        except SQLAlchemyError as err:
+            where = make_url(self.config.database_url).render_as_string(hide_password=True)
+            raise SystemExit(f"[api] cannot use the database {where}: {err}") from None
         hub, states = EventHub(), LatestStates()
         self.follower = Follower(bus, self.store, states, hub, self.config.recordings, self.me,
                                  log=lambda text: log(self.name, text))
@@ -46,8 +52,9 @@ class ApiService(Service):
         while not self.server.started:
             if not self.http_thread.is_alive() or time.monotonic() > deadline:
                 self.stop.set()
-                raise RuntimeError(f"the API cannot listen on {self.config.host}:{self.config.port} "
-                                   "(FLYALONG_API_HOST, FLYALONG_API_PORT): see the error above")
+                self.store.close()
+                raise SystemExit(f"[api] cannot listen on {self.config.host}:{self.config.port} "
+                                 "(FLYALONG_API_HOST, FLYALONG_API_PORT): see the error above")
             time.sleep(0.02)
         where = self.store.engine.url.render_as_string(hide_password=True)
         log(self.name, f"serving {self.config.url} (database {where})")
