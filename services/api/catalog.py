@@ -3,6 +3,7 @@ models/missions/."""
 
 from __future__ import annotations
 
+import copy
 import re
 from functools import lru_cache
 from pathlib import Path
@@ -27,10 +28,21 @@ def preset_names() -> list[str]:
 
 def preset_document(name: str) -> dict | None:
     """The preset's YAML as a mapping (what overrides are merged onto), None if no such preset."""
-    if not NAME.match(name) or name not in preset_names():
+    if not NAME.match(name):
         return None
-    data = yaml.safe_load((presets_dir() / f"{name}.yaml").read_text())
-    return data if isinstance(data, dict) else None
+    path = presets_dir() / f"{name}.yaml"
+    try:
+        mtime = path.stat().st_mtime_ns
+    except OSError:
+        return None
+    data = _parsed(path, mtime)
+    return copy.deepcopy(data) if isinstance(data, dict) else None
+
+
+@lru_cache(maxsize=64)
+def _parsed(path: Path, mtime_ns: int) -> object:
+    # Parsed once per version of the file: YAML parsing is most of a preset POST's time.
+    return yaml.load(path.read_text(), Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
 
 
 def preset(name: str) -> MissionSpec | None:

@@ -34,8 +34,9 @@ def found(ctx: Context, mission_id: str):
     return m
 
 
-def _resource_response(ctx: Context, m, status: int, headers: dict[str, str] | None = None) -> JSONResponse:
-    body = views.mission(ctx.store, m).model_dump_json()
+def _resource_response(ctx: Context, m, status: int, headers: dict[str, str] | None = None,
+                       fresh: bool = False) -> JSONResponse:
+    body = views.mission(ctx.store, m, fresh).model_dump_json()
     return Response(body, status_code=status, media_type="application/json",  # type: ignore[return-value]
                     headers={"Location": f"/missions/{m.id}", **(headers or {})})
 
@@ -87,11 +88,12 @@ async def submit(request: Request, ctx: Annotated[Context, Depends(context)],
             await run_in_threadpool(ctx.follower.publish_spec, spec, spec.id)
         except Exception as err:  # noqa: BLE001 - stored: the follower sends it again
             log.warning("%s: publishing the spec failed (%r); it is sent again", spec.id, err)
+    if admission.created:  # as stored: nothing can have happened to it yet worth a query
+        return await run_in_threadpool(_resource_response, ctx, admission.mission, 202, None, True)
     m = await run_in_threadpool(ctx.store.get, admission.mission.id)
     if m is None:  # deleted in between
         raise ProblemError(409, "id-conflict", f"mission {admission.mission.id!r} was deleted meanwhile")
-    return await run_in_threadpool(_resource_response, ctx, m, 202 if admission.created else 200,
-                                   {} if admission.created else {"Idempotent-Replayed": "true"})
+    return await run_in_threadpool(_resource_response, ctx, m, 200, {"Idempotent-Replayed": "true"})
 
 
 @router.get("/missions", response_model=MissionPage, summary="List missions, newest first",

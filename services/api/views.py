@@ -28,9 +28,10 @@ def brief(m: models.Mission) -> resources.MissionBrief:
                                   sim_time=m.sim_time, links=links(m.id))
 
 
-def mission(store: Store, m: models.Mission) -> resources.Mission:
-    timeline = [resources.EventRecord(seq=seq, received=received, event=e)
-                for seq, received, e in store.timeline(m.id)]
+def mission(store: Store, m: models.Mission, fresh: bool = False) -> resources.Mission:
+    """`fresh`: just admitted, so no events and no files yet (no need to ask the database)."""
+    timeline = [] if fresh else [resources.EventRecord(seq=seq, received=received, event=e)
+                                 for seq, received, e in store.timeline(m.id)]
     return resources.Mission(
         id=m.id, status=m.status, reason=m.reason, detail=m.detail,  # type: ignore[arg-type]
         verdict=_verdict(m), robot=m.robot, description=m.description,  # type: ignore[arg-type]
@@ -39,5 +40,5 @@ def mission(store: Store, m: models.Mission) -> resources.Mission:
         spec=MissionSpec.model_validate(m.spec), events=timeline,
         summary=MissionSummary.model_validate(m.summary) if m.summary else None,
         collision=CollisionSummary.model_validate(m.collision) if m.collision else None,
-        artifacts={name: a.size for name, a in store.artifacts(m.id).items()},
+        artifacts={} if fresh else {name: a.size for name, a in store.artifacts(m.id).items()},
         links=links(m.id))
