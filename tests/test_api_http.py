@@ -204,7 +204,7 @@ def test_a_spec_goes_out_again_until_the_planner_answers(http, bus):
 
 
 def test_cancel(http, bus):
-    cancels = bus.subscribe(bus.keys.all_missions("cancel"))
+    cancels = bus.subscribe(bus.keys.mission("flying", "cancel"))
     time.sleep(0.2)
     # Nobody took it yet: the API ends it at once.
     assert http.post("/missions", json=paper("early")).status_code == 202

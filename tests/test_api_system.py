@@ -48,6 +48,11 @@ def short(rtf: float, **changes) -> dict:
     return doc
 
 
+def light(description: str) -> dict:
+    """A short mission, flat out, with few states (the collision check of each costs)."""
+    return short(float("inf"), description=description, state_rate_hz=10.0)
+
+
 def until(check, timeout: float = 60.0, what: str = "condition"):
     deadline = time.monotonic() + timeout
     while True:
@@ -114,11 +119,12 @@ def test_paper_mission_through_the_api(system, http, tmp_path):
     assert http.get(f"/missions/{mid}/recording", headers={"Range": f"bytes={size + 10}-"}).status_code == 416
     csv = http.get(f"/missions/{mid}/states.csv")
     assert csv.status_code == 200 and csv.text.startswith("t,base_x") and csv.text.count("\n") == 8502
-    png = http.get(f"/missions/{mid}/plots/base_drift.png")
-    assert png.status_code == 200 and png.content[:8] == b"\x89PNG\r\n\x1a\n"
     assert http.get(f"/missions/{mid}/plots/nonsense.png").status_code == 422
-    assert set(http.get(f"/missions/{mid}").json()["artifacts"]) >= {"recording", "states.csv",
-                                                                     "base_drift.png"}
+    if "FLYALONG_DATABASE_URL" not in system.env:  # plots do not depend on the database: once
+        png = http.get(f"/missions/{mid}/plots/base_drift.png")
+        assert png.status_code == 200 and png.content[:8] == b"\x89PNG\r\n\x1a\n"
+        assert set(http.get(f"/missions/{mid}").json()["artifacts"]) >= {"recording", "states.csv",
+                                                                         "base_drift.png"}
 
 
 def test_kill_9_of_the_api_mid_mission(system, http):
@@ -170,7 +176,7 @@ def test_twenty_concurrent_posts(system, http):
 
     def post(i: int) -> None:
         with httpx.Client(base_url=system.api_url, timeout=60) as c:
-            results[i] = c.post("/missions", json=short(float("inf"), description=f"{key}-{i}"),
+            results[i] = c.post("/missions", json=light(f"{key}-{i}"),
                                 headers={"Idempotency-Key": f"{key}-{i}"})
 
     threads = [threading.Thread(target=post, args=(i,)) for i in range(20)]
@@ -186,7 +192,7 @@ def test_twenty_concurrent_posts(system, http):
     for i in refused:
         while results[i].status_code == 429:
             time.sleep(int(results[i].headers["retry-after"]))
-            results[i] = http.post("/missions", json=short(float("inf"), description=f"{key}-{i}"),
+            results[i] = http.post("/missions", json=light(f"{key}-{i}"),
                                    headers={"Idempotency-Key": f"{key}-{i}"})
         assert results[i].status_code == 202
     ids = {r.json()["id"] for r in results.values()}
