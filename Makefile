@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed-stamp
 MISSION ?= models/missions/paper-circle.yaml
 OUT ?= runs/paper-circle
 
-.PHONY: install up test test-deps lint bench models clean
+.PHONY: install system-deps up test lint bench models clean
 
 install: $(STAMP)
 
@@ -16,21 +16,22 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e '.[dev]'
 	@touch $(STAMP)
 
+# What pip cannot install, as PATH=PACKAGE, installed with apt-get when missing (as root; else
+# the command to run is printed). The browser tests drive Debian's chromium through Playwright,
+# which downloads no browser here. The API's tests start a PostgreSQL server of their own
+# (tests/postgres.py; the metapackage's copyright file says it is installed, whatever its
+# version). `up` needs none: the viewer opens in the user's own browser.
+SYSTEM_DEPS := /usr/bin/chromium=chromium /usr/share/doc/postgresql/copyright=postgresql
+
+system-deps:
+	@scripts/system-deps $(SYSTEM_DEPS)
+
 up: $(STAMP)
 	$(VENV)/bin/flyalong up --submit $(MISSION)
 
-test: $(STAMP) test-deps
+test: system-deps $(STAMP)
 	$(PY) -m ruff check services tests bench models
 	$(PY) -m pytest -q
-
-# System packages the tests need: PostgreSQL (the API's tests start a server of their own).
-test-deps:
-	@ls /usr/lib/postgresql/*/bin/initdb >/dev/null 2>&1 || { \
-	  if [ "$$(id -u)" = 0 ]; then \
-	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq postgresql; \
-	  else \
-	    echo "make test needs PostgreSQL: apt-get install -y postgresql (as root)" >&2; exit 1; \
-	  fi; }
 
 bench: $(STAMP)
 	$(PY) bench/kinematics.py

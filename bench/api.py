@@ -27,8 +27,12 @@ sys.path.insert(0, str(ROOT))
 
 import httpx  # noqa: E402
 
-from services.api.protocol import mission_event  # noqa: E402
-from services.messages import MissionEvent, RobotState, load_mission  # noqa: E402
+from services.messages import (  # noqa: E402
+    MissionEvent,
+    RobotState,
+    load_mission,
+    mission_event,  # noqa: E402
+)
 from services.simulate import run_mission  # noqa: E402
 from tests import sse_client  # noqa: E402
 from tests.api_process import ApiProcess  # noqa: E402

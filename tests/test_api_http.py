@@ -11,8 +11,7 @@ import time
 import pytest
 import yaml
 
-from services.api.protocol import CancelRequest, decode, mission_event
-from services.messages import MissionSpec, load_mission
+from services.messages import CancelRequest, MissionSpec, decode, load_mission, mission_event
 
 from . import sse_client
 from .api_process import ApiProcess

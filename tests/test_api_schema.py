@@ -12,7 +12,7 @@ import schemathesis
 from hypothesis import HealthCheck, given, settings
 from schemathesis import checks
 
-from services.api.protocol import mission_event
+from services.messages import mission_event
 
 from .api_process import ApiProcess
 

@@ -12,8 +12,7 @@ import time
 import httpx
 import pytest
 
-from services.api.protocol import CancelRequest, decode
-from services.messages import MissionEvent, MissionSummary, load_mission
+from services.messages import CancelRequest, MissionEvent, MissionSummary, decode, load_mission
 from services.recorder.reading import read_all, verify
 
 from . import sse_client

@@ -11,10 +11,8 @@ import threading
 from collections.abc import Iterator
 from pathlib import Path
 
-from services.messages import Clearance, MissionSummary, Plan, RobotState
+from services.messages import Clearance, DecodeError, MissionSummary, Plan, RobotState, decode
 from services.recorder.reading import NotARecording, Scan, mission_key, scan
-
-from .protocol import DecodeError, decode
 
 PLOTS = ("joints", "base_drift", "tracking", "path", "clearance")
 MEDIA = {"recording": "application/x-mcap", "states.csv": "text/csv"}

@@ -16,11 +16,20 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from services.bus import Bus, Inbox, Liveliness, Received
-from services.messages import CollisionSummary, MissionEvent, MissionSpec, MissionSummary
+from services.messages import (
+    CancelRequest,
+    CollisionSummary,
+    DecodeError,
+    MissionEvent,
+    MissionSpec,
+    MissionSummary,
+    decode,
+    encode,
+    mission_event,
+)
 
 from . import artifacts, lifecycle
 from .live import EventHub, LatestStates
-from .protocol import CancelRequest, DecodeError, decode, encode, mission_event
 from .store import Store
 
 RESEND = 2.0  # s without an answer before a spec or a cancel request goes out again

@@ -15,9 +15,7 @@ from dataclasses import dataclass
 import yaml
 from pydantic import ValidationError
 
-from services.messages import MissionSpec
-
-from .protocol import format_validation_error
+from services.messages import MissionSpec, format_validation_error
 
 # An approach without a duration takes distance / max_speed; the distance is only known once
 # planned, so the work bound counts it as this far (more than any arm here reaches).
