@@ -36,6 +36,9 @@ RESEND = 2.0  # s without an answer before a spec or a cancel request goes out a
 RESEND_BATCH = 50  # specs sent again per tick at most (a backlog must not flood the bus)
 ARTIFACT_WAIT = 60.0  # s after its end that a mission's recording is looked for
 LIVELINESS_SETTLE = 1.0  # s for the liveliness of every running service to reach a new session
+# s a holder may stay unseen after a restart before its mission is declared lost: a peer that
+# the restarted API listens for may take a few seconds to connect again.
+LOST_GRACE = 5.0
 
 
 @dataclass
@@ -68,6 +71,7 @@ class Follower:
         self._sent: dict[str, float] = {}  # mission -> monotonic time its spec last went out
         self._cancel_sent: dict[str, float] = {}
         self._artifacts_due: dict[str, float] = {}
+        self._suspects: dict[str, float] = {}  # mission -> when its unseen holder counts as gone
         for topic in ("spec", "events", "summary", "verdict"):
             self.bus.subscribe(keys.all_missions(topic), self.inbox)
         self.bus.watch_services(self.inbox)
@@ -184,6 +188,10 @@ class Follower:
         for m in self.store.cancelling():
             if now - self._cancel_sent.get(m.id, 0.0) >= RESEND:
                 self.publish_cancel(m.id, "cancel requested through the API (sent again)")
+        for mission_id, deadline in list(self._suspects.items()):
+            if now >= deadline:
+                del self._suspects[mission_id]
+                self.judge(mission_id)
         for mission_id, deadline in list(self._artifacts_due.items()):
             if self.locate(mission_id, final=True) or now > deadline:
                 del self._artifacts_due[mission_id]
@@ -233,13 +241,26 @@ class Follower:
             if action == "republish" and m.origin == "api":
                 self.publish_spec(m.spec, m.id)
             elif action == "lost":
-                self.counters.lost += 1
-                self.log(f"{m.id}: {m.holder} is gone since the API last heard of the mission")
-                self.end(m.id, "failed", "service-lost",
-                         f"{m.holder} is no longer running: the mission was {m.status} when the "
-                         "API last heard of it (the API restarted)", m.sim_time)
-            elif m.cancel_requested is not None:
+                self._suspects[m.id] = time.monotonic() + LOST_GRACE
+            if action != "lost" and m.cancel_requested is not None:
                 self.publish_cancel(m.id, "cancel requested through the API (sent again after a restart)")
+
+    def judge(self, mission_id: str) -> None:
+        """A mission whose holder was not seen after a restart: lost, unless it showed up."""
+        m = self.store.get(mission_id)
+        if m is None or m.status not in lifecycle.ACTIVE:
+            return
+        alive = {f"{s}/{i}" for s, group in self.alive.items() for i in group}
+        progress = lifecycle.Progress(m.status, m.holder, m.reason, m.detail, m.verdict, m.sim_time)
+        if lifecycle.reconcile(progress, m.acknowledged, alive) != "lost":
+            if m.cancel_requested is not None:
+                self.publish_cancel(m.id, "cancel requested through the API (sent again after a restart)")
+            return
+        self.counters.lost += 1
+        self.log(f"{m.id}: {m.holder} is gone since the API last heard of the mission")
+        self.end(m.id, "failed", "service-lost",
+                 f"{m.holder} is no longer running: the mission was {m.status} when the API last "
+                 "heard of it (the API restarted)", m.sim_time)
 
     def backfill(self, mission_id: str, created) -> None:
         """Take in what the mission's recording holds (events missed while the API was down)."""
