@@ -98,6 +98,17 @@ def test_token_guards_everything_but_health(api, http):
     assert http.get("/missions").status_code == 200
 
 
+def test_openapi_and_docs_are_served_without_a_cdn(api):
+    with api.client(token=None) as anon:
+        spec = anon.get("/openapi.json").json()
+        assert {"/missions", "/missions/{mission_id}/events", "/health", "/metrics"} <= set(spec["paths"])
+        page = anon.get("/docs")
+        assert page.status_code == 200 and "/docs/assets/swagger-ui-bundle.js" in page.text
+        assert "cdn" not in page.text.lower()
+        js = anon.get("/docs/assets/swagger-ui-bundle.js")
+        assert js.status_code == 200 and len(js.content) > 100_000
+
+
 def test_submit_json_then_yaml_then_preset(http, bus):
     specs = bus.subscribe(bus.keys.all_missions("spec"))
     time.sleep(0.2)

@@ -6,9 +6,13 @@ import asyncio
 from contextlib import asynccontextmanager
 from typing import Annotated
 
+import swagger_ui_bundle
 from fastapi import Depends, FastAPI, Request
+from fastapi.openapi.docs import get_swagger_ui_html
 from fastapi.openapi.utils import get_openapi
+from fastapi.responses import HTMLResponse
 from fastapi.security import HTTPAuthorizationCredentials
+from fastapi.staticfiles import StaticFiles
 from pydantic import BaseModel, Field
 
 from . import problems, routes_artifacts, routes_catalog, routes_events, routes_missions, routes_system
@@ -36,7 +40,7 @@ def create_app(ctx: Context) -> FastAPI:
         yield
 
     app = FastAPI(title="Flyalong mission service", version="1", description=DESCRIPTION,
-                  lifespan=lifespan)
+                  lifespan=lifespan, docs_url=None, redoc_url=None)
     app.state.ctx = ctx
     problems.install(app)
     app.add_middleware(BodyLimit, limit=ctx.config.max_body)
@@ -63,6 +67,16 @@ def create_app(ctx: Context) -> FastAPI:
     def index() -> dict[str, str]:
         return {"missions": "/missions", "presets": "/presets", "robots": "/robots",
                 "health": "/health", "metrics": "/metrics", "openapi": "/openapi.json", "docs": "/docs"}
+
+    # Swagger UI from the installed package, not a CDN: the docs work on a machine offline.
+    app.mount("/docs/assets", StaticFiles(directory=swagger_ui_bundle.swagger_ui_path), name="docs-assets")
+
+    @app.get("/docs", include_in_schema=False)
+    def docs() -> HTMLResponse:
+        return get_swagger_ui_html(openapi_url="/openapi.json", title=f"{app.title} - docs",
+                                   swagger_js_url="/docs/assets/swagger-ui-bundle.js",
+                                   swagger_css_url="/docs/assets/swagger-ui.css",
+                                   swagger_favicon_url="/docs/assets/favicon-32x32.png")
 
     def openapi() -> dict:
         if app.openapi_schema is None:
