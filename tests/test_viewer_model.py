@@ -13,13 +13,15 @@ import pinocchio as pin
 import pytest
 from mcap.writer import Writer
 
+from services.geometry import quaternion_angle
 from services.messages import Clearance, Keys, MissionSpec, PairDistance, RobotState, encode
 from services.robot import load_fixed, load_robot, resolve_urdf
 from services.simulate import run_mission
+from services.viewer import mission as ms
 from services.viewer import model as vm
 from services.viewer.history import History, thin
 from services.viewer.playback import Playhead
-from services.viewer.recording import RecordingError, load_recording, mission_topic
+from services.viewer.recording import RecordingError, load_recording, mission_topic, read_messages
 from services.viewer.robot_scene import build_scene, robot_q
 
 from .conftest import short_paper
@@ -179,7 +181,7 @@ def test_model_draws_a_real_mission(short_messages):
     assert v.status == "completed" and v.states_received == len(states) and not v.problems
     f = model.frame()
     assert f.mode == "live" and f.t == states[-1].t and f.robot == "chaser"
-    assert np.allclose(f.state[vm.EE], states[-1].ee.position)
+    assert np.allclose(f.state[ms.EE], states[-1].ee.position)
     assert f.target_model == "target" and np.allclose(f.target_position, [1.74, -0.485, -0.741])
     ov = model.overlays(f.t)
     assert np.allclose(ov.path, plan.path)
@@ -190,7 +192,7 @@ def test_model_draws_a_real_mission(short_messages):
     pl = model.plots()
     assert pl.joints_deg.shape[1] == 6 and pl.t[-1] == states[-1].t
     assert np.allclose(pl.joints_deg[0], np.degrees(states[0].q))
-    drift = vm.rotation_angle_deg(np.array(states[0].base.quaternion), np.array(states[-1].base.quaternion))
+    drift = math.degrees(quaternion_angle(states[0].base.quaternion, states[-1].base.quaternion))
     assert pl.drift_deg[-1, 3] == pytest.approx(drift, abs=1e-6) and drift > 0.5  # it drifted
     # Scrub back: pause, seek to mid-mission, the probe is where it was then.
     model.control("pause")
@@ -198,7 +200,7 @@ def test_model_draws_a_real_mission(short_messages):
     f = model.frame()
     mid = min(states, key=lambda s: abs(s.t - 10.0) if s.t <= 10.0 else 1e9)
     assert f.mode == "paused" and f.t == 10.0
-    assert np.allclose(f.state[vm.EE], mid.ee.position, atol=1e-3)
+    assert np.allclose(f.state[ms.EE], mid.ee.position, atol=1e-3)
     assert model.overlays(f.t).trace.shape[0] < ov.trace.shape[0]
     clock.now += 100.0
     assert model.frame().t == 10.0  # paused holds
@@ -228,8 +230,8 @@ def test_clearance_is_drawn_with_its_colour(short_messages):
         c = model.frame().clearance
         colours[t] = c[3]
         assert c[4] == ("link5", "target/bus")
-    assert colours == {1.5: vm.GREEN, 2.5: vm.AMBER, 3.5: vm.RED}
-    assert vm.clearance_colour(0.5, 0.05, True, False) == vm.RED
+    assert colours == {1.5: ms.GREEN, 2.5: ms.AMBER, 3.5: ms.RED}
+    assert ms.clearance_colour(0.5, 0.05, True, False) == ms.RED
 
 
 def test_memory_stays_flat_over_a_long_stream(chaser):
@@ -250,7 +252,7 @@ def test_memory_stays_flat_over_a_long_stream(chaser):
             sizes.append(model.memory())
     assert len(set(sizes)) == 1, sizes
     v = model.missions["long"]
-    assert v.states.count <= 2048 and v.states.last[vm.T] == pytest.approx(29.999)
+    assert v.states.count <= 2048 and v.states.last[ms.T] == pytest.approx(29.999)
 
 
 # ---- bad input: problems, never exceptions
@@ -331,7 +333,21 @@ def test_truncated_and_bad_recordings(tmp_path, short_messages):
     assert mission_topic("/tf") is None
 
 
+def test_an_upload_reads_like_the_file(tmp_path, short_messages):
+    """The GUI's upload hands over bytes, `flyalong view` an open file: the same missions."""
+    path = write_mcap(tmp_path / "full.mcap", "paper-short", short_messages, chunk_size=16 * 1024)
+    data = path.read_bytes()
+    with path.open("rb") as f:
+        from_stream = list(read_messages(f))
+    assert list(read_messages(data)) == from_stream == list(read_messages(path))
+    model = vm.ViewerModel()
+    assert load_recording(model, data[: len(data) * 2 // 3], name="up.mcap") == ["paper-short (up.mcap)"]
+    assert 0 < model.missions["paper-short (up.mcap)"].states_received < len(from_stream)
+    with pytest.raises(RecordingError):
+        load_recording(model, b"\x89MCAP0\r\n" + bytes(100))  # an MCAP's start, then nothing
+
+
 def test_robot_info_of_the_chaser():
-    info = vm.default_robot_info("chaser", "probe")
+    info = ms.default_robot_info("chaser", "probe")
     assert info.joints == 6 and info.base_lever == (0.0, 0.0, 0.0)
     assert load_robot("chaser").n == 6
