@@ -13,7 +13,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 
-from sqlalchemy import delete, func, or_, select, text, update
+from sqlalchemy import delete, func, or_, select, text
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -255,24 +255,19 @@ class Store:
         for _attempt in range(5):
             try:
                 with self.writing() as s:
-                    m = s.get(Mission, e.mission_id)
+                    # The row lock (PostgreSQL; SQLite's write lock is taken already) orders
+                    # writers of one mission: the status is advanced from what is current.
+                    m = s.get(Mission, e.mission_id, with_for_update=True)
                     if m is None:
                         return Recorded(None, None)
-                    if s.scalar(select(Event.id).where(Event.mission_id == e.mission_id,
-                                                       Event.fingerprint == fp)) is not None:
-                        return Recorded(None, None)
-                    # The row lock of this UPDATE orders concurrent writers (PostgreSQL).
-                    seq = s.execute(update(Mission).where(Mission.id == e.mission_id)
-                                    .values(last_seq=Mission.last_seq + 1)
-                                    .returning(Mission.last_seq)).scalar_one()
-                    s.refresh(m)
+                    seq = m.last_seq + 1
                     t = now()
                     s.add(Event(mission_id=e.mission_id, seq=seq, kind=e.kind, service=e.service,
                                 wall_time=e.wall_time, sim_time=e.sim_time, reason=e.reason,
-                                detail=e.detail, verdict=getattr(e, "verdict", None),
-                                fingerprint=fp, received=t))
+                                detail=e.detail, verdict=e.verdict, fingerprint=fp, received=t))
                     step = lifecycle.advance(progress_of(m), e)
                     p = step.progress
+                    m.last_seq = seq
                     m.status, m.holder, m.reason, m.detail = p.status, p.holder, p.reason, p.detail
                     m.verdict, m.sim_time, m.updated = p.verdict, p.sim_time, t
                     m.acknowledged = True
@@ -280,10 +275,17 @@ class Store:
                         m.started = t
                     if step.ended:
                         m.ended = t
-                    return Recorded(seq, step)
+                    s.flush()  # a duplicate fails here, inside the retry
+                return Recorded(seq, step)
             except IntegrityError:
-                continue  # another writer numbered or stored it first: look again
+                if self._heard(e.mission_id, fp):
+                    return Recorded(None, None)  # heard before (or by another writer just now)
         raise RuntimeError(f"could not store an event of {e.mission_id} after 5 attempts")
+
+    def _heard(self, mission_id: str, fp: str) -> bool:
+        with self.reading() as s:
+            return s.scalar(select(Event.id).where(Event.mission_id == mission_id,
+                                                   Event.fingerprint == fp)) is not None
 
     def events_after(self, mission_id: str, after: int, limit: int = 1000) -> list[tuple[int, MissionEvent]]:
         with self.reading() as s:
