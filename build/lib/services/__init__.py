@@ -1,1 +1,0 @@
-"""Flyalong: simulation of a free-floating space inspection robot."""

@@ -1,1 +1,0 @@
-"""Alembic migrations of the API's database (`alembic -c services/api/alembic.ini ...`)."""

@@ -1,1 +1,0 @@
-"""The mission monitor: ends missions whose service died."""
