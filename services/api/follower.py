@@ -35,6 +35,9 @@ from .store import Store
 RESEND = 2.0  # s without an answer before a spec or a cancel request goes out again
 RESEND_BATCH = 50  # specs sent again per tick at most (a backlog must not flood the bus)
 ARTIFACT_WAIT = 60.0  # s after its end that a mission's recording is looked for
+# s a flown mission's outcome may wait for its summary: published just before it, it can
+# still arrive just after (another subscription), and a client that sees the end expects it.
+SUMMARY_WAIT = 2.0
 LIVELINESS_SETTLE = 1.0  # s for the liveliness of every running service to reach a new session
 # s a holder may stay unseen after a restart before its mission is declared lost: a peer that
 # the restarted API listens for may take a few seconds to connect again.
@@ -72,6 +75,7 @@ class Follower:
         self._cancel_sent: dict[str, float] = {}
         self._artifacts_due: dict[str, float] = {}
         self._suspects: dict[str, float] = {}  # mission -> when its unseen holder counts as gone
+        self._held: dict[str, tuple[float, list[MissionEvent]]] = {}  # outcomes awaiting summaries
         for topic in ("spec", "events", "summary", "verdict"):
             self.bus.subscribe(keys.all_missions(topic), self.inbox)
         self.bus.watch_services(self.inbox)
@@ -120,10 +124,11 @@ class Follower:
             self.reconciled.set()
         next_tick = 0.0
         while not stop.is_set():
-            item = self.inbox.get(timeout=0.1)
+            item = self.inbox.get(timeout=0.05 if self._held else 0.1)
             try:
                 if item is not None:
                     self.handle(item)
+                self.release_held()
                 if time.monotonic() >= next_tick:
                     next_tick = time.monotonic() + 0.5
                     self.tick()
@@ -148,11 +153,17 @@ class Follower:
         mission_id, topic = parsed
         try:
             if topic == "events":
-                self.ingest(decode(MissionEvent, item.payload))
+                e = decode(MissionEvent, item.payload)
+                if mission_id in self._held or self.awaits_summary(e):
+                    deadline = self._held.get(mission_id, (time.monotonic() + SUMMARY_WAIT, []))[0]
+                    self._held[mission_id] = (deadline, [*self._held.get(mission_id, (0, []))[1], e])
+                else:
+                    self.ingest(e)
             elif topic == "summary":
                 summary = decode(MissionSummary, item.payload)
                 if self.store.record_summary(summary):
                     self.hub.notify(mission_id)
+                self.release_held(mission_id)
             elif topic == "verdict":
                 self.store.record_verdict(mission_id, decode(CollisionSummary, item.payload))
             elif topic == "spec":
@@ -161,6 +172,21 @@ class Follower:
                     self.log(f"{mission_id}: submitted on the bus by another client; recorded")
         except DecodeError:
             return  # the planner reports bad specs; bad events are nobody's outcome
+
+    def awaits_summary(self, e: MissionEvent) -> bool:
+        """A terminal event of a mission that flew, whose summary has not come yet."""
+        if e.kind not in lifecycle.TERMINAL:
+            return False
+        m = self.store.get(e.mission_id)
+        return m is not None and m.status == "running" and m.summary is None
+
+    def release_held(self, mission_id: str | None = None) -> None:
+        now = time.monotonic()
+        for mid, (deadline, events) in list(self._held.items()):
+            if mid == mission_id or now >= deadline:
+                del self._held[mid]
+                for e in events:
+                    self.ingest(e)
 
     def ingest(self, e: MissionEvent) -> None:
         recorded = self.store.record_event(e)

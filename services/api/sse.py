@@ -80,8 +80,13 @@ async def stream(store: Store, hub: EventHub, states: LatestStates, mission_id: 
                     return
                 if not events:
                     m = await run_in_threadpool(store.get, mission_id)
-                    if m is None or m.status in TERMINAL:
-                        return  # deleted, or ended by an event this stream already sent
+                    if m is None:
+                        return  # deleted
+                    if m.status in TERMINAL:
+                        if m.last_seq <= last:
+                            return  # ended by an event this stream has sent
+                        next_poll = 0.0  # its end was stored since the read above: fetch it
+                        continue
             if state_period is not None and now >= next_state:
                 # On a fixed grid (not "now + period"): the loop's own delays must not thin
                 # the stream below the rate asked for.
