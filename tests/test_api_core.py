@@ -21,6 +21,7 @@ from services.api.submission import (
     work,
 )
 from services.messages import MissionEvent, MissionSpec, load_mission
+from services.planner.limits import Limits
 
 from .conftest import PAPER
 
@@ -147,10 +148,14 @@ def test_work_is_bounded():
     spec = load_mission(PAPER)
     w = work(spec)
     assert w.duration == 85.0 and w.steps == 85_000 and w.states == 8_500
-    check_work(spec, 85_000)
+    check_work(spec, Limits(max_steps=85_000))
     with pytest.raises(SubmissionError) as err:
-        check_work(spec, 84_999)
-    assert err.value.kind == "too-large" and err.value.errors[0].field == "control.rate_hz"
+        check_work(spec, Limits(max_steps=84_999))
+    assert err.value.kind == "too-large" and err.value.errors[0].field == "trajectory"
+    assert "FLYALONG_MAX_STEPS" in err.value.detail
+    with pytest.raises(SubmissionError) as err:
+        check_work(spec, Limits(max_states=8_000))
+    assert err.value.errors[0].field == "state_rate_hz"
     approach = MissionSpec.model_validate({**spec.model_dump(exclude_none=True),
                                            "trajectory": [{"type": "approach", "max_speed": 0.1},
                                                           *spec.model_dump()["trajectory"][1:]]})

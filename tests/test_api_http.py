@@ -29,7 +29,7 @@ def api(request, tmp_path_factory):
     else:
         url = request.getfixturevalue("postgres").new_database()
     p = ApiProcess(url, token=TOKEN, FLYALONG_API_MAX_WAITING=str(WAITING),
-                   FLYALONG_API_RETRY_AFTER="3").start()
+                   FLYALONG_API_RETRY_AFTER="3", FLYALONG_MAX_STEPS="1000000").start()
     yield p
     p.stop()
 

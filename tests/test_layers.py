@@ -29,8 +29,11 @@ BELOW: dict[str, set[str]] = {
     "viewer": {"messages", "robot", "recorder"},
     "simulate": {"messages", "robot", "floating", "planner", "kinematics", "collision", "recorder"},
     "bus": {"messages"},
+    # The mission service, on top: its plots are simulate's, its presets the planner's limits.
+    "api": {"messages", "robot", "planner", "recorder", "simulate"},
 }
-WIRING = {"service.py", "cli.py", "app.py"}  # app.py: the viewer's viser wiring
+# app.py: the viewer's viser wiring; follower.py: the API's bus -> database side.
+WIRING = {"service.py", "cli.py", "app.py", "follower.py"}
 TOP = {"client.py", "cli.py", "supervisor.py", "registry.py"}
 BOTTOM = {"geometry"}  # services/geometry.py: numpy only, below everything
 CORES = [
@@ -40,6 +43,7 @@ CORES = [
     "services.recorder", "services.recorder.archive", "services.recorder.catalog",
     "services.recorder.replay", "services.recorder.recover", "services.monitor.book",
     "services.viewer.model", "services.viewer.recording", "services.simulate",
+    "services.api.lifecycle", "services.api.submission", "services.api.store",
 ]
 
 

@@ -8,7 +8,6 @@
 | FLYALONG_DATABASE_URL | sqlite:///$FLYALONG_DATA/flyalong.db | SQLAlchemy URL (postgresql://...) |
 | FLYALONG_API_TOKEN | (none) | when set, every request needs `Authorization: Bearer <token>` |
 | FLYALONG_API_MAX_BODY | 1048576 | bytes a request body may have |
-| FLYALONG_API_MAX_STEPS | 2000000 | control steps a mission may need (duration x control rate) |
 | FLYALONG_API_MAX_WAITING | 32 | missions accepted but not yet running; beyond: 429 |
 | FLYALONG_API_RETRY_AFTER | 5 | seconds a 429 asks the client to wait |
 | FLYALONG_RECORDINGS | recordings | where the recorder writes (the API serves them from there) |
@@ -21,6 +20,7 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
+from services.planner.limits import Limits
 from services.recorder.catalog import recordings_dir
 
 DEFAULT_PORT = 8000
@@ -38,10 +38,10 @@ class ApiConfig:
     database_url: str = ""
     token: str | None = None
     max_body: int = 1 << 20
-    max_steps: int = 2_000_000
     max_waiting: int = 32
     retry_after: int = 5
     recordings: Path = Path("recordings")
+    limits: Limits = Limits()  # the planner's, FLYALONG_MAX_STEPS / FLYALONG_MAX_STATES
 
     @property
     def url(self) -> str:
@@ -101,8 +101,15 @@ def load_api_config(env: dict[str, str] | None = None) -> ApiConfig:
         database_url=database_url(env.get("FLYALONG_DATABASE_URL"), data_dir),
         token=env.get("FLYALONG_API_TOKEN") or None,
         max_body=_int(env, "FLYALONG_API_MAX_BODY", 1 << 20),
-        max_steps=_int(env, "FLYALONG_API_MAX_STEPS", 2_000_000),
         max_waiting=_int(env, "FLYALONG_API_MAX_WAITING", 32),
         retry_after=_int(env, "FLYALONG_API_RETRY_AFTER", 5),
         recordings=recordings_dir(env),
+        limits=_limits(env),
     )
+
+
+def _limits(env: dict[str, str]) -> Limits:
+    try:
+        return Limits.from_env(env)
+    except ValueError as err:
+        raise ApiConfigError(str(err)) from None

@@ -61,7 +61,7 @@ async def submit(request: Request, ctx: Annotated[Context, Depends(context)],
     try:
         submission = resolve(read_body(raw, request.headers.get("content-type")),
                              catalog.preset_document)
-        check_work(submission.spec, ctx.config.max_steps)
+        check_work(submission.spec, ctx.config.limits)
     except SubmissionError as err:
         raise from_submission(err) from None
     spec = submission.spec

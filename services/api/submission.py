@@ -15,10 +15,11 @@ from dataclasses import dataclass
 import yaml
 from pydantic import ValidationError
 
-from services.messages import MissionSpec, format_validation_error
+from services.messages import MissionError, MissionSpec, format_validation_error
+from services.planner.limits import Limits
 
 # An approach without a duration takes distance / max_speed; the distance is only known once
-# planned, so the work bound counts it as this far (more than any arm here reaches).
+# planned, so a preset's listed duration counts it as this far (more than any arm here reaches).
 APPROACH_BOUND_M = 5.0
 ID_STEM = re.compile(r"[^a-z0-9-]+")
 
@@ -182,13 +183,11 @@ def work(spec: MissionSpec) -> Work:
     return Work(total, math.ceil(total * spec.control.rate_hz), math.ceil(total * spec.state_rate_hz))
 
 
-def check_work(spec: MissionSpec, max_steps: int) -> Work:
-    w = work(spec)
-    if w.steps > max_steps:
-        raise SubmissionError(
-            f"the mission needs up to {w.steps:,} control steps ({w.duration:g} s at "
-            f"{spec.control.rate_hz:g} Hz); this service takes at most {max_steps:,} "
-            "(FLYALONG_API_MAX_STEPS): shorten it or lower control.rate_hz",
-            [FieldError("control.rate_hz", f"{w.steps:,} steps exceed the limit of {max_steps:,}")],
-            kind="too-large")
-    return w
+def check_work(spec: MissionSpec, limits: Limits) -> None:
+    """The planner's bounds on one mission's work (FLYALONG_MAX_STEPS / FLYALONG_MAX_STATES),
+    checked at the door: refused with 422 rather than accepted and then failed."""
+    try:
+        limits.check_spec(spec)
+    except MissionError as err:
+        field, _, message = err.detail.partition(": ")
+        raise SubmissionError(err.detail, [FieldError(field, message)], kind="too-large") from None
