@@ -63,3 +63,19 @@ def test_the_api_keeps_its_missions_in_the_postgres_container():
     assert "postgres" in services["api"]["depends_on"]
     assert services["postgres"]["environment"]["POSTGRES_DB"] == config.database_url.rsplit("/", 1)[1]
     assert services["api"]["volumes"] == services["recorder"]["volumes"]
+
+
+def test_the_secure_override_gives_every_client_tls_a_user_and_the_shipped_config():
+    secure = yaml.safe_load((ROOT / "compose.secure.yaml").read_text())["services"]
+    assert set(secure) == set(compose()["services"]) - set(NOT_FLYALONG)  # the database is off the bus
+    router = secure["router"]
+    assert build_parser().parse_args(router["command"][1:]).listen == "tls/0.0.0.0:7447"
+    assert router["environment"]["FLYALONG_CONFIG"] == "/etc/flyalong/bus/router-secure.yaml"
+    for name, svc in secure.items():
+        if name == "router":
+            continue
+        env = {k: str(v) for k, v in svc["environment"].items()}
+        assert env["FLYALONG_CONFIG"] == "/etc/flyalong/bus/client-secure.yaml", name
+        assert env["FLYALONG_ZENOH_USER"] == "flyalong-service", name
+        assert env["FLYALONG_ZENOH_CONNECT"] == "tls/router:7447", name
+        assert any(v.startswith("./deploy/bus:/etc/flyalong/bus") for v in svc["volumes"]), name
