@@ -18,8 +18,10 @@ $(STAMP): pyproject.toml
 
 # What pip cannot install, as PATH=PACKAGE, installed with apt-get when missing (as root; else
 # the command to run is printed). The browser tests drive Debian's chromium through Playwright,
-# which downloads no browser here. `up` needs none: the viewer opens in the user's own browser.
-SYSTEM_DEPS := /usr/bin/chromium=chromium
+# which downloads no browser here. The API's tests start a PostgreSQL server of their own
+# (tests/postgres.py; the metapackage's copyright file says it is installed, whatever its
+# version). `up` needs none: the viewer opens in the user's own browser.
+SYSTEM_DEPS := /usr/bin/chromium=chromium /usr/share/doc/postgresql/copyright=postgresql
 
 system-deps:
 	@scripts/system-deps $(SYSTEM_DEPS)

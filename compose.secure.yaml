@@ -40,3 +40,13 @@ services:
       FLYALONG_VIEWER_HOST: 0.0.0.0
       FLYALONG_VIEWER_PORT: "8080"
     volumes: *secure-volumes
+  api:
+    environment:
+      <<: *secure-client
+      FLYALONG_API_HOST: 0.0.0.0
+      FLYALONG_API_PORT: "8000"
+      FLYALONG_DATABASE_URL: postgresql://flyalong:flyalong@postgres:5432/flyalong
+      FLYALONG_API_TOKEN: ${FLYALONG_API_TOKEN:?set FLYALONG_API_TOKEN for the API}
+      FLYALONG_RECORDINGS: /data/recordings
+    volumes: [./deploy/bus:/etc/flyalong/bus:ro, ./secrets/certs:/etc/flyalong/certs:ro,
+              ./recordings:/data/recordings]

@@ -9,6 +9,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+from services.api.config import ApiConfigError
 from services.bus.config import BusConfigError
 from services.bus.session import BusUnreachable
 from services.messages import MissionFileError, load_mission
@@ -199,6 +200,10 @@ def _up(args: argparse.Namespace) -> int:
             from services.viewer.config import load_viewer_config
 
             print(f"viewer: {load_viewer_config().url}", flush=True)
+        if "api" in sup.services and not sup.children["api"].down:
+            from services.api.config import load_api_config
+
+            print(f"api: {load_api_config().url}", flush=True)
         del instances
         if args.submit:
             import threading
@@ -306,7 +311,7 @@ def main(argv: list[str] | None = None) -> int:
     except MissionFileError as err:
         print(f"flyalong: error: {err}", file=sys.stderr)
         return 2
-    except BusConfigError as err:
+    except (BusConfigError, ApiConfigError) as err:
         print(f"flyalong: error: {err}", file=sys.stderr)
         return 2
     except BusUnreachable as err:

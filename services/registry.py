@@ -12,6 +12,7 @@ SERVICES: dict[str, str] = {
     "collision": "services.collision.service:CollisionService",
     "recorder": "services.recorder.service:RecorderService",
     "viewer": "services.viewer.service:ViewerService",
+    "api": "services.api.service:ApiService",
 }
 NAMES: tuple[str, ...] = tuple(SERVICES)
 

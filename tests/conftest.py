@@ -48,3 +48,24 @@ def paper_run(paper_spec: MissionSpec) -> MissionResult:
 def configuration(robot: Robot, base_pos, base_quat, q) -> np.ndarray:
     return np.concatenate([np.asarray(base_pos), np.asarray(base_quat), np.asarray(q)])
 
+
+
+@pytest.fixture(scope="session")
+def postgres():
+    """A PostgreSQL server of the test session's own (tests/postgres.py)."""
+    from .postgres import PostgresServer
+
+    try:
+        server = PostgresServer().start()
+    except RuntimeError as err:
+        pytest.fail(str(err))
+    yield server
+    server.stop()
+
+
+@pytest.fixture(params=["sqlite", "postgresql"])
+def database_url(request, tmp_path) -> str:
+    """A fresh database of each kind the API runs on."""
+    if request.param == "sqlite":
+        return f"sqlite:///{tmp_path / 'api.db'}"
+    return request.getfixturevalue("postgres").new_database()
