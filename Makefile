@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed-stamp
 MISSION ?= models/missions/paper-circle.yaml
 OUT ?= runs/paper-circle
 
-.PHONY: install up test lint bench models clean
+.PHONY: install up test test-fast lint bench models clean
 
 install: $(STAMP)
 
@@ -22,6 +22,11 @@ up: $(STAMP)
 test: $(STAMP)
 	$(PY) -m ruff check services tests bench models
 	$(PY) -m pytest -q
+
+# The in-process tier only: no process started, no bus, no browser, nothing long (< 1 min).
+test-fast: $(STAMP)
+	$(PY) -m ruff check services tests bench models
+	$(PY) -m pytest -q -m "not system and not browser and not soak"
 
 bench: $(STAMP)
 	$(PY) bench/kinematics.py

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +20,24 @@ PAPER = ROOT / "models" / "missions" / "paper-circle.yaml"
 PAPER_JOINTS_DEG = (175.0, -40.0, -120.0, 0.0, 240.0, 5.0)
 PAPER_EE_POSITION = (2.18, -0.15, 0.88)
 PAPER_EE_RPY = (-3.09, -0.52, -2.95)
+
+
+@pytest.fixture(autouse=True)
+def _only_system_tests_start_processes(request: pytest.FixtureRequest,
+                                       monkeypatch: pytest.MonkeyPatch) -> None:
+    """The tiers are checked, not hoped for: a test without the `system` mark that starts a
+    process or opens a Zenoh session fails, naming the mark it needs (README, Tests)."""
+    if request.node.get_closest_marker("system") is not None:
+        return
+
+    def refuse(*_args: object, **_kwargs: object) -> None:
+        raise AssertionError(f"{request.node.nodeid} starts a process or opens a Zenoh session: "
+                             "mark it `system`")
+
+    monkeypatch.setattr(subprocess, "Popen", refuse)  # subprocess.run and friends too
+    zenoh = sys.modules.get("zenoh")  # not imported here: a pure core must not need it
+    if zenoh is not None:
+        monkeypatch.setattr(zenoh, "open", refuse)
 
 
 @pytest.fixture(scope="session")

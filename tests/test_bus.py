@@ -82,6 +82,7 @@ def test_codec_round_trip_and_errors():
         decode(MissionEvent, b"{")
 
 
+@pytest.mark.system
 def test_two_real_sessions_talk_and_see_each_other():
     port = free_port()
     seed = BusConfig(connect=(f"tcp/127.0.0.1:{port}",)).seed()

@@ -9,9 +9,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 import yaml
 
 from .conftest import PAPER, ROOT
+
+pytestmark = pytest.mark.system  # every test runs `flyalong` as a subprocess
 
 FLYALONG = [sys.executable, "-m", "services.cli"]
 

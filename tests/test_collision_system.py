@@ -18,6 +18,8 @@ from services.simulate import run_mission
 from .conftest import ROOT
 from .system import System
 
+pytestmark = pytest.mark.system
+
 HIT = ROOT / "models" / "missions" / "hit-carrier.yaml"
 
 

@@ -6,10 +6,13 @@ import subprocess
 import sys
 import time
 
+import pytest
+
 from .conftest import ROOT
 from .system import System
 
 
+@pytest.mark.system
 def test_subscribe_example_follows_a_live_mission(tmp_path):
     system = System()
     system.start()

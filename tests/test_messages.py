@@ -20,7 +20,7 @@ from services.messages import (
     parse_mission,
 )
 
-from .conftest import PAPER
+from .conftest import PAPER, ROOT
 
 
 def paper_dict() -> dict:
@@ -145,3 +145,8 @@ def test_missing_and_broken_files(tmp_path: Path):
 def test_round_trip_through_json_is_exact():
     spec = load_mission(PAPER)
     assert MissionSpec.model_validate_json(spec.model_dump_json()) == spec
+
+
+def test_paper_mission_file_is_what_make_up_submits():
+    assert f"MISSION ?= {PAPER.relative_to(ROOT)}\n" in (ROOT / "Makefile").read_text()
+    assert load_mission(PAPER).id == "paper-circle"

@@ -16,6 +16,8 @@ import pytest
 
 from .conftest import PAPER, ROOT
 
+pytestmark = pytest.mark.system
+
 HOSTS = ("router", "planner", "kinematics", "monitor", "ground")
 
 

@@ -572,6 +572,7 @@ def small_disk(tmp_path):
         subprocess.run(["umount", "-l", str(where)], check=False)
 
 
+@pytest.mark.system  # mounts a small tmpfs (`mount`, a process)
 def test_archive_reports_a_disk_full_mid_mission_and_goes_on(tmp_path, small_disk):
     class Split(Archive):  # one mission on the small disk, the other on the big one
         def path_for(self, mission_id: str) -> Path:

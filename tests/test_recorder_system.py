@@ -28,6 +28,8 @@ from services.simulate import run_mission
 from .conftest import short_paper
 from .system import ROOT, System, free_port
 
+pytestmark = pytest.mark.system
+
 
 @pytest.fixture(scope="module")
 def system(tmp_path_factory):

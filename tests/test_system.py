@@ -13,12 +13,14 @@ import yaml
 
 from services.bus import Liveliness, decode
 from services.client import wait_for_services
-from services.messages import MissionEvent, MissionSpec, RobotState, load_mission
+from services.messages import MissionEvent, MissionSpec, RobotState
 from services.simulate import run_mission
 from services.supervisor import SERVICES
 
 from .conftest import PAPER, short_paper
 from .system import System
+
+pytestmark = pytest.mark.system
 
 
 @pytest.fixture(scope="module")
@@ -185,7 +187,3 @@ def test_killed_kinematics_fails_its_mission_and_a_restarted_one_works(system, t
                    "after-restart", "--rtf", "inf")
     assert r.returncode == 0, r.stdout + r.stderr
     assert "restarted as pid" in system.read_output()
-
-
-def test_paper_mission_file_is_what_make_up_submits():
-    assert load_mission(PAPER).id == "paper-circle"

@@ -28,6 +28,8 @@ from .conftest import PAPER, short_paper
 from .system import ROOT, System, free_port
 from .test_viewer_model import mission_messages, write_mcap
 
+pytestmark = pytest.mark.system  # and the ones that drive chromium: browser
+
 CHROMIUM = "/usr/bin/chromium"
 FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
          "--disable-background-networking", "--disable-component-update", "--disable-sync"]
@@ -129,6 +131,7 @@ def system(tmp_path_factory):
     s.stop()
 
 
+@pytest.mark.browser
 def test_live_mission_robot_drawn_and_moving(browser, system, tmp_path):
     out = system.read_output()
     assert f"viewer: http://127.0.0.1:{system.viewer_port}" in out
@@ -191,6 +194,7 @@ def test_live_mission_robot_drawn_and_moving(browser, system, tmp_path):
     page.close()
 
 
+@pytest.mark.browser
 def test_bad_streams_show_in_the_gui_and_the_viewer_survives(browser, system, paper_spec):
     page = open_viewer(browser, f"http://127.0.0.1:{system.viewer_port}")
     short = short_paper(paper_spec)
@@ -231,6 +235,7 @@ def recording(tmp_path_factory, paper_spec) -> Path:
     return write_mcap(folder / "paper-short.mcap", short.id, mission_messages(short))
 
 
+@pytest.mark.browser
 def test_flyalong_view_plays_a_recording_with_the_same_controls(browser, recording, tmp_path):
     port = free_port()
     env = {**os.environ, "PYTHONPATH": str(ROOT), "FLYALONG_RECORDINGS": str(recording.parent)}

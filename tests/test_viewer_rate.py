@@ -29,6 +29,8 @@ from services.messages import MissionSpec, Pose, RobotState
 
 from .system import free_port
 
+pytestmark = [pytest.mark.system, pytest.mark.soak]  # a minute of streaming
+
 ROOT = Path(__file__).resolve().parents[1]
 BASE = "/chaser/base"
 X_PER_SECOND = 0.001  # base x (m) per second of mission time: the state's time, readable on screen
