@@ -11,7 +11,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from services.messages import MissionSpec, load_mission
+from services.messages import MissionSpec, RobotState, load_mission
 from services.robot import Robot, load_robot
 from services.simulate import MissionResult, run_mission
 
@@ -64,7 +64,12 @@ def short_paper(spec: MissionSpec, rate_hz: float = 500.0) -> MissionSpec:
 
 @pytest.fixture(scope="session")
 def paper_run(paper_spec: MissionSpec) -> MissionResult:
-    return run_mission(paper_spec)
+    """The whole paper mission (85 s at 1 kHz, the slowest thing the fast tier does), flown
+    once for every test that needs it; `states` holds every state it streamed."""
+    states: list[RobotState] = []
+    result = run_mission(paper_spec, [states.append])
+    result.states = states  # type: ignore[attr-defined]
+    return result
 
 
 def configuration(robot: Robot, base_pos, base_quat, q) -> np.ndarray:

@@ -12,7 +12,7 @@ from matplotlib.image import imread
 
 from services.collision import checker_for
 from services.kinematics import Simulation
-from services.messages import Clearance, MissionSpec, load_mission
+from services.messages import Clearance, CollisionSummary, MissionSpec, load_mission
 from services.planner import build_plan, initial_base, initial_joints
 from services.robot import load_robot
 from services.simulate import MissionResult, run_mission
@@ -35,8 +35,18 @@ def hit_carrier() -> tuple[MissionResult, list[Clearance]]:
 
 
 @pytest.fixture(scope="module")
-def too_close() -> tuple[MissionResult, list[Clearance]]:
-    return run_with_clearances(load_mission(MISSIONS / "too-close.yaml"))
+def too_close(paper_run) -> tuple[CollisionSummary, list[Clearance]]:
+    """too-close is the paper mission with the target 4 cm closer: the same robot, start,
+    trajectory and control, so it flies the very same states (the kinematics knows nothing of
+    the target). Its verdict is the collision checker's, as the pipeline runs it, over the
+    paper run's states: the 85 s are not flown twice."""
+    spec = load_mission(MISSIONS / "too-close.yaml")
+    same = {"id", "description", "target"}
+    assert spec.model_dump(exclude=same) == paper_run.spec.model_dump(exclude=same)
+    assert spec.target != paper_run.spec.target
+    checker = checker_for(spec, load_robot(spec.robot, spec.ee_frame))
+    clearances = [checker.check(s) for s in paper_run.states]
+    return checker.summary(), clearances
 
 
 def fine_search(spec: MissionSpec, level: float, strict: bool) -> tuple[float, tuple[str, str], float]:
@@ -82,8 +92,7 @@ def test_hit_carrier_first_contact_is_within_a_control_step_of_the_fine_search(h
 
 
 def test_too_close_violates_the_margin_but_touches_nothing(too_close):
-    result, clearances = too_close
-    c = result.summary.collision
+    c, clearances = too_close
     assert c.verdict == "clearance-violated" and c.safety_clearance == 0.05
     assert c.first_pair == c.min_pair == ("end_detector", "target/bus")
     # The face is 6 cm below the circle's plane instead of 10: the detector's end passes
@@ -99,7 +108,7 @@ def test_too_close_violates_the_margin_but_touches_nothing(too_close):
 
 def test_too_close_first_violation_is_within_a_control_step_of_the_fine_search(too_close):
     spec = load_mission(MISSIONS / "too-close.yaml")
-    c = too_close[0].summary.collision
+    c = too_close[0]
     t_fine, pair, dt = fine_search(spec, spec.safety_clearance, strict=True)
     assert pair == c.first_pair
     assert abs(c.first_time - t_fine) <= dt, (c.first_time, t_fine)

@@ -20,11 +20,8 @@ from .conftest import short_paper
 
 
 @pytest.fixture(scope="module")
-def paper(paper_spec):
-    states: list[RobotState] = []
-    result = run_mission(paper_spec, [states.append])
-    result.states = states
-    return result
+def paper(paper_run):
+    return paper_run  # the session's one run of the whole paper mission, with its states
 
 
 def test_paper_mission_completes(paper):
