@@ -234,8 +234,9 @@ def test_clearance_is_drawn_with_its_colour(short_messages):
 
 
 def test_memory_stays_flat_over_a_long_stream(chaser):
-    """States keep coming (a long mission at a high rate): the history does not grow."""
-    model = vm.ViewerModel(capacity=2048)
+    """States keep coming (a long mission at a high rate): the history does not grow. The
+    stream is 15 times the history's capacity (the ratio is what matters, not the size)."""
+    model = vm.ViewerModel(capacity=512)
     spec = MissionSpec.model_validate({
         "id": "long", "initial": {"joints": [0.1] * 6},
         "trajectory": [{"type": "hold", "duration": 3600}]})
@@ -245,13 +246,13 @@ def test_memory_stays_flat_over_a_long_stream(chaser):
                           ee_ref={"position": [1, 0, 0]}, err_pos=0.0, err_rot=0.0, momentum=[0.0] * 6,
                           com=[0, 0, 0], sigma_min=0.3)
     sizes = []
-    for i in range(30_000):
+    for i in range(7_500):
         model.ingest("long", "state", encode(template.model_copy(update={"seq": i, "t": i * 1e-3})))
-        if i % 5000 == 4999:
+        if i % 1250 == 1249:
             sizes.append(model.memory())
     assert len(set(sizes)) == 1, sizes
     v = model.missions["long"]
-    assert v.states.count <= 2048 and v.states.last[vm.T] == pytest.approx(29.999)
+    assert v.states.count <= 512 and v.states.last[vm.T] == pytest.approx(7.499)
 
 
 # ---- bad input: problems, never exceptions
