@@ -317,7 +317,8 @@ def summary(mission_id: str) -> MissionSummary:
 def test_what_is_on_disk_after_a_flush_survives_a_kill(tmp_path):
     """The file as the OS has it (what a kill -9 leaves) holds every message written before
     the last flush, and `write` flushes on its own once `flush_interval` has passed."""
-    rec = Recording(tmp_path / "m.mcap", "m", flush_interval=0.2)
+    clock = Clock()
+    rec = Recording(tmp_path / "m.mcap", "m", flush_interval=0.2, clock=clock)
     for i in range(300):
         rec.write("state", state_json("m", i, i / 100))
     rec.flush()
@@ -329,12 +330,17 @@ def test_what_is_on_disk_after_a_flush_survives_a_kill(tmp_path):
     states = [m for m in bus_messages(tmp_path / "saved.mcap") if m.topic.endswith("/state")]
     assert [m.data for m in states[:300]] == [state_json("m", i, i / 100) for i in range(300)]
     assert len(states) < 310 and not saved.was_complete
-    time.sleep(0.25)
-    rec.write("state", state_json("m", 310, 3.1))  # more than flush_interval after the flush
+    clock.now = 0.19
+    rec.write("state", state_json("m", 310, 3.1))  # not yet flush_interval after the flush
     shutil.copy(rec.path, snapshot)
     recover(snapshot, tmp_path / "saved.mcap")
-    assert [m for m in bus_messages(tmp_path / "saved.mcap") if m.topic.endswith("/state")][-1].data \
-        == state_json("m", 310, 3.1)
+    assert len([m for m in bus_messages(tmp_path / "saved.mcap") if m.topic.endswith("/state")]) < 311
+    clock.now = 0.2
+    rec.write("state", state_json("m", 311, 3.11))  # flush_interval after the flush: flushed
+    shutil.copy(rec.path, snapshot)
+    recover(snapshot, tmp_path / "saved.mcap")
+    assert [m.data for m in bus_messages(tmp_path / "saved.mcap") if m.topic.endswith("/state")] \
+        == [state_json("m", i, i / 100) for i in range(311)] + [state_json("m", 311, 3.11)]
     rec.close()
 
 
@@ -405,12 +411,29 @@ def test_csv_text_log_one_row_per_state_and_deleted_file_comes_back(tmp_path):
 
 
 def test_text_log_writes_within_max_delay(tmp_path):
-    log = TextLog(tmp_path / "s.csv", joints=6, batch=1000, max_delay=0.05)
+    clock = Clock()
+    log = TextLog(tmp_path / "s.csv", joints=6, batch=1000, max_delay=0.05, clock=clock)
     log.add(RobotState.model_validate_json(state_json("m", 0, 0.0)))
+    clock.now = 0.049
+    log.flush_if_due()
     assert not (tmp_path / "s.csv").exists()
-    time.sleep(0.06)
+    clock.now = 0.05
     log.flush_if_due()
     assert len((tmp_path / "s.csv").read_text().splitlines()) == 2
+
+
+def test_tick_flushes_the_text_log_on_the_recordings_clock(tmp_path):
+    clock = Clock()
+    rec = Recording(tmp_path / "m.mcap", "m", text_log=tmp_path / "m.csv", flush_interval=1.0,
+                    clock=clock)
+    rec.write("state", state_json("m", 0, 0.0))
+    clock.now = 0.99
+    rec.tick()
+    assert not (tmp_path / "m.csv").exists()
+    clock.now = 1.0
+    rec.tick()
+    assert len((tmp_path / "m.csv").read_text().splitlines()) == 2
+    rec.close()
 
 
 # --- errors ---------------------------------------------------------------------------------

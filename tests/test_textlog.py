@@ -64,3 +64,43 @@ def test_directory_is_created(tmp_path: Path):
     log = TextLog(tmp_path / "a" / "b" / "states.csv", joints=2, batch=1)
     log.add(state(0))
     assert (tmp_path / "a" / "b" / "states.csv").exists()
+
+
+class Clock:
+    def __init__(self) -> None:
+        self.now = 0.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+def test_a_batch_is_written_once_its_oldest_row_is_max_delay_old(tmp_path: Path):
+    p, clock = tmp_path / "states.csv", Clock()
+    log = TextLog(p, joints=2, batch=100, max_delay=1.0, clock=clock)
+    log.add(state(0))
+    clock.now = 0.5
+    log.add(state(1))
+    assert not p.exists()
+    clock.now = 1.0
+    log.add(state(2))  # the oldest row is a second old: the batch goes out with this one
+    assert [r[-1] for r in rows(p)[1:]] == ["0", "1", "2"]
+    clock.now = 1.5
+    log.add(state(3))  # a new batch: its delay counts from its own first row
+    clock.now = 2.49
+    log.flush_if_due()
+    assert len(rows(p)) == 4
+    clock.now = 2.5
+    log.flush_if_due()
+    assert [r[-1] for r in rows(p)[1:]] == ["0", "1", "2", "3"]
+
+
+def test_without_max_delay_only_full_batches_are_written(tmp_path: Path):
+    p, clock = tmp_path / "states.csv", Clock()
+    log = TextLog(p, joints=2, batch=3, max_delay=None, clock=clock)
+    log.add(state(0))
+    clock.now = 3600.0
+    log.add(state(1))
+    log.flush_if_due()
+    assert not p.exists()
+    log.add(state(2))
+    assert len(rows(p)) == 4

@@ -125,7 +125,8 @@ class Archive:
             try:
                 recording = Recording(path, mission_id, self.prefix,
                                       text_log=path.with_suffix(".csv") if self.text_logs else None,
-                                      recorder=self.recorder, foxglove_rate_hz=self.foxglove_rate_hz)
+                                      recorder=self.recorder, foxglove_rate_hz=self.foxglove_rate_hz,
+                                      clock=self.clock)  # its flushes on the archive's time
             except RecordingError as err:
                 return problems + [self._lose(mission_id, err, now, topic=topic)]
             entry = self.open[mission_id] = _Open(recording, now)

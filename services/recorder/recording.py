@@ -17,6 +17,7 @@ import json
 import math
 import os
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pydantic_core
@@ -91,16 +92,21 @@ def mission_id_of(message: BaseModel) -> str:
 
 class Recording:
     """The MCAP file of one mission. `write(topic, payload)` for each message as it arrives;
-    `tick()` now and then when none arrive (flushes on time); `close()` at the end."""
+    `tick()` now and then when none arrive (flushes on time); `close()` at the end.
+
+    `clock` (seconds, monotonic) times the flushes, its own and the text log's; the log times
+    in the file are the mission's (`LogClock`), whatever this clock says."""
 
     def __init__(self, path: str | Path, mission_id: str, prefix: str = "flyalong",
                  text_log: str | Path | None = None, recorder: str = "",
                  chunk_size: int = CHUNK_SIZE, flush_interval: float = FLUSH_INTERVAL,
-                 foxglove_rate_hz: float | None = FOXGLOVE_RATE_HZ) -> None:
+                 foxglove_rate_hz: float | None = FOXGLOVE_RATE_HZ,
+                 clock: Callable[[], float] = time.monotonic) -> None:
         self.path = Path(path)
         self.mission_id = mission_id
         self.keys = Keys(prefix)
         self.flush_interval = flush_interval
+        self.monotonic = clock
         self.clock = LogClock()
         self.outcome = Outcome()
         self.messages = 0  # bus messages written (the Foxglove ones not counted)
@@ -114,7 +120,7 @@ class Recording:
         self.text_log_path = Path(text_log) if text_log is not None else None
         self.text_log: TextLog | None = None
         self._seq: dict[int, int] = {}
-        self._last_flush = time.monotonic()
+        self._last_flush = clock()
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self._file = open(self.path, "wb")
@@ -164,7 +170,7 @@ class Recording:
             self.messages += 1
             if message is not None:
                 self._derive(topic, message, log_ns, received_ns)
-            if time.monotonic() - self._last_flush >= self.flush_interval:
+            if self.monotonic() - self._last_flush >= self.flush_interval:
                 self.flush()
         except OSError as err:
             raise self._error(err) from err
@@ -205,7 +211,8 @@ class Recording:
             self._add_json("/scene/probe_trace", log_ns, self.trace.update(log_ns), received_ns)
         if self.text_log_path is not None:
             if self.text_log is None:
-                self.text_log = TextLog(self.text_log_path, len(m["q"]), max_delay=self.flush_interval)
+                self.text_log = TextLog(self.text_log_path, len(m["q"]), max_delay=self.flush_interval,
+                                        clock=self.monotonic)
             self.text_log.add_row(csv_row_json(m))
 
     def _transforms(self, m: dict, log_ns: int, received_ns: int) -> None:
@@ -277,11 +284,11 @@ class Recording:
                 self.text_log.flush()
         except OSError as err:
             raise self._error(err) from err
-        self._last_flush = time.monotonic()
+        self._last_flush = self.monotonic()
 
     def tick(self, now: float | None = None) -> None:
         """Flush if the last flush is `flush_interval` old (call it when no message comes)."""
-        now = time.monotonic() if now is None else now
+        now = self.monotonic() if now is None else now
         if not self.closed and now - self._last_flush >= self.flush_interval:
             self.flush()
 

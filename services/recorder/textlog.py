@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 from services.messages import RobotState
@@ -48,33 +49,36 @@ class TextLog:
 
     A batch is written when it holds `batch` rows or its oldest row is `max_delay` seconds old
     (a slow mission, or a crash, then loses at most that much of the log); `flush_if_due` does
-    the same from a caller's timer when no rows arrive."""
+    the same from a caller's timer when no rows arrive. `clock` (seconds, monotonic) is what
+    the delay is measured on: a test's own clock, or the recording's."""
 
     def __init__(self, path: str | Path, joints: int, batch: int = 100,
-                 max_delay: float | None = 1.0) -> None:
+                 max_delay: float | None = 1.0,
+                 clock: Callable[[], float] = time.monotonic) -> None:
         self.path = Path(path)
         self.joints = joints
         self.batch = batch
         self.max_delay = max_delay
+        self.clock = clock
         self.rows: list[str] = []
         self.written = 0
         self.recreated = 0
-        self._oldest = 0.0  # monotonic time of the first buffered row
+        self._oldest = 0.0  # clock time of the first buffered row
 
     def add(self, state: RobotState) -> None:
         self.add_row(csv_row(state))
 
     def add_row(self, row: list[str]) -> None:
         if not self.rows:
-            self._oldest = time.monotonic()
+            self._oldest = self.clock()
         self.rows.append(",".join(row))
         if len(self.rows) >= self.batch:
             self.flush()
-        elif self.max_delay is not None and time.monotonic() - self._oldest >= self.max_delay:
+        elif self.max_delay is not None and self.clock() - self._oldest >= self.max_delay:
             self.flush()
 
     def flush_if_due(self, now: float | None = None) -> None:
-        now = time.monotonic() if now is None else now
+        now = self.clock() if now is None else now
         if self.rows and self.max_delay is not None and now - self._oldest >= self.max_delay:
             self.flush()
 
