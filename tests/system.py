@@ -4,16 +4,18 @@ of its own, and helpers to talk to it. Nothing is mocked."""
 from __future__ import annotations
 
 import os
+import secrets
 import signal
 import socket
 import subprocess
 import sys
 import tempfile
-import threading
 from pathlib import Path
 
 from services.bus import Bus, BusConfig
 from services.supervisor import SERVICES
+
+from .waits import Lines, until
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -25,7 +27,7 @@ def free_port() -> int:
 
 
 def processes_with(marker: str) -> list[int]:
-    """PIDs of live processes whose environment contains `marker` (our unique endpoint)."""
+    """PIDs of live processes whose environment contains `marker` (a System's own)."""
     out = []
     for entry in Path("/proc").iterdir():
         if not entry.name.isdigit() or int(entry.name) == os.getpid():
@@ -48,40 +50,39 @@ class System:
         self.port = free_port()
         self.endpoint = f"tcp/127.0.0.1:{self.port}"
         self.viewer_port = free_port()  # the viewer's web port, its own like the bus port
+        # In the environment of every process of this system (inherited): how to find them all.
+        self.marker = f"flyalong-test-{secrets.token_hex(8)}"
         self.env = {**os.environ, "FLYALONG_ZENOH_CONNECT": self.endpoint,
                     "FLYALONG_PREFIX": prefix, "PYTHONPATH": str(ROOT),
-                    "FLYALONG_TEST_MARKER": self.endpoint,
+                    "FLYALONG_TEST_MARKER": self.marker,
                     "FLYALONG_VIEWER_PORT": str(self.viewer_port),
                     # The recorder that `up` starts writes here, not into the checkout.
                     "FLYALONG_RECORDINGS": tempfile.mkdtemp(prefix="flyalong-rec-")}
         self.config = BusConfig(connect=(self.endpoint,), prefix=prefix)
         self.proc: subprocess.Popen | None = None
-        self.output: list[str] = []
+        self.out: Lines | None = None  # what `flyalong up` prints, as it comes
 
     def cli(self, *args: str) -> list[str]:
         return [sys.executable, "-m", "services.cli", *args]
 
     def start(self, timeout: float = 60.0) -> None:
+        """`flyalong up`, until it says it is up. If it does not (it fails, or times out),
+        everything it started is stopped before the error is raised."""
         argv = self.cli("up", *(["--only", ",".join(self.only)] if self.only else []))
         self.proc = subprocess.Popen(argv, env=self.env, cwd=ROOT, text=True,
                                      stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
-        up = threading.Event()
-
-        def pump() -> None:  # a thread reads the output, so the test never blocks on it
-            assert self.proc is not None and self.proc.stdout is not None
-            for line in self.proc.stdout:
-                self.output.append(line)
-                if line.startswith("Ctrl-C stops everything"):
-                    up.set()
-            up.set()
-
-        self.reader = threading.Thread(target=pump, daemon=True)
-        self.reader.start()
-        if not up.wait(timeout) or self.proc.poll() is not None:
-            raise RuntimeError("flyalong up did not come up:\n" + "".join(self.output))
+        self.out = Lines(self.proc.stdout, self.proc)  # type: ignore[arg-type]
+        try:
+            self.out.wait_for(lambda line: line.startswith("Ctrl-C stops everything"), timeout,
+                              "flyalong up to be up")
+        except AssertionError as err:
+            left = self._stop()
+            raise RuntimeError(f"flyalong up did not come up ({err.args[0].splitlines()[0]})"
+                               + (f"; killed what it left running: {left}" if left else "")
+                               + ":\n" + self.read_output()) from None
 
     def read_output(self) -> str:
-        return "".join(self.output)
+        return self.out.text() if self.out is not None else ""
 
     def pids(self) -> dict[str, int]:
         """{service: pid} from the table `flyalong up` printed, updated by later lines."""
@@ -99,16 +100,75 @@ class System:
     def bus(self) -> Bus:
         return Bus(self.config)
 
+    def launch(self, *args: str, stop_signal: int = signal.SIGINT) -> Running:
+        """`flyalong <args>` running beside the test on this system's bus (a `with` block
+        stops it at its end)."""
+        return Running(self.cli(*args), self.env, stop_signal)
+
     def stop(self) -> None:
-        if self.proc is None:
-            return
-        self.proc.send_signal(signal.SIGINT)
+        """Ctrl-C to `flyalong up`, as a user stops it; then nothing it started may be left:
+        what still runs is killed, and that is an error."""
+        left = self._stop()
+        if left:
+            raise AssertionError(f"processes {left} were left running after flyalong up stopped")
+
+    def _stop(self) -> list[int]:
+        """Stop `flyalong up` (SIGINT, SIGKILL after a grace period), then kill whatever still
+        runs on this system's marker (its services run in sessions of their own: a killed `up`
+        leaves them running); returns the pids that had to be killed that way."""
+        if self.proc is not None and self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+            try:
+                self.proc.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        left = kill_all_with(self.marker)
+        if self.out is not None:  # it ends once the last process that held the pipe has
+            self.out.join(timeout=5)
+        return left
+
+
+def kill_all_with(marker: str, timeout: float = 10.0) -> list[int]:
+    """SIGKILL every process whose environment holds `marker`, and wait until they are gone."""
+    left = processes_with(marker)
+    for pid in left:
         try:
-            self.proc.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-            self.proc.wait()
-        self.reader.join(timeout=5)
-        for pid in processes_with(self.endpoint):  # nothing may be left behind
             os.kill(pid, signal.SIGKILL)
-            raise AssertionError(f"process {pid} was left running after flyalong up stopped")
+        except ProcessLookupError:
+            pass  # it ended meanwhile
+    until(lambda: not processes_with(marker), timeout, f"processes {left} to end")
+    return left
+
+
+class Running:
+    """A command running beside a test: its process, and its output as it comes (`out`)."""
+
+    def __init__(self, argv: list[str], env: dict[str, str],
+                 stop_signal: int = signal.SIGINT) -> None:
+        self.stop_signal = stop_signal
+        self.proc = subprocess.Popen(argv, env=env, cwd=ROOT, text=True, stdout=subprocess.PIPE,
+                                     stderr=subprocess.STDOUT)
+        self.out = Lines(self.proc.stdout, self.proc)  # type: ignore[arg-type]
+
+    def wait(self, timeout: float) -> str:
+        """Its whole output, once it has ended by itself within `timeout` seconds."""
+        self.proc.wait(timeout=timeout)
+        return self.out.join()
+
+    def stop(self, timeout: float = 10.0) -> str:
+        """Its whole output, once stopped (`stop_signal`, SIGKILL if that does not do)."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(self.stop_signal)
+            try:
+                self.proc.wait(timeout=timeout)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        return self.out.join()
+
+    def __enter__(self) -> Running:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()

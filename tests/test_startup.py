@@ -1,0 +1,62 @@
+"""tests/system.py's promise: a `flyalong up` that does not come up leaves no process behind,
+whether it gives up by itself (a service cannot start) or dies half way (killed)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import threading
+
+import pytest
+
+from .system import System, kill_all_with, processes_with
+from .waits import until
+
+pytestmark = pytest.mark.system
+
+
+def test_a_service_that_cannot_start_fails_the_start_and_leaves_nothing_running():
+    s = System(only=("planner", "viewer"))
+    try:
+        with socket.socket() as taken:  # the viewer's port, held: the viewer exits at start
+            taken.bind(("127.0.0.1", s.viewer_port))
+            taken.listen()
+            with pytest.raises(RuntimeError, match="did not come up") as err:
+                s.start()
+        assert "service viewer exited with code 1 while starting" in str(err.value)
+        assert processes_with(s.marker) == []
+        s.stop()  # and stopping what never came up is no error
+    finally:
+        kill_all_with(s.marker)  # whatever went wrong, nothing of this test outlives it
+
+
+def test_up_killed_half_way_through_its_start_leaves_nothing_running():
+    """`flyalong up` SIGKILLed (as the OOM killer would) once its services run: they run in
+    sessions of their own and outlive it; the failed start must stop them."""
+    s = System()
+    killed: list[int] = []
+
+    def kill_up_once_it_has_children() -> None:
+        def children() -> list[int]:
+            up = s.proc
+            return [p for p in processes_with(s.marker) if up is not None and p != up.pid]
+
+        until(lambda: s.proc is not None and len(children()) >= 2, 60, "up to start its services")
+        assert s.proc is not None
+        os.kill(s.proc.pid, signal.SIGKILL)
+        killed.extend(children())
+
+    killer = threading.Thread(target=kill_up_once_it_has_children)
+    killer.start()
+    try:
+        try:
+            with pytest.raises(RuntimeError, match="did not come up") as err:
+                s.start()
+        finally:
+            killer.join(timeout=90)
+        assert len(killed) >= 2  # services were running when up died ...
+        assert "killed what it left running" in str(err.value)
+        assert processes_with(s.marker) == []  # ... and none is now
+    finally:
+        kill_all_with(s.marker)
