@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 import pytest
@@ -21,6 +20,7 @@ from services.bus import (
 from services.messages import MissionEvent
 
 from .system import free_port
+from .waits import until
 
 
 def test_defaults_work_on_one_machine():
@@ -87,9 +87,12 @@ def test_two_real_sessions_talk_and_see_each_other():
     port = free_port()
     seed = BusConfig(connect=(f"tcp/127.0.0.1:{port}",)).seed()
     with Bus(seed) as a, Bus(BusConfig(connect=(f"tcp/127.0.0.1:{port}",))) as b:
-        inbox = b.subscribe(b.keys.all_missions("events"))
         lv = b.watch_services()
-        time.sleep(0.3)
+        inbox = b.subscribe(b.keys.all_missions("events"))
+        # `a` knows b's subscriber (and so, in order, the liveliness interest declared before).
+        probe = a.session.declare_publisher(a.keys.mission("m", "events"))
+        until(lambda: probe.matching_status.matching, 10, "a to see b's subscriber")
+        probe.undeclare()
         a.token("planner", "test-1")
         e = MissionEvent(mission_id="m", kind="accepted", service="planner/test-1", wall_time=1.0)
         a.put(a.keys.mission("m", "events"), e)

@@ -5,7 +5,6 @@ subscriber that receives the clearances, the collision event and the verdict."""
 from __future__ import annotations
 
 import os
-import time
 
 import pytest
 import yaml
@@ -17,6 +16,7 @@ from services.simulate import run_mission
 
 from .conftest import ROOT
 from .system import System
+from .waits import drain, linked
 
 pytestmark = pytest.mark.system
 
@@ -41,13 +41,6 @@ def write(tmp_path, spec: MissionSpec, name: str = "m.yaml"):
     return p
 
 
-def drain(inbox, quiet: float = 1.0) -> list:
-    out = []
-    while (item := inbox.get(timeout=quiet)) is not None:
-        out.append(item)
-    return out
-
-
 def test_hit_carrier_through_the_bus(system, tmp_path):
     s = system
     spec = load_mission(HIT)
@@ -58,7 +51,7 @@ def test_hit_carrier_through_the_bus(system, tmp_path):
         clearances = bus.subscribe(bus.keys.mission(spec.id, "clearance"))
         verdicts = bus.subscribe(bus.keys.mission(spec.id, "verdict"))
         events = bus.subscribe(bus.keys.mission(spec.id, "events"))
-        time.sleep(0.2)
+        linked(bus, ["collision", "planner", "kinematics"])
         # A garbled state first: the service must shrug it off and go on.
         bus.put(bus.keys.mission(spec.id, "state"), b'{"mission_id": "hit-carrier", "seq": "x"')
         r = s.run("submit", str(write(tmp_path, spec)), "--rtf", "inf")

@@ -2,43 +2,42 @@
 
 from __future__ import annotations
 
-import subprocess
 import sys
-import time
 
 import pytest
 
 from .conftest import ROOT
-from .system import System
+from .system import Running, System
 
 
 @pytest.mark.system
 def test_subscribe_example_follows_a_live_mission(tmp_path):
+    import yaml
+
+    from .conftest import PAPER
+
     system = System()
     system.start()
     try:
-        example = subprocess.Popen(
-            [sys.executable, str(ROOT / "examples" / "subscribe.py"), "--count", "50",
-             "--timeout", "60"], env=system.env, text=True, stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT)
-        time.sleep(1.5)
-        import yaml
-
-        from .conftest import PAPER
-
-        data = yaml.safe_load(PAPER.read_text())
-        data["id"] = "example-run"
-        data["trajectory"][0]["duration"] = 8.0
-        data["trajectory"][1]["duration"] = 16.0
-        data["trajectory"][2]["duration"] = 0.5
-        p = tmp_path / "m.yaml"
-        p.write_text(yaml.safe_dump(data))
-        r = system.run("submit", str(p), "--rtf", "inf")
-        assert r.returncode == 0, r.stdout + r.stderr
-        out, _ = example.communicate(timeout=60)
+        example = Running([sys.executable, str(ROOT / "examples" / "subscribe.py"), "--count", "50",
+                           "--timeout", "60"], system.env)
+        try:
+            example.out.wait_for("subscribed to ", 30)  # (the submit's start-up outlasts gossip)
+            data = yaml.safe_load(PAPER.read_text())
+            data["id"] = "example-run"
+            data["trajectory"][0]["duration"] = 8.0
+            data["trajectory"][1]["duration"] = 16.0
+            data["trajectory"][2]["duration"] = 0.5
+            p = tmp_path / "m.yaml"
+            p.write_text(yaml.safe_dump(data))
+            r = system.run("submit", str(p), "--rtf", "inf")
+            assert r.returncode == 0, r.stdout + r.stderr
+            out = example.wait(timeout=60)
+        finally:
+            example.stop()
     finally:
         system.stop()
-    assert example.returncode == 0, out
+    assert example.proc.returncode == 0, out
     assert "event example-run accepted" in out and "event example-run running" in out
     assert out.count("state example-run t=") == 50
 

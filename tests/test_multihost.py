@@ -9,12 +9,12 @@ import secrets
 import signal
 import subprocess
 import sys
-import time
 from collections.abc import Iterator
 
 import pytest
 
 from .conftest import PAPER, ROOT
+from .system import Running
 
 pytestmark = pytest.mark.system
 
@@ -32,7 +32,7 @@ class Network:
         self.switch = f"fa{self.tag}sw"
         self.ns = {h: f"fa{self.tag}{h[:4]}" for h in HOSTS}
         self.addr = {h: f"{self.subnet}.{i + 1}" for i, h in enumerate(HOSTS)}
-        self.procs: list[subprocess.Popen] = []
+        self.procs: list[Running] = []
 
     def up(self) -> None:
         sh("ip", "netns", "add", self.switch)
@@ -52,10 +52,9 @@ class Network:
         return {**os.environ, "PYTHONPATH": str(ROOT), "FLYALONG_ZENOH_MODE": "client",
                 "FLYALONG_ZENOH_CONNECT": f"tcp/{self.addr['router']}:7447"}
 
-    def spawn(self, host: str, *argv: str) -> subprocess.Popen:
-        p = subprocess.Popen(["ip", "netns", "exec", self.ns[host], sys.executable, "-m",
-                              "services.cli", *argv], env=self.env(), cwd=ROOT, text=True,
-                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    def spawn(self, host: str, *argv: str) -> Running:
+        p = Running(["ip", "netns", "exec", self.ns[host], sys.executable, "-m", "services.cli",
+                     *argv], self.env(), stop_signal=signal.SIGTERM)
         self.procs.append(p)
         return p
 
@@ -66,14 +65,10 @@ class Network:
 
     def down(self) -> None:
         for p in self.procs:
-            if p.poll() is None:
-                p.send_signal(signal.SIGTERM)
+            if p.proc.poll() is None:
+                p.proc.send_signal(signal.SIGTERM)
         for p in self.procs:
-            try:
-                p.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
+            p.stop()
         for ns in [*self.ns.values(), self.switch]:
             subprocess.run(["ip", "netns", "del", ns], capture_output=True)
 
@@ -84,10 +79,11 @@ def network() -> Iterator[Network]:
     try:
         net.up()
         router = net.spawn("router", "router", "--listen", f"tcp/{net.addr['router']}:7447")
+        router.out.wait_for("zenoh router listening", 60)
         for service in ("planner", "kinematics", "monitor"):
             net.spawn(service, "service", service)
-        time.sleep(1.0)
-        assert router.poll() is None, router.stdout.read() if router.stdout else ""
+        for p in net.procs[1:]:  # each a client of the router: running once connected to it
+            p.out.wait_for("running as", 60)
         yield net
     finally:
         net.down()
@@ -107,4 +103,4 @@ def test_paper_mission_across_hosts_through_the_router(network: Network):
     services = {line.split("[")[1].split("/")[0] for line in r.stdout.splitlines() if "[" in line}
     assert {"planner", "kinematics"} <= services
     # Every service process is still up.
-    assert all(p.poll() is None for p in network.procs)
+    assert all(p.proc.poll() is None for p in network.procs)

@@ -224,8 +224,7 @@ def test_tf_rate_is_capped_for_fast_missions(paper_spec, tmp_path):
                                        "state_rate_hz": 500.0})
     rec = Recording(tmp_path / "fast.mcap", spec.id)
     rec.write("spec", encode(spec))
-    for i in range(500):
-        rec.write("state", state_json(spec.id, i, i / 500))
+    write_states(rec, range(500), spec.id, rate=500)
     rec.write("summary", encode(summary(spec.id)))
     rec.close()
     messages, _ = read_all(tmp_path / "fast.mcap")
@@ -234,8 +233,7 @@ def test_tf_rate_is_capped_for_fast_missions(paper_spec, tmp_path):
     assert len(tf) == 101  # t = 0, 0.01, ..., 0.99 and the last state at the summary
     assert tf[-1].log_time == max(m.log_time for m in messages if m.topic.endswith("/state"))
     every = Recording(tmp_path / "every.mcap", spec.id, foxglove_rate_hz=None)
-    for i in range(50):
-        every.write("state", state_json(spec.id, i, i / 500))
+    write_states(every, range(50), spec.id, rate=500)
     every.close()
     assert sum(m.topic == "/tf" for m in read_all(tmp_path / "every.mcap")[0]) == 50
 
@@ -307,6 +305,12 @@ def state_json(mission_id: str, seq: int, t: float) -> bytes:
         "segment": "circle"}))
 
 
+def write_states(rec: Recording, seqs: range, mission_id: str = "m", rate: float = 100.0) -> None:
+    """States `seqs` (t = seq / rate) into `rec`, each as the bus delivers it."""
+    for i in seqs:
+        rec.write("state", state_json(mission_id, i, i / rate))
+
+
 def summary(mission_id: str) -> MissionSummary:
     from services.simulate import failed_summary
 
@@ -319,11 +323,9 @@ def test_what_is_on_disk_after_a_flush_survives_a_kill(tmp_path):
     the last flush, and `write` flushes on its own once `flush_interval` has passed."""
     clock = Clock()
     rec = Recording(tmp_path / "m.mcap", "m", flush_interval=0.2, clock=clock)
-    for i in range(300):
-        rec.write("state", state_json("m", i, i / 100))
+    write_states(rec, range(300))
     rec.flush()
-    for i in range(300, 310):
-        rec.write("state", state_json("m", i, i / 100))
+    write_states(rec, range(300, 310))
     snapshot = tmp_path / "killed.mcap"
     shutil.copy(rec.path, snapshot)
     saved = recover(snapshot, tmp_path / "saved.mcap")
@@ -346,10 +348,9 @@ def test_what_is_on_disk_after_a_flush_survives_a_kill(tmp_path):
 
 def test_recover_at_every_cut_gives_a_valid_prefix(tmp_path):
     rec = Recording(tmp_path / "full.mcap", "m", chunk_size=4096)
-    for i in range(200):
-        rec.write("state", state_json("m", i, i / 100))
-        if i % 40 == 39:
-            rec.flush()
+    for first in range(0, 200, 40):
+        write_states(rec, range(first, first + 40))
+        rec.flush()
     rec.close()
     original = [m.data for m in bus_messages(tmp_path / "full.mcap")]
     raw = (tmp_path / "full.mcap").read_bytes()
@@ -370,8 +371,7 @@ def test_recover_at_every_cut_gives_a_valid_prefix(tmp_path):
 
 def test_recover_skips_a_damaged_chunk_and_keeps_the_rest(tmp_path):
     rec = Recording(tmp_path / "m.mcap", "m", chunk_size=2048)
-    for i in range(100):
-        rec.write("state", state_json("m", i, i / 100))
+    write_states(rec, range(100))
     rec.close()
     raw = bytearray((tmp_path / "m.mcap").read_bytes())
     chunks, pos = [], 8
@@ -395,12 +395,10 @@ def test_recover_skips_a_damaged_chunk_and_keeps_the_rest(tmp_path):
 
 def test_csv_text_log_one_row_per_state_and_deleted_file_comes_back(tmp_path):
     rec = Recording(tmp_path / "m.mcap", "m", text_log=tmp_path / "m.csv", flush_interval=60)
-    for i in range(150):
-        rec.write("state", state_json("m", i, i / 100))
+    write_states(rec, range(150))
     rec.flush()
     (tmp_path / "m.csv").unlink()  # a user deletes it mid-mission
-    for i in range(150, 230):
-        rec.write("state", state_json("m", i, i / 100))
+    write_states(rec, range(150, 230))
     rec.close()
     with open(tmp_path / "m.csv", newline="") as f:
         rows = list(csv.reader(f))

@@ -27,6 +27,7 @@ from services.simulate import run_mission
 
 from .conftest import short_paper
 from .system import ROOT, System, free_port
+from .waits import drain, linked, until
 
 pytestmark = pytest.mark.system
 
@@ -59,33 +60,28 @@ def files_of(directory: Path, mission_id: str, suffix: str = ".mcap") -> list[Pa
 
 def finished(directory: Path, mission_id: str, timeout: float = 20.0) -> Path:
     """The mission's recording, once it is finished (its footer written)."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
+    def done() -> Path | None:
         for p in files_of(directory, mission_id):
             try:
                 verify(p)
                 return p
             except Exception:  # noqa: BLE001 - still being written
                 pass
-        time.sleep(0.2)
-    raise AssertionError(f"no finished recording of {mission_id} in {directory}: "
-                         f"{sorted(x.name for x in directory.iterdir())}")
+        return None
+
+    try:
+        return until(done, timeout, f"a finished recording of {mission_id}", poll=0.2)
+    except AssertionError as err:
+        raise AssertionError(f"{err} in {directory}: {sorted(x.name for x in directory.iterdir())}"
+                             ) from None
 
 
 def witness(bus: Bus, mission_id: str):
     """An independent subscriber to every key of a mission, linked to the services that
     publish them before anything is submitted (so it misses nothing the recorder gets)."""
     inbox = bus.subscribe(bus.keys.one_mission(mission_id))
-    wait_for_services(bus, ("planner", "kinematics", "monitor", "recorder"), timeout=20)
-    time.sleep(0.3)
+    linked(bus, ("planner", "kinematics", "monitor", "recorder"))
     return inbox
-
-
-def drain(inbox, quiet: float = 1.0) -> list[tuple[float, str, bytes]]:
-    out = []
-    while (item := inbox.get(timeout=quiet)) is not None:
-        out.append((time.time(), item.key, item.payload))
-    return out
 
 
 def by_key(pairs) -> dict[str, list[bytes]]:
@@ -120,11 +116,13 @@ class Recorder:
                 item = tokens.get(timeout=0.2)
                 if isinstance(item, Liveliness) and item.alive \
                         and item.instance.endswith(f"-{self.proc.pid}"):
+                    self.instance = item.instance
                     break
                 assert self.proc.poll() is None, self.text()
             else:
                 raise AssertionError("the recorder did not come up:\n" + self.text())
-        time.sleep(0.3)  # its subscription reaches the publishers
+        # Its token, declared once it subscribed, has spread: the peers that publish missions
+        # link to it by the same gossip, done before a submit (a new process) is even started.
 
     def text(self) -> str:
         if not self.out.closed:
@@ -167,7 +165,7 @@ def test_live_recording_holds_what_the_bus_carried_and_equals_simulate(system, t
     got = bus_messages(path)
     # Every message the independent subscriber saw is in the file, in order on its key.
     recorded = by_key((m.topic, m.data) for m in got)
-    assert recorded == by_key((k, p) for _, k, p in seen)
+    assert recorded == by_key((i.key, i.payload) for i in seen)
     assert verify(path) == len(read_all(path)[0])  # CRCs on
     _, info = read_all(path)
     for ch in info.channels.values():
@@ -217,22 +215,13 @@ def test_live_recording_holds_what_the_bus_carried_and_equals_simulate(system, t
 
 def test_csv_deleted_mid_mission_comes_back_and_goes_on(system, tmp_path, paper_spec):
     spec, f = mission(tmp_path, short_paper(paper_spec), "rec-csv", realtime_factor=4.0)
-    sub = subprocess.Popen(system.cli("submit", str(f)), env=system.env, cwd=ROOT,
-                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    try:
-        deadline = time.monotonic() + 20
-        csvs: list[Path] = []
-        while time.monotonic() < deadline:
+    with system.launch("submit", str(f), stop_signal=signal.SIGKILL) as sub:
+        def grown() -> Path | None:
             csvs = files_of(recordings(system), spec.id, ".csv")
-            if csvs and len(csvs[0].read_text().splitlines()) > 20:
-                break
-            time.sleep(0.1)
-        assert csvs, "no text log appeared"
-        csvs[0].unlink()
+            return csvs[0] if csvs and len(csvs[0].read_text().splitlines()) > 20 else None
+
+        until(grown, 20, "a text log of more than 20 rows").unlink()
         sub.wait(timeout=30)  # its outcome is not the point here: the recording is
-    finally:
-        if sub.poll() is None:
-            sub.kill()
     path = finished(recordings(system), spec.id)
     with open(path.with_suffix(".csv"), newline="") as fh:
         rows = list(csv.reader(fh))
@@ -251,8 +240,7 @@ def test_kill_9_loses_at_most_the_last_second(system, tmp_path, paper_spec):
     try:
         with system.bus() as bus:
             inbox = witness(bus, spec.id)
-            sub = subprocess.Popen(system.cli("submit", str(f)), env=system.env, cwd=ROOT,
-                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            sub = system.launch("submit", str(f), stop_signal=signal.SIGKILL)
             seen: list[tuple[float, str, bytes]] = []
             first_state = None
             deadline = time.monotonic() + 30
@@ -270,8 +258,7 @@ def test_kill_9_loses_at_most_the_last_second(system, tmp_path, paper_spec):
     finally:
         rec.stop()
         if sub is not None:
-            sub.kill()
-            sub.wait()
+            sub.stop()
     [path] = files_of(tmp_path / "crash", spec.id)
     with pytest.raises(Exception):  # noqa: B017 - cut off: no footer, whatever the error
         verify(path)
@@ -302,8 +289,7 @@ def test_sigterm_finishes_the_file_with_everything_received(system, tmp_path, pa
     try:
         with system.bus() as bus:
             inbox = witness(bus, spec.id)
-            sub = subprocess.Popen(system.cli("submit", str(f)), env=system.env, cwd=ROOT,
-                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            sub = system.launch("submit", str(f), stop_signal=signal.SIGKILL)
             seen = []
             deadline = time.monotonic() + 3.0
             while time.monotonic() < deadline or len(seen) < 50:
@@ -316,8 +302,7 @@ def test_sigterm_finishes_the_file_with_everything_received(system, tmp_path, pa
     finally:
         rec.stop()
         if sub is not None:
-            sub.kill()
-            sub.wait()
+            sub.stop()
     [path] = files_of(tmp_path / "term", spec.id)
     assert verify(path) > 0  # finished: footer, summary, CRCs
     kept = {(m.topic, m.data) for m in bus_messages(path)}
@@ -335,9 +320,9 @@ def test_unwritable_directory_is_a_failed_event_and_the_recorder_goes_on(system,
             spec, f = mission(tmp_path, short_paper(paper_spec), mission_id)
             with system.bus() as bus:
                 events = bus.subscribe(bus.keys.mission(spec.id, "events"))
-                time.sleep(0.2)
+                linked(bus, [f"recorder/{rec.instance}"])
                 system.run("submit", str(f), "--rtf", "inf")
-                failed = [json.loads(p) for _, _, p in drain(events, 1.5)]
+                failed = [json.loads(i.payload) for i in drain(events, 1.5)]
             io = [e for e in failed if e["kind"] == "failed" and e["reason"] == "io"]
             assert len(io) == 1, failed
             assert io[0]["service"].startswith("recorder/")
@@ -374,9 +359,9 @@ def test_disk_full_is_a_failed_event_and_what_was_written_is_recoverable(system,
         spec, f = mission(tmp_path, short_paper(paper_spec), "rec-full")
         with system.bus() as bus:
             events = bus.subscribe(bus.keys.mission(spec.id, "events"))
-            time.sleep(0.2)
+            linked(bus, [f"recorder/{rec.instance}"])
             system.run("submit", str(f), "--rtf", "inf")
-            got = [json.loads(p) for _, _, p in drain(events, 1.5)]
+            got = [json.loads(i.payload) for i in drain(events, 1.5)]
         io = [e for e in got if e["reason"] == "io"]
         assert len(io) == 1 and io[0]["service"].startswith("recorder/"), got
         assert "No space left on device" in io[0]["detail"] and "flyalong recover" in io[0]["detail"]
@@ -411,7 +396,7 @@ def test_replay_yields_the_same_payloads_to_an_independent_subscriber(tmp_path, 
                            cwd=ROOT, capture_output=True, text=True, timeout=60)
         assert r.returncode == 0, r.stderr
         got = drain(inbox)
-        assert by_key((k, p) for _, k, p in got) == by_key((m.topic, m.data) for m in recorded)
+        assert by_key((i.key, i.payload) for i in got) == by_key((m.topic, m.data) for m in recorded)
         assert len(got) == len(recorded)
         # At a pace: its log timeline / speed; as another mission id. Timed as they arrive.
         span = (recorded[-1].log_time - recorded[0].log_time) / 1e9
@@ -423,7 +408,7 @@ def test_replay_yields_the_same_payloads_to_an_independent_subscriber(tmp_path, 
             item = inbox.get(timeout=0.05)
             if item is not None:
                 got.append((time.time(), item.key, item.payload))
-        got += drain(inbox)
+        got += [(t, i.key, i.payload) for t, i in drain(inbox, stamped=True)]
         assert proc.returncode == 0, proc.stderr.read() if proc.stderr else ""
     assert {k.split("/")[2] for _, k, _ in got} == {"again"}
     assert all(json.loads(p).get("mission_id", "again") == "again" for _, _, p in got)
@@ -438,18 +423,18 @@ def test_replay_on_a_live_system_does_not_fly_the_mission_again(system, short_re
     n_states = sum(m.topic.endswith("/state") for m in bus_messages(short_recording))
     with system.bus() as bus:
         inbox = bus.subscribe(bus.keys.one_mission("rec-replayed"))
-        time.sleep(0.3)
+        linked(bus, ("planner", "kinematics", "recorder"))
         r = system.run("replay", str(short_recording), "--speed", "inf", "--id", "rec-replayed")
         assert r.returncode == 0, r.stderr
         assert "not replaying spec: a planner is running" in r.stderr
         assert "not replaying plan: a kinematics is running" in r.stderr
-        time.sleep(2.0)  # time for a planner or kinematics to react, if they did
+        # The live recorder records the replay like any mission, and finishes it a while after
+        # its end: time enough for a planner or kinematics to react, if they did.
+        path = finished(recordings(system), "rec-replayed")
         got = drain(inbox)
-    topics = [k.rsplit("/", 1)[1] for _, k, _ in got]
+    topics = [i.key.rsplit("/", 1)[1] for i in got]
     assert "spec" not in topics and "plan" not in topics
     assert topics.count("state") == n_states  # the replay's, and nobody flew it again
-    # The live recorder records the replay like any mission.
-    path = finished(recordings(system), "rec-replayed")
     assert sum(m.topic.endswith("/state") for m in bus_messages(path)) == n_states
 
 

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import threading
@@ -19,6 +20,7 @@ from services.supervisor import SERVICES
 
 from .conftest import PAPER, short_paper
 from .system import System
+from .waits import drain, linked, next_item
 
 pytestmark = pytest.mark.system
 
@@ -55,13 +57,11 @@ def test_distributed_stream_equals_simulate_sample_for_sample(system, tmp_path, 
     run_mission(spec, [local.append])
     with system.bus() as bus:
         inbox = bus.subscribe(bus.keys.mission(spec.id, "state"))
-        time.sleep(0.2)
+        linked(bus, ["kinematics"])
         r = system.run("submit", str(mission_file(tmp_path, spec)))
         assert r.returncode == 0, r.stdout + r.stderr
         assert "paper-circle completed" in r.stdout
-        received = []
-        while (item := inbox.get(timeout=2.0)) is not None:
-            received.append(item.payload)
+        received = [item.payload for item in drain(inbox, quiet=2.0)]
     assert len(received) == len(local) == 8501
     for payload, state in zip(received, local, strict=True):
         assert payload == state.model_dump_json().encode()
@@ -88,7 +88,7 @@ def test_two_missions_at_once(system, tmp_path, paper_spec):
 def test_malformed_spec_is_a_failed_event_and_the_planner_goes_on(system, tmp_path, paper_spec):
     with system.bus() as bus:
         events = bus.subscribe(bus.keys.mission("garbled", "events"))
-        time.sleep(0.2)
+        linked(bus, ["planner"])
         bus.put(bus.keys.mission("garbled", "spec"), b'{"id": "garbled", "initial": 3')
         item = events.get(timeout=10)
         assert item is not None
@@ -120,21 +120,14 @@ def test_unreachable_mission_fails_through_the_bus(system, tmp_path, paper_spec)
 
 
 def test_watch_prints_the_stream(system, tmp_path, paper_spec):
-    watch = system.cli("watch", "--rate", "50")
-    import subprocess
-
-    proc = subprocess.Popen(watch, env=system.env, text=True, stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT)
-    try:
-        time.sleep(1.5)
+    with system.launch("watch", "--rate", "50") as watch:
+        watch.out.wait_for("watching ", 30)  # subscribed (the submit's start-up outlasts gossip)
         spec = short_paper(paper_spec)
         r = system.run("submit", str(mission_file(tmp_path, spec)), "--id", "watched", "--rtf", "inf")
         assert r.returncode == 0
-        time.sleep(0.5)
-    finally:
-        proc.send_signal(signal.SIGINT)
-        out, _ = proc.communicate(timeout=10)
-    assert proc.returncode == 0
+        watch.out.wait_for("watched summary completed", 20)
+    out = watch.stop()
+    assert watch.proc.returncode == 0, out
     assert "watched accepted" in out and "watched completed" in out
     assert "watched state t=" in out and "watched summary completed" in out
 
@@ -144,45 +137,28 @@ def test_killed_kinematics_fails_its_mission_and_a_restarted_one_works(system, t
                                        "realtime_factor": 1.0})
     with system.bus() as bus:
         events = bus.subscribe(bus.keys.mission("doomed", "events"))
+        states = bus.subscribe(bus.keys.mission("doomed", "state"))
         lv = bus.watch_services(service="kinematics")
-        import subprocess
-
-        sub = subprocess.Popen(system.cli("submit", str(mission_file(tmp_path, spec))),
-                               env=system.env, text=True, stdout=subprocess.PIPE,
-                               stderr=subprocess.STDOUT)
-        kinds = []
-        deadline = time.monotonic() + 20
-        while "running" not in kinds and time.monotonic() < deadline:
-            item = events.get(timeout=0.5)
-            if item is not None:
-                kinds.append(decode(MissionEvent, item.payload).kind)
-        assert "running" in kinds
-        time.sleep(1.0)
-        victim = system.pids()["kinematics"]
-        os.kill(victim, signal.SIGKILL)
-        killed_at = time.monotonic()
-        failed = None
-        while failed is None and time.monotonic() - killed_at < 5:
-            item = events.get(timeout=0.2)
-            if item is not None:
-                e = decode(MissionEvent, item.payload)
-                if e.kind == "failed":
-                    failed = (e, time.monotonic() - killed_at)
-        assert failed is not None, "nobody failed the mission"
-        e, after = failed
-        assert e.reason == "service-lost" and "kinematics service lost" in e.detail
-        assert after < 2.0
-        out, _ = sub.communicate(timeout=10)
-        assert sub.returncode == 1 and "kinematics service lost" in out
+        linked(bus, ["planner", "kinematics", "monitor"])
+        with system.launch("submit", str(mission_file(tmp_path, spec))) as sub:
+            next_item(events, lambda i: decode(MissionEvent, i.payload).kind == "running", 20,
+                      "the mission to run")
+            # Mid-flight: a second into the mission (real time), states coming.
+            next_item(states, lambda i: json.loads(i.payload)["t"] >= 1.0, 20, "a state at t >= 1 s")
+            victim = system.pids()["kinematics"]
+            os.kill(victim, signal.SIGKILL)
+            killed_at = time.monotonic()
+            item = next_item(events, lambda i: decode(MissionEvent, i.payload).kind == "failed", 5,
+                             "somebody to fail the mission")
+            after = time.monotonic() - killed_at
+            e = decode(MissionEvent, item.payload)
+            assert e.reason == "service-lost" and "kinematics service lost" in e.detail
+            assert after < 2.0
+            out = sub.wait(timeout=10)
+            assert sub.proc.returncode == 1 and "kinematics service lost" in out
         # flyalong up restarts it; wait for its new token, then a new mission completes.
-        deadline = time.monotonic() + 30
-        while time.monotonic() < deadline:
-            item = lv.get(timeout=0.5)
-            if isinstance(item, Liveliness) and item.alive and item.instance != f"vm-{victim}" \
-                    and not item.instance.endswith(f"-{victim}"):
-                break
-        else:
-            pytest.fail("the kinematics service was not restarted")
+        next_item(lv, lambda i: isinstance(i, Liveliness) and i.alive
+                  and not i.instance.endswith(f"-{victim}"), 30, "the kinematics service restarted")
     r = system.run("submit", str(mission_file(tmp_path, short_paper(paper_spec))), "--id",
                    "after-restart", "--rtf", "inf")
     assert r.returncode == 0, r.stdout + r.stderr

@@ -28,6 +28,7 @@ from services.client import wait_for_services
 from services.messages import MissionSpec, Pose, RobotState
 
 from .system import free_port
+from .waits import until
 
 pytestmark = [pytest.mark.system, pytest.mark.soak]  # a minute of streaming
 
@@ -139,8 +140,10 @@ def test_a_minute_at_1khz_keeps_the_render_rate_capped_and_memory_flat(viewer):
                 rss.append((t, rss_mb(proc.pid)))
                 if client.updates:
                     lags.append((t, client.updates[-1][1] / X_PER_SECOND))
-            time.sleep(0.0005)
-        time.sleep(1.0)  # the last states reach the screen
+            time.sleep(0.0005)  # pacing the stream, not waiting for anything
+        last = (sent - 1) / rate
+        until(lambda: client.updates and abs(client.updates[-1][1] / X_PER_SECOND - last) < 1e-6, 10,
+              f"the last state (t={last:.3f} s) on screen")
     finally:
         publish.close()
         client.close()

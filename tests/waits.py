@@ -71,15 +71,17 @@ def drain(inbox: Queue, quiet: float = 1.0, limit: float = 120.0,
 
 
 def linked(bus: Any, services: Iterable[str], timeout: float = 20.0) -> None:
-    """Until every named service has answered a liveliness query from this session (a
-    services.bus.Bus). Its answer comes over the link between the two sessions, after all that
-    this session declared before the query (its subscriptions): from then on what the service
-    publishes reaches them. And its token, declared after its own subscriptions, came before:
-    what this session publishes reaches the service."""
+    """Until every named service ("recorder", or one instance: "recorder/host-123") has
+    answered a liveliness query from this session (a services.bus.Bus). The answer comes over
+    the link between the two sessions, after all that this session declared before the query
+    (its subscriptions): from then on what the service publishes reaches them. And the token,
+    which a service declares after its subscriptions, came before: what this session publishes
+    reaches the service."""
     wanted = set(services)
 
     def answered() -> bool:
-        return wanted <= {service for service, _ in bus.alive(timeout=2.0)}
+        alive = bus.alive(timeout=2.0)
+        return wanted <= {s for s, _ in alive} | {f"{s}/{i}" for s, i in alive}
 
     until(answered, timeout, f"{', '.join(sorted(wanted))} to answer on the bus")
 
