@@ -26,7 +26,7 @@ test: $(STAMP)
 # The in-process tier only: no process started, no bus, no browser, nothing long (< 1 min).
 test-fast: $(STAMP)
 	$(PY) -m ruff check services tests bench models
-	$(PY) -m pytest -q -m "not system and not browser and not soak"
+	$(PY) -m pytest -q -m "not system and not browser and not soak and not slow"
 
 bench: $(STAMP)
 	$(PY) bench/kinematics.py

@@ -81,6 +81,7 @@ def test_hit_carrier_is_a_collision_of_the_detector_with_the_bus(hit_carrier):
     assert (first.closest.a, first.closest.b) == c.first_pair and first.closest.distance < 0
 
 
+@pytest.mark.slow  # the oracle: the mission again, a state at every control step
 def test_hit_carrier_first_contact_is_within_a_control_step_of_the_fine_search(hit_carrier):
     spec = load_mission(MISSIONS / "hit-carrier.yaml")
     c = hit_carrier[0].summary.collision
@@ -106,6 +107,7 @@ def test_too_close_violates_the_margin_but_touches_nothing(too_close):
                 assert (p.a, p.b) == ("end_detector", "target/bus"), (x.t, p)
 
 
+@pytest.mark.slow  # the oracle: the mission again, a state at every control step
 def test_too_close_first_violation_is_within_a_control_step_of_the_fine_search(too_close):
     spec = load_mission(MISSIONS / "too-close.yaml")
     c = too_close[0]

@@ -99,6 +99,7 @@ def test_closed_circle_brings_the_probe_back_but_not_the_base(paper):
     assert np.linalg.norm(np.array(a.q) - np.array(b.q)) > 1e-3  # the joints do not return either
 
 
+@pytest.mark.slow  # the short mission at 500 Hz and at 2 kHz
 def test_finer_steps_change_little(paper_spec):
     """Convergence: the short mission at 500 Hz and 2 kHz ends in the same base pose. What
     differs is the joint path the controller takes (its tracking error is O(dt), ~1e-7 m), not
