@@ -56,14 +56,14 @@ def open_viewer(browser, url: str, scale: float = 1.0):
     """A page on the viewer; `scale` < 1 renders fewer pixels (software WebGL is slow)."""
     page = browser.new_page(viewport=VIEWPORT, device_scale_factor=scale)
     page.goto(url)
-    page.get_by_text("Mission", exact=True).first.until(timeout=30_000)
+    page.get_by_text("Mission", exact=True).first.wait_for(timeout=30_000)
     return page
 
 
 def dismiss_webgl_notice(page) -> None:
     notice = page.locator(".mantine-Notification-root").filter(has_text="Software WebGL")
     try:
-        notice.first.until(timeout=5_000)
+        notice.first.wait_for(timeout=5_000)
         notice.first.locator("button").first.click()
     except Exception:
         pass  # no notice (hardware WebGL): nothing to dismiss
@@ -81,6 +81,12 @@ def spec_duration(spec) -> float:
     return sum(seg.duration or 0.0 for seg in spec.trajectory)
 
 
+def on_page(check, timeout: float, what: str):
+    """waits.until, asking the page 4 times a second: a software-rendered page answers slowly
+    and each question costs it time."""
+    return until(check, timeout, what, poll=0.25)
+
+
 def set_checkbox(page, label: str, value: bool, tries: int = 3) -> None:
     """Click until the box shows `value`: a busy software-rendered page can drop a click."""
     box = page.get_by_label(label, exact=True)
@@ -89,7 +95,7 @@ def set_checkbox(page, label: str, value: bool, tries: int = 3) -> None:
             return
         box.click(force=True)
         try:
-            until(lambda: box.is_checked() == value, 8, f"{label} = {value}")
+            on_page(lambda: box.is_checked() == value, 8, f"{label} = {value}")
             return
         except AssertionError:
             continue
@@ -140,12 +146,12 @@ def test_live_mission_robot_drawn_and_moving(browser, system, tmp_path):
     submit.start()
     try:
         # The GUI lists the mission and follows it live.
-        until(lambda: page.get_by_role("cell", name=spec.id, exact=True).count(), 30, "mission listed")
-        until(lambda: shown_time(page) > 2.0, 30, "states on screen")
+        on_page(lambda: page.get_by_role("cell", name=spec.id, exact=True).count(), 30, "mission listed")
+        on_page(lambda: shown_time(page) > 2.0, 30, "states on screen")
         assert page.get_by_text("● live").count() == 1
         first = grab(page, tmp_path / "live-1.png", settle=0.3)
         t1 = shown_time(page)
-        until(lambda: shown_time(page) > t1 + 8.0, 30, "the mission to go on")
+        on_page(lambda: shown_time(page) > t1 + 8.0, 30, "the mission to go on")
         second = grab(page, tmp_path / "live-2.png", settle=0.3)
         t2 = shown_time(page)
         assert t1 < t2 < spec_duration(spec), f"not two moments of a running mission: {t1} s, {t2} s"
@@ -176,7 +182,7 @@ def test_live_mission_robot_drawn_and_moving(browser, system, tmp_path):
     # The mission over, at full resolution: the closed circle, the probe back, the base not.
     page = open_viewer(browser, f"http://127.0.0.1:{system.viewer_port}")
     dismiss_webgl_notice(page)
-    until(lambda: page.get_by_text("received 85.00 of 85.0 s").count(), 15, "the whole mission")
+    on_page(lambda: page.get_by_text("received 85.00 of 85.0 s").count(), 15, "the whole mission")
     end = grab(page, tmp_path / "live-end.png", settle=3.0)
     assert changed(end, no_robot).sum() > 3000  # robot and lines drawn again
     page.close()
@@ -199,9 +205,9 @@ def test_bad_streams_show_in_the_gui_and_the_viewer_survives(browser, system, pa
         for s in states[:10]:
             bus.put(bus.keys.mission("alien-robot", "state"), s.model_copy(update={"mission_id": alien.id}))
         problems = page.get_by_text("Stream problems")
-        until(lambda: problems.count(), 15, "the problems to show")
+        on_page(lambda: problems.count(), 15, "the problems to show")
         panel = page.locator("h3", has_text="Stream problems").locator("xpath=..")
-        text = until(lambda: (lambda t: t if "alien-robot" in t and "bad-stream" in t else None)(
+        text = on_page(lambda: (lambda t: t if "alien-robot" in t and "bad-stream" in t else None)(
             panel.inner_text()), 15, "both bad missions named")
         assert "not a valid RobotState" in text
         assert "unknown robot 'no-such-robot'" in text
@@ -210,7 +216,7 @@ def test_bad_streams_show_in_the_gui_and_the_viewer_survives(browser, system, pa
         bus.put(bus.keys.mission("after-bad", "spec"), good)
         for s in states:
             bus.put(bus.keys.mission(good.id, "state"), encode(s.model_copy(update={"mission_id": good.id})))
-        until(lambda: page.get_by_role("cell", name=good.id, exact=True).count(), 15, "after-bad listed")
+        on_page(lambda: page.get_by_role("cell", name=good.id, exact=True).count(), 15, "after-bad listed")
     assert system.proc is not None and system.proc.poll() is None
     assert "exited with code" not in system.read_output()  # the supervisor restarted nothing
     page.close()
@@ -235,10 +241,10 @@ def test_flyalong_view_plays_a_recording_with_the_same_controls(browser, recordi
         page = open_viewer(browser, f"http://127.0.0.1:{port}")
         dismiss_webgl_notice(page)
         name = "paper-short (paper-short.mcap)"
-        until(lambda: page.get_by_role("cell", name=name).count(), 15, "the recording listed")
-        until(lambda: page.get_by_text("▶ playing").count(), 10, "playing from the start")
+        on_page(lambda: page.get_by_role("cell", name=name).count(), 15, "the recording listed")
+        on_page(lambda: page.get_by_text("▶ playing").count(), 10, "playing from the start")
         page.get_by_role("button", name="Pause", exact=True).click()
-        until(lambda: page.get_by_text("paused ·").count(), 10, "paused")
+        on_page(lambda: page.get_by_text("paused ·").count(), 10, "paused")
         held = shown_time(page)
         time.sleep(1.5)
         assert shown_time(page) == held  # paused holds
@@ -248,11 +254,11 @@ def test_flyalong_view_plays_a_recording_with_the_same_controls(browser, recordi
         box = row.locator("input").last
         box.fill("12")
         box.press("Enter")
-        until(lambda: abs(shown_time(page) - 12.0) < 0.02, 10, "the scrubbed time")
+        on_page(lambda: abs(shown_time(page) - 12.0) < 0.02, 10, "the scrubbed time")
         at_12 = grab(page, tmp_path / "view-12s.png")
         box.fill("20")
         box.press("Enter")
-        until(lambda: abs(shown_time(page) - 20.0) < 0.02, 10, "the scrubbed time")
+        on_page(lambda: abs(shown_time(page) - 20.0) < 0.02, 10, "the scrubbed time")
         at_20 = grab(page, tmp_path / "view-20s.png")
         assert changed(at_12, at_20).sum() > 500  # another moment, another picture
         # Speed, then play: time runs at 5x.
@@ -260,23 +266,23 @@ def test_flyalong_view_plays_a_recording_with_the_same_controls(browser, recordi
         page.get_by_role("option", name="5×", exact=True).click()
         box.fill("2")
         box.press("Enter")
-        until(lambda: abs(shown_time(page) - 2.0) < 0.02, 10, "back to 2 s")
+        on_page(lambda: abs(shown_time(page) - 2.0) < 0.02, 10, "back to 2 s")
         page.get_by_role("button", name="Play", exact=True).click()
         start = time.monotonic()
-        until(lambda: shown_time(page) > 8.0, 10, "playing at 5x")
+        on_page(lambda: shown_time(page) > 8.0, 10, "playing at 5x")
         rate = (shown_time(page) - 2.0) / (time.monotonic() - start)
         assert 2.5 < rate < 7.5, rate
         # Open another recording from the GUI: upload a copy under another name.
         copy = tmp_path / "uploaded-copy.mcap"
         shutil.copy(recording, copy)
         page.locator("input[type=file]").set_input_files(str(copy))
-        until(lambda: page.get_by_role("cell", name="paper-short (uploaded-copy.mcap)").count(), 20,
+        on_page(lambda: page.get_by_role("cell", name="paper-short (uploaded-copy.mcap)").count(), 20,
                  "the uploaded recording listed")
-        until(lambda: page.get_by_text("paper-short (uploaded-copy.mcap) — ").count(), 10, "it shown")
+        on_page(lambda: page.get_by_text("paper-short (uploaded-copy.mcap) — ").count(), 10, "it shown")
         # Choose the first one again from the list.
         page.get_by_label("Mission", exact=True).click()
         page.get_by_role("option", name=name, exact=True).click()
-        until(lambda: page.get_by_text(f"{name} — ").count(), 10, "the chosen mission shown")
+        on_page(lambda: page.get_by_text(f"{name} — ").count(), 10, "the chosen mission shown")
         page.close()
     finally:
         out = view.stop(timeout=15)
