@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed-stamp
 MISSION ?= models/missions/paper-circle.yaml
 OUT ?= runs/paper-circle
 
-.PHONY: install system-deps up test lint bench models clean
+.PHONY: install system-deps up test test-fast lint bench models clean
 
 install: $(STAMP)
 
@@ -32,6 +32,11 @@ up: $(STAMP)
 test: system-deps $(STAMP)
 	$(PY) -m ruff check services tests bench models
 	$(PY) -m pytest -q
+
+# The in-process tier only: no process started, no bus, no browser, nothing long (< 1 min).
+test-fast: $(STAMP)
+	$(PY) -m ruff check services tests bench models
+	$(PY) -m pytest -q -m "not system and not browser and not soak and not slow"
 
 bench: $(STAMP)
 	$(PY) bench/kinematics.py

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from services.messages import MissionSpec, load_mission
+from services.messages import MissionSpec, RobotState, load_mission
 from services.robot import Robot, load_robot
 from services.simulate import MissionResult, run_mission
 
@@ -16,6 +18,24 @@ PAPER = ROOT / "models" / "missions" / "paper-circle.yaml"
 PAPER_JOINTS_DEG = (175.0, -40.0, -120.0, 0.0, 240.0, 5.0)
 PAPER_EE_POSITION = (2.18, -0.15, 0.88)
 PAPER_EE_RPY = (-3.09, -0.52, -2.95)
+
+
+@pytest.fixture(autouse=True)
+def _only_system_tests_start_processes(request: pytest.FixtureRequest,
+                                       monkeypatch: pytest.MonkeyPatch) -> None:
+    """The tiers are checked, not hoped for: a test without the `system` mark that starts a
+    process or opens a Zenoh session fails, naming the mark it needs (README, Tests)."""
+    if request.node.get_closest_marker("system") is not None:
+        return
+
+    def refuse(*_args: object, **_kwargs: object) -> None:
+        raise AssertionError(f"{request.node.nodeid} starts a process or opens a Zenoh session: "
+                             "mark it `system`")
+
+    monkeypatch.setattr(subprocess, "Popen", refuse)  # subprocess.run and friends too
+    zenoh = sys.modules.get("zenoh")  # not imported here: a pure core must not need it
+    if zenoh is not None:
+        monkeypatch.setattr(zenoh, "open", refuse)
 
 
 @pytest.fixture(scope="session")
@@ -42,7 +62,12 @@ def short_paper(spec: MissionSpec, rate_hz: float = 500.0) -> MissionSpec:
 
 @pytest.fixture(scope="session")
 def paper_run(paper_spec: MissionSpec) -> MissionResult:
-    return run_mission(paper_spec)
+    """The whole paper mission (85 s at 1 kHz, the slowest thing the fast tier does), flown
+    once for every test that needs it; `states` holds every state it streamed."""
+    states: list[RobotState] = []
+    result = run_mission(paper_spec, [states.append])
+    result.states = states  # type: ignore[attr-defined]
+    return result
 
 
 def configuration(robot: Robot, base_pos, base_quat, q) -> np.ndarray:

@@ -12,6 +12,7 @@ from services.bus import Bus, BusConfig, BusConfigError, Inbox, Liveliness, load
 from services.messages import CollisionSummary, MissionEvent, VerdictQuery, decode, encode
 
 from .system import free_port
+from .waits import until
 
 
 def test_defaults_work_on_one_machine():
@@ -49,13 +50,17 @@ def test_unknown_config_file_keys(tmp_path: Path):
         load_config({"FLYALONG_CONFIG": str(f)})
 
 
+@pytest.mark.system
 def test_two_real_sessions_talk_and_see_each_other():
     port = free_port()
     seed = BusConfig(connect=(f"tcp/127.0.0.1:{port}",)).seed()
     with Bus(seed) as a, Bus(BusConfig(connect=(f"tcp/127.0.0.1:{port}",))) as b:
-        inbox = b.subscribe(b.keys.all_missions("events"))
         lv = b.watch_services()
-        time.sleep(0.3)
+        inbox = b.subscribe(b.keys.all_missions("events"))
+        # `a` knows b's subscriber (and so, in order, the liveliness interest declared before).
+        probe = a.session.declare_publisher(a.keys.mission("m", "events"))
+        until(lambda: probe.matching_status.matching, 10, "a to see b's subscriber")
+        probe.undeclare()
         a.token("planner", "test-1")
         e = MissionEvent(mission_id="m", kind="accepted", service="planner/test-1", wall_time=1.0)
         a.put(a.keys.mission("m", "events"), e)
@@ -66,6 +71,7 @@ def test_two_real_sessions_talk_and_see_each_other():
         assert ("planner", "test-1") in b.alive()  # the same, asked rather than told
 
 
+@pytest.mark.system
 def test_a_query_is_answered_later_from_another_thread():
     """The verdict protocol's shape: the queryable's reader answers when it is ready; a query
     that no queryable matches returns at once with no reply."""
@@ -82,13 +88,15 @@ def test_a_query_is_answered_later_from_another_thread():
             q = queries.get(timeout=5)
             assert q is not None
             asked = decode(VerdictQuery, q.payload.to_bytes())
-            time.sleep(0.2)
+            time.sleep(0.2)  # the answer comes later, from another thread: that is the point
             q.reply(str(q.key_expr), encode(answer.model_copy(update={"states_checked": asked.states})))
             q.drop()
 
         t = threading.Thread(target=reply_later)
         t.start()
-        time.sleep(0.3)  # the queryable's declaration reaches b
+        querier = b.session.declare_querier(b.keys.mission("m", "verdict"))
+        until(lambda: querier.matching_status.matching, 10, "b to see a's queryable")
+        querier.undeclare()
         got = b.ask(b.keys.mission("m", "verdict"), VerdictQuery(mission_id="m", states=7, last_seq=70), 5.0)
         t.join()
         assert [decode(CollisionSummary, p) for p in got] == [answer.model_copy(update={"states_checked": 7})]

@@ -5,7 +5,6 @@ states, the clearances, the outcome and the verdict."""
 from __future__ import annotations
 
 import os
-import time
 
 import pytest
 import yaml
@@ -24,6 +23,9 @@ from services.simulate import run_mission
 
 from .conftest import ROOT
 from .system import System
+from .waits import drain, linked
+
+pytestmark = pytest.mark.system
 
 HIT = ROOT / "models" / "missions" / "hit-carrier.yaml"
 
@@ -46,13 +48,6 @@ def write(tmp_path, spec: MissionSpec, name: str = "m.yaml"):
     return p
 
 
-def drain(inbox, quiet: float = 1.0) -> list:
-    out = []
-    while (item := inbox.get(timeout=quiet)) is not None:
-        out.append(item)
-    return out
-
-
 def test_hit_carrier_through_the_bus(system, tmp_path):
     """Through the bus the mission ends as in `flyalong simulate`: the kinematics waits for each
     state's Clearance, stops at the first state in contact, and ends it `failed: collision`
@@ -67,7 +62,7 @@ def test_hit_carrier_through_the_bus(system, tmp_path):
         states = bus.subscribe(bus.keys.mission(spec.id, "state"))
         verdicts = bus.subscribe(bus.keys.mission(spec.id, "verdict"))
         events = bus.subscribe(bus.keys.mission(spec.id, "events"))
-        time.sleep(0.2)
+        linked(bus, ["collision", "planner", "kinematics"])
         # A garbled state first: the service must shrug it off and go on.
         bus.put(bus.keys.mission(spec.id, "state"), b'{"mission_id": "hit-carrier", "seq": "x"')
         r = s.run("submit", str(write(tmp_path, spec)), "--rtf", "inf")

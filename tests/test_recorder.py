@@ -226,8 +226,7 @@ def test_tf_rate_is_capped_for_fast_missions(paper_spec, tmp_path):
                                        "state_rate_hz": 500.0})
     rec = Recording(tmp_path / "fast.mcap", spec.id)
     rec.write("spec", encode(spec))
-    for i in range(500):
-        rec.write("state", state_json(spec.id, i, i / 500))
+    write_states(rec, range(500), spec.id, rate=500)
     rec.write("summary", encode(summary(spec.id)))
     rec.close()
     messages, _ = read_all(tmp_path / "fast.mcap")
@@ -236,8 +235,7 @@ def test_tf_rate_is_capped_for_fast_missions(paper_spec, tmp_path):
     assert len(tf) == 101  # t = 0, 0.01, ..., 0.99 and the last state at the summary
     assert tf[-1].log_time == max(m.log_time for m in messages if m.topic.endswith("/state"))
     every = Recording(tmp_path / "every.mcap", spec.id, foxglove_rate_hz=None)
-    for i in range(50):
-        every.write("state", state_json(spec.id, i, i / 500))
+    write_states(every, range(50), spec.id, rate=500)
     every.close()
     assert sum(m.topic == "/tf" for m in read_all(tmp_path / "every.mcap")[0]) == 50
 
@@ -341,6 +339,12 @@ def state_json(mission_id: str, seq: int, t: float) -> bytes:
         "segment": "circle"}))
 
 
+def write_states(rec: Recording, seqs: range, mission_id: str = "m", rate: float = 100.0) -> None:
+    """States `seqs` (t = seq / rate) into `rec`, each as the bus delivers it."""
+    for i in seqs:
+        rec.write("state", state_json(mission_id, i, i / rate))
+
+
 def summary(mission_id: str) -> MissionSummary:
     from services.simulate import failed_summary
 
@@ -351,33 +355,36 @@ def summary(mission_id: str) -> MissionSummary:
 def test_what_is_on_disk_after_a_flush_survives_a_kill(tmp_path):
     """The file as the OS has it (what a kill -9 leaves) holds every message written before
     the last flush, and `write` flushes on its own once `flush_interval` has passed."""
-    rec = Recording(tmp_path / "m.mcap", "m", flush_interval=0.2)
-    for i in range(300):
-        rec.write("state", state_json("m", i, i / 100))
+    clock = Clock()
+    rec = Recording(tmp_path / "m.mcap", "m", flush_interval=0.2, clock=clock)
+    write_states(rec, range(300))
     rec.flush()
-    for i in range(300, 310):
-        rec.write("state", state_json("m", i, i / 100))
+    write_states(rec, range(300, 310))
     snapshot = tmp_path / "killed.mcap"
     shutil.copy(rec.path, snapshot)
     saved = recover(snapshot, tmp_path / "saved.mcap")
     states = [m for m in bus_messages(tmp_path / "saved.mcap") if m.topic.endswith("/state")]
     assert [m.data for m in states[:300]] == [state_json("m", i, i / 100) for i in range(300)]
     assert len(states) < 310 and not saved.was_complete
-    time.sleep(0.25)
-    rec.write("state", state_json("m", 310, 3.1))  # more than flush_interval after the flush
+    clock.now = 0.19
+    rec.write("state", state_json("m", 310, 3.1))  # not yet flush_interval after the flush
     shutil.copy(rec.path, snapshot)
     recover(snapshot, tmp_path / "saved.mcap")
-    assert [m for m in bus_messages(tmp_path / "saved.mcap") if m.topic.endswith("/state")][-1].data \
-        == state_json("m", 310, 3.1)
+    assert len([m for m in bus_messages(tmp_path / "saved.mcap") if m.topic.endswith("/state")]) < 311
+    clock.now = 0.2
+    rec.write("state", state_json("m", 311, 3.11))  # flush_interval after the flush: flushed
+    shutil.copy(rec.path, snapshot)
+    recover(snapshot, tmp_path / "saved.mcap")
+    assert [m.data for m in bus_messages(tmp_path / "saved.mcap") if m.topic.endswith("/state")] \
+        == [state_json("m", i, i / 100) for i in range(311)] + [state_json("m", 311, 3.11)]
     rec.close()
 
 
 def test_recover_at_every_cut_gives_a_valid_prefix(tmp_path):
     rec = Recording(tmp_path / "full.mcap", "m", chunk_size=4096)
-    for i in range(200):
-        rec.write("state", state_json("m", i, i / 100))
-        if i % 40 == 39:
-            rec.flush()
+    for first in range(0, 200, 40):
+        write_states(rec, range(first, first + 40))
+        rec.flush()
     rec.close()
     original = [m.data for m in bus_messages(tmp_path / "full.mcap")]
     raw = (tmp_path / "full.mcap").read_bytes()
@@ -398,8 +405,7 @@ def test_recover_at_every_cut_gives_a_valid_prefix(tmp_path):
 
 def test_recover_skips_a_damaged_chunk_and_keeps_the_rest(tmp_path):
     rec = Recording(tmp_path / "m.mcap", "m", chunk_size=2048)
-    for i in range(100):
-        rec.write("state", state_json("m", i, i / 100))
+    write_states(rec, range(100))
     rec.close()
     raw = bytearray((tmp_path / "m.mcap").read_bytes())
     chunks, pos = [], 8
@@ -423,12 +429,10 @@ def test_recover_skips_a_damaged_chunk_and_keeps_the_rest(tmp_path):
 
 def test_csv_text_log_one_row_per_state_and_deleted_file_comes_back(tmp_path):
     rec = Recording(tmp_path / "m.mcap", "m", text_log=tmp_path / "m.csv", flush_interval=60)
-    for i in range(150):
-        rec.write("state", state_json("m", i, i / 100))
+    write_states(rec, range(150))
     rec.flush()
     (tmp_path / "m.csv").unlink()  # a user deletes it mid-mission
-    for i in range(150, 230):
-        rec.write("state", state_json("m", i, i / 100))
+    write_states(rec, range(150, 230))
     rec.close()
     with open(tmp_path / "m.csv", newline="") as f:
         rows = list(csv.reader(f))
@@ -439,12 +443,29 @@ def test_csv_text_log_one_row_per_state_and_deleted_file_comes_back(tmp_path):
 
 
 def test_text_log_writes_within_max_delay(tmp_path):
-    log = TextLog(tmp_path / "s.csv", joints=6, batch=1000, max_delay=0.05)
+    clock = Clock()
+    log = TextLog(tmp_path / "s.csv", joints=6, batch=1000, max_delay=0.05, clock=clock)
     log.add(RobotState.model_validate_json(state_json("m", 0, 0.0)))
+    clock.now = 0.049
+    log.flush_if_due()
     assert not (tmp_path / "s.csv").exists()
-    time.sleep(0.06)
+    clock.now = 0.05
     log.flush_if_due()
     assert len((tmp_path / "s.csv").read_text().splitlines()) == 2
+
+
+def test_tick_flushes_the_text_log_on_the_recordings_clock(tmp_path):
+    clock = Clock()
+    rec = Recording(tmp_path / "m.mcap", "m", text_log=tmp_path / "m.csv", flush_interval=1.0,
+                    clock=clock)
+    rec.write("state", state_json("m", 0, 0.0))
+    clock.now = 0.99
+    rec.tick()
+    assert not (tmp_path / "m.csv").exists()
+    clock.now = 1.0
+    rec.tick()
+    assert len((tmp_path / "m.csv").read_text().splitlines()) == 2
+    rec.close()
 
 
 # --- errors ---------------------------------------------------------------------------------
@@ -606,6 +627,7 @@ def small_disk(tmp_path):
         subprocess.run(["umount", "-l", str(where)], check=False)
 
 
+@pytest.mark.system  # mounts a small tmpfs (`mount`, a process)
 def test_archive_reports_a_disk_full_mid_mission_and_goes_on(tmp_path, small_disk):
     class Split(Archive):  # one mission on the small disk, the other on the big one
         def path_for(self, mission_id: str) -> Path:

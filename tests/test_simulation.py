@@ -20,11 +20,8 @@ from .conftest import short_paper
 
 
 @pytest.fixture(scope="module")
-def paper(paper_spec):
-    states: list[RobotState] = []
-    result = run_mission(paper_spec, [states.append])
-    result.states = states
-    return result
+def paper(paper_run):
+    return paper_run  # the session's one run of the whole paper mission, with its states
 
 
 def test_paper_mission_completes(paper):
@@ -102,6 +99,7 @@ def test_closed_circle_brings_the_probe_back_but_not_the_base(paper):
     assert np.linalg.norm(np.array(a.q) - np.array(b.q)) > 1e-3  # the joints do not return either
 
 
+@pytest.mark.slow  # the short mission at 500 Hz and at 2 kHz
 def test_finer_steps_change_little(paper_spec):
     """Convergence: the short mission at 500 Hz and 2 kHz ends in the same base pose. What
     differs is the joint path the controller takes (its tracking error is O(dt), ~1e-7 m), not

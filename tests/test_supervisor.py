@@ -53,7 +53,7 @@ def test_a_service_that_cannot_start_backs_off_then_is_left_down_while_the_other
         # back-off and five starts of the viewer.
         system.start(timeout=150)
         try:
-            lines = list(zip(system.times, system.output, strict=False))
+            lines = list(zip(system.out.times, system.out.lines, strict=False))
             fails = [(t, m) for t, line in lines if (m := re.search(
                 r"\[up\] viewer \(pid \d+\) exited with code 1 after [\d.]+ s "
                 r"\(failed start (\d) of 5\); restarting in (\d+) s", line))]

@@ -17,6 +17,7 @@ from __future__ import annotations
 import json
 import os
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pydantic_core
@@ -88,8 +89,10 @@ class Recording:
     def __init__(self, path: str | Path, mission_id: str, prefix: str = "flyalong",
                  text_log: str | Path | None = None, recorder: str = "",
                  chunk_size: int = CHUNK_SIZE, flush_interval: float = FLUSH_INTERVAL,
-                 foxglove_rate_hz: float | None = FOXGLOVE_RATE_HZ) -> None:
+                 foxglove_rate_hz: float | None = FOXGLOVE_RATE_HZ,
+                 clock: Callable[[], float] = time.monotonic) -> None:
         self.path = Path(path)
+        self.monotonic = clock  # times the flushes (its own and the text log's), not the file
         self.mission_id = mission_id
         self.keys = Keys(prefix)
         self.flush_interval = flush_interval
@@ -101,7 +104,7 @@ class Recording:
         self.text_log_path = Path(text_log) if text_log is not None else None
         self.text_log: TextLog | None = None
         self._seq: dict[int, int] = {}
-        self._last_flush = time.monotonic()
+        self._last_flush = self.monotonic()
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self._file = open(self.path, "wb")
@@ -151,7 +154,7 @@ class Recording:
             self.messages += 1
             if message is not None:
                 self._derive(topic, message, log_ns, received_ns)
-            if time.monotonic() - self._last_flush >= self.flush_interval:
+            if self.monotonic() - self._last_flush >= self.flush_interval:
                 self.flush()
         except OSError as err:
             raise self._error(err) from err
@@ -170,7 +173,8 @@ class Recording:
                 self._put(r)
             if topic == "state" and self.text_log_path is not None:
                 if self.text_log is None:
-                    self.text_log = TextLog(self.text_log_path, len(m["q"]), max_delay=self.flush_interval)
+                    self.text_log = TextLog(self.text_log_path, len(m["q"]),
+                                            max_delay=self.flush_interval, clock=self.monotonic)
                 self.text_log.add_row(csv_row(m))
         except MALFORMED:
             pass  # a payload that is not the message it should be: kept, not drawn
@@ -194,11 +198,11 @@ class Recording:
                 self.text_log.flush()
         except OSError as err:
             raise self._error(err) from err
-        self._last_flush = time.monotonic()
+        self._last_flush = self.monotonic()
 
     def tick(self, now: float | None = None) -> None:
         """Flush if the last flush is `flush_interval` old (call it when no message comes)."""
-        now = time.monotonic() if now is None else now
+        now = self.monotonic() if now is None else now
         if not self.closed and now - self._last_flush >= self.flush_interval:
             self.flush()
 
