@@ -17,6 +17,8 @@ from . import sse_client
 from .api_process import ApiProcess
 from .conftest import PAPER
 
+pytestmark = pytest.mark.system  # a real API process on a real bus
+
 TOKEN = "s3cret-token"
 WAITING = 6
 PROBLEM = "application/problem+json"

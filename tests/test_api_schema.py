@@ -16,6 +16,8 @@ from services.messages import mission_event
 
 from .api_process import ApiProcess
 
+pytestmark = pytest.mark.system  # a real API process
+
 TOKEN = "schema-token"
 CHECKS = [checks.not_a_server_error, checks.status_code_conformance, checks.content_type_conformance,
           checks.response_headers_conformance, checks.response_schema_conformance]

@@ -17,6 +17,8 @@ from services.messages import MissionEvent, MissionSpec, load_mission
 
 from .conftest import PAPER
 
+pytestmark = pytest.mark.system  # a real PostgreSQL server
+
 
 @pytest.fixture
 def store(database_url):

@@ -19,6 +19,8 @@ from . import sse_client
 from .conftest import PAPER, short_paper
 from .system import System
 
+pytestmark = pytest.mark.system  # `flyalong up` with the API
+
 TERMINAL = ("completed", "failed", "cancelled")
 
 

@@ -6,6 +6,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
+pytestmark = pytest.mark.system  # runs the generator as a script
+
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = ROOT / "models"
 

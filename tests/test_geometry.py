@@ -10,6 +10,7 @@ import sys
 
 import numpy as np
 import pinocchio as pin
+import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
@@ -252,6 +253,7 @@ def test_relative_rpy_is_the_rpy_of_the_relative_matrix(qs):
         assert np.allclose(g.rpy_to_matrix(angles_), r0.T @ g.quaternion_to_matrix(q), atol=1e-12)
 
 
+@pytest.mark.system
 def test_the_module_needs_numpy_only():
     """The bottom layer: importing it pulls in neither Pinocchio nor Zenoh."""
     code = ("import sys, services.geometry; "

@@ -102,6 +102,7 @@ def test_the_layers_have_no_circle():
 
 
 @pytest.mark.parametrize("module", CORES)
+@pytest.mark.system
 def test_a_core_runs_without_zenoh(module: str):
     code = f"import sys, {module}; print('zenoh' in sys.modules)"
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT,

@@ -17,7 +17,7 @@ from services.simulate.plots import write_plots
 from services.simulate.trace import Trace
 
 PAPER = Path(__file__).resolve().parents[1] / "models" / "missions" / "paper-circle.yaml"
-NAMES = ["joints.png", "base_drift.png", "tracking.png", "path.png"]
+NAMES = ["joints.png", "base_drift.png", "tracking.png", "path.png", "torques.png"]
 Mission = tuple[Trace, Plan, MissionSummary]
 
 
@@ -61,7 +61,7 @@ def plots(missions: list[Mission],
     return a, b
 
 
-def test_writes_the_four_pngs(plots: tuple[list[Path], list[Path]]) -> None:
+def test_writes_the_five_pngs(plots: tuple[list[Path], list[Path]]) -> None:
     paths, _ = plots
     assert [p.name for p in paths] == NAMES
     for p in paths:

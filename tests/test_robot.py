@@ -69,7 +69,7 @@ def test_model_names_resolve():
 
 
 def test_unknown_robot():
-    with pytest.raises(RobotModelError, match=r"unknown robot 'hubble'.*known: \['chaser', 'target'\]"):
+    with pytest.raises(RobotModelError, match=r"unknown robot 'hubble'.*known: \['chaser', 'chaser-weak', 'target'\]"):
         load_robot("hubble")
 
 
@@ -114,6 +114,7 @@ def test_a_rewritten_urdf_is_loaded_again(tmp_path: Path):
     assert load_robot(p).mass == pytest.approx(first + 200.0)
 
 
+@pytest.mark.system
 def test_a_process_on_the_bus_loads_registered_models_by_name_only(tmp_path):
     """`flyalong service` calls registered_only(): a spec from the network names a model; it
     cannot make the service open a file of its choosing (tried with paths, `..` and a link)."""

@@ -162,13 +162,18 @@ def test_same_start_other_way_completes_under_damping(chaser):
     assert s.max_err_pos < 0.01
 
 
-def test_too_fast_a_circle_fails_with_tracking(paper_spec):
-    spec = _variant(short_paper(paper_spec), trajectory__1__duration=2.0)
-    s = run_mission(spec).summary
-    assert s.status == "failed"
-    assert s.failure.reason == "tracking"
-    assert "over the bound" in s.failure.detail
-    assert s.rate_limited_steps > 0  # the rates saturated first
+def test_too_fast_a_circle_fails_with_rate_limit_at_the_first_command_over_it(paper_spec):
+    """The motors cannot go that fast: the first command over a joint's velocity limit ends
+    the mission, naming the joint (before, the rates were scaled down and the tracking failed
+    later). (At 2 s the circle's first acceleration needs more torque than joint 1 has.)"""
+    spec = _variant(short_paper(paper_spec), trajectory__1__duration=4.0)
+    states: list = []
+    s = run_mission(spec, [states.append]).summary
+    assert (s.status, s.failure.reason) == ("failed", "rate-limit")
+    assert "rad/s, over its velocity limit of 0.35 rad/s" in s.failure.detail
+    last = states[-1]
+    assert last.rate_limited and last.t == s.failure.time and max(map(abs, last.dq)) > 0.35
+    assert not any(x.rate_limited for x in states[:-1]) and s.rate_limited_steps == 1
 
 
 def test_unreachable_mission_fails_before_moving(paper_spec):

@@ -11,7 +11,7 @@ import pytest
 
 from .conftest import ROOT
 
-pytestmark = pytest.mark.soak
+pytestmark = [pytest.mark.soak, pytest.mark.system]
 
 
 def test_twenty_missions_at_a_time_none_lost_memory_flat(tmp_path):

@@ -11,8 +11,12 @@ import subprocess
 import sys
 import time
 
+import pytest
+
 from services.supervisor import MAX_FAILURES, SERVICES
 from tests.system import ROOT, System, processes_with
+
+pytestmark = pytest.mark.system  # real `flyalong up` processes
 
 
 def alive(pid: int) -> bool:
