@@ -69,7 +69,8 @@ def test_model_names_resolve():
 
 
 def test_unknown_robot():
-    with pytest.raises(RobotModelError, match=r"unknown robot 'hubble'.*known: \['chaser', 'chaser-weak', 'target'\]"):
+    known = r"known: \['chaser', 'chaser-weak', 'target'\]"
+    with pytest.raises(RobotModelError, match=r"unknown robot 'hubble'.*" + known):
         load_robot("hubble")
 
 
