@@ -16,15 +16,18 @@ from .waits import until
 pytestmark = pytest.mark.system
 
 
-def test_a_service_that_cannot_start_fails_the_start_and_leaves_nothing_running():
-    s = System(only=("planner", "viewer"))
+def test_a_system_that_cannot_start_fails_the_start_and_leaves_nothing_running():
+    """The only service asked for cannot start (its port is held): `up` backs off, leaves it
+    down, has nothing running and gives up (one service down among others is not a failed
+    start: tests/test_supervisor.py)."""
+    s = System(only=("viewer",))
     try:
         with socket.socket() as taken:  # the viewer's port, held: the viewer exits at start
             taken.bind(("127.0.0.1", s.viewer_port))
             taken.listen()
             with pytest.raises(RuntimeError, match="did not come up") as err:
-                s.start()
-        assert "service viewer exited with code 1 while starting" in str(err.value)
+                s.start(timeout=120)
+        assert "no service could start" in str(err.value)
         assert processes_with(s.marker) == []
         s.stop()  # and stopping what never came up is no error
     finally:

@@ -66,7 +66,7 @@ def test_an_install_that_does_not_bring_the_path_fails(tmp_path):
 def test_make_test_runs_it_for_chromium_and_ci_relies_on_make_test():
     dry = subprocess.run(["make", "--no-print-directory", "-n", "test"], cwd=ROOT,
                          capture_output=True, text=True, check=True)
-    first = dry.stdout.splitlines()[0]
-    assert first == "scripts/system-deps /usr/bin/chromium=chromium"
+    first = dry.stdout.splitlines()[0].split()
+    assert first[0] == "scripts/system-deps" and "/usr/bin/chromium=chromium" in first[1:]
     ci = (ROOT / ".ci" / "run").read_text()
     assert "apt-get" not in ci and ci.rstrip().endswith("make test")

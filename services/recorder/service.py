@@ -89,7 +89,9 @@ class RecorderService(Service):
         planner for the spec and the plan, so the file has them (its states before now are
         not in it; `flyalong recordings` shows the gap)."""
         parsed = self.bus.keys.parse_mission(key)
-        if parsed is None or parsed[1] == "spec" or parsed[0] in self.asked:
+        # States without a spec: the mission began before this recorder (an event may well
+        # come before its spec: that is no sign of a missed start).
+        if parsed is None or parsed[1] != "state" or parsed[0] in self.asked:
             return
         entry = self.archive.open.get(parsed[0])
         if entry is None or entry.recording.outcome.counts.get("spec"):
