@@ -34,7 +34,7 @@ from services.messages import (
     Plan,
     RobotState,
     encode,
-    json_schema,
+    flat_json_schema,
     mission_event,
 )
 from services.recorder import (
@@ -53,10 +53,13 @@ from services.recorder.foxglove_channels import Attachment, ChannelMessage, Foxg
 from services.recorder.reading import NotARecording, read_all, verify
 from services.recorder.recover import recover
 from services.recorder.replay import load, rewrite_id, run
-from services.recorder.schemas import FOXGLOVE_CHANNELS, MODELS
+from services.recorder.schemas import FOXGLOVE_CHANNELS, MODELS, foxglove_schema
 from services.simulate import run_mission
 
 from .conftest import short_paper
+from .foxglove_decode import decode, foxglove_messages
+
+SceneUpdate = FOXGLOVE_CHANNELS["/scene/probe_trace"]
 
 
 class Collect:
@@ -105,9 +108,11 @@ def test_every_message_is_in_the_file_in_order_with_its_schema(recorded):
         schema = summary.schemas[ch.schema_id]
         assert ch.message_encoding == "json" and schema.encoding == "jsonschema"
         assert schema.name == model.__name__
-        assert json.loads(schema.data) == json_schema(model)
-    for topic, (name, _) in FOXGLOVE_CHANNELS.items():
-        assert summary.schemas[by_topic[topic].schema_id].name == name
+        assert json.loads(schema.data) == flat_json_schema(model)
+    for topic, message in FOXGLOVE_CHANNELS.items():
+        schema = summary.schemas[by_topic[topic].schema_id]
+        assert by_topic[topic].message_encoding == "protobuf"
+        assert (schema.name, schema.encoding, schema.data) == foxglove_schema(message)
     assert [m.sequence for m in got if m.topic.endswith("/state")] == list(range(len(
         [t for t, _ in seen if t == "state"])))
 
@@ -137,10 +142,13 @@ def test_the_file_reads_in_log_time_order_as_written(recorded):
     assert ordered == [(m.topic, m.data) for m in read_all(path)[0]]
 
 
-def test_robot_description_travels_with_the_file(recorded):
+def test_robot_and_target_meshes_travel_with_the_file(recorded):
+    """The robot's and the target's meshes are in the file (each GLB byte for byte), each
+    attached to its link's /tf frame: nothing outside the file is needed to draw them."""
     spec, path, _ = recorded
     messages, info = read_all(path)
-    urdf = Path(__file__).resolve().parents[1] / "models" / "chaser" / "chaser.urdf"
+    models = Path(__file__).resolve().parents[1] / "models"
+    urdf = models / "chaser" / "chaser.urdf"
     attached = {a.name: a for a in info.attachments}
     assert attached["chaser.urdf"].data == urdf.read_bytes()
     assert attached["chaser.urdf"].media_type == "application/xml"
@@ -148,14 +156,33 @@ def test_robot_description_travels_with_the_file(recorded):
     robot = info.meta("flyalong.robot")
     assert robot["joints"] == "joint1,joint2,joint3,joint4,joint5,joint6"
     assert robot["base_frame"] == "carrier"
-    description = next(m for m in messages if m.topic == "/robot_description")
-    text = json.loads(description.data)["data"]
-    assert text.startswith("<?xml") and '<robot name="chaser">' in text
-    meshes = [u for u in text.split('"') if u.startswith("file://")]
-    assert meshes and all(Path(u[len("file://"):]).is_file() for u in meshes)
+    assert robot["scene_topic"] == "/scene/models" and robot["meshes_missing"] == ""
+    [(_, scene)] = foxglove_messages(messages, info, "/scene/models")
+    entities = {e.id: e for e in scene.entities}
+    links = ["carrier", "link1", "link2", "link3", "link4", "link5", "end_detector"]
+    assert sorted(entities) == sorted([f"chaser/{n}" for n in links] + ["target/target_bus"])
+    [(_, tf)] = foxglove_messages(messages, info, "/tf")[:1]
+    frames = {t.child_frame_id for t in tf.transforms}
+    for name, e in entities.items():
+        assert e.frame_locked and e.frame_id in frames
+        [model] = e.models
+        folder = models / ("target" if name.startswith("target/") else "chaser") / "meshes"
+        assert model.media_type == "model/gltf-binary" and not model.url
+        assert model.data == (folder / f"{e.frame_id.replace('target_bus', 'target')}.glb").read_bytes()
+    assert b"file://" not in path.read_bytes()
     assert info.meta("flyalong.mission")["mission_id"] == spec.id
     assert info.meta("flyalong.result")["status"] == "completed"
     assert info.meta("flyalong.result")["verdict"] == "safe"
+
+
+def test_result_metadata_counts_every_message_in_the_file(recorded):
+    _, path, seen = recorded
+    messages, info = read_all(path)
+    result = info.meta("flyalong.result")
+    assert int(result["messages"]) == len(messages)
+    assert int(result["mission_messages"]) == len(seen) == len(bus_messages(path))
+    for topic in FOXGLOVE_CHANNELS:
+        assert int(result.get(f"messages.{topic}", "0")) == sum(m.topic == topic for m in messages)
 
 
 def test_transforms_give_every_links_pose(recorded, chaser):
@@ -163,12 +190,13 @@ def test_transforms_give_every_links_pose(recorded, chaser):
     _, path, _ = recorded
     messages, _ = read_all(path)
     states = [m for m in messages if m.topic.endswith("/state")]
-    tfs = {m.log_time: m for m in messages if m.topic == "/tf"}
+    _, info = read_all(path)
+    tfs = dict(foxglove_messages(messages, info, "/tf"))
     model, data = chaser.model, chaser.model.createData()
     for state in states[:: max(1, len(states) // 7)]:
         s = RobotState.model_validate_json(state.data)
-        tree = {t["child_frame_id"]: t for t in json.loads(tfs[state.log_time].data)["transforms"]}
-        assert all(t["timestamp"] == {"sec": state.log_time // 10**9, "nsec": state.log_time % 10**9}
+        tree = {t.child_frame_id: t for t in tfs[state.log_time].transforms}
+        assert all((t.timestamp.seconds, t.timestamp.nanos) == divmod(state.log_time, 10**9)
                    for t in tree.values())
         pin.framesForwardKinematics(model, data, np.array([*s.base.position, *s.base.quaternion, *s.q]))
         for frame_id, frame in enumerate(model.frames):
@@ -177,47 +205,57 @@ def test_transforms_give_every_links_pose(recorded, chaser):
             pose, name = pin.SE3.Identity(), frame.name
             while name != WORLD:
                 t = tree[name]
-                tr, r = t["translation"], t["rotation"]
-                pose = pin.XYZQUATToSE3(np.array([tr["x"], tr["y"], tr["z"], r["x"], r["y"], r["z"],
-                                                  r["w"]])) * pose
-                name = t["parent_frame_id"]
+                tr, r = t.translation, t.rotation
+                pose = pin.XYZQUATToSE3(np.array([tr.x, tr.y, tr.z, r.x, r.y, r.z, r.w])) * pose
+                name = t.parent_frame_id
             assert np.allclose(pose.homogeneous, data.oMf[frame_id].homogeneous, atol=1e-12), frame.name
 
 
+def points_of(update) -> list[list[float]]:
+    if not hasattr(update, "DESCRIPTOR"):  # a foxglove-sdk message: through its encoding
+        update = decode(SceneUpdate, update.encode())
+    [entity] = update.entities
+    return [[p.x, p.y, p.z] for p in entity.lines[0].points]
+
+
 def test_planned_path_and_probe_trace(recorded):
+    """The plan's path as one line; the probe's trace as two lines that meet, the whole trace
+    (about once a simulated second) and its head (with every transform), never a one-point
+    line, ending on the last state."""
     _, path, seen = recorded
-    messages, _ = read_all(path)
+    messages, info = read_all(path)
     plan = Plan.model_validate_json(next(p for t, p in seen if t == "plan"))
-    [planned] = [json.loads(m.data) for m in messages if m.topic == "/scene/planned_path"]
-    line = planned["entities"][0]["lines"][0]
-    assert [[p["x"], p["y"], p["z"]] for p in line["points"]] == plan.path
-    traces = [json.loads(m.data) for m in messages if m.topic == "/scene/probe_trace"]
-    duration = max(RobotState.model_validate_json(p).t for t, p in seen if t == "state")
-    assert len(traces) >= int(duration)  # about once a simulated second, and the last one
-    last_state = RobotState.model_validate_json([p for t, p in seen if t == "state"][-1])
-    points = traces[-1]["entities"][0]["lines"][0]["points"]
-    assert [points[-1]["x"], points[-1]["y"], points[-1]["z"]] == last_state.ee.position
+    [(_, planned)] = foxglove_messages(messages, info, "/scene/planned_path")
+    assert points_of(planned) == plan.path
+    traces = foxglove_messages(messages, info, "/scene/probe_trace")
+    heads = foxglove_messages(messages, info, "/scene/probe_trace_head")
+    states = [RobotState.model_validate_json(p) for t, p in seen if t == "state"]
+    assert len(traces) >= int(states[-1].t)  # about once a simulated second, and the last one
+    assert len(heads) >= len(foxglove_messages(messages, info, "/tf")) - len(traces) - 1
+    assert all(len(points_of(u)) >= 2 for _, u in traces + heads)
+    assert points_of(traces[-1][1])[-1] == states[-1].ee.position
+    # Each head starts where the whole trace written before it ended: one continuous line.
+    end = None
+    for m in messages:
+        if m.topic == "/scene/probe_trace":
+            end = points_of(decode(SceneUpdate, m.data))[-1]
+        elif m.topic == "/scene/probe_trace_head":
+            assert points_of(decode(SceneUpdate, m.data))[0] == end
+    positions = {tuple(s.ee.position) for s in states}
+    assert all(tuple(p) in positions for _, h in heads for p in points_of(h))
 
 
-def test_foxglove_messages_fill_every_required_field(recorded):
+def test_every_foxglove_message_decodes_with_its_channels_schema(recorded):
+    """Every message of a Foxglove channel is a whole message of the SDK's schema (the node
+    test validates them against the official JSON schemas too)."""
     _, path, _ = recorded
     messages, info = read_all(path)
-    schemas = {info.channels[m.channel_id].topic: json.loads(info.schemas[
-        info.channels[m.channel_id].schema_id].data) for m in messages}
-
-    def check(doc, schema, where):
-        for name in schema.get("required", []):
-            assert name in doc, f"{where}: {name} missing"
-        for name, sub in schema.get("properties", {}).items():
-            if name in doc and sub.get("type") == "object":
-                check(doc[name], sub, f"{where}.{name}")
-            if name in doc and sub.get("type") == "array" and sub["items"].get("required"):
-                for i, item in enumerate(doc[name]):
-                    check(item, sub["items"], f"{where}.{name}[{i}]")
-
     for m in messages:
-        if m.topic.startswith("/"):
-            check(json.loads(m.data), schemas[m.topic], m.topic)
+        ch = info.channels[m.channel_id]
+        if ch.topic.startswith("/"):
+            decoded = decode(info.schemas[ch.schema_id], m.data)
+            assert type(decoded).DESCRIPTOR.full_name == info.schemas[ch.schema_id].name
+            assert decoded.ByteSize() == len(m.data), ch.topic  # nothing unknown, nothing lost
 
 
 def test_tf_rate_is_capped_for_fast_missions(paper_spec, tmp_path):
@@ -256,7 +294,7 @@ def test_foxglove_channels_alone_derive_what_the_file_holds(recorded):
             derived += fox.feed(m.topic.rsplit("/", 1)[1], pydantic_core.from_json(m.data),
                                 m.log_time, m.publish_time)
     assert list(fox.end(messages[-1].log_time, 0)) == []  # the summary ended the stream
-    assert [(r.channel, r.log_ns, pydantic_core.to_json(r.doc), r.publish_ns)
+    assert [(r.channel, r.log_ns, r.data, r.publish_ns)
             for r in derived if isinstance(r, ChannelMessage)] == \
         [(m.topic, m.log_time, m.data, m.publish_time) for m in messages if m.topic.startswith("/")]
     assert [(a.name, a.media_type, a.data, a.create_ns, a.log_ns)
@@ -316,10 +354,14 @@ def test_probe_trace_stays_bounded_and_whole():
         t = i / 1000
         if trace.add(t, [t, 0.0, 0.0]):
             updates += 1
-            pts = trace.update(0)["entities"][0]["lines"][0]["points"]
-            assert len(pts) <= 51 and pts[-1]["x"] == t and pts[0]["x"] == 0.0
-    assert updates == 11
-    xs = [p["x"] for p in trace.update(0)["entities"][0]["lines"][0]["points"]]
+            pts = points_of(trace.update(0))
+            assert 2 <= len(pts) <= 51 and pts[-1][0] == t and pts[0][0] == 0.0
+        head = trace.head(0)
+        if head is not None:
+            hx = [p[0] for p in points_of(head)]
+            assert hx[-1] == t and len(hx) <= 1001 and hx == sorted(hx)
+    assert updates == 10  # t = 0.001 (the first with two points), 1.001, ..., 9.001
+    xs = [p[0] for p in points_of(trace.update(0))]
     assert xs == sorted(xs) and xs[-1] == 10.0 and len(xs) <= 51
 
 

@@ -1,11 +1,13 @@
 """The one definition of every Flyalong message and of its wire format (REST, Zenoh and MCAP
 all use these).
 
-Payloads are JSON (`encode`/`decode`); `json_schema(Model)` gives the schema a channel or a
-client uses; `Keys` is the key space and `TOPIC_MODELS` says which message each topic carries.
+Payloads are JSON (`encode`/`decode`); `json_schema(Model)` gives the schema a client uses
+(`flat_json_schema(Model)`: the same, flattened for Foxglove's loader, on MCAP channels);
+`Keys` is the key space and `TOPIC_MODELS` says which message each topic carries.
 """
 
 from ._errors import MissionError, failure_of
+from ._flat_schema import flat_json_schema
 from ._geometry import Pose, PoseInput, matrix_to_quaternion, rpy_to_matrix
 from ._loading import MissionFileError, format_validation_error, load_mission, parse_mission
 from ._mission import (
@@ -72,6 +74,6 @@ __all__ = [
     "PairDistance", "Plan", "PlannedCircle", "PlannedHold", "PlannedJoints", "PlannedLine",
     "PlannedSegment", "Pose", "PoseInput", "RobotState", "StartState", "Status", "TERMINAL",
     "TOPICS", "TOPIC_MODELS", "TargetSpec", "Verdict", "VerdictQuery", "decode", "encode", "failure_of",
-    "format_validation_error", "instance_name", "json_schema", "load_mission", "matrix_to_quaternion",
-    "mission_event", "parse_mission", "parse_mission_key", "rpy_to_matrix",
+    "flat_json_schema", "format_validation_error", "instance_name", "json_schema", "load_mission",
+    "matrix_to_quaternion", "mission_event", "parse_mission", "parse_mission_key", "rpy_to_matrix",
 ]

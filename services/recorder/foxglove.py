@@ -1,5 +1,7 @@
-"""What a recording adds so that a Foxglove 3D panel shows the mission: the transform tree of
-the robot (and the target), the robot description, the planned path and the probe's trace.
+"""What a recording adds so that a Foxglove (or Lichtblick) 3D panel shows the mission: the
+transform tree of the robot and the target, their meshes, the planned path and the probe's
+trace, as Foxglove's own typed messages (the `foxglove-sdk` package: its schemas, its
+protobuf encoding).
 
 Pure functions of the mission's own messages (as parsed JSON), so the recorder service and
 `flyalong simulate` derive the very same Foxglove messages from the same states. Every stamp is
@@ -8,31 +10,62 @@ the log time of the message it was derived from: Foxglove looks transforms up by
 
 from __future__ import annotations
 
+import math
 import re
+import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+from foxglove.messages import (
+    Color,
+    CubePrimitive,
+    CylinderPrimitive,
+    FrameTransform,
+    FrameTransforms,
+    LinePrimitive,
+    LinePrimitiveLineType,
+    ModelPrimitive,
+    Point3,
+    Pose,
+    Quaternion,
+    SceneEntity,
+    SceneUpdate,
+    SpherePrimitive,
+    Timestamp,
+    Vector3,
+)
 
 from services.robot import Robot
 
 WORLD = "world"
-IDENTITY_POSE = {"position": {"x": 0.0, "y": 0.0, "z": 0.0},
-                 "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}}
-PLAN_COLOR = {"r": 0.2, "g": 0.8, "b": 0.3, "a": 1.0}
-TRACE_COLOR = {"r": 1.0, "g": 0.55, "b": 0.1, "a": 1.0}
+IDENTITY_POSE = Pose(position=Vector3(x=0.0, y=0.0, z=0.0),
+                     orientation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0))
+PLAN_COLOR = Color(r=0.2, g=0.8, b=0.3, a=1.0)
+TRACE_COLOR = Color(r=1.0, g=0.55, b=0.1, a=1.0)
+PLAIN_COLOR = Color(r=0.7, g=0.7, b=0.72, a=1.0)  # a URDF primitive without a material
+MEDIA_TYPES = {".glb": "model/gltf-binary", ".gltf": "model/gltf+json", ".stl": "model/stl",
+               ".obj": "model/obj", ".dae": "model/vnd.collada+xml"}
+# Foxglove turns every glTF model from glTF's Y-up to its Z-up by a +90 deg turn about x; the
+# models here are written in their link's own (Z-up, URDF) axes, so the turn is undone.
+GLTF_UNDO = pin.SE3(pin.utils.rotate("x", -math.pi / 2), np.zeros(3))
 
 
-def stamp(ns: int) -> dict:
-    return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
+def stamp(ns: int) -> Timestamp:
+    return Timestamp(sec=ns // 1_000_000_000, nsec=ns % 1_000_000_000)
 
 
-def _transform(ts: dict, parent: str, child: str, xyzquat) -> dict:
+def _transform(ts: Timestamp, parent: str, child: str, xyzquat) -> FrameTransform:
     x, y, z, qx, qy, qz, qw = xyzquat
-    return {"timestamp": ts, "parent_frame_id": parent, "child_frame_id": child,
-            "translation": {"x": x, "y": y, "z": z},
-            "rotation": {"x": qx, "y": qy, "z": qz, "w": qw}}
+    return FrameTransform(timestamp=ts, parent_frame_id=parent, child_frame_id=child,
+                          translation=Vector3(x=x, y=y, z=z),
+                          rotation=Quaternion(x=qx, y=qy, z=qz, w=qw))
+
+
+def _pose(se3: pin.SE3) -> Pose:
+    x, y, z, qx, qy, qz, qw = pin.SE3ToXYZQUAT(se3).tolist()
+    return Pose(position=Vector3(x=x, y=y, z=z), orientation=Quaternion(x=qx, y=qy, z=qz, w=qw))
 
 
 @dataclass
@@ -85,7 +118,7 @@ class FrameTree:
             k = frames[k].parentFrame
         return k
 
-    def transforms(self, state: dict, ns: int) -> dict:
+    def transforms(self, state: dict, ns: int) -> FrameTransforms:
         """foxglove.FrameTransforms of one RobotState (parsed JSON) at log time `ns`."""
         ts = stamp(ns)
         base = state["base"]
@@ -103,20 +136,20 @@ class FrameTree:
                 rel = rel * mv.right
             out.append(_transform(ts, mv.parent, mv.child, pin.SE3ToXYZQUAT(rel).tolist()))
         out.extend(_transform(ts, p, c, xyzquat) for p, c, xyzquat in self.fixed)
-        return {"transforms": out}
+        return FrameTransforms(transforms=out)
 
 
-def base_only_transforms(state: dict, ns: int) -> dict:
+def base_only_transforms(state: dict, ns: int) -> FrameTransforms:
     """The tree when the robot cannot be loaded (no spec seen, or a bad robot): the base and the
     probe, straight from the state."""
     ts = stamp(ns)
     b, e = state["base"], state["ee"]
-    return {"transforms": [_transform(ts, WORLD, "base", [*b["position"], *b["quaternion"]]),
-                           _transform(ts, WORLD, "probe", [*e["position"], *e["quaternion"]])]}
+    return FrameTransforms(transforms=[
+        _transform(ts, WORLD, "base", [*b["position"], *b["quaternion"]]),
+        _transform(ts, WORLD, "probe", [*e["position"], *e["quaternion"]])])
 
 
 _URDF_ROOT = re.compile(r"<link\s+name\s*=\s*\"([^\"]+)\"")
-_MESH = re.compile(r"(<mesh\s+[^>]*filename\s*=\s*\")([^\"]+)(\")")
 
 
 def urdf_root_link(text: str) -> str:
@@ -127,72 +160,189 @@ def urdf_root_link(text: str) -> str:
     return roots[0] if roots else (links[0] if links else "target")
 
 
-def description_for_foxglove(urdf: Path) -> str:
-    """The URDF with relative mesh paths made absolute `file://` URLs: an embedded description
-    has no location of its own to resolve them against (Foxglove desktop opens them; a viewer
-    that cannot still draws the collision shapes)."""
-    text = urdf.read_text()
-
-    def absolute(m: re.Match) -> str:
-        name = m.group(2)
-        if "://" in name or name.startswith("/"):
-            return m.group(0)
-        return f"{m.group(1)}{(urdf.parent / name).resolve().as_uri()}{m.group(3)}"
-
-    return _MESH.sub(absolute, text)
+def urdf_fixed_joints(text: str) -> list[tuple[str, str, list[float]]]:
+    """(parent, child, xyzquat) of every joint of a rigid model (a target): its links' frames at
+    the joints' origins."""
+    out = []
+    for joint in ET.fromstring(text).findall("joint"):
+        parent, child = joint.find("parent"), joint.find("child")
+        if parent is None or child is None:
+            continue
+        place = pin.SE3ToXYZQUAT(_origin(joint.find("origin"))).tolist()
+        out.append((parent.get("link", ""), child.get("link", ""), place))
+    return out
 
 
-def line_entity(entity_id: str, ns: int, points: list, color: dict, thickness: float) -> dict:
-    return {"timestamp": stamp(ns), "frame_id": WORLD, "id": entity_id,
-            "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": False, "metadata": [],
-            "arrows": [], "cubes": [], "spheres": [], "cylinders": [],
-            "lines": [{"type": 0, "pose": IDENTITY_POSE, "thickness": thickness,
-                       "scale_invariant": False,
-                       "points": [{"x": p[0], "y": p[1], "z": p[2]} for p in points],
-                       "color": color, "colors": [], "indices": []}],
-            "triangles": [], "texts": [], "models": []}
+# --- the meshes -----------------------------------------------------------------------------
+
+def _origin(element: ET.Element | None) -> pin.SE3:
+    if element is None:
+        return pin.SE3.Identity()
+    xyz = [float(v) for v in element.get("xyz", "0 0 0").split()]
+    rpy = [float(v) for v in element.get("rpy", "0 0 0").split()]
+    return pin.SE3(pin.rpy.rpyToMatrix(*rpy), np.array(xyz))
 
 
-def planned_path(plan: dict, ns: int) -> dict:
+def _floats(text: str | None, n: int, default: float) -> list[float]:
+    values = [float(v) for v in (text or "").split()]
+    return values if len(values) == n else [default] * n
+
+
+def _color(visual: ET.Element, materials: dict[str, Color]) -> Color:
+    m = visual.find("material")
+    if m is None:
+        return PLAIN_COLOR
+    rgba = m.find("color")
+    if rgba is not None:
+        r, g, b, a = _floats(rgba.get("rgba"), 4, 1.0)
+        return Color(r=r, g=g, b=b, a=a)
+    return materials.get(m.get("name", ""), PLAIN_COLOR)
+
+
+@dataclass
+class Visuals:
+    """What a URDF draws, as one foxglove.SceneEntity per link (id `<prefix>/<link>`) attached
+    to the link's /tf frame (`frame_locked`: it moves with the frame). Meshes are embedded (a
+    recording needs no file of the machine that made it); `missing` names the visuals that
+    could not be (a mesh file that is gone, a `package://` path, an unknown format)."""
+
+    entities: list[SceneEntity] = field(default_factory=list)
+    links: list[str] = field(default_factory=list)
+    meshes: int = 0
+    mesh_bytes: int = 0
+    missing: list[str] = field(default_factory=list)
+
+
+def urdf_visuals(urdf: Path, prefix: str, ns: int) -> Visuals:
+    """The visuals of every link of `urdf` (mesh paths relative to its folder)."""
+    root = ET.fromstring(urdf.read_bytes())
+    materials: dict[str, Color] = {}
+    for m in root.findall("material"):
+        rgba = m.find("color")
+        if rgba is not None:
+            r, g, b, a = _floats(rgba.get("rgba"), 4, 1.0)
+            materials[m.get("name", "")] = Color(r=r, g=g, b=b, a=a)
+    out = Visuals()
+    ts = stamp(ns)
+    for link in root.findall("link"):
+        name = link.get("name", "")
+        models, cubes, spheres, cylinders = [], [], [], []
+        for visual in link.findall("visual"):
+            place = _origin(visual.find("origin"))
+            geometry = visual.find("geometry")
+            if geometry is None or len(geometry) == 0:
+                continue
+            shape = geometry[0]
+            color = _color(visual, materials)
+            if shape.tag == "mesh":
+                model = _model(urdf.parent, shape, place, color, out)
+                if model is not None:
+                    models.append(model)
+            elif shape.tag == "box":
+                x, y, z = _floats(shape.get("size"), 3, 0.0)
+                cubes.append(CubePrimitive(pose=_pose(place), size=Vector3(x=x, y=y, z=z), color=color))
+            elif shape.tag == "sphere":
+                d = 2 * float(shape.get("radius", "0"))
+                spheres.append(SpherePrimitive(pose=_pose(place), size=Vector3(x=d, y=d, z=d),
+                                               color=color))
+            elif shape.tag == "cylinder":
+                d, h = 2 * float(shape.get("radius", "0")), float(shape.get("length", "0"))
+                cylinders.append(CylinderPrimitive(pose=_pose(place), size=Vector3(x=d, y=d, z=h),
+                                                   bottom_scale=1.0, top_scale=1.0, color=color))
+        if models or cubes or spheres or cylinders:
+            out.links.append(name)
+            out.entities.append(SceneEntity(
+                timestamp=ts, frame_id=name, id=f"{prefix}/{name}", frame_locked=True,
+                models=models, cubes=cubes, spheres=spheres, cylinders=cylinders))
+    return out
+
+
+def _model(folder: Path, mesh: ET.Element, place: pin.SE3, color: Color,
+           out: Visuals) -> ModelPrimitive | None:
+    filename = mesh.get("filename", "")
+    media_type = MEDIA_TYPES.get(Path(filename).suffix.lower())
+    path = folder / filename
+    if "://" in filename or media_type is None or not path.is_file():
+        out.missing.append(filename)
+        return None
+    data = path.read_bytes()
+    out.meshes += 1
+    out.mesh_bytes += len(data)
+    if media_type.startswith("model/gltf"):
+        place = place * GLTF_UNDO
+    sx, sy, sz = _floats(mesh.get("scale"), 3, 1.0)
+    return ModelPrimitive(pose=_pose(place), scale=Vector3(x=sx, y=sy, z=sz), color=color,
+                          override_color=False, media_type=media_type, data=data)
+
+
+def scene(entities: list[SceneEntity]) -> SceneUpdate:
+    return SceneUpdate(entities=entities)
+
+
+# --- lines ----------------------------------------------------------------------------------
+
+def line_entity(entity_id: str, ns: int, points: list, color: Color, thickness: float) -> SceneEntity:
+    return SceneEntity(timestamp=stamp(ns), frame_id=WORLD, id=entity_id, lines=[LinePrimitive(
+        type=LinePrimitiveLineType.LineStrip, pose=IDENTITY_POSE, thickness=thickness,
+        scale_invariant=False, points=[Point3(x=p[0], y=p[1], z=p[2]) for p in points],
+        color=color)])
+
+
+def planned_path(plan: dict, ns: int) -> SceneUpdate:
     """foxglove.SceneUpdate with the plan's display sampling of the probe path as a line."""
-    return {"deletions": [], "entities": [line_entity("planned-path", ns, plan["path"],
-                                                      PLAN_COLOR, 0.004)]}
+    return SceneUpdate(entities=[line_entity("planned-path", ns, plan["path"], PLAN_COLOR, 0.004)])
 
 
 @dataclass
 class ProbeTrace:
-    """The probe's path so far, as one line entity replaced about once a simulated second.
-
-    Each update holds the whole trace (so the last message alone, which a player shows after a
-    seek, draws it all), thinned to at most `cap` points by doubling the sampling interval
-    whenever the cap is reached: bounded size per message, deterministic for a given stream."""
+    """The probe's path so far, drawn at the state rate by two lines that meet: the whole trace
+    up to the last update (`update`, about once a simulated second) and the head since then
+    (`head`, with every state). A player that seeks shows the last message of each topic, so
+    each message is whole by itself; the whole trace is bounded by thinning it to at most
+    `cap` points (doubling the sampling interval whenever the cap is reached), the head by the
+    update period: deterministic for a given stream."""
 
     cap: int = 1000
     interval: float = 0.05  # s of simulated time between kept points, doubled as needed
-    period: float = 1.0  # s of simulated time between updates
+    period: float = 1.0  # s of simulated time between updates of the whole trace
     points: list[tuple[float, list[float]]] = field(default_factory=list)
+    head_points: list[list[float]] = field(default_factory=list)  # since the last update
     last: tuple[float, list[float]] | None = None
     next_update: float = 0.0
     pending: bool = False  # states since the last update
 
     def add(self, t: float, position: list[float]) -> bool:
-        """Add a state's probe position; True when an update is due."""
+        """Add a state's probe position; True when an update of the whole trace is due (never
+        before it has two points: a line needs two)."""
         self.last = (t, position)
         self.pending = True
+        self.head_points.append(position)
         if not self.points or t - self.points[-1][0] >= self.interval:
             self.points.append((t, position))
             if len(self.points) > self.cap:
                 self.points = self.points[::2]
                 self.interval *= 2
-        if t >= self.next_update:
+        if t >= self.next_update and len(self.whole()) >= 2:
             self.next_update = t + self.period
             return True
         return False
 
-    def update(self, ns: int) -> dict:
-        self.pending = False
+    def whole(self) -> list[list[float]]:
         pts = [p for _, p in self.points]
         if self.last is not None and self.points and self.last[0] > self.points[-1][0]:
             pts.append(self.last[1])
-        return {"deletions": [], "entities": [line_entity("probe-trace", ns, pts, TRACE_COLOR,
-                                                          0.006)]}
+        return pts
+
+    def update(self, ns: int) -> SceneUpdate:
+        """The whole trace, ending at the last state; the head starts again from there."""
+        self.pending = False
+        pts = self.whole()
+        self.head_points = pts[-1:]
+        return SceneUpdate(entities=[line_entity("probe-trace", ns, pts, TRACE_COLOR, 0.006)])
+
+    def head(self, ns: int) -> SceneUpdate | None:
+        """The trace since the last update (None while that is under two points)."""
+        if len(self.head_points) < 2:
+            return None
+        return SceneUpdate(entities=[line_entity("probe-trace-head", ns, self.head_points,
+                                                 TRACE_COLOR, 0.006)])

@@ -1,6 +1,7 @@
 """The Foxglove channels of one mission's recording, derived from the mission's own messages:
-the frame tree (/tf), the probe's trace and the planned path (/scene/...), the robot and
-target descriptions, and the attachments and metadata that go with them.
+the frame tree (/tf), the robot's and the target's meshes attached to it (/scene/models), the
+probe's trace and the planned path (/scene/...), and the attachments and metadata that go
+with them. Each message is encoded here (Foxglove's protobuf, by foxglove-sdk).
 
 `FoxgloveChannels.feed` takes each mission message (parsed JSON) with its log and receipt
 times and yields what to write, in the order to write it; `Recording` writes it. Nothing here
@@ -10,17 +11,21 @@ touches a file, so the recorder service and `flyalong simulate` derive the very 
 from __future__ import annotations
 
 import math
+import xml.etree.ElementTree as ET
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
 from .foxglove import (
+    WORLD,
     FrameTree,
     ProbeTrace,
     base_only_transforms,
-    description_for_foxglove,
     planned_path,
+    scene,
+    urdf_fixed_joints,
     urdf_root_link,
+    urdf_visuals,
 )
 
 # Transforms for Foxglove at most this often (per simulated second): a 3D view draws ~60 frames
@@ -34,11 +39,11 @@ MALFORMED = (KeyError, TypeError, ValueError, IndexError)
 
 @dataclass(frozen=True)
 class ChannelMessage:
-    """A message for one of the Foxglove channels (schemas.FOXGLOVE_CHANNELS)."""
+    """A message for one of the Foxglove channels (schemas.FOXGLOVE_CHANNELS), encoded."""
 
     channel: str
     log_ns: int
-    doc: dict
+    data: bytes
     publish_ns: int
 
 
@@ -79,7 +84,8 @@ class FoxgloveChannels:
         elif topic == "spec" and not self.frames_tried:
             yield from self._spec(m, log_ns, received_ns)
         elif topic == "plan" and isinstance(m.get("path"), list):
-            yield ChannelMessage("/scene/planned_path", log_ns, planned_path(m, log_ns), received_ns)
+            yield ChannelMessage("/scene/planned_path", log_ns, planned_path(m, log_ns).encode(),
+                                 received_ns)
         elif topic == "summary":
             yield from self.end(log_ns, received_ns)
 
@@ -89,31 +95,36 @@ class FoxgloveChannels:
         try:
             if self._untransformed is not None:
                 yield self._transforms(*self._untransformed)
-            if self.trace.pending:
-                yield ChannelMessage("/scene/probe_trace", last_ns, self.trace.update(last_ns),
-                                     received_ns)
+            if self.trace.pending and len(self.trace.whole()) >= 2:
+                yield ChannelMessage("/scene/probe_trace", last_ns,
+                                     self.trace.update(last_ns).encode(), received_ns)
         except MALFORMED:
             self._untransformed = None
 
     def _state(self, m: dict, log_ns: int, received_ns: int) -> Iterator[Record]:
         t = float(m["t"])
+        if self.trace.add(t, m["ee"]["position"]):
+            yield ChannelMessage("/scene/probe_trace", log_ns, self.trace.update(log_ns).encode(),
+                                 received_ns)
         slot = self._tf_slot + 1 if self.rate_hz is None else math.floor(t * self.rate_hz + 1e-6)
         if slot != self._tf_slot:
             self._tf_slot = slot
             yield self._transforms(m, log_ns, received_ns)
+            head = self.trace.head(log_ns)
+            if head is not None:
+                yield ChannelMessage("/scene/probe_trace_head", log_ns, head.encode(), received_ns)
         else:
             self._untransformed = (m, log_ns, received_ns)
-        if self.trace.add(t, m["ee"]["position"]):
-            yield ChannelMessage("/scene/probe_trace", log_ns, self.trace.update(log_ns), received_ns)
 
     def _transforms(self, m: dict, log_ns: int, received_ns: int) -> ChannelMessage:
         tf = self.frames.transforms(m, log_ns) if self.frames else base_only_transforms(m, log_ns)
         self._untransformed = None
-        return ChannelMessage("/tf", log_ns, tf, received_ns)
+        return ChannelMessage("/tf", log_ns, tf.encode(), received_ns)
 
     def _spec(self, m: dict, log_ns: int, received_ns: int) -> Iterator[Record]:
-        """The robot description (attachment, metadata, /robot_description) and the frame tree,
-        from the first spec; a robot that cannot be loaded only loses the Foxglove extras."""
+        """The robot (attachment, metadata), its meshes and the target's (/scene/models) and the
+        frame tree, from the first spec; a robot that cannot be loaded only loses the Foxglove
+        extras."""
         from services.messages import MissionSpec
         from services.robot import RobotModelError, load_robot, resolve_urdf
 
@@ -122,20 +133,23 @@ class FoxgloveChannels:
             spec = MissionSpec.model_validate(m)
             robot = load_robot(spec.robot, spec.ee_frame)
             urdf, urdf_time = robot.urdf.read_bytes(), robot.urdf.stat().st_mtime_ns
-            description = description_for_foxglove(robot.urdf)
-        except (ValueError, RobotModelError, OSError):
+            visuals = urdf_visuals(robot.urdf, robot.name, log_ns)
+        except (ValueError, RobotModelError, OSError, ET.ParseError):
             return
         static: list[tuple[str, str, list[float]]] = []
-        target: tuple[Path, bytes, int, str] | None = None
+        target: tuple[Path, bytes, int] | None = None
         if spec.target is not None:
             try:
-                target_urdf = resolve_urdf(spec.target.model)
-                target = (target_urdf, target_urdf.read_bytes(), target_urdf.stat().st_mtime_ns,
-                          description_for_foxglove(target_urdf))
+                target_urdf = resolve_urdf(spec.target.model, "target")
+                target = (target_urdf, target_urdf.read_bytes(), target_urdf.stat().st_mtime_ns)
+                text = target[1].decode()
                 pose = spec.target.pose.to_pose()
-                static.append(("world", urdf_root_link(target[1].decode()), [*pose.position,
-                                                                              *pose.quaternion]))
-            except (RobotModelError, OSError, UnicodeDecodeError):
+                static.append((WORLD, urdf_root_link(text), [*pose.position, *pose.quaternion]))
+                static.extend(urdf_fixed_joints(text))
+                target_visuals = urdf_visuals(target_urdf, "target", log_ns)
+                visuals.entities.extend(target_visuals.entities)
+                visuals.missing.extend(target_visuals.missing)
+            except (RobotModelError, OSError, UnicodeDecodeError, ValueError, ET.ParseError):
                 target = None
         self.frames = FrameTree(robot, static)
         yield Attachment(robot.urdf.name, "application/xml", urdf, urdf_time, log_ns)
@@ -143,9 +157,10 @@ class FoxgloveChannels:
             "name": robot.name, "urdf": str(robot.urdf), "attachment": robot.urdf.name,
             "ee_frame": robot.ee_frame, "base_frame": self.frames.base,
             "joints": ",".join(robot.joint_names), "frame_topic": "/tf",
-            "description_topic": "/robot_description"})
-        yield ChannelMessage("/robot_description", log_ns, {"data": description}, received_ns)
+            "scene_topic": "/scene/models", "meshes_missing": ",".join(visuals.missing)})
+        if visuals.entities:
+            yield ChannelMessage("/scene/models", log_ns, scene(visuals.entities).encode(),
+                                 received_ns)
         if target is not None:
-            path, data, created, text = target
+            path, data, created = target
             yield Attachment(f"target-{path.name}", "application/xml", data, created, log_ns)
-            yield ChannelMessage("/target_description", log_ns, {"data": text}, received_ns)

@@ -14,7 +14,6 @@ A file cut short is made whole again by `services.recorder.recover`.
 
 from __future__ import annotations
 
-import json
 import os
 import time
 from pathlib import Path
@@ -35,7 +34,7 @@ from .foxglove_channels import (
     Metadata,
     Record,
 )
-from .schemas import FOXGLOVE_CHANNELS, MODELS, model_schema
+from .schemas import FOXGLOVE_CHANNELS, FOXGLOVE_ENCODING, MODELS, foxglove_schema, model_schema
 from .textlog import TextLog, csv_row
 
 CHUNK_SIZE = 64 * 1024  # bytes: a chunk is lost whole if the process dies before it is written
@@ -128,9 +127,11 @@ class Recording:
         for topic, model in MODELS.items():
             schema = w.register_schema(model.__name__, "jsonschema", model_schema(model))
             ids[topic] = w.register_channel(self.keys.mission(self.mission_id, topic), "json", schema)
-        for topic, (name, schema_doc) in FOXGLOVE_CHANNELS.items():
-            schema = w.register_schema(name, "jsonschema", json.dumps(schema_doc).encode())
-            ids[topic] = w.register_channel(topic, "json", schema)
+        schemas: dict[type, int] = {}
+        for topic, message in FOXGLOVE_CHANNELS.items():
+            if message not in schemas:
+                schemas[message] = w.register_schema(*foxglove_schema(message))
+            ids[topic] = w.register_channel(topic, FOXGLOVE_ENCODING, schemas[message])
         return ids
 
     # --- writing ----------------------------------------------------------------------------
@@ -177,12 +178,21 @@ class Recording:
 
     def _put(self, r: Record) -> None:
         if isinstance(r, ChannelMessage):
-            self._add(r.channel, r.log_ns, pydantic_core.to_json(r.doc), r.publish_ns)
+            self._add(r.channel, r.log_ns, r.data, r.publish_ns)
         elif isinstance(r, Attachment):
             self._writer.add_attachment(create_time=r.create_ns, log_time=r.log_ns, name=r.name,
                                         media_type=r.media_type, data=r.data)
         elif isinstance(r, Metadata):
             self._writer.add_metadata(r.name, r.values)
+
+    def counts(self) -> dict[str, str]:
+        """What the file holds: `messages` (every message in it), `mission_messages` (those that
+        travelled on the bus) and `messages.<topic>` of each Foxglove channel (the mission
+        topics' counts are the outcome's)."""
+        topics = {cid: topic for topic, cid in self.channels.items()}
+        return {"messages": str(sum(self._seq.values())), "mission_messages": str(self.messages),
+                **{f"messages.{topics[cid]}": str(n) for cid, n in sorted(self._seq.items())
+                   if topics[cid].startswith("/")}}
 
     # --- time and the end -------------------------------------------------------------------
 
@@ -213,8 +223,7 @@ class Recording:
             if self.text_log is not None:
                 self.text_log.flush()
             self._writer.add_metadata("flyalong.result", {
-                **self.outcome.metadata(), "messages": str(self.messages),
-                "finished": f"{time.time():.6f}"})
+                **self.outcome.metadata(), **self.counts(), "finished": f"{time.time():.6f}"})
             self._writer.finish()
             self._file.flush()
             os.fsync(self._file.fileno())

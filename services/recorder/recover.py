@@ -93,8 +93,8 @@ def recover(source: str | Path, output: str | Path) -> Recovered:
                 names.add(md.name)
                 w.add_metadata(md.name, dict(md.metadata))
             if "flyalong.result" not in names:
-                w.add_metadata("flyalong.result", {**outcome.metadata(), "messages": str(
-                    sum(outcome.counts.values())), "finished": ""})
+                w.add_metadata("flyalong.result", {**outcome.metadata(), "messages": str(count),
+                    "mission_messages": str(sum(outcome.counts.values())), "finished": ""})
             w.add_metadata("flyalong.recovered", {
                 "source": str(source), "messages": str(count), "complete": str(info.footer).lower(),
                 "truncated_bytes": str(info.truncated_bytes), "damaged": str(len(info.damaged)),
