@@ -6,7 +6,10 @@ STAMP := $(VENV)/.installed-stamp
 MISSION ?= models/missions/paper-circle.yaml
 OUT ?= runs/paper-circle
 
-.PHONY: install system-deps up test lint bench models clean
+NODE_TEST := tests/foxglove
+NODE_STAMP := $(NODE_TEST)/node_modules/.package-lock.json
+
+.PHONY: install system-deps node-deps up test lint bench models clean
 
 install: $(STAMP)
 
@@ -18,16 +21,24 @@ $(STAMP): pyproject.toml
 
 # What pip cannot install, as PATH=PACKAGE, installed with apt-get when missing (as root; else
 # the command to run is printed). The browser tests drive Debian's chromium through Playwright,
-# which downloads no browser here. `up` needs none: the viewer opens in the user's own browser.
-SYSTEM_DEPS := /usr/bin/chromium=chromium
+# which downloads no browser here; node and npm run the Foxglove loader test (tests/foxglove).
+# `up` needs none: the viewer opens in the user's own browser.
+SYSTEM_DEPS := /usr/bin/chromium=chromium /usr/bin/node=nodejs /usr/bin/npm=npm
 
 system-deps:
 	@scripts/system-deps $(SYSTEM_DEPS)
 
+# The Foxglove loader test's node packages (Foxglove's own, from npm), pinned by the lockfile.
+node-deps: $(NODE_STAMP)
+
+$(NODE_STAMP): $(NODE_TEST)/package.json $(NODE_TEST)/package-lock.json
+	cd $(NODE_TEST) && npm ci --no-audit --no-fund --loglevel=error
+	@touch $(NODE_STAMP)
+
 up: $(STAMP)
 	$(VENV)/bin/flyalong up --submit $(MISSION)
 
-test: system-deps $(STAMP)
+test: system-deps $(STAMP) $(NODE_STAMP)
 	$(PY) -m ruff check services tests bench models
 	$(PY) -m pytest -q
 
@@ -38,4 +49,4 @@ models: $(STAMP)
 	$(PY) models/build_models.py
 
 clean:
-	rm -rf $(VENV) runs .pytest_cache
+	rm -rf $(VENV) runs .pytest_cache $(NODE_TEST)/node_modules

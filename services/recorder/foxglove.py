@@ -22,6 +22,7 @@ from foxglove.messages import (
     Color,
     CubePrimitive,
     CylinderPrimitive,
+    Duration,
     FrameTransform,
     FrameTransforms,
     LinePrimitive,
@@ -44,6 +45,7 @@ IDENTITY_POSE = Pose(position=Vector3(x=0.0, y=0.0, z=0.0),
                      orientation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0))
 PLAN_COLOR = Color(r=0.2, g=0.8, b=0.3, a=1.0)
 TRACE_COLOR = Color(r=1.0, g=0.55, b=0.1, a=1.0)
+FOREVER = Duration(sec=0, nsec=0)  # a SceneEntity lifetime: until replaced or deleted
 PLAIN_COLOR = Color(r=0.7, g=0.7, b=0.72, a=1.0)  # a URDF primitive without a material
 MEDIA_TYPES = {".glb": "model/gltf-binary", ".gltf": "model/gltf+json", ".stl": "model/stl",
                ".obj": "model/obj", ".dae": "model/vnd.collada+xml"}
@@ -252,7 +254,7 @@ def urdf_visuals(urdf: Path, prefix: str, ns: int) -> Visuals:
         if models or cubes or spheres or cylinders:
             out.links.append(name)
             out.entities.append(SceneEntity(
-                timestamp=ts, frame_id=name, id=f"{prefix}/{name}", frame_locked=True,
+                timestamp=ts, frame_id=name, id=f"{prefix}/{name}", lifetime=FOREVER, frame_locked=True,
                 models=models, cubes=cubes, spheres=spheres, cylinders=cylinders))
     return out
 
@@ -282,10 +284,11 @@ def scene(entities: list[SceneEntity]) -> SceneUpdate:
 # --- lines ----------------------------------------------------------------------------------
 
 def line_entity(entity_id: str, ns: int, points: list, color: Color, thickness: float) -> SceneEntity:
-    return SceneEntity(timestamp=stamp(ns), frame_id=WORLD, id=entity_id, lines=[LinePrimitive(
-        type=LinePrimitiveLineType.LineStrip, pose=IDENTITY_POSE, thickness=thickness,
-        scale_invariant=False, points=[Point3(x=p[0], y=p[1], z=p[2]) for p in points],
-        color=color)])
+    line = LinePrimitive(type=LinePrimitiveLineType.LineStrip, pose=IDENTITY_POSE,
+                         thickness=thickness, scale_invariant=False,
+                         points=[Point3(x=p[0], y=p[1], z=p[2]) for p in points], color=color)
+    return SceneEntity(timestamp=stamp(ns), frame_id=WORLD, id=entity_id, lifetime=FOREVER,
+                       lines=[line])
 
 
 def planned_path(plan: dict, ns: int) -> SceneUpdate:
