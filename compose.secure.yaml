@@ -40,3 +40,9 @@ services:
       FLYALONG_VIEWER_HOST: 0.0.0.0
       FLYALONG_VIEWER_PORT: "8080"
     volumes: *secure-volumes
+  foxglove:
+    environment:
+      <<: *secure-client
+      FLYALONG_FOXGLOVE_HOST: 0.0.0.0
+      FLYALONG_FOXGLOVE_PORT: "8765"
+    volumes: *secure-volumes

@@ -51,3 +51,12 @@ services:
       FLYALONG_VIEWER_HOST: 0.0.0.0
       FLYALONG_VIEWER_PORT: "8080"
     ports: ["8080:8080"]
+
+  foxglove:  # the live Foxglove view (`flyalong up --foxglove` on one machine)
+    <<: *flyalong
+    command: ["flyalong", "service", "foxglove"]
+    environment:
+      <<: *client-env
+      FLYALONG_FOXGLOVE_HOST: 0.0.0.0
+      FLYALONG_FOXGLOVE_PORT: "8765"
+    ports: ["8765:8765"]

@@ -175,9 +175,12 @@ def _up(args: argparse.Namespace) -> int:
     import signal
 
     from services.bus import load_config
+    from services.registry import NAMES
     from services.supervisor import Supervisor
 
-    only = tuple(x.strip() for x in args.only.split(",") if x.strip()) if args.only else tuple(SERVICES)
+    only = tuple(x.strip() for x in args.only.split(",") if x.strip()) if args.only else NAMES
+    if args.foxglove and "foxglove" not in only:
+        only = (*only, "foxglove")
     unknown = [x for x in only if x not in SERVICES]
     if unknown:
         print(f"flyalong: error: --only: unknown service {unknown[0]!r} (known: {', '.join(SERVICES)})",
@@ -199,6 +202,10 @@ def _up(args: argparse.Namespace) -> int:
             from services.viewer.config import load_viewer_config
 
             print(f"viewer: {load_viewer_config().url}", flush=True)
+        if "foxglove" in sup.services and not sup.children["foxglove"].down:
+            from services.foxglove_live.config import load_foxglove_config
+
+            print(f"foxglove: {load_foxglove_config().url}", flush=True)
         del instances
         if args.submit:
             import threading
@@ -259,7 +266,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("up", help="start every service on this machine; Ctrl-C stops them")
     s.add_argument("--submit", metavar="MISSION", help="submit this mission once all are up")
-    s.add_argument("--only", metavar="A,B", help="start only these services (default: all)")
+    s.add_argument("--only", metavar="A,B", help="start only these services (default: all but foxglove)")
+    s.add_argument("--foxglove", action="store_true",
+                   help="also serve the live Foxglove view (ws://127.0.0.1:8765, FLYALONG_FOXGLOVE_PORT)")
     s.set_defaults(func=_up)
 
     s = sub.add_parser("submit", help="publish a mission and follow it to its end")

@@ -12,8 +12,12 @@ SERVICES: dict[str, str] = {
     "collision": "services.collision.service:CollisionService",
     "recorder": "services.recorder.service:RecorderService",
     "viewer": "services.viewer.service:ViewerService",
+    "foxglove": "services.foxglove_live.service:FoxgloveLiveService",
 }
-NAMES: tuple[str, ...] = tuple(SERVICES)
+# Started by `flyalong up` only when asked (`--foxglove`): a server on a well-known port.
+OPTIONAL: tuple[str, ...] = ("foxglove",)
+# What `flyalong up` starts by default (and what the tests wait for).
+NAMES: tuple[str, ...] = tuple(n for n in SERVICES if n not in OPTIONAL)
 
 
 def service_class(name: str) -> type:

@@ -41,3 +41,17 @@ def foxglove_messages(messages, info, topic: str) -> list:
         if ch.topic == topic:
             out.append((m.log_time, decode(info.schemas[ch.schema_id], m.data)))
     return out
+
+
+def without_stamps(message) -> dict:
+    """A decoded message as a dict without its `timestamp` fields (wall-clock dependent)."""
+    from google.protobuf.json_format import MessageToDict
+
+    def strip(value):
+        if isinstance(value, dict):
+            return {k: strip(v) for k, v in value.items() if k != "timestamp"}
+        if isinstance(value, list):
+            return [strip(v) for v in value]
+        return value
+
+    return strip(MessageToDict(message, preserving_proto_field_name=True))

@@ -22,10 +22,13 @@ from services.client import wait_for_services
 from services.messages import TERMINAL, Keys, MissionSpec, MissionSummary, RobotState
 from services.recorder import csv_row, open_recording
 from services.recorder.reading import read_all, verify
-from services.recorder.schemas import MODELS
+from services.recorder.recover import recover
+from services.recorder.schemas import FOXGLOVE_CHANNELS, MODELS
 from services.simulate import run_mission
 
 from .conftest import short_paper
+from .foxglove_decode import decode, without_stamps
+from .foxglove_node import load_in_foxglove
 from .system import ROOT, System, free_port
 
 
@@ -140,15 +143,6 @@ class Recorder:
         self.out.close()
 
 
-def strip_stamps(doc):
-    """A Foxglove message without its stamps (they are log times, which differ run to run)."""
-    if isinstance(doc, dict):
-        return {k: strip_stamps(v) for k, v in doc.items() if k != "timestamp"}
-    if isinstance(doc, list):
-        return [strip_stamps(v) for v in doc]
-    return doc
-
-
 def test_up_runs_a_recorder(system):
     with system.bus() as bus:
         assert len(wait_for_services(bus, ("recorder",), timeout=10)["recorder"]) == 1
@@ -207,10 +201,10 @@ def test_live_recording_holds_what_the_bus_carried_and_equals_simulate(system, t
     kinds = [json.loads(m.data)["kind"] for m in live_all if m.topic == events]
     sim_kinds = iter(json.loads(m.data)["kind"] for m in sim_all if m.topic == events)
     assert all(k in kinds for k in sim_kinds)  # the same events, in the same order (and maybe more)
-    for topic in ("/tf", "/robot_description", "/target_description", "/scene/planned_path",
-                  "/scene/probe_trace"):
-        assert [strip_stamps(json.loads(p)) for p in live[topic]] == \
-            [strip_stamps(json.loads(p)) for p in sim[topic]], topic
+    for topic, message in FOXGLOVE_CHANNELS.items():
+        assert [without_stamps(decode(message, p)) for p in live.get(topic, [])] == \
+            [without_stamps(decode(message, p)) for p in sim.get(topic, [])], topic
+    assert live["/scene/models"] and live["/tf"]
 
 
 def test_csv_deleted_mid_mission_comes_back_and_goes_on(system, tmp_path, paper_spec):
@@ -459,3 +453,21 @@ def test_recordings_lists_what_the_recorder_wrote(system):
     r = system.run("recordings", str(recordings(system)))
     assert r.returncode == 0, r.stderr
     assert "rec-live" in r.stdout and "completed" in r.stdout
+
+
+@pytest.mark.system
+def test_every_recording_opens_whole_in_foxglove(system, short_recording, tmp_path):
+    """The recorder service's file, its file of a replay (no spec, no plan: the base and the
+    probe only), simulate's, and a cut-off file after `flyalong recover`: Foxglove's own
+    loading code takes every channel and every message of each (tests/foxglove)."""
+    cut = tmp_path / "cut.mcap"
+    data = short_recording.read_bytes()
+    cut.write_bytes(data[: len(data) * 2 // 3])
+    recovered = recover(cut, tmp_path / "recovered.mcap").output
+    files = [finished(recordings(system), "rec-live"), finished(recordings(system), "rec-replayed"),
+             short_recording, recovered]
+    reports = load_in_foxglove(*files)["reports"]
+    assert [r["problems"] for r in reports] == [[], [], [], []]
+    live, replayed, simulated, _ = reports
+    assert live["models"] == simulated["models"] == 8 and replayed["models"] == 0
+    assert all(r["file_urls"] == 0 for r in reports)
