@@ -27,6 +27,7 @@ BELOW: dict[str, set[str]] = {
     "recorder": {"messages", "robot"},
     "monitor": {"messages"},
     "viewer": {"messages", "robot", "recorder"},
+    "foxglove_live": {"messages", "robot", "recorder"},
     "simulate": {"messages", "robot", "floating", "planner", "kinematics", "collision", "recorder"},
     "bus": {"messages"},
 }
@@ -40,6 +41,7 @@ CORES = [
     "services.recorder", "services.recorder.archive", "services.recorder.catalog",
     "services.recorder.replay", "services.recorder.recover", "services.monitor.book",
     "services.viewer.model", "services.viewer.recording", "services.simulate",
+    "services.foxglove_live.live",
 ]
 
 
