@@ -111,6 +111,9 @@ class FrameTree:
             parent = self._parent_link(frames, i)
             rel = frames[parent].placement.inverse() * f.placement  # both relative to the joint
             self.fixed.append((frames[parent].name, f.name, pin.SE3ToXYZQUAT(rel).tolist()))
+        # The fixed transforms' vectors, made once: only their stamp changes from state to state.
+        self._fixed_parts = [(p, c, Vector3(x=x, y=y, z=z), Quaternion(x=qx, y=qy, z=qz, w=qw))
+                             for p, c, (x, y, z, qx, qy, qz, qw) in self.fixed]
 
     @staticmethod
     def _parent_link(frames: list, i: int) -> int:
@@ -137,7 +140,8 @@ class FrameTree:
             if mv.right is not None:
                 rel = rel * mv.right
             out.append(_transform(ts, mv.parent, mv.child, pin.SE3ToXYZQUAT(rel).tolist()))
-        out.extend(_transform(ts, p, c, xyzquat) for p, c, xyzquat in self.fixed)
+        out.extend(FrameTransform(timestamp=ts, parent_frame_id=p, child_frame_id=c, translation=v,
+                                  rotation=r) for p, c, v, r in self._fixed_parts)
         return FrameTransforms(transforms=out)
 
 
@@ -283,17 +287,18 @@ def scene(entities: list[SceneEntity]) -> SceneUpdate:
 
 # --- lines ----------------------------------------------------------------------------------
 
-def line_entity(entity_id: str, ns: int, points: list, color: Color, thickness: float) -> SceneEntity:
+def line_entity(entity_id: str, ns: int, points: list[Point3], color: Color,
+                thickness: float) -> SceneEntity:
     line = LinePrimitive(type=LinePrimitiveLineType.LineStrip, pose=IDENTITY_POSE,
-                         thickness=thickness, scale_invariant=False,
-                         points=[Point3(x=p[0], y=p[1], z=p[2]) for p in points], color=color)
+                         thickness=thickness, scale_invariant=False, points=points, color=color)
     return SceneEntity(timestamp=stamp(ns), frame_id=WORLD, id=entity_id, lifetime=FOREVER,
                        lines=[line])
 
 
 def planned_path(plan: dict, ns: int) -> SceneUpdate:
     """foxglove.SceneUpdate with the plan's display sampling of the probe path as a line."""
-    return SceneUpdate(entities=[line_entity("planned-path", ns, plan["path"], PLAN_COLOR, 0.004)])
+    points = [Point3(x=x, y=y, z=z) for x, y, z in plan["path"]]
+    return SceneUpdate(entities=[line_entity("planned-path", ns, points, PLAN_COLOR, 0.004)])
 
 
 @dataclass
@@ -308,31 +313,43 @@ class ProbeTrace:
     cap: int = 1000
     interval: float = 0.05  # s of simulated time between kept points, doubled as needed
     period: float = 1.0  # s of simulated time between updates of the whole trace
-    points: list[tuple[float, list[float]]] = field(default_factory=list)
-    head_points: list[list[float]] = field(default_factory=list)  # since the last update
-    last: tuple[float, list[float]] | None = None
+    # Each position is made a foxglove Point3 once: the head and the whole trace are sent again
+    # and again, and building their points was most of the cost of a state's Foxglove messages.
+    points: list[tuple[float, Point3]] = field(default_factory=list)
+    head_points: list[Point3] = field(default_factory=list)  # since the last update
+    last: tuple[float, Point3] | None = None
     next_update: float = 0.0
     pending: bool = False  # states since the last update
 
     def add(self, t: float, position: list[float]) -> bool:
         """Add a state's probe position; True when an update of the whole trace is due (never
         before it has two points: a line needs two)."""
-        self.last = (t, position)
+        x, y, z = position
+        point = Point3(x=x, y=y, z=z)
+        self.last = (t, point)
         self.pending = True
-        self.head_points.append(position)
+        self.head_points.append(point)
         if not self.points or t - self.points[-1][0] >= self.interval:
-            self.points.append((t, position))
+            self.points.append((t, point))
             if len(self.points) > self.cap:
                 self.points = self.points[::2]
                 self.interval *= 2
-        if t >= self.next_update and len(self.whole()) >= 2:
+        if t >= self.next_update and self.drawable():
             self.next_update = t + self.period
             return True
         return False
 
-    def whole(self) -> list[list[float]]:
+    def drawable(self) -> bool:
+        """The whole trace has two points (a line)."""
+        return len(self.points) >= 2 or (bool(self.points) and self._last_beyond())
+
+    def _last_beyond(self) -> bool:
+        return self.last is not None and bool(self.points) and self.last[0] > self.points[-1][0]
+
+    def whole(self) -> list[Point3]:
         pts = [p for _, p in self.points]
-        if self.last is not None and self.points and self.last[0] > self.points[-1][0]:
+        if self._last_beyond():
+            assert self.last is not None
             pts.append(self.last[1])
         return pts
 

@@ -95,7 +95,7 @@ class FoxgloveChannels:
         try:
             if self._untransformed is not None:
                 yield self._transforms(*self._untransformed)
-            if self.trace.pending and len(self.trace.whole()) >= 2:
+            if self.trace.pending and self.trace.drawable():
                 yield ChannelMessage("/scene/probe_trace", last_ns,
                                      self.trace.update(last_ns).encode(), received_ns)
         except MALFORMED:
