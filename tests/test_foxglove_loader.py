@@ -7,16 +7,19 @@ from __future__ import annotations
 import json
 import subprocess
 
+import numpy as np
 import pytest
 import yaml
 from foxglove.messages import ModelPrimitive, SceneEntity, SceneUpdate
 from mcap.writer import Writer
+from PIL import Image
 
 from services.messages import TOPICS, Keys, RobotState, json_schema
 from services.recorder.schemas import foxglove_schema
 
 from .conftest import short_paper
-from .foxglove_node import load_in_foxglove
+from .foxglove.screenshot import screenshot
+from .foxglove_node import ensure_node_packages, load_in_foxglove
 from .system import ROOT, System
 
 pytestmark = pytest.mark.system  # runs `flyalong simulate` and node
@@ -80,3 +83,20 @@ def test_the_loader_finds_what_foxglove_would_drop(tmp_path):
     assert "frame nowhere is not in /tf" in problems
     assert "fails foxglove.SceneUpdate" in problems  # no lifetime, as the official schema wants
     assert f["file_urls"] == 1
+
+
+def test_foxglove_studio_draws_the_robot_with_its_meshes(simulated, tmp_path):
+    """Foxglove Studio's own web build (npm @foxglove/studio-base 1.48) in headless chromium
+    opens simulate's recording and draws the robot and the target with their meshes: their
+    solar arrays' blue fills a good part of the 3D panel (without the meshes it shows only
+    frame axes on a grey background), and the app reports no error of its own."""
+    _, path = simulated
+    ensure_node_packages()
+    shot = tmp_path / "studio.png"
+    logged = screenshot(path, shot, at=20.0)
+    assert not [line for line in logged if line.startswith("pageerror")], logged
+    with Image.open(shot) as image:
+        panel = np.asarray(image.convert("RGB").crop((430, 40, 1080, 780))).astype(int)
+    r, g, b = panel[..., 0], panel[..., 1], panel[..., 2]
+    solar_blue = (b > r + 40) & (b > g + 20)
+    assert solar_blue.mean() > 0.02, solar_blue.mean()

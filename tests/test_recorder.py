@@ -348,7 +348,7 @@ def test_outcome_is_the_first_terminal_event():
 
 
 def test_probe_trace_stays_bounded_and_whole():
-    trace = ProbeTrace(cap=50, interval=0.01, period=1.0)
+    trace = ProbeTrace(cap=50, interval=0.01, period=1.0, head_cap=2000)
     updates = 0
     for i in range(10_001):
         t = i / 1000
@@ -363,6 +363,13 @@ def test_probe_trace_stays_bounded_and_whole():
     assert updates == 10  # t = 0.001 (the first with two points), 1.001, ..., 9.001
     xs = [p[0] for p in points_of(trace.update(0))]
     assert xs == sorted(xs) and xs[-1] == 10.0 and len(xs) <= 51
+    # Every state drawn at 1 kHz: the head stays short, the whole trace comes sooner.
+    fast = ProbeTrace(head_cap=200)
+    for i in range(5000):
+        if fast.add(i / 1000, [i / 1000, 0.0, 0.0]):
+            fast.update(0)
+        head = fast.head(0)
+        assert head is None or len(points_of(head)) <= 200
 
 
 def test_csv_row_of_the_parsed_json_is_csv_row_of_the_state(recorded):

@@ -308,11 +308,13 @@ class ProbeTrace:
     (`head`, with every state). A player that seeks shows the last message of each topic, so
     each message is whole by itself; the whole trace is bounded by thinning it to at most
     `cap` points (doubling the sampling interval whenever the cap is reached), the head by the
-    update period: deterministic for a given stream."""
+    update period and `head_cap` points (a mission whose every state is drawn, at 1 kHz):
+    deterministic for a given stream."""
 
     cap: int = 1000
     interval: float = 0.05  # s of simulated time between kept points, doubled as needed
     period: float = 1.0  # s of simulated time between updates of the whole trace
+    head_cap: int = 200  # points: the whole trace is updated sooner when the head reaches it
     # Each position is made a foxglove Point3 once: the head and the whole trace are sent again
     # and again, and building their points was most of the cost of a state's Foxglove messages.
     points: list[tuple[float, Point3]] = field(default_factory=list)
@@ -334,7 +336,8 @@ class ProbeTrace:
             if len(self.points) > self.cap:
                 self.points = self.points[::2]
                 self.interval *= 2
-        if t >= self.next_update and self.drawable():
+        due = t >= self.next_update or len(self.head_points) >= self.head_cap
+        if due and self.drawable():
             self.next_update = t + self.period
             return True
         return False
