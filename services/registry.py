@@ -13,8 +13,12 @@ SERVICES: dict[str, str] = {
     "recorder": "services.recorder.service:RecorderService",
     "viewer": "services.viewer.service:ViewerService",
     "api": "services.api.service:ApiService",
+    "foxglove": "services.foxglove_live.service:FoxgloveLiveService",
 }
-NAMES: tuple[str, ...] = tuple(SERVICES)
+# Started by `flyalong up` only when asked (`--foxglove`): a server on a well-known port.
+OPTIONAL: tuple[str, ...] = ("foxglove",)
+# What `flyalong up` starts by default (and what the tests wait for).
+NAMES: tuple[str, ...] = tuple(n for n in SERVICES if n not in OPTIONAL)
 
 
 def service_class(name: str) -> type:
