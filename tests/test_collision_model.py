@@ -221,3 +221,13 @@ def test_target_in_its_own_folder_resolves_like_a_robot(tmp_path, chaser):
     target = TargetSpec(model=str(folder), pose=PoseInput(position=[3.0, 0.0, 0.0]))
     world = CollisionWorld(chaser, target)
     assert [s.name for s in world.shapes if s.kind == "target"] == TARGET
+
+
+def test_the_paper_target_loads_on_the_bus(monkeypatch, chaser, paper_spec):
+    """A service on the bus loads registered models only (services.robot.registered_only): the
+    paper's target, named `target`, must still make a collision world there."""
+    from services.robot import _loader
+
+    monkeypatch.setattr(_loader, "_registered_only", True)
+    world = CollisionWorld(chaser, paper_spec.target)
+    assert [s.name for s in world.shapes if s.kind == "target"] == TARGET

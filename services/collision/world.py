@@ -95,7 +95,9 @@ def target_placements(target: TargetSpec) -> tuple[pin.GeometryModel, list[str],
     neutral configuration, placed at the mission's pose)."""
     try:
         urdf = resolve_urdf(target.model, kind="target")
-        model, geom = load_fixed(urdf)
+        # By the model's name, not by the path just resolved: on the bus (registered_only)
+        # a path is refused, and every live mission's verdict came out `unchecked`.
+        model, geom = load_fixed(target.model)
     except RobotModelError as err:
         raise CollisionSetupError(f"target.model: {err}") from None
     data = model.createData()
