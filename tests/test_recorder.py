@@ -682,6 +682,13 @@ def test_replay_loads_mission_channels_and_rewrites_the_id(recorded):
     original = RobotState.model_validate_json(next(p for t, p in seen if t == "state"))
     assert first_state.payload == encode(original.model_copy(update={"mission_id": "again"}))
     assert MissionSpec.model_validate_json(rewrite_id("spec", encode(spec), "again")).id == "again"
+    # Put aside (a planner or kinematics is live): on the replay keys, in their place in time.
+    beside = load(path, new_id="again", aside={"spec", "plan"})
+    assert beside.aside == {"spec": 1, "plan": 1} and not beside.skipped
+    assert [i.key for i in beside.items if "/replays/" in i.key] == [
+        Keys().replay("again", "spec"), Keys().replay("again", "plan")]
+    assert [i.offset_ns for i in beside.items] == [i.offset_ns for i in load(path, new_id="again").items]
+    assert MissionSpec.model_validate_json(beside.items[0].payload).id == "again"
     with pytest.raises(ValueError, match="not a mission id"):
         load(path, new_id="Bad Id")
     assert set(MODELS) == set(TOPICS)

@@ -440,15 +440,20 @@ def test_replay_on_a_live_system_does_not_fly_the_mission_again(system, short_re
     n_states = sum(m.topic.endswith("/state") for m in bus_messages(short_recording))
     with system.bus() as bus:
         inbox = bus.subscribe(bus.keys.one_mission("rec-replayed"))
+        aside = bus.subscribe(bus.keys.all_replays("**"))
         time.sleep(0.3)
         r = system.run("replay", str(short_recording), "--speed", "inf", "--id", "rec-replayed")
         assert r.returncode == 0, r.stderr
-        assert "not replaying spec: a planner is running" in r.stderr
-        assert "not replaying plan: a kinematics is running" in r.stderr
+        assert "not replaying spec on the mission's key: a planner is running" in r.stderr
+        assert "not replaying plan on the mission's key: a kinematics is running" in r.stderr
         time.sleep(2.0)  # time for a planner or kinematics to react, if they did
         got = drain(inbox)
+        beside = drain(aside)
     topics = [k.rsplit("/", 1)[1] for _, k, _ in got]
     assert "spec" not in topics and "plan" not in topics
+    # They went where no service acts on them, for the viewer.
+    assert sorted(k for _, k, _ in beside) == [bus.keys.replay("rec-replayed", "plan"),
+                                               bus.keys.replay("rec-replayed", "spec")]
     assert topics.count("state") == n_states  # the replay's, and nobody flew it again
     # The live recorder records the replay like any mission.
     path = finished(recordings(system), "rec-replayed")

@@ -11,6 +11,7 @@ The same bytes travel on Zenoh, sit in MCAP recordings and are served over REST.
     <prefix>/missions/<mission_id>/events      MissionEvent from any service
     <prefix>/missions/<mission_id>/cancel      CancelRequest (from anyone)
     <prefix>/services/<service>/<instance>     liveliness token of each running service
+    <prefix>/replays/<mission_id>/<topic>      a replay's spec and plan, for viewers only
 """
 
 from __future__ import annotations
@@ -111,6 +112,23 @@ class Keys:
     def one_mission(self, mission_id: str) -> str:
         """Every topic of one mission."""
         return f"{self.prefix}/missions/{mission_id}/**"
+
+    def replay(self, mission_id: str, topic: str) -> str:
+        """Where `flyalong replay` puts a recording's spec and plan while a planner or a
+        kinematics is on the bus: outside `missions/`, so that no service acts on them (a replay
+        never flies a mission again), where the viewer reads them."""
+        return self.mission(mission_id, topic).replace(f"{self.prefix}/missions/",
+                                                      f"{self.prefix}/replays/", 1)
+
+    def all_replays(self, topic: str = "*") -> str:
+        return f"{self.prefix}/replays/*/{topic}"
+
+    def parse_replay(self, key: str) -> tuple[str, str] | None:
+        """(mission_id, topic) of a replay key under this prefix, None if it is not one."""
+        head = f"{self.prefix}/replays/"
+        if not key.startswith(head):
+            return None
+        return parse_mission_key(f"{self.prefix}/missions/{key[len(head):]}", self.prefix)
 
     def service(self, service: str, instance: str) -> str:
         return f"{self.prefix}/services/{service}/{instance}"

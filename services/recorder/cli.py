@@ -70,18 +70,22 @@ def _replay(args: argparse.Namespace) -> int:
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     with Bus() as bus:
         skip = set(TOPICS) - only
+        aside: set[str] = set()
         if not args.all_topics:
             # A live planner plans a replayed spec again and a live kinematics flies a replayed
-            # plan again: the mission would run twice, mixed on the same keys.
+            # plan again: the mission would run twice, mixed on the same keys. They go on the
+            # replay keys instead, which no service acts on and the viewer reads.
             alive = _services_alive(bus)
             held = {"spec": "planner", "plan": "kinematics"}
             for topic, service in held.items():
                 if service in alive and topic in only:
-                    skip.add(topic)
-                    print(f"not replaying {topic}: a {service} is running on this bus and would "
-                          f"fly the mission again (--all-topics sends it anyway)", file=sys.stderr)
+                    aside.add(topic)
+                    print(f"not replaying {topic} on the mission's key: a {service} is running on "
+                          f"this bus and would fly the mission again; it goes on "
+                          f"{bus.keys.prefix}/replays/<id>/{topic} for viewers (--all-topics sends "
+                          f"it on the mission's key)", file=sys.stderr)
         try:
-            loaded = replay.load(path, bus.keys.prefix, args.id, skip)
+            loaded = replay.load(path, bus.keys.prefix, args.id, skip, aside)
         except NotARecording as err:
             return _error(f"replay: {err}")
         except ValueError as err:

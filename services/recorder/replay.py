@@ -4,7 +4,10 @@ the pace of their log times (× a speed factor), so every live consumer works on
 The pace is the recording's log timeline (docs/recording.md): for a mission flown at real-time
 factor 1 that is the pace it was published at; a mission flown faster is replayed at the pace
 of its simulated time. `new_id` rewrites the keys and the mission id inside every payload, so a
-replay does not mix with the original.
+replay does not mix with the original. Topics put `aside` (the spec and the plan, while a
+planner or a kinematics is on the bus) go to `<prefix>/replays/<id>/<topic>` instead of the
+mission's key: no service acts on them there, and the viewer still learns the target and the
+planned path.
 """
 
 from __future__ import annotations
@@ -36,6 +39,7 @@ class Loaded:
     items: list[Item]
     missions: list[str]  # mission ids found (before any rewrite)
     skipped: dict[str, int]  # mission topic -> messages left out
+    aside: dict[str, int]  # mission topic -> messages sent on the replay key instead
     complete: bool  # the file had its footer
 
 
@@ -54,8 +58,10 @@ def rewrite_id(topic: str, payload: bytes, new_id: str) -> bytes:
 
 
 def load(path: str | Path, prefix: str = "flyalong", new_id: str | None = None,
-         skip: frozenset[str] | set[str] = frozenset()) -> Loaded:
-    """The messages to replay, in file order, with their keys on this bus's prefix."""
+         skip: frozenset[str] | set[str] = frozenset(),
+         aside: frozenset[str] | set[str] = frozenset()) -> Loaded:
+    """The messages to replay, in file order, with their keys on this bus's prefix (those of
+    the `aside` topics on the replay keys, Keys.replay)."""
     if new_id is not None and not CHUNK.match(new_id):
         raise ValueError(f"--id: {new_id!r} is not a mission id ([a-z0-9][a-z0-9-]*)")
     keys = Keys(prefix)
@@ -63,6 +69,7 @@ def load(path: str | Path, prefix: str = "flyalong", new_id: str | None = None,
     items: list[Item] = []
     missions: list[str] = []
     skipped: dict[str, int] = {}
+    put_aside: dict[str, int] = {}
     first: int | None = None
     for m in messages:
         parsed = mission_key(m.topic)
@@ -76,8 +83,13 @@ def load(path: str | Path, prefix: str = "flyalong", new_id: str | None = None,
             continue
         payload = m.data if new_id is None else rewrite_id(topic, m.data, new_id)
         first = m.log_time if first is None else first
-        items.append(Item(m.log_time - first, keys.mission(new_id or mission_id, topic), payload))
-    return Loaded(items, missions, skipped, info.footer)
+        if topic in aside:
+            put_aside[topic] = put_aside.get(topic, 0) + 1
+            key = keys.replay(new_id or mission_id, topic)
+        else:
+            key = keys.mission(new_id or mission_id, topic)
+        items.append(Item(m.log_time - first, key, payload))
+    return Loaded(items, missions, skipped, put_aside, info.footer)
 
 
 def run(items: list[Item], publish: Callable[[str, bytes], None], speed: float = 1.0,
