@@ -30,10 +30,11 @@ from .recording import RecordingError, find_recordings, load_recording
 from .scene import SceneDriver
 
 DEFAULT_FPS = 30.0
-# From above the carrier's -y side: the arm, the circle over the target's top face and the
-# carrier in view, placed left of centre so that the GUI panel (right) does not hide them.
-CAMERA_POSITION = (0.29, -3.78, 2.94)
-CAMERA_LOOK_AT = (2.38, -1.27, 0.0)
+RECORDINGS_EVERY = 3.0  # s between looks for new recordings (the recorder writes them as missions run)
+# From above the carrier's -y side: the arm, the circle over the target's top face, the carrier
+# and the target in view, centred in the canvas left of the docked panels.
+CAMERA_POSITION = (-0.45, -3.9, 3.2)
+CAMERA_LOOK_AT = (1.87, -0.84, 0.0)
 
 
 class PortInUse(RuntimeError):
@@ -100,6 +101,8 @@ class ViewerApp:
         self._lines = p.Debounce(0.2)
         self._texts = p.Debounce(0.25)
         self._plots = p.Debounce(0.5)
+        self._recordings = p.Debounce(RECORDINGS_EVERY)
+        self._recording_paths: dict[str, Path] = {}
         self._wire_callbacks()
         self._refresh_recordings()
         self.thread = threading.Thread(target=self._loop, name="viewer-render", daemon=True)
@@ -179,10 +182,17 @@ class ViewerApp:
             self._last_clearance = None
 
     def _refresh_recordings(self) -> None:
+        """The Recordings list, looked at again every few seconds by the render loop (it said
+        "(none found)" until Refresh was pressed, however many missions had been recorded
+        since the viewer started). The file chosen stays chosen while it exists."""
         files = [f for d in self.recording_dirs for f in find_recordings(d)]
-        self._recording_paths = {str(f): f for f in files}
-        options = tuple(self._recording_paths) or ("(none found)",)
-        self.gui.recordings.options = options
+        paths = {str(f): f for f in files}
+        if paths.keys() == self._recording_paths.keys():
+            return  # nothing new (the list is sent to every browser only when it changes)
+        self._recording_paths = paths
+        options = tuple(paths) or (p.NO_RECORDINGS,)
+        if tuple(self.gui.recordings.options) != options:
+            self.gui.recordings.options = options
 
     def open_recording(self, source: Path | bytes, name: str | None = None) -> list[str]:
         """Load a recording (GUI or `flyalong view`); its first mission plays from the start."""
@@ -233,6 +243,8 @@ class ViewerApp:
             self._update_texts(f)
         if self._plots():
             self._update_plots()
+        if self._recordings():
+            self._refresh_recordings()
 
     def _draw_robot(self, f: m.Frame) -> None:
         if f.robot is None or f.state is None:

@@ -8,7 +8,7 @@ an exception. services.viewer.model holds the many missions of a viewer.
 from __future__ import annotations
 
 import time
-from collections import OrderedDict
+from collections import OrderedDict, deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -76,6 +76,41 @@ def note_problem(problems: OrderedDict[str, Problem], what: str, text: str) -> N
         p.count, p.text, p.wall = p.count + 1, text, time.time()
 
 
+def format_mm(distance: float) -> str:
+    """A distance (m) as the viewer writes it everywhere: in mm, as the plots and `flyalong
+    simulate` do."""
+    return f"{distance * 1e3:.1f} mm"
+
+
+class PaceMeter:
+    """How fast a stream's mission time advances against the wall clock: 4 for a mission
+    flown at real-time factor 4, or replayed 4 times as fast as it was flown. Measured over the
+    last `window` wall seconds (a few hundred samples kept at most); None until it has seen
+    `at_least` of a second of them."""
+
+    def __init__(self, window: float = 2.0, at_least: float = 0.5, keep: int = 256) -> None:
+        self.window, self.at_least = window, at_least
+        self.samples: deque[tuple[float, float]] = deque(maxlen=keep)  # (wall, mission t)
+
+    def add(self, wall: float, t: float) -> None:
+        if self.samples and wall - self.samples[-1][0] < self.window / 128:
+            return  # at most ~128 samples per window, whatever the state rate
+        self.samples.append((wall, t))
+        while len(self.samples) > 2 and wall - self.samples[1][0] >= self.window:
+            self.samples.popleft()
+
+    def pace(self) -> float | None:
+        if len(self.samples) < 2:
+            return None
+        (w0, t0), (w1, t1) = self.samples[0], self.samples[-1]
+        if w1 - w0 < self.at_least:
+            return None
+        return (t1 - t0) / (w1 - w0)
+
+    def last_wall(self) -> float | None:
+        return self.samples[-1][0] if self.samples else None
+
+
 def clearance_colour(distance: float, margin: float, in_collision: bool,
                      below_margin: bool) -> tuple[int, int, int]:
     """Red: touching or inside the mission's safety clearance; amber: within twice it."""
@@ -101,6 +136,8 @@ class MissionView:
         self.outcome: MissionEvent | None = None  # the terminal event
         self.verdict_text = ""  # the outcome's collision verdict, once it is known
         self.status = "streaming" if source == "live" else "recorded"
+        self.replay = False  # its spec or plan came on the replay keys (`flyalong replay`)
+        self.pace = PaceMeter()  # mission seconds per wall second, as the states arrive
         self.status_detail = ""
         self.robot: RobotInfo | None = None
         self.robot_error: str | None = None
@@ -135,6 +172,7 @@ class MissionView:
 
     def on_spec(self, spec: MissionSpec, robots: Callable[[str, str], RobotInfo]) -> None:
         self.spec = spec
+        self.problems.pop("spec", None)  # it came after all (after the first states)
         self._use_robot(spec.robot, spec.ee_frame, robots)
 
     def _use_robot(self, name: str, ee_frame: str, robots: Callable[[str, str], RobotInfo]) -> None:
@@ -148,7 +186,8 @@ class MissionView:
             self.states = None  # a different robot: the history no longer fits
         self.robot, self.robot_error = info, None
 
-    def on_state(self, state: RobotState, robots: Callable[[str, str], RobotInfo]) -> None:
+    def on_state(self, state: RobotState, robots: Callable[[str, str], RobotInfo],
+                 wall: float | None = None) -> None:
         self.states_received += 1
         if self.robot is None and self.robot_error is None:
             # No spec seen (the viewer started after it was published): the spec's default.
@@ -190,6 +229,8 @@ class MissionView:
                          f"{self.states.last[T]:g} s ({self.states_rejected} rejected)")
             return
         self.states.append(row)
+        if wall is not None:
+            self.pace.add(wall, state.t)
         if self.source == "live" and self.status == "streaming":
             self.status = "running"
 

@@ -54,6 +54,7 @@ class Frame:
     speed: float
     span: tuple[float, float] | None
     streaming: bool = False
+    pace: float | None = None  # mission s per wall s as the states arrive (while they do)
     robot: str | None = None  # robot model to draw (None: nothing to draw)
     ee_frame: str = "probe"
     state: np.ndarray | None = None  # a state row (services.viewer.mission's columns)
@@ -88,8 +89,8 @@ class Plots:
     joints_deg: np.ndarray  # (k, n)
     drift_deg: np.ndarray  # (k, 4): roll, pitch, yaw change and total angle
     clearance_t: np.ndarray
-    clearance: np.ndarray
-    margin: float
+    clearance_mm: np.ndarray  # mm, as the status, the scene and `flyalong simulate` say it
+    margin_mm: float
 
 
 class ViewerModel:
@@ -150,13 +151,23 @@ class ViewerModel:
             del self.missions[oldest.view_id]
 
     def ingest(self, mission_id: str, topic: str, payload: bytes, view_id: str | None = None,
-               source: str = "live") -> None:
-        """One message as the bus (or a recording) carries it. Never raises."""
+               source: str = "live", replay: bool = False) -> None:
+        """One message as the bus (or a recording) carries it; `replay`: it came on the replay
+        keys (a spec or plan that `flyalong replay` kept away from the services). Never raises."""
         model = TOPIC_MODELS.get(topic)
         if model is None:
             return  # a topic the viewer does not draw
         with self.lock:
             v = self.view(view_id or mission_id, mission_id, source)
+            if topic == "spec" and v.outcome is not None and source == "live":
+                # The same id flown (or replayed) again after it ended: a new run, from scratch
+                # (its states start at t = 0 again and it has an outcome of its own).
+                del self.missions[v.view_id]
+                v = self.view(view_id or mission_id, mission_id, source)
+                if self.selected == v.view_id:
+                    self._select(v.view_id, self.chosen)  # and the play head follows it live
+            if replay:
+                v.replay = True
             try:
                 message = decode(model, payload)
             except DecodeError as err:
@@ -173,7 +184,7 @@ class ViewerModel:
     def add(self, v: MissionView, topic: str, message: BaseModel) -> None:
         was = (v.status, len(v.problems), v.robot)
         if topic == "state":
-            v.on_state(message, self.robots)  # type: ignore[arg-type]
+            v.on_state(message, self.robots, self.clock())  # type: ignore[arg-type]
         elif topic == "clearance":
             v.on_clearance(message)  # type: ignore[arg-type]
         elif topic == "spec":
@@ -223,10 +234,7 @@ class ViewerModel:
             elif action == "pause":
                 ph.pause(now, first, last)
             elif action == "live":
-                if v is not None and v.streaming:
-                    ph.go_live()
-                else:
-                    ph.seek(last, now, first, last)
+                ph.go_live()  # the newest state: of a mission over, its end (and it stays there)
             elif action == "seek" and value is not None:
                 if ph.mode == "live":
                     ph.pause(now, first, last)
@@ -252,6 +260,9 @@ class ViewerModel:
             else:
                 t = 0.0
             f = Frame(v.view_id, t, ph.mode, ph.speed, span, streaming=v.streaming)
+            last = v.pace.last_wall()
+            if v.streaming and last is not None and now - last < 1.0:  # not after they stop
+                f.pace = v.pace.pace()
             if v.robot is not None and span is not None:
                 f.robot = v.spec.robot if v.spec is not None else v.robot.name
                 f.ee_frame = v.spec.ee_frame if v.spec is not None else "probe"
@@ -301,7 +312,7 @@ class ViewerModel:
             angle = np.degrees(quaternion_angle(q0, rows[:, BASE_Q]))
             c = thin(v.clearances.view(), limit)
             return Plots(rows[:, T].copy(), np.degrees(rows[:, Q:]), np.column_stack([rpy, angle]),
-                         c[:, C_T].copy(), c[:, C_DIST].copy(), v.margin)
+                         c[:, C_T].copy(), c[:, C_DIST] * 1e3, v.margin * 1e3)
 
     def listing(self) -> list[MissionView]:
         """Missions for the GUI: the streaming ones first, then the most recent."""

@@ -20,6 +20,14 @@ from . import model as m
 from .playback import SPEEDS
 
 NONE = "(no mission yet)"
+NO_RECORDINGS = "(none found)"
+PANEL_WIDTH = 420  # px: the 3D canvas keeps 860 of a 1280 px wide window
+PLOT_TABS = (("joints", "Joints"), ("drift", "Base drift"), ("clearance", "Clearance"))
+# viser's page holds its WebGL canvas at 5 % opacity until the environment map (the metals'
+# reflections) is decoded, which in a browser without a GPU (software WebGL) takes 5-15 s after
+# the page opens: the scene stayed dark that long. Drawn at once instead, lit by the default
+# lights; the reflections appear when the map is ready.
+CANVAS_STYLE = "<style>canvas { opacity: 1 !important; }</style>"
 CAMERAS = ("Free orbit", "Follow probe", "Follow base")
 JOINT_COLOURS = ("#e6194b", "#3cb44b", "#ffe119", "#4363d8", "#f58231", "#911eb4", "#46f0f0",
                  "#f032e6", "#bcf60c", "#fabebe")
@@ -58,23 +66,29 @@ class Handles:
     upload: viser.GuiUploadButtonHandle
     recording_status: viser.GuiMarkdownHandle
     stats: viser.GuiMarkdownHandle
-    plots: viser.GuiFolderHandle
+    plots: dict[str, object]  # chart name -> the container it is drawn in
 
 
 def build_panel(server: viser.ViserServer) -> Handles:
     gui = server.gui
     gui.configure_theme(control_width="large", dark_mode=True, show_share_button=False,
                         brand_color=(230, 160, 40))
+    # Docked, not floating: the 3D canvas is the rest of the window, so no panel covers the
+    # robot or the target, and the plots get a panel of their own below the controls, in
+    # view at 1280x800 (a floating panel put them below the fold and hid part of the target).
+    gui.main_panel.dock_right()
+    gui.main_panel.set_width(PANEL_WIDTH)
     problems = gui.add_markdown("", visible=False)
     with gui.add_folder("Mission"):
         mission = gui.add_dropdown("Mission", (NONE,), initial_value=NONE)
         status = gui.add_markdown("Waiting for a mission on the bus ...")
-        missions = gui.add_markdown("")
     with gui.add_folder("Playback"):
         transport = gui.add_button_group("Play", ("Play", "Pause", "Live"))
         time_slider = gui.add_slider("Time (s)", min=0.0, max=1.0, step=0.01, initial_value=0.0)
         speed = gui.add_dropdown("Speed", tuple(speed_label(s) for s in SPEEDS),
                                  initial_value=speed_label(1.0))
+    with gui.add_folder("Missions"):
+        missions = gui.add_markdown("")
     with gui.add_folder("View"):
         camera = gui.add_dropdown("Camera", CAMERAS, initial_value=CAMERAS[0])
         toggles = {
@@ -88,15 +102,18 @@ def build_panel(server: viser.ViserServer) -> Handles:
                                       hint="Carrier CoM trail, attitude axes at start (dim) and now"),
             "clearance": gui.add_checkbox("Closest pair", True),
         }
-    # The plots are added once there is data to show (Plotter).
-    plots = gui.add_folder("Plots")
     with gui.add_folder("Recordings", expand_by_default=False):
-        recordings = gui.add_dropdown("File", ("(none found)",))
+        recordings = gui.add_dropdown("File", (NO_RECORDINGS,))
         refresh_button = gui.add_button("Refresh list")
         open_button = gui.add_button("Open")
         upload = gui.add_upload_button("Upload MCAP ...", mime_type=".mcap,application/octet-stream")
         recording_status = gui.add_markdown("")
     stats = gui.add_markdown("")
+    gui.add_html(CANVAS_STYLE)
+    # The plots (added once there is data to show, Plotter): one tab each.
+    plots_panel = gui.add_panel()
+    plots = {name: plots_panel.add_tab(title) for name, title in PLOT_TABS}
+    plots_panel.dock_below(gui.main_panel)
     return Handles(mission, status, problems, missions, transport, time_slider, speed, camera, toggles,
                    recordings, open_button, refresh_button, upload, recording_status, stats, plots)
 
@@ -105,8 +122,8 @@ class Plotter:
     """The three uPlot charts, each created on its first data (at least two samples) and
     created again when its series change (another robot)."""
 
-    def __init__(self, server: viser.ViserServer, folder: viser.GuiFolderHandle) -> None:
-        self.server, self.folder = server, folder
+    def __init__(self, server: viser.ViserServer, containers: dict[str, object]) -> None:
+        self.server, self.containers = server, containers
         self.charts: dict[str, tuple[tuple[str, ...], viser.GuiUplotHandle]] = {}
 
     def show(self, name: str, order: float, title: str, labels: tuple[str, ...], colours: list[str],
@@ -123,7 +140,7 @@ class Plotter:
             return
         if have is not None:
             have[1].remove()
-        with self.folder:
+        with self.containers[name]:  # type: ignore[attr-defined]
             chart = self.server.gui.add_uplot(data, _series(list(labels), colours), title=title,
                                               scales=scales, aspect=1.8, order=order)
         self.charts[name] = (labels, chart)
@@ -135,27 +152,52 @@ class Plotter:
                   [JOINT_COLOURS[i % len(JOINT_COLOURS)] for i in range(n)], (pl.t, *pl.joints_deg.T))
         self.show("drift", 2.0, "Base attitude drift (deg)", ("roll", "pitch", "yaw", "angle"),
                   ["#e6194b", "#3cb44b", "#4363d8", "#aaaaaa"], (pl.t, *pl.drift_deg.T))
-        self.show("clearance", 3.0, "Clearance (m)", ("clearance", "margin"), ["#3cb44b", "#e6194b"],
-                  (pl.clearance_t, pl.clearance, np.full(len(pl.clearance_t), pl.margin)))
+        self.show("clearance", 3.0, "Clearance (mm)", ("clearance", "margin"), ["#3cb44b", "#e6194b"],
+                  (pl.clearance_t, pl.clearance_mm, np.full(len(pl.clearance_t), pl.margin_mm)))
+
+
+VERDICT_MARKS = {"safe": "✔", "clearance-violated": "⚠", "collision": "✖", "unchecked": "?"}
+
+
+def verdict_label(verdict: str) -> str:
+    """The outcome's collision verdict as the viewer writes it, in the status and the list
+    alike; `unchecked` is its own word and mark, never a kind of safe."""
+    return f"{VERDICT_MARKS.get(verdict, '')} {verdict}".strip()
+
+
+def mode_label(f: m.Frame, v: ms.MissionView) -> str:
+    if f.mode == "playing":
+        return f"▶ playing {speed_label(f.speed)}"
+    if f.mode == "paused":
+        return "paused"
+    if f.streaming:
+        return "● live"
+    # Live on a mission that is over: its newest state, which is its end.
+    return "● live · mission over" if v.source == "live" else "● end of recording"
 
 
 def status_markdown(f: m.Frame, v: ms.MissionView | None) -> str:
     if v is None:
         return "Waiting for a mission on the bus ..."
-    mode = {"live": "● live", "playing": f"▶ playing {speed_label(f.speed)}", "paused": "paused"}[f.mode]
-    verdict = f", verdict **{v.verdict_text}**" if v.verdict_text else ""
-    lines = [f"**{v.view_id}** — {v.status}{verdict}"
-             + (f" ({v.status_detail})" if v.status_detail else "")]
+    verdict = f", verdict **{verdict_label(v.verdict_text)}**" if v.verdict_text else ""
+    # A replay's events are the recording's: their words ("at real-time factor 1") are about
+    # the flight then, not about the pace of the replay (below).
+    detail = (f" ({'as recorded: ' if v.replay else ''}{v.status_detail})" if v.status_detail else "")
+    lines = [f"**{v.view_id}**{' (replay)' if v.replay else ''} — {v.status}{verdict}{detail}"]
+    mode = mode_label(f, v)
     if f.span is not None:
         duration = f" of {v.plan.duration:.1f}" if v.plan is not None else ""
         lines.append(f"{mode} · t = {f.t:.2f} s (received {f.span[1]:.2f}{duration} s)")
     else:
         lines.append(f"{mode} · no states yet")
+    if f.pace is not None:
+        what = "replayed" if v.replay else "arriving"
+        lines.append(f"states {what} at {f.pace:.3g}× real time")
     if f.state is not None:
         lines.append(f"tracking error {f.state[ms.ERR_POS] * 1e3:.3g} mm, "
                      f"{np.degrees(f.state[ms.ERR_ROT]):.3g}° · σmin {f.state[ms.SIGMA]:.3g}")
     if f.clearance is not None:
-        lines.append(f"closest {f.clearance[4][0]} / {f.clearance[4][1]}: {f.clearance[2] * 100:.1f} cm")
+        lines.append(f"closest {f.clearance[4][0]} / {f.clearance[4][1]}: {ms.format_mm(f.clearance[2])}")
     return "  \n".join(lines)
 
 
@@ -164,8 +206,9 @@ def missions_markdown(views: list[ms.MissionView]) -> str:
         return ""
     rows = ["| mission | source | status | verdict | states |", "|---|---|---|---|---|"]
     for v in views:
-        rows.append(f"| {v.view_id} | {v.source} | {v.status} | {v.verdict_text or '-'} | "
-                    f"{v.states_received} |")
+        source = "replay" if v.replay else v.source
+        verdict = verdict_label(v.verdict_text) if v.verdict_text else "-"
+        rows.append(f"| {v.view_id} | {source} | {v.status} | {verdict} | {v.states_received} |")
     return "\n".join(rows)
 
 

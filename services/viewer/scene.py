@@ -76,9 +76,10 @@ class SceneDriver:
         # Space: a dark background, a sun, and an environment for the metals to reflect.
         sky = np.linspace([14, 18, 34], [2, 3, 8], 64).astype(np.uint8)
         s.set_background_image(np.repeat(sky[:, None, :], 4, axis=1), format="png")
-        # (Compared in screenshots: "warehouse" with the default lights shows the gold foil as
-        # gold and the silver MLI as crinkled metal; "studio" and an added sun look flat.)
-        s.configure_environment_map("warehouse", environment_intensity=1.0)
+        # The environment the metals reflect (the gold foil, the silver MLI: without one they
+        # are black) is viser's built-in default, which a page starts decoding as it opens.
+        # Configuring another ("warehouse" looked a little brighter) made every page decode
+        # two, and a browser without a GPU spent 5-10 s more on them, frozen.
         # No shadows: they cost a software-rendering browser (WebGL without a GPU) more than
         # half its frame rate, and in this scene they show little.
         s.configure_default_lights(True, cast_shadow=False)
@@ -216,7 +217,7 @@ class SceneDriver:
         self.gap.points = polyline(np.array([pa, pb]))
         self.gap.colors = np.array(colour, np.uint8)
         self.gap_label.position = (np.asarray(pa) + np.asarray(pb)) / 2
-        self.gap_label.text = f"{distance * 100:.1f} cm"
+        self.gap_label.text = ms.format_mm(distance)
         self.gap.visible = self.gap_label.visible = True
 
     def draw_overlays(self, ov: m.Overlays, row: np.ndarray | None, plan_id: int) -> None:

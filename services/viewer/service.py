@@ -33,6 +33,10 @@ class ViewerService(Service):
             log(self.name, f"error: {err}")
             raise SystemExit(1) from None
         self.inbox = bus.subscribe(bus.keys.all_missions("**"), Inbox(INBOX))
+        # A replay's spec and plan, kept off the mission keys while a planner or a kinematics is
+        # on the bus (docs/recording.md, Replay): the target and the planned path to draw.
+        for topic in ("spec", "plan"):
+            bus.subscribe(bus.keys.all_replays(topic), self.inbox)
         self.states = RateMeter()
         self.app.ingest_rate = self.states
         self.app.backlog = self.inbox.queue.qsize
@@ -51,6 +55,8 @@ class ViewerService(Service):
                         if topic == "state":
                             self.states.tick(time.monotonic())
                         self.model.ingest(mission_id, topic, item.payload)
+                    elif (aside := keys.parse_replay(item.key)) is not None:
+                        self.model.ingest(*aside, item.payload, replay=True)
                     item = self.inbox.get(timeout=0)
         finally:
             self.app.close()
