@@ -201,3 +201,15 @@ def test_a_finished_view_shows_the_same_outcome_after_reload(tmp_path, short_mes
     a, b = live.missions["paper-short"], recorded.missions["paper-short (paper-short.mcap)"]
     assert (a.status, a.verdict_text) == (b.status, b.verdict_text) == ("completed", "safe")
     assert np.isfinite(b.margin)
+
+
+def test_the_status_never_goes_back_when_events_cross(short_messages):
+    """The kinematics' `running` can arrive before the planner's `planned` (two publishers;
+    a recording keeps the order it saw): the mission stays `running`."""
+    model = vm.ViewerModel()
+    for kind, service, detail in (("accepted", "planner/a", ""),
+                                  ("running", "kinematics/b", "24.500 s at real-time factor 4"),
+                                  ("planned", "planner/a", "24.500 s, 3 segments")):
+        model.ingest("crossed", "events", encode(mission_event("crossed", kind, service, detail=detail)))
+    v = model.missions["crossed"]
+    assert v.status == "running" and v.status_detail == "24.500 s at real-time factor 4"

@@ -36,6 +36,9 @@ CLEARANCE_COLUMNS = 11
 MAX_PAIR_NAMES = 1024  # distinct collision pairs remembered per mission
 MAX_PROBLEMS = 16  # kinds of problem remembered per mission (and per viewer)
 STREAMING = ("accepted", "queued", "planned", "running")
+# How far a mission has come. Events from different services arrive in any order (the
+# kinematics' `running` often before the planner's `planned`): the status never goes back.
+STAGE = {"streaming": -1, "accepted": 0, "planned": 1, "queued": 2, "running": 3}
 GREEN, AMBER, RED = (40, 200, 80), (255, 176, 0), (230, 40, 40)
 
 
@@ -262,6 +265,8 @@ class MissionView:
         if e.kind == "warning":
             self.problem("warning", f"{e.reason}: {e.detail}")
             return
+        if STAGE.get(e.kind, 9) < STAGE.get(self.status, -1):
+            return  # a stage the mission is already past
         if self.source == "live" or e.terminal:
             self.status = e.kind
         self.status_detail = (f"{e.reason}: " if e.reason else "") + e.detail
