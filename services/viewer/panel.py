@@ -79,14 +79,14 @@ def build_panel(server: viser.ViserServer) -> Handles:
     gui.main_panel.dock_right()
     gui.main_panel.set_width(PANEL_WIDTH)
     problems = gui.add_markdown("", visible=False)
-    with gui.add_folder("Mission"):
-        mission = gui.add_dropdown("Mission", (NONE,), initial_value=NONE)
-        status = gui.add_markdown("Waiting for a mission on the bus ...")
-    with gui.add_folder("Playback"):
-        transport = gui.add_button_group("Play", ("Play", "Pause", "Live"))
-        time_slider = gui.add_slider("Time (s)", min=0.0, max=1.0, step=0.01, initial_value=0.0)
-        speed = gui.add_dropdown("Speed", tuple(speed_label(s) for s in SPEEDS),
-                                 initial_value=speed_label(1.0))
+    # The mission shown and its playback, without folders around them: at 1280x800 the top
+    # panel then holds them and the first rows of the Missions list.
+    mission = gui.add_dropdown("Mission", (NONE,), initial_value=NONE)
+    status = gui.add_markdown("Waiting for a mission on the bus ...")
+    transport = gui.add_button_group("Play", ("Play", "Pause", "Live"))
+    time_slider = gui.add_slider("Time (s)", min=0.0, max=1.0, step=0.01, initial_value=0.0)
+    speed = gui.add_dropdown("Speed", tuple(speed_label(s) for s in SPEEDS),
+                             initial_value=speed_label(1.0))
     with gui.add_folder("Missions"):
         missions = gui.add_markdown("")
     with gui.add_folder("View"):
