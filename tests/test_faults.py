@@ -66,14 +66,17 @@ def fly_and_kill(system: System, tmp_path: Path, paper_spec, mission_id: str, vi
         os.kill(pid, signal.SIGKILL)
         terminal = summary = None
         deadline = time.monotonic() + 60
-        while terminal is None and time.monotonic() < deadline:
+        # Across keys the mesh keeps no order (a restarted peer changes the routes): the
+        # summary may come just after the terminal event, as the client allows for.
+        while (terminal is None or summary is None) and time.monotonic() < deadline:
             item = events.get(timeout=0.5)
             if item is None:
                 continue
             if item.key.endswith("/summary"):
                 summary = decode(MissionSummary, item.payload)
-            elif (e := decode(MissionEvent, item.payload)).terminal:
+            elif (e := decode(MissionEvent, item.payload)).terminal and terminal is None:
                 terminal = e
+                deadline = min(deadline, time.monotonic() + 5.0)
         out, _ = sub.communicate(timeout=30)
         assert terminal is not None, out
         # The supervisor restarts it: a new instance comes up.
