@@ -51,6 +51,16 @@ def _simulate(args: argparse.Namespace) -> int:
     return code
 
 
+def _sweep(args: argparse.Namespace) -> int:
+    """`flyalong sweep`: exit 0 once every run was executed, whatever its verdict (the pass
+    rate, the last line, says how they went); 1 if some run could not be executed (timed out
+    or crashed after its retries: `--rerun-failed`); 2 a bad sweep file; 4 with
+    `--require-pass` when some run did not pass."""
+    from services.sweep_cli import run_sweep_command
+
+    return run_sweep_command(args)
+
+
 def _service(args: argparse.Namespace) -> int:
     from services.bus.runner import run_service
     from services.registry import service_class
@@ -264,6 +274,19 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.set_defaults(func=_simulate)
+
+    s = sub.add_parser("sweep", help="a parameter sweep of a mission, each run a Ray task (docs/sweeps.md)")
+    s.add_argument("sweep", nargs="?", help="sweep file (YAML or JSON)")
+    s.add_argument("--rerun-failed", metavar="SWEEP_ID",
+                   help="run again the runs of a stored sweep that were not executed (error, interrupted)")
+    s.add_argument("--dry-run", action="store_true", help="print each run's dispersed values; run nothing")
+    s.add_argument("--id", help="sweep id to use (default <file id>-<8 hex>)")
+    s.add_argument("--seed", type=int, help="master seed instead of the file's")
+    s.add_argument("--workers", type=int, help="CPUs of the local Ray instance (default: all)")
+    s.add_argument("--no-bus", action="store_true", help="do not publish the runs on the bus")
+    s.add_argument("--require-pass", action="store_true", help="exit 4 unless every run passed")
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
+    s.set_defaults(func=_sweep)
 
     s = sub.add_parser("service", help=f"run one service ({', '.join(SERVICES)})")
     s.add_argument("name")

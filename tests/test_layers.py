@@ -30,12 +30,15 @@ BELOW: dict[str, set[str]] = {
     "foxglove_live": {"messages", "robot", "recorder"},
     "simulate": {"messages", "robot", "floating", "planner", "kinematics", "collision", "recorder"},
     "bus": {"messages"},
+    # Sweeps: many runs of the in-process pipeline (on Ray), each published on the bus.
+    "sweep": {"messages", "robot", "floating", "planner", "kinematics", "collision", "recorder",
+              "simulate", "bus"},
     # The mission service, on top: its plots are simulate's, its presets the planner's limits.
-    "api": {"messages", "robot", "planner", "recorder", "simulate"},
+    "api": {"messages", "robot", "planner", "recorder", "simulate", "sweep"},
 }
 # app.py: the viewer's viser wiring; follower.py: the API's bus -> database side.
 WIRING = {"service.py", "cli.py", "app.py", "follower.py"}
-TOP = {"client.py", "cli.py", "supervisor.py", "registry.py"}
+TOP = {"client.py", "cli.py", "sweep_cli.py", "supervisor.py", "registry.py"}
 BOTTOM = {"geometry"}  # services/geometry.py: numpy only, below everything
 CORES = [
     "services.geometry", "services.messages", "services.robot", "services.floating", "services.planner",
@@ -45,7 +48,7 @@ CORES = [
     "services.recorder.replay", "services.recorder.recover", "services.monitor.book",
     "services.viewer.model", "services.viewer.recording", "services.simulate",
     "services.api.lifecycle", "services.api.submission", "services.api.store",
-    "services.foxglove_live.live",
+    "services.foxglove_live.live", "services.sweep", "services.sweep.report",
 ]
 
 

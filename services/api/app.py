@@ -15,7 +15,17 @@ from fastapi.security import HTTPAuthorizationCredentials
 from fastapi.staticfiles import StaticFiles
 from pydantic import BaseModel, Field
 
-from . import problems, routes_artifacts, routes_catalog, routes_events, routes_missions, routes_system
+from services.messages import SweepSpec
+
+from . import (
+    problems,
+    routes_artifacts,
+    routes_catalog,
+    routes_events,
+    routes_missions,
+    routes_sweeps,
+    routes_system,
+)
 from .context import Context
 from .guards import BodyLimit, bearer, require_token
 
@@ -50,7 +60,7 @@ def create_app(ctx: Context) -> FastAPI:
         require_token(request, credentials)
 
     guarded = [Depends(auth)]
-    for module in (routes_missions, routes_events, routes_artifacts, routes_catalog):
+    for module in (routes_missions, routes_events, routes_artifacts, routes_catalog, routes_sweeps):
         app.include_router(module.router, dependencies=guarded)
     # /health stays open (probes, `flyalong up`); /metrics needs the token like the rest.
     app.add_api_route("/health", routes_system.health, methods=["GET"], tags=["system"],
@@ -65,7 +75,7 @@ def create_app(ctx: Context) -> FastAPI:
     @app.get("/", tags=["system"], summary="Where things are", responses=problems.responses(401),
              dependencies=guarded)
     def index() -> dict[str, str]:
-        return {"missions": "/missions", "presets": "/presets", "robots": "/robots",
+        return {"missions": "/missions", "sweeps": "/sweeps", "presets": "/presets", "robots": "/robots",
                 "health": "/health", "metrics": "/metrics", "openapi": "/openapi.json", "docs": "/docs"}
 
     # Swagger UI from the installed package, not a CDN: the docs work on a machine offline.
@@ -83,7 +93,7 @@ def create_app(ctx: Context) -> FastAPI:
             schema = get_openapi(title=app.title, version=app.version, description=app.description,
                                  routes=app.routes)
             comps = schema.setdefault("components", {}).setdefault("schemas", {})
-            for model in (problems.Problem, PresetSubmission):
+            for model in (problems.Problem, PresetSubmission, SweepSpec):
                 doc = model.model_json_schema(ref_template="#/components/schemas/{model}")
                 comps.update(doc.pop("$defs", {}))
                 comps[model.__name__] = doc

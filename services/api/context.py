@@ -4,6 +4,7 @@ states and the event streams' wake-ups. One per API process, on `app.state.ctx`.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from fastapi import Request
 
@@ -11,6 +12,9 @@ from .config import ApiConfig
 from .follower import Follower
 from .live import EventHub, LatestStates
 from .store import Store
+
+if TYPE_CHECKING:
+    from .sweeps import Launcher
 
 
 @dataclass
@@ -22,6 +26,7 @@ class Context:
     states: LatestStates
     instance: str
     prefix: str
+    sweeps: Launcher | None = None  # POST /sweeps: None where Ray is not to be used
 
 
 def context(request: Request) -> Context:

@@ -125,3 +125,52 @@ class Artifact(Base):
     media_type: Mapped[str] = mapped_column(String(64))
     size: Mapped[int] = mapped_column(BigInteger)
     created: Mapped[dt.datetime] = mapped_column(UTC())
+
+
+class Sweep(Base):
+    """A parameter sweep (services.sweep): its file, the base mission after its overrides,
+    and its report once the runs have ended."""
+
+    __tablename__ = "sweeps"
+
+    id: Mapped[str] = mapped_column(String(63), primary_key=True)
+    created: Mapped[dt.datetime] = mapped_column(UTC())
+    updated: Mapped[dt.datetime] = mapped_column(UTC())
+    status: Mapped[str] = mapped_column(String(16), index=True)  # pending, running, done, interrupted
+    description: Mapped[str] = mapped_column(Text, default="")
+    seed: Mapped[int] = mapped_column(BigInteger)
+    runs: Mapped[int] = mapped_column(Integer)
+    spec: Mapped[dict] = mapped_column(Json)  # the SweepSpec as given
+    base: Mapped[dict] = mapped_column(Json)  # the base MissionSpec, overrides applied
+    out_dir: Mapped[str] = mapped_column(Text)  # its recordings and report
+    report: Mapped[dict | None] = mapped_column(Json)
+
+    __table_args__ = (Index("ix_sweeps_created_id", "created", "id"),)
+
+
+class SweepRun(Base):
+    """One run of a sweep: its concrete spec and seed (stored before it is dispatched), then
+    how it ended. Its mission (mission_id) is a row of `missions` too, origin "sweep"."""
+
+    __tablename__ = "sweep_runs"
+
+    sweep_id: Mapped[str] = mapped_column(ForeignKey("sweeps.id", ondelete="CASCADE"), primary_key=True)
+    idx: Mapped[int] = mapped_column(Integer, primary_key=True)
+    mission_id: Mapped[str] = mapped_column(String(63), unique=True)
+    seed: Mapped[int] = mapped_column(BigInteger)
+    dispersed: Mapped[dict] = mapped_column(Json)  # path -> value
+    spec: Mapped[dict] = mapped_column(Json)
+    status: Mapped[str] = mapped_column(String(16), index=True)
+    reason: Mapped[str | None] = mapped_column(String(32))
+    verdict: Mapped[str | None] = mapped_column(String(24))
+    detail: Mapped[str] = mapped_column(Text, default="")
+    attempts: Mapped[int] = mapped_column(Integer, default=0)
+    passed: Mapped[bool | None] = mapped_column(Boolean)
+    drift_deg: Mapped[float | None] = mapped_column(Float)
+    drift_mm: Mapped[float | None] = mapped_column(Float)
+    min_clearance: Mapped[float | None] = mapped_column(Float)
+    wall_time: Mapped[float | None] = mapped_column(Float)
+    worker: Mapped[str] = mapped_column(String(255), default="")
+    recording: Mapped[str | None] = mapped_column(Text)
+    summary: Mapped[dict | None] = mapped_column(Json)
+    updated: Mapped[dt.datetime] = mapped_column(UTC())

@@ -8,7 +8,16 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict
 
-from services.messages import CollisionSummary, MissionEvent, MissionSpec, MissionSummary
+from services.messages import (
+    CollisionSummary,
+    MissionEvent,
+    MissionSpec,
+    MissionSummary,
+    SweepReport,
+    SweepRun,
+    SweepSpec,
+    SweepStatus,
+)
 
 from .lifecycle import Status
 
@@ -47,7 +56,8 @@ class Mission(Envelope):
     verdict: Verdict | None = None  # the collision verdict, once known
     robot: str
     description: str = ""
-    origin: Literal["api", "bus"]  # POSTed here, or published on the bus by another client
+    # POSTed here, published on the bus by another client, or a run of a sweep (/sweeps)
+    origin: Literal["api", "bus", "sweep"]
     created: dt.datetime
     updated: dt.datetime
     started: dt.datetime | None = None
@@ -121,3 +131,42 @@ class Health(BaseModel):
     bus_prefix: str
     services: dict[str, ServiceHealth]
     missing: list[str]
+
+
+class SweepLinks(Envelope):
+    self: str
+    rerun_failed: str
+    report_png: str
+    report_json: str
+
+
+class SweepBrief(Envelope):
+    """A sweep in a listing."""
+
+    id: str
+    status: SweepStatus
+    description: str = ""
+    created: dt.datetime
+    updated: dt.datetime
+    runs: int
+    progress: dict[str, int]  # run status -> runs
+    pass_rate: float | None = None  # once its report is written
+    links: SweepLinks
+
+
+class Sweep(SweepBrief):
+    """A sweep: its file (spec), the base mission after its overrides, every run with its
+    concrete spec, seed and outcome (its mission: /missions/{mission_id}), and the report."""
+
+    seed: int
+    spec: SweepSpec
+    base: MissionSpec
+    out_dir: str  # its recordings and report, on the API's host
+    items: list[SweepRun]  # the runs, by index (summaries: at /missions/{mission_id})
+    report: SweepReport | None = None
+
+
+class SweepPage(Envelope):
+    items: list[SweepBrief]
+    next_cursor: str | None = None
+    next: str | None = None

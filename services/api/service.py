@@ -38,8 +38,12 @@ class ApiService(Service):
         hub, states = EventHub(), LatestStates()
         self.follower = Follower(bus, self.store, states, hub, self.config.recordings, self.me,
                                  log=lambda text: log(self.name, text))
+        from .sweeps import Launcher, SweepBook
+
+        sweeps = Launcher(SweepBook(self.store), self.config.recordings,
+                          log=lambda text: log(self.name, text))
         ctx = Context(self.config, self.store, self.follower, hub, states, self.instance,
-                      bus.keys.prefix)
+                      bus.keys.prefix, sweeps)
         self.server = uvicorn.Server(uvicorn.Config(
             create_app(ctx), host=self.config.host, port=self.config.port, log_level="warning",
             access_log=False, lifespan="on", timeout_graceful_shutdown=2))

@@ -152,8 +152,10 @@ class Store:
                 if prior.spec_hash != digest:
                     raise IdConflict(spec.id)
                 return Admission(prior, False)
+            # A sweep's runs fly on Ray, not on the live services: they do not wait for them.
             waiting = s.scalar(select(func.count()).select_from(Mission)
-                               .where(Mission.status.in_(lifecycle.WAITING))) or 0
+                               .where(Mission.status.in_(lifecycle.WAITING),
+                                      Mission.origin != "sweep")) or 0
             if waiting >= max_waiting:
                 raise Busy(waiting)
             t = now()
@@ -165,15 +167,15 @@ class Store:
             s.add(m)
         return Admission(m, True)
 
-    def record_spec(self, spec: MissionSpec) -> bool:
+    def record_spec(self, spec: MissionSpec, origin: str = "bus") -> bool:
         """A spec seen on the bus (published by someone else): remembered as a mission of
-        origin "bus". False if the id is known already."""
+        origin "bus" (or "sweep": a run of a sweep). False if the id is known already."""
         t = now()
         try:
             with self.writing() as s:
                 if s.get(Mission, spec.id) is not None:
                     return False
-                s.add(Mission(id=spec.id, created=t, updated=t, origin="bus", status="submitted",
+                s.add(Mission(id=spec.id, created=t, updated=t, origin=origin, status="submitted",
                               detail="", robot=spec.robot, description=spec.description,
                               spec=spec_document(spec), spec_hash=spec_hash(spec), last_seq=0,
                               acknowledged=False))

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import yaml
 from pydantic import ValidationError
 
-from services.messages import MissionError, MissionSpec, format_validation_error
+from services.messages import MissionError, MissionSpec, format_validation_error, merge_overrides
 from services.planner.limits import Limits
 
 # An approach without a duration takes distance / max_speed; the distance is only known once
@@ -95,16 +95,7 @@ def new_id(stem: str) -> str:
     return f"{stem}-{secrets.token_hex(4)}"
 
 
-def merge(base: dict, overrides: dict) -> dict:
-    """Overrides onto a preset: mappings merge key by key, anything else (lists included)
-    replaces what was there."""
-    out = dict(base)
-    for key, value in overrides.items():
-        if isinstance(value, dict) and isinstance(out.get(key), dict):
-            out[key] = merge(out[key], value)
-        else:
-            out[key] = value
-    return out
+merge = merge_overrides  # a preset and its overrides (POST /missions)
 
 
 def validation_errors(err: ValidationError, root: str = "") -> list[FieldError]:

@@ -9,7 +9,14 @@ Payloads are JSON (`encode`/`decode`); `json_schema(Model)` gives the schema a c
 from ._errors import MissionError, failure_of
 from ._flat_schema import flat_json_schema
 from ._geometry import Pose, PoseInput, matrix_to_quaternion, rpy_to_matrix
-from ._loading import MissionFileError, format_validation_error, load_mission, parse_mission
+from ._loading import (
+    MissionFileError,
+    format_validation_error,
+    load_mission,
+    merge_overrides,
+    parse_mission,
+    read_document,
+)
 from ._mission import (
     ApproachSegment,
     CircleSegment,
@@ -46,6 +53,17 @@ from ._stream import (
     VerdictQuery,
     mission_event,
 )
+from ._sweep import (
+    Dispersion,
+    Histogram,
+    RunStatus,
+    Spread,
+    SweepReport,
+    SweepRun,
+    SweepSpec,
+    SweepStatus,
+    WorstRun,
+)
 from ._wire import (
     CHUNK,
     ENCODING,
@@ -68,6 +86,8 @@ def json_schema(model: type) -> dict:
 
 
 __all__ = [
+    "Dispersion", "Histogram", "RunStatus", "Spread", "SweepReport", "SweepRun", "SweepSpec",
+    "SweepStatus", "WorstRun",
     "ApproachSegment", "CHUNK", "CancelRequest", "CircleClosure", "CircleSegment", "Clearance",
     "CollisionSummary", "ControlSpec", "DecodeError", "ENCODING", "Failure", "HoldSegment",
     "InitialState", "JointRange", "JointsSegment", "Keys", "LineSegment", "MESSAGES",
@@ -76,6 +96,7 @@ __all__ = [
     "PlannedSegment", "Pose", "PoseInput", "RobotState", "StartState", "Status", "TERMINAL",
     "TOPICS", "TOPIC_MODELS", "TargetSpec", "TorquePeak", "Verdict", "VerdictQuery", "decode",
     "encode", "failure_of", "flat_json_schema", "format_validation_error", "instance_name", "json_schema",
-    "load_mission", "matrix_to_quaternion", "mission_event", "parse_mission", "parse_mission_key",
+    "load_mission", "matrix_to_quaternion", "merge_overrides", "mission_event", "parse_mission",
+    "parse_mission_key", "read_document",
     "rpy_to_matrix",
 ]

@@ -50,16 +50,32 @@ def parse_mission(data: object, source: str = "mission") -> MissionSpec:
         raise MissionFileError(f"{source}: " + "; ".join(lines)) from None
 
 
-def load_mission(path: str | Path) -> MissionSpec:
+def read_document(path: str | Path, what: str = "mission") -> object:
+    """A YAML (or, by its suffix, JSON) file's content; MissionFileError naming the file."""
     p = Path(path)
     try:
         text = p.read_text()
     except FileNotFoundError:
-        raise MissionFileError(f"{p}: no such mission file") from None
+        raise MissionFileError(f"{p}: no such {what} file") from None
     except OSError as err:
         raise MissionFileError(f"{p}: cannot read ({err.strerror})") from None
     try:
-        data = json.loads(text) if p.suffix == ".json" else yaml.safe_load(text)
+        return json.loads(text) if p.suffix == ".json" else yaml.safe_load(text)
     except (json.JSONDecodeError, yaml.YAMLError) as err:
         raise MissionFileError(f"{p}: not valid {'JSON' if p.suffix == '.json' else 'YAML'}: {err}") from None
-    return parse_mission(data, str(p))
+
+
+def load_mission(path: str | Path) -> MissionSpec:
+    return parse_mission(read_document(path), str(Path(path)))
+
+
+def merge_overrides(base: dict, overrides: dict) -> dict:
+    """Overrides onto a mission document: mappings merge key by key, anything else (lists
+    included) replaces what was there."""
+    out = dict(base)
+    for key, value in overrides.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = merge_overrides(out[key], value)
+        else:
+            out[key] = value
+    return out

@@ -1,0 +1,99 @@
+"""A sweep's report: pass rate, the spread of the base drift over the circle and of the
+minimum clearance (histograms), the worst runs; as JSON and as one PNG."""
+
+from __future__ import annotations
+
+import json
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+
+from services.messages import Histogram, Spread, SweepReport, SweepRun, WorstRun
+
+WORST = 5
+BINS = 10
+
+
+def spread(values: list[float]) -> Spread:
+    if not values:
+        return Spread(n=0)
+    a = np.asarray(values, dtype=float)
+    counts, edges = np.histogram(a, bins=min(BINS, max(1, len(a))))
+    return Spread(n=len(a), min=float(a.min()), max=float(a.max()), mean=float(a.mean()),
+                  std=float(a.std()), histogram=Histogram(edges=edges.tolist(), counts=counts.tolist()))
+
+
+def badness(run: SweepRun) -> tuple:
+    """Sort key, worst first: not executed, failed, a collision, too close; then the
+    smallest clearance, then the largest drift."""
+    rank = {"error": 0, "pending": 0, "running": 0, "failed": 1, "cancelled": 2}.get(run.status, 3)
+    verdict = {"collision": 0, "clearance-violated": 1, "unchecked": 2}.get(run.verdict or "", 3)
+    clearance = run.min_clearance if run.min_clearance is not None else float("inf")
+    return (rank, verdict, clearance, -(run.drift_deg or 0.0), run.index)
+
+
+def build(sweep_id: str, runs: list[SweepRun]) -> SweepReport:
+    executed = [r for r in runs if r.status in ("completed", "failed", "cancelled")]
+    passed = sum(1 for r in runs if r.passed)
+    worst = sorted(runs, key=badness)[:WORST]
+    return SweepReport(
+        sweep_id=sweep_id, runs=len(runs), executed=len(executed), passed=passed,
+        pass_rate=passed / len(runs) if runs else 0.0,
+        statuses=dict(Counter(r.status for r in runs)),
+        verdicts=dict(Counter(r.verdict for r in runs if r.verdict is not None)),
+        drift_deg=spread([r.drift_deg for r in runs if r.drift_deg is not None]),
+        drift_mm=spread([r.drift_mm for r in runs if r.drift_mm is not None]),
+        min_clearance=spread([r.min_clearance for r in runs if r.min_clearance is not None]),
+        worst=[WorstRun(index=r.index, mission_id=r.mission_id, status=r.status, reason=r.reason,
+                        verdict=r.verdict, min_clearance=r.min_clearance, drift_deg=r.drift_deg,
+                        values=r.values) for r in worst])
+
+
+def write(report: SweepReport, runs: list[SweepRun], out_dir: Path) -> SweepReport:
+    """report.json and report.png in `out_dir`; the report, with their names in `files`."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    report = report.model_copy(update={"files": ["report.json", "report.png"]})
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.6), gridspec_kw={"width_ratios": [1, 1, 1.2]})
+    drift = [r.drift_deg for r in runs if r.drift_deg is not None]
+    clearance = [r.min_clearance * 1e3 for r in runs if r.min_clearance is not None]
+    ax = axes[0]
+    if drift:
+        ax.hist(drift, bins=min(BINS, len(drift)), color="tab:blue", edgecolor="white")
+    ax.set(title="base drift over the closed circle", xlabel="base rotation (deg)", ylabel="runs")
+    ax = axes[1]
+    if clearance:
+        ax.hist(clearance, bins=min(BINS, len(clearance)), color="tab:green", edgecolor="white")
+    margins = {r.spec.safety_clearance * 1e3 for r in runs}
+    for m in margins:
+        ax.axvline(m, color="tab:red", linestyle="--", label=f"margin {m:.0f} mm")
+    ax.set(title="minimum clearance", xlabel="closest approach (mm)", ylabel="runs")
+    ax.legend(loc="best", fontsize=8)
+    ax = axes[2]
+    ax.axis("off")
+    lines = [f"{report.sweep_id}", f"pass rate {report.pass_rate:.1%} ({report.passed}/{report.runs})",
+             "statuses: " + ", ".join(f"{k} {v}" for k, v in sorted(report.statuses.items())),
+             "", "worst runs:"]
+    for w in report.worst:
+        c = f"{w.min_clearance * 1e3:.1f} mm" if w.min_clearance is not None else "-"
+        d = f"{w.drift_deg:.3f} deg" if w.drift_deg is not None else "-"
+        lines.append(f"  #{w.index} {w.status}{' (' + w.reason + ')' if w.reason else ''}, "
+                     f"{w.verdict or '-'}, clearance {c}, drift {d}")
+    ax.text(0.0, 1.0, "\n".join(lines), va="top", ha="left", family="monospace", fontsize=8,
+            transform=ax.transAxes)
+    fig.tight_layout()
+    fig.savefig(out_dir / "report.png", dpi=90)
+    plt.close(fig)
+    doc = json.loads(report.model_dump_json())
+    doc["runs_detail"] = [{"index": r.index, "mission_id": r.mission_id, "seed": r.seed,
+                           "values": r.values, "status": r.status, "reason": r.reason,
+                           "verdict": r.verdict, "passed": r.passed, "drift_deg": r.drift_deg,
+                           "drift_mm": r.drift_mm, "min_clearance": r.min_clearance,
+                           "attempts": r.attempts, "recording": r.recording} for r in runs]
+    (out_dir / "report.json").write_text(json.dumps(doc, indent=1))
+    return report

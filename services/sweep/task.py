@@ -1,0 +1,106 @@
+"""What one Ray task does: fly one run with the in-process pipeline (the cores of `flyalong
+simulate`), write its recording and text log, and put its messages on the bus when one is
+there, so the dashboard, the API and the viewer see the run as a mission.
+
+On the bus the run's spec and plan go to the replay keys (`<prefix>/replays/<id>/...`, where no
+planner or kinematics acts on them: the run is not flown twice) and everything else to the
+mission's own keys (events, states, clearances, verdict, summary), as a live mission's do.
+"""
+
+from __future__ import annotations
+
+import atexit
+import os
+import time
+from pathlib import Path
+
+from pydantic import BaseModel
+
+from services.messages import MissionEvent, MissionSpec, RobotState, instance_name
+
+ASIDE = ("spec", "plan")  # on the replay keys: viewers read them, no service acts on them
+BUS_RETRY = 30.0  # s before a worker that found no bus looks again
+_bus_state: dict[str, object] = {"bus": None, "checked": -1e9}
+
+
+def _worker_bus():
+    """This worker process's bus session, opened once and kept (tasks come one after another),
+    or None when no Flyalong service answers on the bus."""
+    bus = _bus_state["bus"]
+    if bus is not None:
+        return bus
+    now = time.monotonic()
+    if now - float(_bus_state["checked"]) < BUS_RETRY:  # type: ignore[arg-type]
+        return None
+    _bus_state["checked"] = now
+    from services.bus import Bus, BusUnreachable
+
+    try:
+        bus = Bus(open_timeout=float(os.environ.get("FLYALONG_SWEEP_BUS_TIMEOUT", "2")))
+    except (BusUnreachable, Exception):  # noqa: BLE001 - no bus is a normal case for a sweep
+        return None
+    # A peer session opens whether or not anyone is there: publish only where a service
+    # listens (the liveliness answer also means the routes to it are up).
+    if not bus.alive(timeout=1.5):
+        bus.close()
+        return None
+    _bus_state["bus"] = bus
+    atexit.register(bus.close)
+    return bus
+
+
+class BusObserver:
+    def __init__(self, bus) -> None:
+        self.bus = bus
+        self.failed = False
+
+    def __call__(self, topic: str, message: BaseModel) -> None:
+        if self.failed:
+            return
+        mission_id = message.id if topic == "spec" else message.mission_id  # type: ignore[attr-defined]
+        keys = self.bus.keys
+        key = keys.replay(mission_id, topic) if topic in ASIDE else keys.mission(mission_id, topic)
+        try:
+            self.bus.put(key, message)
+        except Exception:  # noqa: BLE001 - the bus is for watching: the run and its recording go on
+            self.failed = True
+
+
+def execute(spec_json: str, out_dir: str, publish: bool = True) -> dict:
+    """Fly one run; returns its summary, the events it emitted, where its recording is and
+    which worker ran it (all as JSON text: nothing Ray would have to pickle)."""
+    from services.recorder import TextLog, open_recording
+    from services.simulate import run_mission
+
+    started = time.perf_counter()
+    spec = MissionSpec.model_validate_json(spec_json)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    recording = open_recording(out / f"{spec.id}.mcap")
+    log: TextLog | None = None
+    events: list[MissionEvent] = []
+
+    def text_log(state: RobotState) -> None:
+        nonlocal log
+        if log is None:
+            log = TextLog(out / f"{spec.id}.csv", len(state.q))
+        log.add(state)
+
+    def keep_events(topic: str, message: BaseModel) -> None:
+        if topic == "events":
+            events.append(message)  # type: ignore[arg-type]
+
+    observers = [recording, keep_events]
+    bus = _worker_bus() if publish else None
+    if bus is not None:
+        observers.append(BusObserver(bus))
+    try:
+        result = run_mission(spec, [text_log], observers=observers)
+    finally:
+        recording.close()
+        if log is not None:
+            log.flush()
+    return {"summary": result.summary.model_dump_json(),
+            "events": [e.model_dump_json() for e in events],
+            "recording": str(recording.path), "worker": instance_name(),
+            "published": bus is not None, "wall_time": time.perf_counter() - started}
