@@ -282,6 +282,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--dry-run", action="store_true", help="print each run's dispersed values; run nothing")
     s.add_argument("--id", help="sweep id to use (default <file id>-<8 hex>)")
     s.add_argument("--seed", type=int, help="master seed instead of the file's")
+    s.add_argument("--timeout", type=float, help="seconds per run attempt, instead of the file's")
     s.add_argument("--workers", type=int, help="CPUs of the local Ray instance (default: all)")
     s.add_argument("--no-bus", action="store_true", help="do not publish the runs on the bus")
     s.add_argument("--require-pass", action="store_true", help="exit 4 unless every run passed")

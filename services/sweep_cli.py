@@ -123,7 +123,7 @@ def _carry_out(args, book, sweep_id: str, runs: list[SweepRun], only, out_dir) -
 
     try:
         report = conduct(book, sweep_id, only, publish=not args.no_bus, workers=args.workers,
-                         on_change=on_change)
+                         on_change=on_change, timeout=args.timeout)
     except KeyboardInterrupt:
         if bar is not None:
             bar.close()

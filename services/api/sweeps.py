@@ -146,18 +146,18 @@ def sweep_dir(recordings: Path, sweep_id: str) -> Path:
 
 
 def conduct(book: SweepBook, sweep_id: str, only: list[int] | None = None, publish: bool = True,
-            workers: int | None = None,
-            on_change: Callable[[SweepRun], None] = lambda _run: None) -> SweepReport:
-    """Carry out a stored sweep (or only the runs `only`), store every change, then write and
-    store its report over all its runs."""
+            workers: int | None = None, on_change: Callable[[SweepRun], None] = lambda _run: None,
+            timeout: float | None = None) -> SweepReport:
+    """Carry out a stored sweep (or only the runs `only`; `timeout` instead of the sweep's),
+    store every change, then write and store its report over all its runs."""
     row = book.get(sweep_id)
     if row is None:
         raise LookupError(f"no sweep {sweep_id!r}")
     spec = SweepSpec.model_validate(row.spec)
     runs = [r for r in book.runs(sweep_id) if only is None or r.index in only]
     out_dir = Path(row.out_dir)
-    options = Options(out_dir=out_dir, retries=spec.retries, timeout=spec.timeout, publish=publish,
-                      workers=workers)
+    options = Options(out_dir=out_dir, retries=spec.retries, timeout=timeout or spec.timeout,
+                      publish=publish, workers=workers)
 
     def changed(run: SweepRun, events: list[MissionEvent]) -> None:
         book.update_run(run, events)

@@ -50,16 +50,18 @@ def _worker_bus():
 
 
 class BusObserver:
-    def __init__(self, bus) -> None:
+    """One run's messages onto the bus (a verdict carries no mission id: the run's is used)."""
+
+    def __init__(self, bus, mission_id: str) -> None:
         self.bus = bus
+        self.mission_id = mission_id
         self.failed = False
 
     def __call__(self, topic: str, message: BaseModel) -> None:
         if self.failed:
             return
-        mission_id = message.id if topic == "spec" else message.mission_id  # type: ignore[attr-defined]
         keys = self.bus.keys
-        key = keys.replay(mission_id, topic) if topic in ASIDE else keys.mission(mission_id, topic)
+        key = keys.replay(self.mission_id, topic) if topic in ASIDE else keys.mission(self.mission_id, topic)
         try:
             self.bus.put(key, message)
         except Exception:  # noqa: BLE001 - the bus is for watching: the run and its recording go on
@@ -93,7 +95,7 @@ def execute(spec_json: str, out_dir: str, publish: bool = True) -> dict:
     observers = [recording, keep_events]
     bus = _worker_bus() if publish else None
     if bus is not None:
-        observers.append(BusObserver(bus))
+        observers.append(BusObserver(bus, spec.id))
     try:
         result = run_mission(spec, [text_log], observers=observers)
     finally:
