@@ -50,6 +50,18 @@ services:
       FLYALONG_RECORDINGS: /data/recordings
     volumes: [./deploy/bus:/etc/flyalong/bus:ro, ./secrets/certs:/etc/flyalong/certs:ro,
               ./recordings:/data/recordings]
+  ray-head:
+    environment:
+      <<: *secure-client
+      FLYALONG_RECORDINGS: /data/recordings
+    volumes: [./deploy/bus:/etc/flyalong/bus:ro, ./secrets/certs:/etc/flyalong/certs:ro,
+              ./recordings:/data/recordings]
+  ray-worker:
+    environment:
+      <<: *secure-client
+      FLYALONG_RECORDINGS: /data/recordings
+    volumes: [./deploy/bus:/etc/flyalong/bus:ro, ./secrets/certs:/etc/flyalong/certs:ro,
+              ./recordings:/data/recordings]
   foxglove:
     environment:
       <<: *secure-client

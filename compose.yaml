@@ -1,6 +1,12 @@
 # Flyalong across several hosts: a Zenoh router and one container per service, every service a
 # Zenoh client of the router. `docker compose up`, then from any host on the network:
 #   FLYALONG_ZENOH_MODE=client FLYALONG_ZENOH_CONNECT=tcp/<router host>:7447 flyalong submit MISSION
+# Ray's token authentication (on by default since Ray 2.61): every node of the sweeps' Ray
+# cluster, and the API that joins it, share one token.
+x-ray-auth: &ray-auth
+  RAY_AUTH_MODE: token
+  RAY_AUTH_TOKEN: ${FLYALONG_RAY_TOKEN:?set FLYALONG_RAY_TOKEN for the Ray cluster}
+
 x-flyalong: &flyalong
   build: .
   image: flyalong:latest
@@ -55,9 +61,9 @@ services:
   api:
     <<: *flyalong
     command: ["flyalong", "service", "api"]
-    depends_on: [router, postgres]
+    depends_on: [router, postgres, ray-head]
     environment:
-      <<: *client-env
+      <<: [*client-env, *ray-auth]
       FLYALONG_API_HOST: 0.0.0.0
       FLYALONG_API_PORT: "8000"
       FLYALONG_DATABASE_URL: postgresql://flyalong:flyalong@postgres:5432/flyalong
@@ -65,6 +71,8 @@ services:
       FLYALONG_API_TOKEN: ${FLYALONG_API_TOKEN:?set FLYALONG_API_TOKEN for the API}
       # The recorder's folder, shared: the API serves the recordings from it.
       FLYALONG_RECORDINGS: /data/recordings
+      # POST /sweeps: the runs go to the Ray cluster below (docs/sweeps.md).
+      RAY_ADDRESS: ray-head:6379
     volumes: ["./recordings:/data/recordings"]
     ports: ["8000:8000"]
 
@@ -86,3 +94,27 @@ services:
       FLYALONG_FOXGLOVE_HOST: 0.0.0.0
       FLYALONG_FOXGLOVE_PORT: "8765"
     ports: ["8765:8765"]
+
+  # Parameter sweeps (`flyalong sweep`, POST /sweeps) run on Ray: a head (no CPUs of its own:
+  # it schedules) and workers, `docker compose up --scale ray-worker=4` for more. Each run is a
+  # Ray task that writes its recording into the shared recordings folder (the same path in
+  # every container: on several hosts, a shared filesystem) and publishes on the bus.
+  # From a host outside: RAY_ADDRESS=<head host>:6379 flyalong sweep SWEEP.yaml
+  ray-head:
+    <<: *flyalong
+    command: ["ray", "start", "--head", "--port=6379", "--num-cpus=0", "--include-dashboard=false",
+              "--block"]
+    environment:
+      <<: [*client-env, *ray-auth]
+      FLYALONG_RECORDINGS: /data/recordings
+    volumes: ["./recordings:/data/recordings"]
+    ports: ["6379:6379"]
+
+  ray-worker:
+    <<: *flyalong
+    command: ["ray", "start", "--address=ray-head:6379", "--block"]
+    depends_on: [router, ray-head]
+    environment:
+      <<: [*client-env, *ray-auth]
+      FLYALONG_RECORDINGS: /data/recordings
+    volumes: ["./recordings:/data/recordings"]

@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
+
+import pytest
 import yaml
 
 from services.bus import load_config
@@ -10,6 +15,7 @@ from services.cli import SERVICES, build_parser
 from .conftest import ROOT
 
 NOT_FLYALONG = ("postgres",)  # the API's database: an image of its own
+RAY = ("ray-head", "ray-worker")  # the sweeps' Ray cluster: Flyalong's image, Ray's command
 
 
 def compose() -> dict:
@@ -18,10 +24,10 @@ def compose() -> dict:
 
 def test_every_service_has_a_container_and_every_command_parses():
     services = compose()["services"]
-    assert set(services) == {"router", *NOT_FLYALONG, *SERVICES}
+    assert set(services) == {"router", *NOT_FLYALONG, *RAY, *SERVICES}
     parser = build_parser()
     for name, svc in services.items():
-        if name in NOT_FLYALONG:
+        if name in NOT_FLYALONG or name in RAY:
             continue
         argv = svc["command"]
         assert argv[0] == "flyalong", name
@@ -79,3 +85,34 @@ def test_the_secure_override_gives_every_client_tls_a_user_and_the_shipped_confi
         assert env["FLYALONG_ZENOH_USER"] == "flyalong-service", name
         assert env["FLYALONG_ZENOH_CONNECT"] == "tls/router:7447", name
         assert any(v.startswith("./deploy/bus:/etc/flyalong/bus") for v in svc["volumes"]), name
+
+
+def ray_start_options(argv: list[str]) -> dict:
+    """What Ray's own command line (click) reads from `ray start ARGV`, without starting
+    anything: a renamed or removed option fails here. In a child process: importing Ray's CLI
+    takes seconds, and it subclasses subprocess.Popen, which the tier check replaces."""
+    code = ("import json, sys; from ray.scripts.scripts import start; "
+            "print(json.dumps(start.make_context('start', sys.argv[1:]).params, default=str))")
+    r = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.system  # a child process reads the commands with Ray's CLI
+def test_the_ray_cluster_parses_with_rays_own_cli_and_the_api_joins_it():
+    services = compose()["services"]
+    head, worker, api = services["ray-head"], services["ray-worker"], services["api"]
+    for svc in (head, worker):
+        assert svc["command"][:2] == ["ray", "start"] and svc["image"] == services["api"]["image"]
+    h = ray_start_options(head["command"][2:])
+    w = ray_start_options(worker["command"][2:])
+    assert h["head"] and h["block"] and h["num_cpus"] == 0  # the head schedules, workers run
+    assert not w["head"] and w["block"] and w["address"] == f"ray-head:{h['port']}"
+    assert api["environment"]["RAY_ADDRESS"] == f"ray-head:{h['port']}" and "ray-head" in api["depends_on"]
+    # One token for every node and the API (Ray's token authentication), and the same
+    # recordings folder at the same path: a run writes where the API serves it from.
+    for svc in (head, worker, api):
+        assert svc["environment"]["RAY_AUTH_MODE"] == "token"
+        assert svc["environment"]["RAY_AUTH_TOKEN"] == head["environment"]["RAY_AUTH_TOKEN"]
+        assert svc["volumes"] == services["recorder"]["volumes"]
+        assert svc["environment"]["FLYALONG_RECORDINGS"] == "/data/recordings"
