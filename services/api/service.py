@@ -40,7 +40,7 @@ class ApiService(Service):
                                  log=lambda text: log(self.name, text))
         from .sweeps import Launcher, SweepBook
 
-        sweeps = Launcher(SweepBook(self.store), self.config.recordings,
+        self.sweeps = sweeps = Launcher(SweepBook(self.store), self.config.recordings,
                           log=lambda text: log(self.name, text))
         ctx = Context(self.config, self.store, self.follower, hub, states, self.instance,
                       bus.keys.prefix, sweeps)
@@ -73,5 +73,6 @@ class ApiService(Service):
             self.server.should_exit = True
             self.http_thread.join(timeout=5)
             self.follow_thread.join(timeout=5)
+            self.sweeps.close()
             self.follower.close()
             self.store.close()

@@ -200,6 +200,14 @@ class Launcher:
         self.threads[sweep_id] = t
         t.start()
 
+    def close(self) -> None:
+        """At the API's end: its Ray driver goes (a local Ray instance it started with it)."""
+        import sys
+
+        ray = sys.modules.get("ray")  # imported only if a sweep ran here
+        if ray is not None and ray.is_initialized():
+            ray.shutdown()
+
     def busy(self, sweep_id: str) -> bool:
         t = self.threads.get(sweep_id)
         return t is not None and t.is_alive()

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import logging
 import os
+import threading
 import time
 from collections import deque
 from collections.abc import Callable
@@ -20,6 +21,7 @@ from pathlib import Path
 from services.messages import MissionEvent, MissionSummary, SweepRun
 
 Change = Callable[[SweepRun, list[MissionEvent]], None]
+_starting = threading.Lock()  # two sweeps of the API starting Ray at once: one starts it
 
 
 @dataclass(frozen=True)
@@ -35,7 +37,9 @@ def ensure_ray(workers: int | None = None) -> str:
     """Ray, started here (a local instance) or joined (RAY_ADDRESS); where it runs."""
     import ray
 
-    if not ray.is_initialized():
+    with _starting:
+        if ray.is_initialized():
+            return os.environ.get("RAY_ADDRESS") or "local"
         address = os.environ.get("RAY_ADDRESS") or None
         quiet = {"include_dashboard": False, "log_to_driver": False, "logging_level": logging.WARNING,
                  "configure_logging": True}
@@ -44,7 +48,7 @@ def ensure_ray(workers: int | None = None) -> str:
         else:
             # "local": a new instance of our own, never one that another program started here.
             ray.init(address="local", num_cpus=workers or os.cpu_count() or 1, **quiet)
-    return os.environ.get("RAY_ADDRESS") or "local"
+        return address or "local"
 
 
 def outcome(run: SweepRun, result: dict) -> tuple[SweepRun, list[MissionEvent]]:

@@ -1,0 +1,145 @@
+"""Sweep figures, in one run: runs per minute of the same sweep (the first runs of
+models/sweeps/paper-dispersions.yaml) done four ways, against the first as the baseline:
+
+  in process    one after another in this process (the work of one Ray task each: fly, write
+                the recording and the text log), no Ray
+  ray 1 worker  a local Ray instance with 1 CPU
+  ray 2 workers a local Ray instance with 2 CPUs: scaling efficiency = rate(2) / (2 rate(1))
+  live services the same missions submitted at once to `flyalong up` (planner, kinematics,
+                monitor, collision, recorder; one instance each), flown flat out
+
+Ray's start (seconds) is reported apart; the sweep's wall time includes each worker's first
+imports, as a real sweep's does. Figures only, never pass/fail. Writes bench/results/sweep.json.
+
+    python bench/sweep.py [--runs 6] [--short]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from services.messages import MissionSpec, SweepRun  # noqa: E402
+from services.sweep import expand  # noqa: E402
+from services.sweep.loading import load_sweep  # noqa: E402
+from tests.system import System  # noqa: E402
+
+PRESET = ROOT / "models" / "sweeps" / "paper-dispersions.yaml"
+
+
+def planned(runs: int, short: bool) -> list[SweepRun]:
+    spec, base = load_sweep(PRESET)
+    if short:
+        from tests.conftest import short_paper
+
+        base = short_paper(MissionSpec.model_validate(base)).model_dump(mode="json", exclude_none=True)
+    return expand(spec.model_copy(update={"runs": runs}), base, f"bench-{int(time.time())}")
+
+
+def rate(n: int, wall: float) -> float:
+    return 60.0 * n / wall
+
+
+def in_process(runs: list[SweepRun], out: Path) -> dict:
+    from services.sweep.task import execute
+
+    started = time.perf_counter()
+    results = [execute(r.spec.model_dump_json(), str(out), publish=False) for r in runs]
+    wall = time.perf_counter() - started
+    ok = sum(1 for x in results if '"status":"completed"' in x["summary"])
+    return {"wall_s": wall, "runs_per_min": rate(len(runs), wall), "completed": ok}
+
+
+def on_ray(runs: list[SweepRun], out: Path, workers: int) -> dict:
+    import ray
+
+    from services.sweep.executor import Options, ensure_ray, execute_runs
+
+    started = time.perf_counter()
+    ensure_ray(workers)
+    ray_start = time.perf_counter() - started
+    try:
+        started = time.perf_counter()
+        done = execute_runs(runs, Options(out_dir=out, retries=0, timeout=900, publish=False),
+                            lambda _run, _events: None)
+        wall = time.perf_counter() - started
+    finally:
+        ray.shutdown()
+    return {"workers": workers, "ray_start_s": ray_start, "wall_s": wall,
+            "runs_per_min": rate(len(runs), wall),
+            "completed": sum(1 for r in done if r.status == "completed"),
+            "run_wall_s_mean": sum(r.wall_time or 0 for r in done) / max(1, len(done))}
+
+
+def live(runs: list[SweepRun]) -> dict:
+    from services.client import submit
+
+    system = System(only=("planner", "kinematics", "monitor", "collision", "recorder"))
+    system.start()
+    try:
+        with system.bus() as bus:
+            outcomes: list[str] = []
+            lock = threading.Lock()
+
+            def one(r: SweepRun) -> None:
+                spec = MissionSpec.model_validate({**r.spec.model_dump(exclude_none=True),
+                                                   "realtime_factor": float("inf")})
+                out = submit(bus, spec, on_state=lambda _s: None, timeout=900)
+                with lock:
+                    outcomes.append(out.event.kind)
+
+            started = time.perf_counter()
+            threads = [threading.Thread(target=one, args=(r,)) for r in runs]
+            for t in threads:
+                t.start()
+            for t in threads:
+                t.join()
+            wall = time.perf_counter() - started
+    finally:
+        system.stop()
+    return {"wall_s": wall, "runs_per_min": rate(len(runs), wall),
+            "completed": outcomes.count("completed")}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--runs", type=int, default=6)
+    ap.add_argument("--short", action="store_true", help="the short paper mission (tests' short_paper)")
+    args = ap.parse_args()
+    runs = planned(args.runs, args.short)
+    mission = "short paper (25 s at 1 kHz)" if args.short else "paper (85 s at 1 kHz)"
+    print(f"{len(runs)} runs of the {mission} mission, paper-dispersions values", flush=True)
+    with tempfile.TemporaryDirectory(prefix="flyalong-bench-sweep-") as tmp:
+        base = in_process(runs, Path(tmp) / "in-process")
+        print(f"  in process     {base['runs_per_min']:6.2f} runs/min  ({base['wall_s']:.1f} s)", flush=True)
+        one = on_ray(runs, Path(tmp) / "ray-1", 1)
+        print(f"  ray 1 worker   {one['runs_per_min']:6.2f} runs/min  ({one['wall_s']:.1f} s; Ray started "
+              f"in {one['ray_start_s']:.1f} s)", flush=True)
+        two = on_ray(runs, Path(tmp) / "ray-2", 2)
+        efficiency = two["runs_per_min"] / (2 * one["runs_per_min"])
+        print(f"  ray 2 workers  {two['runs_per_min']:6.2f} runs/min  ({two['wall_s']:.1f} s; scaling "
+              f"efficiency {efficiency:.0%})", flush=True)
+    services = live(runs)
+    print(f"  live services  {services['runs_per_min']:6.2f} runs/min  ({services['wall_s']:.1f} s, "
+          f"{services['completed']}/{len(runs)} completed)", flush=True)
+    result = {"runs": len(runs), "mission": mission, "in_process": base, "ray_1": one, "ray_2": two,
+              "live_services": services, "scaling_efficiency_2_workers": efficiency,
+              "ratio_to_in_process": {k: v["runs_per_min"] / base["runs_per_min"]
+                                      for k, v in (("ray_1", one), ("ray_2", two),
+                                                   ("live_services", services))}}
+    out = ROOT / "bench" / "results" / "sweep.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(result, indent=2))
+    print(f"written to {out.relative_to(ROOT)}")
+
+
+if __name__ == "__main__":
+    main()
