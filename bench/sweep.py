@@ -112,10 +112,11 @@ def live(runs: list[SweepRun]) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--runs", type=int, default=6)
-    ap.add_argument("--short", action="store_true", help="the short paper mission (tests' short_paper)")
+    ap.add_argument("--short", action="store_true",
+                    help="the short paper mission (tests' short_paper: 24.5 s at 500 Hz)")
     args = ap.parse_args()
     runs = planned(args.runs, args.short)
-    mission = "short paper (25 s at 1 kHz)" if args.short else "paper (85 s at 1 kHz)"
+    mission = "short paper (24.5 s at 500 Hz)" if args.short else "paper (85 s at 1 kHz)"
     print(f"{len(runs)} runs of the {mission} mission, paper-dispersions values", flush=True)
     with tempfile.TemporaryDirectory(prefix="flyalong-bench-sweep-") as tmp:
         base = in_process(runs, Path(tmp) / "in-process")

@@ -56,6 +56,7 @@ def write(report: SweepReport, runs: list[SweepRun], out_dir: Path) -> SweepRepo
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
 
     out_dir.mkdir(parents=True, exist_ok=True)
     report = report.model_copy(update={"files": ["report.json", "report.png"]})
@@ -74,6 +75,8 @@ def write(report: SweepReport, runs: list[SweepRun], out_dir: Path) -> SweepRepo
         ax.axvline(m, color="tab:red", linestyle="--", label=f"margin {m:.0f} mm")
     ax.set(title="minimum clearance", xlabel="closest approach (mm)", ylabel="runs")
     ax.legend(loc="best", fontsize=8)
+    for ax in axes[:2]:
+        ax.yaxis.set_major_locator(MaxNLocator(integer=True))  # counts of runs
     ax = axes[2]
     ax.axis("off")
     lines = [f"{report.sweep_id}", f"pass rate {report.pass_rate:.1%} ({report.passed}/{report.runs})",
