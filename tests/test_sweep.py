@@ -210,3 +210,24 @@ def test_runs_are_stored_before_dispatch_and_their_missions_with_them(tmp_path):
         assert math.isclose(book.get(sweep_id).seed, spec.seed)
     finally:
         store.close()
+
+
+def test_the_apis_sweep_body_names_each_bad_field():
+    from services.api.routes_sweeps import read_sweep
+    from services.api.submission import SubmissionError
+
+    spec, base = read_sweep({"id": "api", "mission": "paper-circle", "runs": 2})
+    assert base["id"] == "paper-circle" and spec.run_count() == 2
+    for body, field, says in [
+        ({"id": "api", "mission": "no-such-preset", "runs": 1}, "mission",
+         "no preset named 'no-such-preset'"),
+        ({"id": "api", "mission": "paper-circle", "runs": 1,
+          "dispersions": [{"path": "x", "distribution": "grid"}]},
+         "dispersions[0]", "a grid dispersion takes values"),
+        ({"id": "api", "mission": "paper-circle", "runs": 1, "seed": -1}, "seed",
+         "greater than or equal to 0"),
+        ([1, 2], "(top level)", "valid dictionary"),
+    ]:
+        with pytest.raises(SubmissionError) as err:
+            read_sweep(body)
+        assert err.value.errors[0].field == field and says in err.value.errors[0].message, err.value.errors
