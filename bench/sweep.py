@@ -8,10 +8,12 @@ models/sweeps/paper-dispersions.yaml) done four ways, against the first as the b
   live services the same missions submitted at once to `flyalong up` (planner, kinematics,
                 monitor, collision, recorder; one instance each), flown flat out
 
-Ray's start (seconds) is reported apart; the sweep's wall time includes each worker's first
-imports, as a real sweep's does. Figures only, never pass/fail. Writes bench/results/sweep.json.
+Each way runs `--rounds` times, in turns, and the best round counts (the machine is shared
+and its load swings). Ray's start (seconds) is reported apart; the sweep's wall time includes
+each worker's first imports, as a real sweep's does. Figures only, never pass/fail. Writes
+bench/results/sweep.json.
 
-    python bench/sweep.py [--runs 6] [--short]
+    python bench/sweep.py [--runs 4] [--rounds 2] [--short]
 """
 
 from __future__ import annotations
@@ -109,33 +111,52 @@ def live(runs: list[SweepRun]) -> dict:
             "completed": outcomes.count("completed")}
 
 
+CONFIGS = ("in_process", "ray_1", "ray_2", "live_services")
+
+
+def measure(config: str, runs: list[SweepRun], tmp: Path) -> dict:
+    out = tmp / f"{config}-{time.monotonic_ns()}"
+    if config == "in_process":
+        return in_process(runs, out)
+    if config == "ray_1":
+        return on_ray(runs, out, 1)
+    if config == "ray_2":
+        return on_ray(runs, out, 2)
+    return live(runs)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--runs", type=int, default=6)
+    ap.add_argument("--runs", type=int, default=4)
+    ap.add_argument("--rounds", type=int, default=2,
+                    help="each way this many times, in turns (the machine is shared: the best counts)")
     ap.add_argument("--short", action="store_true",
                     help="the short paper mission (tests' short_paper: 24.5 s at 500 Hz)")
     args = ap.parse_args()
     runs = planned(args.runs, args.short)
     mission = "short paper (24.5 s at 500 Hz)" if args.short else "paper (85 s at 1 kHz)"
-    print(f"{len(runs)} runs of the {mission} mission, paper-dispersions values", flush=True)
+    print(f"{len(runs)} runs of the {mission} mission, paper-dispersions values; "
+          f"{args.rounds} rounds, each way in turn", flush=True)
+    rounds: dict[str, list[dict]] = {c: [] for c in CONFIGS}
     with tempfile.TemporaryDirectory(prefix="flyalong-bench-sweep-") as tmp:
-        base = in_process(runs, Path(tmp) / "in-process")
-        print(f"  in process     {base['runs_per_min']:6.2f} runs/min  ({base['wall_s']:.1f} s)", flush=True)
-        one = on_ray(runs, Path(tmp) / "ray-1", 1)
-        print(f"  ray 1 worker   {one['runs_per_min']:6.2f} runs/min  ({one['wall_s']:.1f} s; Ray started "
-              f"in {one['ray_start_s']:.1f} s)", flush=True)
-        two = on_ray(runs, Path(tmp) / "ray-2", 2)
-        efficiency = two["runs_per_min"] / (2 * one["runs_per_min"])
-        print(f"  ray 2 workers  {two['runs_per_min']:6.2f} runs/min  ({two['wall_s']:.1f} s; scaling "
-              f"efficiency {efficiency:.0%})", flush=True)
-    services = live(runs)
-    print(f"  live services  {services['runs_per_min']:6.2f} runs/min  ({services['wall_s']:.1f} s, "
-          f"{services['completed']}/{len(runs)} completed)", flush=True)
-    result = {"runs": len(runs), "mission": mission, "in_process": base, "ray_1": one, "ray_2": two,
-              "live_services": services, "scaling_efficiency_2_workers": efficiency,
-              "ratio_to_in_process": {k: v["runs_per_min"] / base["runs_per_min"]
-                                      for k, v in (("ray_1", one), ("ray_2", two),
-                                                   ("live_services", services))}}
+        for k in range(args.rounds):
+            order = CONFIGS[k % len(CONFIGS):] + CONFIGS[:k % len(CONFIGS)]
+            for config in order:
+                r = measure(config, runs, Path(tmp))
+                rounds[config].append(r)
+                extra = f"; Ray started in {r['ray_start_s']:.1f} s" if "ray_start_s" in r else ""
+                print(f"  round {k + 1}  {config:14s} {r['runs_per_min']:6.2f} runs/min  "
+                      f"({r['wall_s']:.1f} s, {r['completed']}/{len(runs)} completed{extra})", flush=True)
+    best = {c: max(rs, key=lambda r: r["runs_per_min"]) for c, rs in rounds.items()}
+    rate_of = {c: b["runs_per_min"] for c, b in best.items()}
+    efficiency = rate_of["ray_2"] / (2 * rate_of["ray_1"])
+    print("best of the rounds:")
+    for c in CONFIGS:
+        print(f"  {c:14s} {rate_of[c]:6.2f} runs/min  = {rate_of[c] / rate_of['in_process']:.2f}x in process")
+    print(f"  scaling efficiency, 2 Ray workers against 1: {efficiency:.0%}")
+    result = {"runs": len(runs), "mission": mission, "rounds": rounds, "best_runs_per_min": rate_of,
+              "scaling_efficiency_2_workers": efficiency,
+              "ratio_to_in_process": {c: rate_of[c] / rate_of["in_process"] for c in CONFIGS}}
     out = ROOT / "bench" / "results" / "sweep.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result, indent=2))
