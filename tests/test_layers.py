@@ -21,7 +21,8 @@ BELOW: dict[str, set[str]] = {
     "messages": set(),
     "robot": {"messages"},
     "floating": {"messages", "robot"},
-    "planner": {"messages", "robot", "floating"},
+    # The planner plans around obstacles (the drift-minimising approach keeps the clearance).
+    "planner": {"messages", "robot", "floating", "collision"},
     "kinematics": {"messages", "robot", "floating", "planner"},
     "collision": {"messages", "robot"},
     "recorder": {"messages", "robot"},

@@ -14,12 +14,29 @@ PositiveTime = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 Profile = Literal["quintic", "trapezoid"]
 
 
+Objective = Literal["base-rotation"]
+OBJECTIVES: tuple[str, ...] = ("base-rotation",)
+
+
 class ApproachSegment(Frozen):
-    """Straight line from wherever the probe is to the start of the next segment."""
+    """From wherever the probe is to the start of the next segment (a circle): by default a
+    straight line; with `minimise: base-rotation` the joint-space path there that turns the
+    carrier least, within the joint, rate and torque limits and the safety clearance
+    (services.planner.still). The probe arrives with the orientation it had at the start.
+    `duration` (or the straight line's time at `max_speed`) is the approach's time either way."""
 
     type: Literal["approach"]
     duration: PositiveTime | None = None  # None: from max_speed
     max_speed: Annotated[float, Field(gt=0, allow_inf_nan=False)] = 0.08  # m/s, peak
+    minimise: Objective | None = None  # None: the straight line
+
+    @field_validator("minimise", mode="before")
+    @classmethod
+    def _known_objective(cls, v: object) -> object:
+        if v is not None and v not in OBJECTIVES:
+            raise ValueError(f"{v!r} is not something an approach can minimise: the choice is "
+                             f"{', '.join(OBJECTIVES)} (leave minimise out for the straight line)")
+        return v
 
 
 class LineSegment(Frozen):

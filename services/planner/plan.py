@@ -47,7 +47,7 @@ def build_plan(spec: MissionSpec, robot: Robot) -> Plan:
     ev = ff.evaluate(theta)
     at = Cursor(t=0.0, p=base.translation + base.rotation @ ev.ee_position,
                 r=base.rotation @ ev.ee_rotation, base=base, joints=theta, ff=ff, robot=robot,
-                dt=1.0 / spec.control.rate_hz)
+                dt=1.0 / spec.control.rate_hz, spec=spec)
     start_pose = pose(at.p, at.r)
     segments: list = []
     for i, seg in enumerate(spec.trajectory):

@@ -24,6 +24,7 @@ from services.messages import (
     JointsSegment,
     LineSegment,
     MissionError,
+    MissionSpec,
     PlannedCircle,
     PlannedHold,
     PlannedJoints,
@@ -60,6 +61,7 @@ class Cursor:
     ff: FreeFloating
     robot: Robot
     dt: float  # control step
+    spec: MissionSpec | None = None  # the mission (its target and safety clearance)
 
 
 class SegmentKind(Protocol):
@@ -74,7 +76,8 @@ def circle_start(seg: CircleSegment) -> np.ndarray:
 
 
 class Approach:
-    """A straight line from wherever the probe is to the start of the next circle."""
+    """From wherever the probe is to the start of the next circle: a straight line, or with
+    `minimise: base-rotation` the joint path that turns the carrier least (still_approach)."""
 
     def plan(self, seg: ApproachSegment, at: Cursor, where: str, following: object | None):
         if not isinstance(following, CircleSegment):
@@ -82,12 +85,51 @@ class Approach:
         goal = circle_start(following)
         dist = float(np.linalg.norm(goal - at.p))
         duration = seg.duration or max(1.0, QUINTIC_PEAK_RATE * dist / seg.max_speed)
+        if seg.minimise == "base-rotation":
+            return still_approach(at, where, goal, duration)
         # Snap the duration to the control grid so segment boundaries fall on steps.
         duration = max(1, round(duration / at.dt)) * at.dt
         planned = PlannedLine(type="line", t0=at.t, duration=duration, start=pose(at.p, at.r),
                               end=pose(goal, at.r), label="approach")
         at.p, at.joints = goal, None
         return planned
+
+
+def still_approach(at: Cursor, where: str, goal: np.ndarray, duration: float) -> PlannedJoints:
+    """The drift-minimising approach (services.planner.still) as a joint path of `duration`
+    (its pieces snapped to the control grid), ending with the probe on `goal`, its orientation
+    held, and the base where the path leaves it."""
+    from .still import VIA_POINTS, NoStillPath, StillApproachProblem, plan_still_approach
+
+    if at.joints is None:
+        raise PlanningError("invalid", f"{where}: minimise needs the joints where the approach "
+                            "starts: put it first, or after joint paths and holds")
+    pieces = VIA_POINTS + 1
+    step = max(1, round(duration / pieces / at.dt)) * at.dt
+    world, margin = _collision_world(at)
+    problem = StillApproachProblem(robot=at.robot, ff=at.ff, base=at.base, theta0=at.joints,
+                                   goal_p=goal, goal_r=at.r, step=step, world=world, margin=margin)
+    try:
+        found = plan_still_approach(problem)
+    except NoStillPath as err:
+        raise PlanningError(err.reason, f"{where}: minimise base-rotation: {err}") from None
+    planned = PlannedJoints(type="joints", t0=at.t, duration=step * pieces,
+                            waypoints=[w.tolist() for w in found.waypoints], step=step,
+                            label="approach")
+    at.base, at.p, at.r = found.base_end, found.probe_p, found.probe_r
+    at.joints = found.waypoints[-1].copy()
+    return planned
+
+
+def _collision_world(at: Cursor):
+    """(the mission's collision world or None, its safety clearance): what the collision
+    check will hold the flight to (services.collision.checker_for)."""
+    from services.collision import checker_for
+
+    if at.spec is None:
+        return None, 0.0
+    checker = checker_for(at.spec, at.robot)
+    return (None if checker is None else checker.world), at.spec.safety_clearance
 
 
 class Line:
