@@ -43,7 +43,7 @@ up: $(STAMP)
 
 test: system-deps $(STAMP) $(NODE_STAMP)
 	$(PY) -m ruff check services tests bench models
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q --durations=30
 
 # The in-process tier only: no process started, no bus, no browser, nothing long (< 1 min).
 test-fast: $(STAMP)
