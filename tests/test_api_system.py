@@ -128,6 +128,43 @@ def test_paper_mission_through_the_api(system, http, tmp_path):
                                                                          "base_drift.png"}
 
 
+def test_a_robot_uploaded_through_the_api_flies_on_the_bus(system, http):
+    """POST /robots registers a model for every service of this host; a mission naming it flies
+    as the same mission on the chaser does (a copy under another name), and a path still does
+    not get through."""
+    import base64
+
+    chaser = PAPER.parents[1] / "chaser"
+    body = {"name": "chaser-twin", "urdf": (chaser / "chaser.urdf").read_text(),
+            "srdf": (chaser / "chaser.srdf").read_text(),
+            "files": {f"meshes/{p.name}": base64.b64encode(p.read_bytes()).decode()
+                      for p in (chaser / "meshes").iterdir()}}
+    r = http.post("/robots", json=body)
+    assert r.status_code == 201, r.text
+    assert r.headers["location"] == "/robots/chaser-twin" and r.json()["dof"] == 6
+    assert "chaser-twin" in [x["name"] for x in http.get("/robots").json()]
+    again = http.post("/robots", json=body)
+    assert again.status_code == 409 and again.json()["type"] == "/problems/robot-exists"
+    bad = http.post("/robots", json={**body, "name": "evil", "files": {"../x.glb": "eA=="}})
+    assert bad.status_code == 422 and bad.json()["errors"][0]["field"] == "files.../x.glb"
+
+    ends = {}
+    for robot in ("chaser", "chaser-twin"):
+        mid = http.post("/missions", json=light(f"on {robot}") | {"robot": robot}).json()["id"]
+        follow(http, mid)
+        ends[robot] = http.get(f"/missions/{mid}").json()
+    twin, original = ends["chaser-twin"], ends["chaser"]
+    assert (twin["status"], twin["verdict"]) == ("completed", "safe") == (original["status"],
+                                                                           original["verdict"])
+    assert twin["summary"]["states"] == original["summary"]["states"]
+    assert twin["summary"]["base_rotation_deg"] == original["summary"]["base_rotation_deg"]
+    path = http.post("/missions", json=light("a path") | {"robot": str(chaser / "chaser.urdf")})
+    mid = path.json()["id"]
+    follow(http, mid)
+    failed = http.get(f"/missions/{mid}").json()
+    assert failed["status"] == "failed" and "not a path" in failed["detail"], failed
+
+
 def test_kill_9_of_the_api_mid_mission(system, http):
     with system.bus() as bus:
         heard = bus.subscribe(bus.keys.all_missions("events"))

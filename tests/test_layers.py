@@ -32,7 +32,7 @@ BELOW: dict[str, set[str]] = {
     "simulate": {"messages", "robot", "floating", "planner", "kinematics", "collision", "recorder"},
     "bus": {"messages"},
     # The mission service, on top: its plots are simulate's, its presets the planner's limits.
-    "api": {"messages", "robot", "planner", "recorder", "simulate"},
+    "api": {"messages", "robot", "collision", "planner", "recorder", "simulate"},
 }
 # app.py: the viewer's viser wiring; follower.py: the API's bus -> database side.
 WIRING = {"service.py", "cli.py", "app.py", "follower.py"}

@@ -11,7 +11,7 @@ from pathlib import Path
 import yaml
 
 from services.messages import MissionFileError, MissionSpec, load_mission
-from services.robot import MODELS_DIR, Robot, RobotModelError, load_robot
+from services.robot import MODELS_DIR, Robot, RobotModelError, known_models, load_robot, model_dirs
 
 from .submission import work
 
@@ -58,12 +58,15 @@ def preset_duration(spec: MissionSpec) -> float:
     return work(spec).duration
 
 
+def _model_folder(name: str) -> Path | None:
+    """The folder of a registered model (models/ first, then the uploaded ones)."""
+    if not NAME.match(name):
+        return None
+    return next((root / name for root in model_dirs() if (root / name).is_dir()), None)
+
+
 def robot_names() -> list[str]:
-    out = []
-    for d in sorted(MODELS_DIR.iterdir()):
-        if d.is_dir() and NAME.match(d.name) and len(list(d.glob("*.urdf"))) == 1 and robot(d.name):
-            out.append(d.name)
-    return out
+    return [n for n in known_models() if robot(n) is not None]
 
 
 @lru_cache(maxsize=32)
@@ -75,9 +78,10 @@ def _robot(name: str, mtime_ns: int) -> Robot | None:
 
 
 def robot(name: str) -> Robot | None:
-    if not NAME.match(name) or not (MODELS_DIR / name).is_dir():
+    folder = _model_folder(name)
+    if folder is None:
         return None
-    urdfs = list((MODELS_DIR / name).glob("*.urdf"))
+    urdfs = list(folder.glob("*.urdf"))
     if len(urdfs) != 1:
         return None
     return _robot(name, urdfs[0].stat().st_mtime_ns)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import datetime as dt
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict
+from pydantic import BaseModel, ConfigDict, Field
 
 from services.messages import CollisionSummary, MissionEvent, MissionSpec, MissionSummary
 
@@ -99,6 +99,20 @@ class RobotInfo(BaseModel):
     frames: list[str]
     collision_bodies: int
     urdf: str  # URL of the URDF
+
+
+class RobotUpload(BaseModel):
+    """A robot to register (POST /robots): its URDF and the mesh files the URDF names."""
+
+    model_config = ConfigDict(extra="forbid")
+    name: str = Field(max_length=64, description="the model's name on the bus (MissionSpec.robot): "
+                      "lower-case letters, digits, '-', '_'", examples=["my-arm"])
+    urdf: str = Field(max_length=4_000_000, description="the URDF's XML text; meshes named by "
+                      "paths relative to it, each among `files`; a frame `probe` is the probe")
+    srdf: str | None = Field(default=None, max_length=1_000_000, description="the SRDF: the body "
+                             "pairs the collision check leaves out (adjacent links)")
+    files: dict[str, str] = Field(default_factory=dict, description="mesh files by their path "
+                                  "relative to the URDF (`meshes/link1.stl`) → contents in base64")
 
 
 class PresetInfo(BaseModel):

@@ -2,17 +2,22 @@
 
 from __future__ import annotations
 
+import base64
+import binascii
 from typing import Annotated
 
 from fastapi import APIRouter, Depends
-from fastapi.responses import FileResponse
+from fastapi.responses import FileResponse, JSONResponse
 
+from services.collision import CollisionWorld
 from services.messages import MissionSpec
+from services.robot import Robot, UploadError, install_model
 
 from . import catalog
 from .context import Context, context
 from .problems import ProblemError, responses
-from .resources import JointInfo, PresetInfo, RobotInfo
+from .resources import JointInfo, PresetInfo, RobotInfo, RobotUpload
+from .submission import FieldError
 
 router = APIRouter(tags=["catalog"])
 
@@ -35,6 +40,40 @@ def _robot_info(name: str) -> RobotInfo:
             responses=responses(401))
 def robots(ctx: Annotated[Context, Depends(context)]) -> list[RobotInfo]:
     return [_robot_info(n) for n in catalog.robot_names()]
+
+
+@router.post("/robots", status_code=201, response_model=RobotInfo, summary="Register a robot",
+             description="Its URDF and mesh files, checked by loading it as missions will (a "
+                         "free-floating robot with a `probe` frame) before the name exists; then "
+                         "missions on the bus may name it. Names are never reused (409).",
+             responses=responses(401, 409, 413, 422))
+def upload_robot(body: RobotUpload, ctx: Annotated[Context, Depends(context)]) -> JSONResponse:
+    files: dict[str, bytes] = {}
+    for path, text in body.files.items():
+        try:
+            files[path] = base64.b64decode(text, validate=True)
+        except (binascii.Error, ValueError):
+            raise _upload_problem(UploadError(f"files.{path}", "not base64")) from None
+    try:
+        install_model(body.name, body.urdf, files, srdf=body.srdf, check=_collision_world)
+    except UploadError as err:
+        raise _upload_problem(err) from None
+    info = _robot_info(body.name)
+    return JSONResponse(info.model_dump(mode="json"), status_code=201,
+                        headers={"Location": f"/robots/{body.name}"})
+
+
+def _collision_world(robot: Robot) -> None:
+    """The collision world the missions will build: its exclusions must name the robot's links."""
+    if robot.collision.ngeoms:
+        CollisionWorld(robot)
+
+
+def _upload_problem(err: UploadError) -> ProblemError:
+    if err.conflict:
+        return ProblemError(409, "robot-exists", str(err), title="Robot exists")
+    return ProblemError(422, "validation", str(err), title="Invalid robot",
+                        errors=[FieldError(err.field, err.message)])
 
 
 @router.get("/robots/{name}", response_model=RobotInfo, summary="A robot: joints, limits, frames",

@@ -10,7 +10,9 @@ from ._loader import (
     model_dirs,
     registered_only,
     resolve_urdf,
+    uploads_dir,
 )
+from .upload import UploadError, install_model
 
 __all__ = ["MODELS_DIR", "Robot", "RobotModelError", "known_models", "load_fixed", "load_robot",
-           "model_dirs", "registered_only", "resolve_urdf"]
+           "model_dirs", "registered_only", "resolve_urdf", "uploads_dir", "UploadError", "install_model"]

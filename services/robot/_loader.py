@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import re
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -26,10 +27,18 @@ def registered_only() -> None:
     _registered_only = True
 
 
+def uploads_dir(env: Mapping[str, str] | None = None) -> Path:
+    """Where uploaded models go (the API's POST /robots): FLYALONG_ROBOTS, else
+    $FLYALONG_DATA/robots (var/robots), the same folder for every process of one `flyalong up`."""
+    env = os.environ if env is None else env
+    if env.get("FLYALONG_ROBOTS"):
+        return Path(env["FLYALONG_ROBOTS"]).expanduser()
+    return Path(env.get("FLYALONG_DATA") or "var").expanduser() / "robots"
+
+
 def model_dirs() -> list[Path]:
-    """Where registered models are: models/ and, if set, FLYALONG_ROBOTS (uploaded models)."""
-    extra = os.environ.get("FLYALONG_ROBOTS")
-    return [MODELS_DIR, *([Path(extra)] if extra else [])]
+    """Where registered models are: models/, then the uploaded ones (uploads_dir)."""
+    return [MODELS_DIR, uploads_dir()]
 
 
 def known_models() -> list[str]:
@@ -54,7 +63,7 @@ def resolve_urdf(name: str | Path, kind: str = "robot") -> Path:
                 return name.resolve()
         return _registered(str(name), kind)
     p = Path(name)
-    candidates = [p] if p.suffix == ".urdf" else [MODELS_DIR / str(name), p]
+    candidates = [p] if p.suffix == ".urdf" else [*(root / str(name) for root in model_dirs()), p]
     for c in candidates:
         if c.is_file():
             return c.resolve()
