@@ -15,7 +15,18 @@ from fastapi.security import HTTPAuthorizationCredentials
 from fastapi.staticfiles import StaticFiles
 from pydantic import BaseModel, Field
 
-from . import problems, routes_artifacts, routes_catalog, routes_events, routes_missions, routes_system
+from . import (
+    problems,
+    routes_artifacts,
+    routes_catalog,
+    routes_events,
+    routes_feed,
+    routes_missions,
+    routes_recordings,
+    routes_series,
+    routes_system,
+    routes_web,
+)
 from .context import Context
 from .guards import BodyLimit, bearer, require_token
 
@@ -37,7 +48,12 @@ def create_app(ctx: Context) -> FastAPI:
     @asynccontextmanager
     async def lifespan(_app: FastAPI):
         ctx.hub.bind(asyncio.get_running_loop())
-        yield
+        try:
+            yield
+        finally:
+            player = getattr(_app.state, "playback", None)
+            if player is not None:
+                player.close()
 
     app = FastAPI(title="Flyalong mission service", version="1", description=DESCRIPTION,
                   lifespan=lifespan, docs_url=None, redoc_url=None)
@@ -50,7 +66,8 @@ def create_app(ctx: Context) -> FastAPI:
         require_token(request, credentials)
 
     guarded = [Depends(auth)]
-    for module in (routes_missions, routes_events, routes_artifacts, routes_catalog):
+    for module in (routes_missions, routes_events, routes_feed, routes_artifacts, routes_series,
+                   routes_recordings, routes_catalog):
         app.include_router(module.router, dependencies=guarded)
     # /health stays open (probes, `flyalong up`); /metrics needs the token like the rest.
     app.add_api_route("/health", routes_system.health, methods=["GET"], tags=["system"],
@@ -62,11 +79,11 @@ def create_app(ctx: Context) -> FastAPI:
                       dependencies=guarded, response_class=routes_system.PlainTextResponse,
                       summary="Prometheus metrics", responses=routes_system.METRICS_RESPONSES)
 
-    @app.get("/", tags=["system"], summary="Where things are", responses=problems.responses(401),
-             dependencies=guarded)
-    def index() -> dict[str, str]:
-        return {"missions": "/missions", "presets": "/presets", "robots": "/robots",
-                "health": "/health", "metrics": "/metrics", "openapi": "/openapi.json", "docs": "/docs"}
+    app.add_api_route("/system", routes_system.system, methods=["GET"], tags=["system"],
+                      dependencies=guarded, response_model=routes_system.SystemInfo,
+                      summary="Where this API runs: versions, bus, database, viewer",
+                      responses=problems.responses(401))
+    routes_web.install(app)  # the dashboard at /
 
     # Swagger UI from the installed package, not a CDN: the docs work on a machine offline.
     app.mount("/docs/assets", StaticFiles(directory=swagger_ui_bundle.swagger_ui_path), name="docs-assets")

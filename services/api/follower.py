@@ -65,6 +65,7 @@ class Follower:
     alive: dict[str, set[str]] = field(default_factory=dict)
     counters: Counters = field(default_factory=Counters)
     reconciled: threading.Event = field(default_factory=threading.Event)
+    clearances: LatestStates = field(default_factory=LatestStates)  # the latest Clearance per mission
 
     def __post_init__(self) -> None:
         keys = self.bus.keys
@@ -80,6 +81,12 @@ class Follower:
             self.states.offer(str(sample.key_expr).rsplit("/", 2)[-2], sample.payload.to_bytes())
 
         self._state_sub = self.bus.session.declare_subscriber(keys.all_missions("state"), on_state)
+
+        def on_clearance(sample) -> None:  # as on_state: the dashboard plots it live
+            self.clearances.offer(str(sample.key_expr).rsplit("/", 2)[-2], sample.payload.to_bytes())
+
+        self._clearance_sub = self.bus.session.declare_subscriber(keys.all_missions("clearance"),
+                                                                  on_clearance)
 
     # --- what the HTTP side calls ---------------------------------------------------------
 
@@ -132,6 +139,7 @@ class Follower:
 
     def close(self) -> None:
         self._state_sub.undeclare()
+        self._clearance_sub.undeclare()
 
     def handle(self, item: object) -> None:
         if isinstance(item, Liveliness):
@@ -154,11 +162,13 @@ class Follower:
                 if self.store.record_summary(summary):
                     self.hub.notify(mission_id)
             elif topic == "verdict":
-                self.store.record_verdict(mission_id, decode(CollisionSummary, item.payload))
+                if self.store.record_verdict(mission_id, decode(CollisionSummary, item.payload)):
+                    self.hub.notify(mission_id)
             elif topic == "spec":
                 spec = decode(MissionSpec, item.payload)
                 if spec.id == mission_id and self.store.record_spec(spec):
                     self.log(f"{mission_id}: submitted on the bus by another client; recorded")
+                    self.hub.notify(mission_id)
         except DecodeError:
             return  # the planner reports bad specs; bad events are nobody's outcome
 
@@ -174,6 +184,7 @@ class Follower:
         self._sent.pop(e.mission_id, None)
         if recorded.step is not None and recorded.step.ended:
             self.states.forget(e.mission_id)
+            self.clearances.forget(e.mission_id)
             self._cancel_sent.pop(e.mission_id, None)
             self._artifacts_due[e.mission_id] = time.monotonic() + ARTIFACT_WAIT
         self.hub.notify(e.mission_id)

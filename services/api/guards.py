@@ -13,15 +13,21 @@ from .problems import BodyTooLarge, Problem, ProblemError, problem_response
 bearer = HTTPBearer(auto_error=False, description="FLYALONG_API_TOKEN, when the API has one")
 
 
+# The dashboard keeps the token in this cookie: an EventSource cannot send a header. The
+# cookie is SameSite=Strict (set by the page), so another site's page cannot use it.
+TOKEN_COOKIE = "flyalong_token"
+
+
 def require_token(request: Request, credentials: HTTPAuthorizationCredentials | None) -> None:
     token = request.app.state.ctx.config.token
     if token is None:
         return
-    given = credentials.credentials if credentials is not None else ""
+    cookie = request.cookies.get(TOKEN_COOKIE)
+    given = credentials.credentials if credentials is not None else (cookie or "")
     if not hmac.compare_digest(given.encode(), token.encode()):
         raise ProblemError(401, "unauthorized",
                            "this API needs `Authorization: Bearer <token>` (FLYALONG_API_TOKEN)"
-                           if credentials is None else "wrong token",
+                           if credentials is None and cookie is None else "wrong token",
                            headers={"WWW-Authenticate": 'Bearer realm="flyalong"'})
 
 

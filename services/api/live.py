@@ -1,5 +1,6 @@
-"""What passes from the bus thread to the HTTP side without the database: the latest state of
-each flying mission (dashboards get it thinned) and the wake-ups of event streams."""
+"""What passes from the bus thread to the HTTP side without the database: the latest state (and
+clearance) of each flying mission (dashboards get them thinned) and the wake-ups of event
+streams, per mission and for the dashboard's feed of every mission."""
 
 from __future__ import annotations
 
@@ -50,6 +51,7 @@ class EventHub:
         self.waiting: dict[str, set[asyncio.Event]] = {}
         self.lock = threading.Lock()
         self.clients = 0
+        self.feeds: set[Feed] = set()  # the dashboard's streams of every mission's changes
 
     def bind(self, loop: asyncio.AbstractEventLoop) -> None:
         self.loop = loop
@@ -62,6 +64,18 @@ class EventHub:
     def _wake(self, mission_id: str) -> None:
         for ev in self.waiting.get(mission_id, ()):
             ev.set()
+        for feed in self.feeds:
+            feed.changed.add(mission_id)
+            feed.wake.set()
+
+    def feed(self) -> Feed:
+        """A listener told of every mission that changes from now on."""
+        f = Feed()
+        self.feeds.add(f)
+        return f
+
+    def release_feed(self, f: Feed) -> None:
+        self.feeds.discard(f)
 
     def waiter(self, mission_id: str) -> asyncio.Event:
         ev = asyncio.Event()
@@ -74,3 +88,17 @@ class EventHub:
             group.discard(ev)
             if not group:
                 del self.waiting[mission_id]
+
+
+@dataclass(eq=False)
+class Feed:
+    """The ids of the missions changed since the listener last looked (a set: a slow listener
+    costs one entry per mission, not one per change)."""
+
+    changed: set[str] = field(default_factory=set)
+    wake: asyncio.Event = field(default_factory=asyncio.Event)
+
+    def take(self) -> set[str]:
+        out, self.changed = self.changed, set()
+        self.wake.clear()
+        return out

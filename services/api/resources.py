@@ -30,6 +30,24 @@ class MissionLinks(Envelope):
     plots: dict[str, str]
 
 
+class KeyNumbers(Envelope):
+    """What a list of missions shows of each, from its summary and collision verdict (None
+    until known): the paper's numbers and the check's closest approach."""
+
+    planned_duration: float  # s simulated, from the spec (an approach without a duration: its bound)
+    duration: float | None = None  # s simulated, reached
+    wall_time: float | None = None  # s the flight took
+    min_clearance: float | None = None  # m, closest monitored pair over the mission
+    safety_clearance: float | None = None  # m, the margin it was checked against
+    circle_base_rotation_deg: float | None = None  # the base's turn over the first closed circle
+    circle_return_error: float | None = None  # m, the probe's return error over that circle
+    base_rotation_deg: float | None = None  # over the whole mission
+    base_translation: float | None = None  # m, over the whole mission
+    max_err_pos: float | None = None  # m, tracking
+    max_err_rot_deg: float | None = None
+    max_com_drift: float | None = None  # m
+
+
 class EventRecord(Envelope):
     seq: int  # 1, 2, ... per mission: the SSE id
     received: dt.datetime  # when the API stored it
@@ -59,6 +77,7 @@ class Mission(Envelope):
     summary: MissionSummary | None = None
     collision: CollisionSummary | None = None
     artifacts: dict[str, int]  # name -> bytes, of the files known so far
+    numbers: KeyNumbers
     links: MissionLinks
 
 
@@ -74,6 +93,7 @@ class MissionBrief(Envelope):
     created: dt.datetime
     updated: dt.datetime
     sim_time: float | None = None
+    numbers: KeyNumbers
     links: MissionLinks
 
 
@@ -121,3 +141,25 @@ class Health(BaseModel):
     bus_prefix: str
     services: dict[str, ServiceHealth]
     missing: list[str]
+
+
+class BusInfo(BaseModel):
+    mode: str  # peer / client / router
+    connect: list[str]  # Zenoh endpoints
+    listen: list[str]
+    prefix: str
+
+
+class SystemInfo(BaseModel):
+    """Where this API runs and what it runs with (the dashboard's System page)."""
+
+    api: str  # this instance
+    host: str
+    url: str  # where it listens
+    versions: dict[str, str]  # python and the packages, as installed here
+    bus: BusInfo
+    database: str  # its URL, without the password
+    recordings: str  # the recorder's folder, as this API finds it
+    viewer: str | None  # the live 3D viewer (FLYALONG_VIEWER_URL, else its host and port)
+    limits: dict[str, int]
+    token: bool  # a token is needed

@@ -21,8 +21,10 @@ router = APIRouter(tags=["missions"])
     description="One SSE message per mission event, `id:` its sequence number, `data:` the "
                 "MissionEvent JSON, from the first (or after `Last-Event-ID` / `?after=`) to the "
                 "terminal event, then the stream ends. `?states=10` adds the latest RobotState "
-                "up to 10 times a second as `event: state` (no id). 204 when the mission has "
-                "ended and the client has seen everything (EventSource then stops reconnecting).",
+                "up to 10 times a second as `event: state` (no id), each followed by the latest "
+                "Clearance as `event: clearance` when the collision check sent a new one. 204 "
+                "when the mission has ended and the client has seen everything (EventSource then "
+                "stops reconnecting).",
     responses={200: {"description": "The event stream",
                      "content": {"text/event-stream": {"schema": {"type": "string"}}}},
                204: {"description": "The mission has ended and nothing is left to send"},
@@ -46,6 +48,6 @@ def events(mission_id: str, ctx: Annotated[Context, Depends(context)],
     if m.status in lifecycle.TERMINAL and start >= m.last_seq:
         return Response(status_code=204)
     return StreamingResponse(
-        sse.stream(ctx.store, ctx.hub, ctx.states, mission_id, start, states),
+        sse.stream(ctx.store, ctx.hub, ctx.states, mission_id, start, states, ctx.follower.clearances),
         media_type="text/event-stream",
         headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})

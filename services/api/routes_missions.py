@@ -84,6 +84,7 @@ async def submit(request: Request, ctx: Annotated[Context, Depends(context)],
                            title="Too many missions",
                            headers={"Retry-After": str(ctx.config.retry_after)}) from None
     if admission.created:
+        ctx.hub.notify(spec.id)  # the dashboard's feed lists it at once
         try:
             await run_in_threadpool(ctx.follower.publish_spec, spec, spec.id)
         except Exception as err:  # noqa: BLE001 - stored: the follower sends it again
@@ -102,9 +103,11 @@ def list_missions(request: Request, ctx: Annotated[Context, Depends(context)],
                   status: StatusName | None = None, verdict: VerdictName | None = None,
                   robot: Annotated[str | None, Query(max_length=255)] = None,
                   limit: Annotated[int, Query(ge=1, le=500)] = 50,
-                  cursor: Annotated[str | None, Query(max_length=512)] = None) -> MissionPage:
+                  cursor: Annotated[str | None, Query(max_length=512)] = None,
+                  q: Annotated[str | None, Query(max_length=63, description="part of the mission id")]
+                  = None) -> MissionPage:
     try:
-        rows, next_cursor = ctx.store.page(limit, cursor, status, verdict, robot)
+        rows, next_cursor = ctx.store.page(limit, cursor, status, verdict, robot, q)
     except BadCursor as err:
         raise ProblemError(422, "validation", f"cursor: {err}", title="Invalid request",
                            errors=[FieldError("cursor", str(err))]) from None
@@ -136,6 +139,7 @@ def cancel(mission_id: str, ctx: Annotated[Context, Depends(context)]):
         raise ProblemError(409, "mission-ended", f"mission {mission_id!r} has ended already: {m.status}",
                            title="Mission ended")
     m = ctx.store.request_cancel(mission_id) or m
+    ctx.hub.notify(mission_id)
     ctx.follower.publish_cancel(mission_id, "cancel requested through the API")
     if m.status == "submitted" and not m.acknowledged:
         # No planner has it: nobody else could end it.
@@ -156,6 +160,7 @@ def delete_mission(mission_id: str, ctx: Annotated[Context, Depends(context)]) -
         raise ProblemError(409, "mission-active", f"mission {mission_id!r} is {m.status}: cancel it "
                            "first, then delete it", title="Mission not finished")
     files = [Path(p) for p in ctx.store.delete(mission_id)]
+    ctx.hub.notify(mission_id)  # the feed says it is gone
     recording = find_recording(ctx.config.recordings, mission_id, m.created)
     if recording is not None:
         files += [recording, text_log_of(recording)]

@@ -1,7 +1,10 @@
-"""/health and /metrics: is the system whole, and how busy it is."""
+"""/health, /metrics and /system: is the system whole, how busy it is, what runs where."""
 
 from __future__ import annotations
 
+import os
+import platform
+import socket
 from typing import Annotated
 
 from fastapi import Depends
@@ -9,7 +12,7 @@ from fastapi.responses import PlainTextResponse
 
 from .context import Context, context
 from .problems import ProblemError, responses
-from .resources import Health, ServiceHealth
+from .resources import BusInfo, Health, ServiceHealth, SystemInfo
 
 NEEDED = ("planner", "kinematics")  # without these no mission flies
 EXPECTED = ("planner", "kinematics", "monitor", "collision", "recorder")
@@ -79,3 +82,39 @@ def metrics(ctx: Annotated[Context, Depends(context)]) -> PlainTextResponse:
     _metric(lines, "flyalong_service_instances", "gauge", "Live instances per service (liveliness).",
             [(f'{{service="{s}"}}', len(i)) for s, i in f.services().items()])
     return PlainTextResponse("\n".join(lines) + "\n", media_type="text/plain; version=0.0.4")
+
+
+SYSTEM_PACKAGES = ("flyalong", "pin", "coal", "eclipse-zenoh", "mcap", "viser", "fastapi", "uvicorn",
+                   "sqlalchemy", "pydantic", "numpy")
+
+
+def _versions() -> dict[str, str]:
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {"python": platform.python_version()}
+    for name in SYSTEM_PACKAGES:
+        try:
+            out[name] = version(name)
+        except PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+def system(ctx: Annotated[Context, Depends(context)]) -> SystemInfo:
+    from sqlalchemy.engine import make_url
+
+    from services.viewer.config import ViewerConfigError, load_viewer_config
+
+    bus = ctx.follower.bus.config
+    try:
+        viewer = os.environ.get("FLYALONG_VIEWER_URL") or load_viewer_config().url
+    except ViewerConfigError:
+        viewer = None
+    return SystemInfo(
+        api=f"api/{ctx.instance}", host=socket.gethostname(), url=ctx.config.url, versions=_versions(),
+        bus=BusInfo(mode=bus.mode, connect=list(bus.connect), listen=list(bus.listen), prefix=bus.prefix),
+        database=make_url(ctx.store.url).render_as_string(hide_password=True),
+        recordings=str(ctx.config.recordings.resolve()), viewer=viewer,
+        limits={"max_waiting": ctx.config.max_waiting, "max_steps": ctx.config.max_steps,
+                "max_body": ctx.config.max_body},
+        token=ctx.config.token is not None)

@@ -1,6 +1,7 @@
 """Server-Sent Events of a mission: every stored event (`id:` its sequence number, so a client
 resuming with Last-Event-ID gets each event exactly once, across API restarts too: they come
-from the database), and thinned live states (`event: state`, no id) when asked for.
+from the database), and thinned live states (`event: state`, no id) and with each the latest
+clearance (`event: clearance`) when asked for.
 
 After the terminal event the stream ends; a client that reconnects to a mission that has
 nothing more to say gets 204, which tells EventSource to stop reconnecting.
@@ -55,7 +56,7 @@ def parse_last_event_id(value: str | None) -> int | None:
 
 
 async def stream(store: Store, hub: EventHub, states: LatestStates, mission_id: str, after: int,
-                 states_hz: float = 0.0) -> AsyncIterator[bytes]:
+                 states_hz: float = 0.0, clearances: LatestStates | None = None) -> AsyncIterator[bytes]:
     hub.clients += 1
     wake = hub.waiter(mission_id)
     try:
@@ -63,7 +64,7 @@ async def stream(store: Store, hub: EventHub, states: LatestStates, mission_id: 
         last = after
         state_period = 1.0 / states_hz if states_hz > 0 else None
         next_state = time.monotonic()
-        sent_state = 0
+        sent_state = sent_clearance = 0
         next_keepalive = time.monotonic() + KEEPALIVE
         next_poll = 0.0
         while True:
@@ -91,6 +92,10 @@ async def stream(store: Store, hub: EventHub, states: LatestStates, mission_id: 
                 if latest is not None and latest[0] != sent_state:
                     sent_state = latest[0]
                     yield frame(latest[1], event="state")
+                near = clearances.get(mission_id) if clearances is not None else None
+                if near is not None and near[0] != sent_clearance:
+                    sent_clearance = near[0]
+                    yield frame(near[1], event="clearance")
             if now >= next_keepalive:
                 next_keepalive = now + KEEPALIVE
                 yield b": keepalive\n\n"

@@ -186,9 +186,13 @@ class Store:
             return s.get(Mission, mission_id)
 
     def page(self, limit: int, cursor: str | None = None, status: str | None = None,
-             verdict: str | None = None, robot: str | None = None) -> tuple[list[Mission], str | None]:
-        """Newest first; the cursor is the (created, id) of the last row of the previous page."""
+             verdict: str | None = None, robot: str | None = None,
+             search: str | None = None) -> tuple[list[Mission], str | None]:
+        """Newest first; the cursor is the (created, id) of the last row of the previous page.
+        `search`: part of the id."""
         q = select(Mission)
+        if search:
+            q = q.where(Mission.id.contains(search, autoescape=True))
         if status is not None:
             q = q.where(Mission.status == status)
         if verdict is not None:
@@ -204,6 +208,12 @@ class Store:
         more = len(rows) > limit
         rows = rows[:limit]
         return rows, encode_cursor(rows[-1].created, rows[-1].id) if more and rows else None
+
+    def changed_since(self, since: dt.datetime, limit: int = 200) -> list[Mission]:
+        """Missions updated at or after `since`, oldest change first (the dashboard's feed)."""
+        with self.reading() as s:
+            return list(s.scalars(select(Mission).where(Mission.updated >= since)
+                                  .order_by(Mission.updated, Mission.id).limit(limit)))
 
     def unfinished(self) -> list[Mission]:
         with self.reading() as s:

@@ -7,6 +7,7 @@ from services.messages import CollisionSummary, MissionSpec, MissionSummary
 from . import models, resources
 from .artifacts import PLOTS
 from .store import Store
+from .submission import APPROACH_BOUND_M
 
 
 def links(mission_id: str) -> resources.MissionLinks:
@@ -21,11 +22,38 @@ def _verdict(m: models.Mission) -> str | None:
     return m.verdict if m.verdict in ("safe", "clearance-violated", "collision", "unchecked") else None
 
 
+def planned_duration(spec: dict) -> float:
+    """s simulated the spec asks for, from the stored document (no validation: it was valid)."""
+    total = 0.0
+    for seg in spec.get("trajectory", ()):
+        if seg.get("type") == "approach" and seg.get("duration") is None:
+            total += APPROACH_BOUND_M / float(seg.get("max_speed") or 0.08)
+        elif seg.get("type") == "joints":
+            total += float(seg.get("duration", 0.0)) * len(seg.get("waypoints", ()))
+        else:
+            total += float(seg.get("duration", 0.0))
+    return total
+
+
+def numbers(m: models.Mission) -> resources.KeyNumbers:
+    s, c = m.summary or {}, m.collision or (m.summary or {}).get("collision") or {}
+    circle = (s.get("circles") or [{}])[0]
+    return resources.KeyNumbers(
+        planned_duration=planned_duration(m.spec), duration=s.get("duration"),
+        wall_time=s.get("wall_time"), min_clearance=c.get("min_distance"),
+        safety_clearance=c.get("safety_clearance", m.spec.get("safety_clearance")),
+        circle_base_rotation_deg=circle.get("base_rotation_deg"),
+        circle_return_error=circle.get("ee_return_error"),
+        base_rotation_deg=s.get("base_rotation_deg"), base_translation=s.get("base_translation"),
+        max_err_pos=s.get("max_err_pos"), max_err_rot_deg=s.get("max_err_rot_deg"),
+        max_com_drift=s.get("max_com_drift"))
+
+
 def brief(m: models.Mission) -> resources.MissionBrief:
     return resources.MissionBrief(id=m.id, status=m.status, reason=m.reason,  # type: ignore[arg-type]
                                   verdict=_verdict(m), robot=m.robot,  # type: ignore[arg-type]
                                   description=m.description, created=m.created, updated=m.updated,
-                                  sim_time=m.sim_time, links=links(m.id))
+                                  sim_time=m.sim_time, numbers=numbers(m), links=links(m.id))
 
 
 def mission(store: Store, m: models.Mission, fresh: bool = False) -> resources.Mission:
@@ -41,4 +69,4 @@ def mission(store: Store, m: models.Mission, fresh: bool = False) -> resources.M
         summary=MissionSummary.model_validate(m.summary) if m.summary else None,
         collision=CollisionSummary.model_validate(m.collision) if m.collision else None,
         artifacts={} if fresh else {name: a.size for name, a in store.artifacts(m.id).items()},
-        links=links(m.id))
+        numbers=numbers(m), links=links(m.id))
