@@ -6,7 +6,9 @@ STAMP := $(VENV)/.installed-stamp
 MISSION ?= models/missions/paper-circle.yaml
 OUT ?= runs/paper-circle
 
-.PHONY: install system-deps up test lint bench models clean
+WEB_VENDOR := web/public/vendor/VERSIONS.json
+
+.PHONY: install web system-deps up test lint bench models clean
 
 install: $(STAMP)
 
@@ -15,6 +17,16 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[dev]'
 	@touch $(STAMP)
+
+# The dashboard's browser libraries, pinned by web/package-lock.json: npm installs them, then
+# web/vendor.mjs copies the files the page loads into web/public/vendor (served by the API; no
+# CDN, no build). Needs Node.js and npm (Debian: apt-get install nodejs npm).
+web: $(WEB_VENDOR)
+
+$(WEB_VENDOR): web/package.json web/package-lock.json web/vendor.mjs
+	@command -v npm >/dev/null || scripts/system-deps /usr/bin/npm=npm
+	cd web && npm ci --no-audit --no-fund --loglevel=error
+	cd web && node vendor.mjs
 
 # What pip cannot install, as PATH=PACKAGE, installed with apt-get when missing (as root; else
 # the command to run is printed). The browser tests drive Debian's chromium through Playwright,
@@ -26,10 +38,10 @@ SYSTEM_DEPS := /usr/bin/chromium=chromium /usr/share/doc/postgresql/copyright=po
 system-deps:
 	@scripts/system-deps $(SYSTEM_DEPS)
 
-up: $(STAMP)
+up: $(STAMP) $(WEB_VENDOR)
 	$(VENV)/bin/flyalong up --submit $(MISSION)
 
-test: system-deps $(STAMP)
+test: system-deps $(STAMP) $(WEB_VENDOR)
 	$(PY) -m ruff check services tests bench models
 	$(PY) -m pytest -q
 
@@ -40,4 +52,4 @@ models: $(STAMP)
 	$(PY) models/build_models.py
 
 clean:
-	rm -rf $(VENV) runs .pytest_cache
+	rm -rf $(VENV) runs .pytest_cache web/node_modules web/public/vendor

@@ -1,0 +1,390 @@
+// A mission's page: where it is (timeline, progress), how it ended (verdict, the paper's numbers),
+// what it did (plots that grow as states arrive), its files, and what to do next (Cancel, Run
+// again with changes, Compare, Delete, the 3D view). Live through the mission's SSE stream.
+import { api } from "./api.js";
+import { go } from "./app.js";
+import { ACTIVE, bytes, deg, fixed, mm, num, rtf, seconds, statusBadge, TERMINAL, verdictBadge, verdictWords, when } from "./format.js";
+import { createRef, html, nothing, ref, render } from "./html.js";
+import { Chart, COLORS } from "./plots.js";
+import { robotInfo, systemInfo } from "./system-info.js";
+import { Trace } from "./trace.js";
+
+const STEPS = ["accepted", "planned", "running"];
+const RANK = Object.fromEntries(["submitted", "accepted", "queued", "planned", "running"].map((k, i) => [k, i]));
+let s = null;
+
+export async function mount(el, route) {
+  const id = decodeURIComponent(route.parts[1]);
+  document.title = `${id} · Flyalong`;
+  s = { el, id, m: null, error: null, trace: null, simTime: null, planDuration: null, stream: null,
+    charts: {}, refs: { joints: createRef(), drift: createRef(), clearance: createRef(), tracking: createRef() },
+    robot: null, system: null, action: "", view3d: null, recording: null, finishedSeries: false, timers: [] };
+  const mine = s;
+  draw();
+  try {
+    mine.m = await api(`/missions/${encodeURIComponent(id)}`);
+  } catch (err) {
+    mine.error = err;
+    draw();
+    return () => { s = null; };
+  }
+  if (mine !== s) return undefined;
+  systemInfo().then((x) => { mine.system = x; draw(); }).catch(() => {});
+  mine.robot = await robotInfo(mine.m.robot);
+  mine.trace = new Trace(mine.m.spec, dof());
+  draw();
+  await loadSeries(mine);
+  if (!TERMINAL.includes(mine.m.status)) follow(mine);
+  else settle(mine);
+  mine.timers.push(setInterval(() => redraw(mine), 400));
+  return () => {
+    mine.stream?.close();
+    mine.timers.forEach(clearInterval);
+    Object.values(mine.charts).forEach((c) => c.destroy());
+    if (s === mine) s = null;
+  };
+}
+
+const dof = () => s.robot?.dof || (s.m.spec.initial.joints_deg || s.m.spec.initial.joints || []).length;
+
+async function loadSeries(mine, fresh = false) {
+  try {
+    const series = await api(`/missions/${encodeURIComponent(mine.id)}/series?points=3000`);
+    if (mine !== s) return;
+    if (fresh) mine.trace = new Trace(mine.m.spec, dof());
+    mine.trace.addSeries(series);
+    mine.planDuration = series.plan_duration ?? mine.planDuration;
+    mine.finishedSeries = series.finished;
+    if (mine.trace.t.length) mine.simTime = Math.max(mine.simTime ?? 0, mine.trace.last);
+  } catch {
+    // no recording (yet): the live states fill the plots
+  }
+}
+
+// The event stream: events after those the page has, and 10 states a second.
+function follow(mine) {
+  const last = mine.m.events.length ? mine.m.events[mine.m.events.length - 1].seq : 0;
+  const es = new EventSource(`/missions/${encodeURIComponent(mine.id)}/events?states=10&after=${last}`);
+  mine.stream = es;
+  es.onmessage = (e) => {
+    const event = JSON.parse(e.data);
+    const seq = Number(e.lastEventId);
+    if (mine.m.events.some((r) => r.seq === seq)) return;
+    mine.m.events.push({ seq, received: new Date().toISOString(), event });
+    if (TERMINAL.includes(event.kind) && !TERMINAL.includes(mine.m.status)) {
+      mine.m.status = event.kind;
+      mine.m.reason = event.reason;
+      mine.m.verdict = event.verdict ?? mine.m.verdict;
+      es.close();
+      settle(mine);
+    } else if (RANK[event.kind] > (RANK[mine.m.status] ?? -1)) {
+      mine.m.status = event.kind;
+    }
+    if (event.sim_time != null) mine.simTime = Math.max(mine.simTime ?? 0, event.sim_time);
+    if (event.kind === "planned" && mine.planDuration == null) loadSeries(mine);
+    draw();
+  };
+  es.addEventListener("state", (e) => {
+    const state = JSON.parse(e.data);
+    mine.trace.addRobotState(state);
+    mine.simTime = Math.max(mine.simTime ?? 0, state.t);
+  });
+  es.addEventListener("clearance", (e) => {
+    const c = JSON.parse(e.data);
+    mine.trace.addClearance(c.t, c.min_distance);
+  });
+}
+
+// After the end: the summary and verdict arrive just after the terminal event, the recording is
+// finished a moment later; then the plots are redrawn from the whole recording.
+async function settle(mine) {
+  for (let i = 0; i < 40 && mine === s; i++) {
+    try {
+      mine.m = await api(`/missions/${encodeURIComponent(mine.id)}`);
+    } catch {
+      return;
+    }
+    draw();
+    if (mine.m.summary || mine.m.status === "cancelled" && i > 4) break;
+    await new Promise((r) => setTimeout(r, 500));
+  }
+  for (let i = 0; i < 30 && mine === s && !mine.finishedSeries; i++) {
+    await loadSeries(mine, true);
+    if (mine.finishedSeries) break;
+    await new Promise((r) => setTimeout(r, 1000));
+  }
+  if (mine === s) {
+    mine.m = await api(`/missions/${encodeURIComponent(mine.id)}`).catch(() => mine.m);
+    draw();
+  }
+}
+
+// ---- actions
+
+async function cancel() {
+  s.action = "Cancel requested…";
+  draw();
+  try {
+    s.m = await api(`/missions/${encodeURIComponent(s.id)}/cancel`, { method: "POST" });
+    s.action = s.m.status === "cancelled" ? "" : "Cancel requested: the mission stops within 0.5 s.";
+  } catch (err) {
+    s.action = err.message;
+  }
+  draw();
+}
+
+async function remove() {
+  if (!confirm(`Delete mission ${s.id}, its recording, text log and plots?`)) return;
+  try {
+    await api(`/missions/${encodeURIComponent(s.id)}`, { method: "DELETE" });
+    go("#/missions");
+  } catch (err) {
+    s.action = err.message;
+    draw();
+  }
+}
+
+async function playRecording() {
+  s.action = "Opening the recording in the playback viewer…";
+  draw();
+  try {
+    const list = await api("/recordings");
+    const rec = list.items.find((r) => r.mission_id === s.id);
+    if (!rec) throw new Error("the recorder has no file of this mission");
+    const p = await api(rec.play, { method: "POST" });
+    s.view3d = { url: p.url, what: `playback of ${p.recording}` };
+    s.action = "";
+  } catch (err) {
+    s.action = err.message;
+  }
+  draw();
+}
+
+// ---- plots
+
+function ensureCharts() {
+  const { refs, charts } = s;
+  if (!charts.joints && refs.joints.value && s.trace) { // the trace comes with the robot's joint names
+    const names = s.robot?.joints.map((j) => j.name) || Array.from({ length: dof() }, (_, i) => `q${i + 1}`);
+    charts.joints = new Chart(refs.joints.value, { yLabel: "joint angle (°)", series: names.map((n) => ({ label: n, unit: "°" })) });
+    charts.drift = new Chart(refs.drift.value, { yLabel: "base attitude change (°)", y2Label: "base moved (mm)", series: [
+      { label: "angle", unit: "°", width: 2.2, color: COLORS[0] },
+      { label: "roll", unit: "°", color: COLORS[1], dash: [4, 3] },
+      { label: "pitch", unit: "°", color: COLORS[2], dash: [4, 3] },
+      { label: "yaw", unit: "°", color: COLORS[3], dash: [4, 3] },
+      { label: "moved", unit: "mm", color: COLORS[4], scale: "y2" }] });
+    charts.clearance = new Chart(refs.clearance.value, { yLabel: "min clearance (mm)", series: [
+      { label: "clearance", unit: "mm", width: 2, color: COLORS[0] },
+      { label: "margin", unit: "mm", color: "#c0392b", dash: [6, 4] }] });
+    charts.tracking = new Chart(refs.tracking.value, { yLabel: "position error (mm)", y2Label: "rotation error (°)",
+      digits: 3, series: [{ label: "position", unit: "mm", color: COLORS[0] },
+        { label: "rotation", unit: "°", color: COLORS[1], scale: "y2" }] });
+    s.drawn = -1;
+  }
+}
+
+function redraw(mine) {
+  if (mine !== s || !s.trace) return;
+  ensureCharts();
+  const t = s.trace;
+  if (!s.charts.joints || s.drawn === t.version) return;
+  s.drawn = t.version;
+  s.charts.joints.setData([t.t, ...t.joints]);
+  s.charts.drift.setData([t.t, t.drift, t.roll, t.pitch, t.yaw, t.moved]);
+  const margin = (s.m.spec.safety_clearance ?? 0.05) * 1000;
+  s.charts.clearance.setData([t.ct, t.clearance, t.ct.map(() => margin)]);
+  s.charts.tracking.setData([t.t, t.errPos, t.errRot]);
+  draw(); // the progress bar and the live numbers
+}
+
+// ---- parts of the page
+
+function timeline(m) {
+  const first = (kind) => m.events.find((r) => r.event.kind === kind);
+  const end = m.events.find((r) => TERMINAL.includes(r.event.kind));
+  const queued = first("queued");
+  const steps = [...STEPS.slice(0, 1), ...(queued ? ["queued"] : []), ...STEPS.slice(1)];
+  const item = (kind, r, state) => html`<li class=${`step step-${state}`}>
+    <span class="dot" aria-hidden="true"></span>
+    <span class="what">${kind}</span>
+    ${r ? html`<span class="when" title=${when(r.received)}>${new Date(r.event.wall_time * 1000).toLocaleTimeString()}</span>
+      <span class="who" title="the service instance">${r.event.service}</span>
+      ${r.event.sim_time != null ? html`<span class="sim">t = ${fixed(r.event.sim_time, 2)} s</span>` : nothing}
+      ${r.event.detail ? html`<span class="detail">${r.event.detail}</span>` : nothing}`
+      : html`<span class="when muted">${state === "skipped" ? "–" : "waiting"}</span>`}
+  </li>`;
+  const rank = RANK[m.status] ?? 99;
+  return html`<ol class="timeline" aria-label="Status timeline">
+    ${item("submitted", { event: { wall_time: new Date(m.created).getTime() / 1000, service: m.origin === "bus" ? "bus client" : "api" },
+      received: m.created }, "done")}
+    ${steps.map((k) => {
+      const r = first(k);
+      const state = r ? "done" : end ? "skipped" : rank >= RANK[k] ? "done" : "pending";
+      return item(k, r, state);
+    })}
+    ${end ? item(`${end.event.kind}${end.event.reason && end.event.kind === "failed" ? `: ${end.event.reason}` : ""}`, end,
+      end.event.kind === "completed" ? "done" : `end-${end.event.kind}`) : item("completed", null, "pending")}
+  </ol>`;
+}
+
+function progressBar(m) {
+  const total = s.planDuration ?? m.numbers.planned_duration;
+  const t = TERMINAL.includes(m.status) ? (m.summary?.duration ?? m.sim_time ?? s.simTime) : s.simTime ?? m.sim_time ?? 0;
+  const share = total > 0 && t != null ? Math.min(1, t / total) : 0;
+  return html`<div class="progress" role="progressbar" aria-label="Simulated time" aria-valuemin="0"
+      aria-valuemax=${fixed(total, 2)} aria-valuenow=${fixed(t ?? 0, 2)}>
+    <div class="bar" style=${`width: ${(share * 100).toFixed(1)}%`}></div>
+    <span class="label">t = ${fixed(t ?? 0, 1)} of ${fixed(total, 1)} s simulated
+      ${m.spec.realtime_factor ? html` · ${rtf(m.spec.realtime_factor)}` : nothing}</span>
+  </div>`;
+}
+
+function verdictPanel(m) {
+  const c = m.collision || m.summary?.collision;
+  return html`<section class="card verdict-card" aria-labelledby="h-verdict">
+    <h2 id="h-verdict">Collision verdict</h2>
+    <div class="verdict-big">${verdictBadge(m.verdict)}</div>
+    ${c ? html`<dl class="facts">
+      <dt>Closest approach</dt><dd>${mm(c.min_distance)}${c.min_pair ? html` <span class="muted">(${c.min_pair[0]} / ${c.min_pair[1]}${
+        c.min_time != null ? ` at t = ${fixed(c.min_time, 2)} s` : ""})</span>` : nothing}</dd>
+      <dt>Safety clearance</dt><dd>${mm(c.safety_clearance, 0)}</dd>
+      ${c.first_time != null ? html`<dt>First ${m.verdict === "collision" ? "contact" : "violation"}</dt>
+        <dd>t = ${fixed(c.first_time, 2)} s${c.first_pair ? ` (${c.first_pair[0]} / ${c.first_pair[1]})` : ""}</dd>` : nothing}
+      <dt>Checked</dt><dd>${c.states_checked} states × ${c.pairs_checked} pairs</dd>
+      ${c.detail ? html`<dt>Detail</dt><dd>${c.detail}</dd>` : nothing}
+    </dl>` : html`<p class="muted">${TERMINAL.includes(m.status) ? "No verdict was recorded." : "Decided when the mission ends."}
+      ${s.trace?.clearance.length ? html`Closest so far: ${fixed(Math.min(...s.trace.clearance), 1)} mm.` : nothing}</p>`}
+  </section>`;
+}
+
+function numbersPanel(m) {
+  const x = m.summary;
+  if (!x) {
+    return html`<section class="card" aria-labelledby="h-numbers"><h2 id="h-numbers">The paper's numbers</h2>
+      <p class="muted">${TERMINAL.includes(m.status) ? (m.status === "completed" ? "Waiting for the summary…" : "No summary: the mission did not fly to its end.")
+        : "Known when the mission ends: base drift over the closed circle, the probe's return error, the CoM drift."}</p>
+      ${m.detail ? html`<p>${m.detail}</p>` : nothing}</section>`;
+  }
+  return html`<section class="card" aria-labelledby="h-numbers">
+    <h2 id="h-numbers">The paper's numbers</h2>
+    ${x.failure ? html`<p class="error">${x.failure.reason} at t = ${fixed(x.failure.time, 2)} s: ${x.failure.detail}</p>` : nothing}
+    ${x.circles.map((c, i) => html`<p class="headline">Closed circle${x.circles.length > 1 ? ` ${i + 1}` : ""}
+      ${fixed(c.t_start, 1)}–${fixed(c.t_end, 1)} s: probe back within ${num(c.ee_return_error * 1000, 3)} mm,
+      <strong>base turned ${deg(c.base_rotation_deg, 3)}</strong> and moved ${fixed(c.base_translation * 1000, 2)} mm
+      <span class="muted">(non-holonomic drift; roll, pitch, yaw ${c.base_rpy_change_deg.map((a) => deg(a, 3)).join(", ")})</span></p>`)}
+    <dl class="facts">
+      <dt>Base over the mission</dt><dd>turned ${deg(x.base_rotation_deg, 3)}, moved ${fixed(x.base_translation * 1000, 2)} mm</dd>
+      <dt>Tracking error, max</dt><dd>${num(x.max_err_pos * 1000, 4)} mm, ${num(x.max_err_rot_deg, 4)}°</dd>
+      <dt>CoM drift</dt><dd>${num(x.max_com_drift, 3)} m <span class="muted">(zero momentum: must stay put)</span></dd>
+      <dt>|momentum|, max</dt><dd>${num(x.max_momentum, 3)}</dd>
+      <dt>Smallest σ of J*</dt><dd>${num(x.min_sigma, 4)}${x.rate_limited_steps ? `, ${x.rate_limited_steps} rate-limited steps` : ""}</dd>
+      <dt>Simulated</dt><dd>${seconds(x.duration, 2)}: ${x.steps.toLocaleString()} steps, ${x.states.toLocaleString()} states,
+        in ${seconds(x.wall_time, 1)} (${Math.round(x.steps_per_second).toLocaleString()} steps/s)</dd>
+    </dl>
+    <table class="compact"><caption>Joint ranges over the mission</caption>
+      <thead><tr><th scope="col">joint</th><th scope="col" class="num">min (°)</th><th scope="col" class="num">max (°)</th>
+        <th scope="col" class="num">limits (°)</th></tr></thead>
+      <tbody>${x.joint_ranges.map((j, i) => {
+        const lim = s.robot?.joints[i];
+        return html`<tr><th scope="row">${j.name}</th><td class="num">${fixed(j.min_deg, 2)}</td><td class="num">${fixed(j.max_deg, 2)}</td>
+          <td class="num muted">${lim ? `${(lim.lower * 57.29577951308232).toFixed(0)} … ${(lim.upper * 57.29577951308232).toFixed(0)}` : "–"}</td></tr>`;
+      })}</tbody></table>
+  </section>`;
+}
+
+function downloads(m) {
+  const L = m.links;
+  const ended = TERMINAL.includes(m.status);
+  const a = m.artifacts || {};
+  return html`<section class="card" aria-labelledby="h-files"><h2 id="h-files">Files</h2>
+    <ul class="files">
+      <li><a href=${L.recording} download>Recording (MCAP)</a> <span class="muted">${a.recording ? bytes(a.recording) : ""} · opens in Foxglove</span></li>
+      <li><a href=${L.states_csv} download>Text log (states.csv)</a> <span class="muted">${a["states.csv"] ? bytes(a["states.csv"]) : ""}</span></li>
+      <li>${m.summary ? html`<a href=${L.summary} download=${`${m.id}-summary.json`}>Summary (JSON)</a>` : html`<span class="muted">Summary (JSON): at the end</span>`}</li>
+      <li>Plots (PNG, as <code>flyalong simulate</code> draws them):
+        ${ended ? Object.entries(L.plots).map(([name, href]) => html` <a href=${href} target="_blank" rel="noopener">${name.replace("_", " ")}</a>`)
+          : html`<span class="muted">once the mission has ended</span>`}</li>
+    </ul></section>`;
+}
+
+function view3d(m) {
+  const viewer = s.system?.viewer;
+  const ended = TERMINAL.includes(m.status);
+  return html`<section class="card" aria-labelledby="h-3d"><h2 id="h-3d">3D view</h2>
+    <p class="muted small">${ended ? "The live viewer keeps the recent missions; the playback viewer replays this one from its recording, with Play, Pause, speed and the time slider."
+      : "The live viewer shows a flying mission as its states arrive (its GUI is shared by everyone watching)."}</p>
+    <div class="actions">
+      ${viewer ? html`<a class="button" href=${viewer} target="_blank" rel="noopener">Open the live viewer</a>
+        <button type="button" @click=${() => { s.view3d = s.view3d?.url === viewer ? null : { url: viewer, what: "the live viewer" }; draw(); }}>
+          ${s.view3d?.url === viewer ? "Hide the live viewer" : "Show the live viewer here"}</button>` : nothing}
+      ${ended ? html`<button type="button" @click=${playRecording}>Play the recording in the viewer</button>` : nothing}
+    </div>
+    ${s.view3d ? html`<p class="small">Showing ${s.view3d.what}: <a href=${s.view3d.url} target="_blank" rel="noopener">${s.view3d.url}</a></p>
+      <iframe class="viewer" src=${s.view3d.url} title=${`3D viewer: ${s.view3d.what}`} loading="lazy"></iframe>` : nothing}
+  </section>`;
+}
+
+function events(m) {
+  return html`<details class="card"><summary>Every event (${m.events.length})</summary>
+    <div class="table-wrap"><table class="compact"><thead><tr><th scope="col">#</th><th scope="col">kind</th>
+      <th scope="col">service</th><th scope="col">wall time</th><th scope="col" class="num">sim time (s)</th><th scope="col">reason / detail</th></tr></thead>
+    <tbody>${m.events.map((r) => html`<tr><td>${r.seq}</td><td>${r.event.kind}</td><td>${r.event.service}</td>
+      <td>${new Date(r.event.wall_time * 1000).toLocaleTimeString()}</td><td class="num">${fixed(r.event.sim_time, 2)}</td>
+      <td>${[r.event.reason, r.event.detail].filter(Boolean).join(": ")}</td></tr>`)}</tbody></table></div></details>`;
+}
+
+function chart(title, r, caption) {
+  return html`<figure class="chart"><figcaption>${title}</figcaption><div class="plot" ${ref(r)} role="img" aria-label=${caption}></div></figure>`;
+}
+
+function draw() {
+  if (!s) return;
+  const m = s.m;
+  if (s.error) {
+    render(html`<h1 tabindex="-1">Mission ${s.id}</h1><p class="error" role="alert">${s.error.message}</p>
+      <p><a href="#/missions">All missions</a></p>`, s.el);
+    return;
+  }
+  if (!m) {
+    render(html`<h1 tabindex="-1">Mission ${s.id}</h1><p class="muted">Loading…</p>`, s.el);
+    return;
+  }
+  const active = ACTIVE.includes(m.status);
+  render(html`
+    <div class="page-head mission-head">
+      <div>
+        <p class="crumbs"><a href="#/missions">Missions</a> /</p>
+        <h1 tabindex="-1">${m.id}</h1>
+        <p class="muted">${m.description || "no description"} · robot ${m.robot} · created ${when(m.created)}${m.origin === "bus" ? " · submitted on the bus" : ""}</p>
+      </div>
+      <div class="head-badges">${statusBadge(m.status, m.reason)} ${verdictBadge(m.verdict)}</div>
+    </div>
+    <div class="actions">
+      ${active ? html`<button type="button" class="danger" @click=${cancel} ?disabled=${!!m.cancel_requested}>Cancel</button>` : nothing}
+      <a class="button" href=${`#/new?from=${encodeURIComponent(m.id)}`}>Run again with changes</a>
+      <a class="button" href=${`#/compare?ids=${encodeURIComponent(m.id)}`}>Compare…</a>
+      ${!active ? html`<button type="button" @click=${remove}>Delete</button>` : nothing}
+      <span class="muted" role="status">${s.action || (m.cancel_requested && active ? "Cancel requested…" : "")}</span>
+    </div>
+    ${progressBar(m)}
+    ${m.reason && m.status !== "completed" ? html`<p class="error">${m.status}: ${m.reason}${m.detail ? ` — ${m.detail}` : ""}</p>` : nothing}
+    <div class="grid-2">
+      <section class="card" aria-labelledby="h-timeline"><h2 id="h-timeline">Status</h2>${timeline(m)}</section>
+      ${verdictPanel(m)}
+    </div>
+    ${numbersPanel(m)}
+    <section class="card" aria-labelledby="h-plots">
+      <h2 id="h-plots">Plots <span class="muted small">${s.trace?.t.length ? `${s.trace.t.length} states shown` : "waiting for states"}${active ? " · live" : ""}</span></h2>
+      <div class="charts">
+        ${chart("Joint angles (the paper's Fig. 7)", s.refs.joints, "joint angles over time")}
+        ${chart("Base drift: attitude change since the start, and how far it moved (Fig. 8)", s.refs.drift, "base attitude drift over time")}
+        ${chart("Clearance: closest monitored pair, and the safety margin", s.refs.clearance, "clearance over time")}
+        ${chart("Tracking error of the probe", s.refs.tracking, "tracking error over time")}
+      </div>
+    </section>
+    <div class="grid-2">${downloads(m)}${view3d(m)}</div>
+    ${events(m)}
+    <details class="card"><summary>The mission spec</summary><pre class="spec">${JSON.stringify(m.spec, null, 2)}</pre></details>
+    <p class="sr-only" aria-live="polite">${verdictWords(m.verdict)}</p>`, s.el);
+  queueMicrotask(() => s && ensureCharts());
+}
