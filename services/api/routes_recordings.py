@@ -129,10 +129,9 @@ def play(name: str, ctx: Annotated[Context, Depends(context)],
     return PlaybackInfo(url=now.url, recording=now.recording, missions=now.missions)
 
 
-@router.get("/playback", response_model=PlaybackInfo, summary="What the playback viewer shows",
-            responses=responses(401, 404))
-def playing(player: Annotated[Playback, Depends(playback)]) -> PlaybackInfo:
+@router.get("/playback", response_model=PlaybackInfo | None, summary="What the playback viewer shows",
+            description="null until a recording has been played.", responses=responses(401))
+def playing(player: Annotated[Playback, Depends(playback)]) -> PlaybackInfo | None:
     if player.now is None:
-        raise ProblemError(404, "not-found", "nothing is playing: POST /recordings/{name}/play",
-                           title="Nothing playing")
+        return None
     return PlaybackInfo(url=player.now.url, recording=player.now.recording, missions=player.now.missions)

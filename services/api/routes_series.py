@@ -18,8 +18,8 @@ router = APIRouter(tags=["artifacts"])
 @router.get("/missions/{mission_id}/series", response_model=series.Series,
             summary="The mission's time series (joints, base pose, tracking error, clearance)",
             description="Read from its recording (as far as it is written while the mission "
-                        "flies), every n-th row so that at most `points` remain (the last row "
-                        "always). Units SI, angles in radians, quaternions x, y, z, w.",
+                        "flies), thinned to at most `points` rows evenly spread (the first and the "
+                        "last always). Units SI, angles in radians, quaternions x, y, z, w.",
             responses=responses(401, 404, 422))
 async def get_series(mission_id: str, ctx: Annotated[Context, Depends(context)],
                      points: Annotated[int, Query(ge=2, le=series.MAX_POINTS)] = 2000) -> Response:

@@ -31,7 +31,7 @@ class ClearanceColumns(BaseModel):
 
 
 class Series(BaseModel):
-    """Every `stride`-th row (the last one always kept)."""
+    """At most `points` rows, evenly spread (the first and the last always kept)."""
 
     mission_id: str
     finished: bool  # the recorder has closed the file: nothing more will come
@@ -43,13 +43,11 @@ class Series(BaseModel):
 
 
 def thin(rows: list, points: int) -> list:
-    if len(rows) <= points:
+    """`points` rows evenly spread over `rows`, the first and the last among them."""
+    n = len(rows)
+    if n <= points:
         return rows
-    stride = -(-len(rows) // points)
-    out = rows[::stride]
-    if out[-1] is not rows[-1]:
-        out.append(rows[-1])
-    return out
+    return [rows[round(i * (n - 1) / (points - 1))] for i in range(points)]
 
 
 def read(recording: Path, mission_id: str, points: int) -> Series:

@@ -12,7 +12,7 @@ export async function mount(el) {
   draw();
   await load();
   const timer = setInterval(load, 10000); // new files appear as missions fly
-  api("/playback").then((p) => { if (s) { s.playing = p; draw(); } }).catch(() => {});
+  api("/playback").then((p) => { if (s && p) { s.playing = p; draw(); } }).catch(() => {});
   return () => {
     clearInterval(timer);
     s = null;
