@@ -489,7 +489,11 @@ function draw() {
         <div class="field">
           <label for="f-preset">Preset</label>
           <select id="f-preset" @change=${async (e) => {
-            await use(await api(`/presets/${encodeURIComponent(e.target.value)}`), `preset:${e.target.value}`, e.target.value);
+            const name = e.target.value;
+            s.spec = null; // the form goes until the preset is in: nothing typed meanwhile is lost to it
+            s.source = `preset:${name}`;
+            draw();
+            await use(await api(`/presets/${encodeURIComponent(name)}`), `preset:${name}`, name);
             draw();
           }}>
             ${presetName ? nothing : html`<option selected value="">(${s.source.replace("mission:", "mission ") || "none"})</option>`}

@@ -1,0 +1,443 @@
+"""The dashboard in a real browser: Debian's chromium, headless, driven by Playwright, against
+`flyalong up` (every service its own process) on ports and a prefix of its own. Every page runs
+with the network beyond this machine blocked, and a test fails if a page asks for anything
+there or throws.
+
+Screenshots are kept in a tmp folder (the path is printed); with FLYALONG_DOCS_SCREENSHOTS=1
+the README's docs/dashboard.png is taken again."""
+
+from __future__ import annotations
+
+import os
+import re
+import threading
+import time
+from pathlib import Path
+from urllib.parse import urljoin, urlparse
+
+import httpx
+import pytest
+import yaml
+
+from services.messages import load_mission
+
+from .conftest import PAPER, ROOT, short_paper
+from .system import System
+
+pytestmark = pytest.mark.browser
+
+CHROMIUM = "/usr/bin/chromium"
+FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+         "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+WIDE = {"width": 1280, "height": 800}
+NARROW = {"width": 390, "height": 844}
+TERMINAL = ("completed", "failed", "cancelled")
+
+
+@pytest.fixture(scope="module")
+def system():
+    s = System(prefix="dashboard")
+    s.start(timeout=120)
+    yield s
+    s.stop()
+
+
+@pytest.fixture(scope="module")
+def browser():
+    if not Path(CHROMIUM).exists():
+        pytest.fail(f"{CHROMIUM} is missing: apt-get install -y chromium (make test does)")
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS, headless=True)
+        yield b
+        b.close()
+
+
+@pytest.fixture(scope="module")
+def shots(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("dashboard-screenshots")
+    yield folder
+    print(f"\ndashboard screenshots in {folder}")
+
+
+@pytest.fixture(scope="module")
+def http(system):
+    with httpx.Client(base_url=system.api_url, timeout=30) as c:
+        yield c
+
+
+class Guard:
+    """What a page did that it must not: requests beyond this machine, uncaught errors, console
+    errors."""
+
+    def __init__(self, context, api_url: str) -> None:
+        self.outside: list[str] = []
+        self.errors: list[str] = []
+        self.api_url = api_url
+
+        def route(r) -> None:
+            host = urlparse(r.request.url).hostname
+            if host in ("127.0.0.1", "localhost") or r.request.url.startswith(("data:", "blob:")):
+                r.continue_()
+            else:  # the network to the outside is blocked: the dashboard must not need it
+                self.outside.append(r.request.url)
+                r.abort()
+
+        context.route("**/*", route)
+
+    def watch(self, page) -> None:
+        page.on("pageerror", lambda e: self.errors.append(f"page error: {e}"))
+        page.on("console", lambda m: self.errors.append(f"console {m.type}: {m.text}")
+                if m.type == "error" and not self.expected(m.text) else None)
+
+    @staticmethod
+    def expected(text: str) -> bool:
+        # A failed response the page handles itself: the form's 422, a plot before its time.
+        return "status of 422" in text or "status of 409" in text or "status of 404" in text
+
+    def check(self) -> None:
+        assert not self.outside, f"the page asked for URLs beyond this machine: {self.outside}"
+        assert not self.errors, "\n".join(self.errors)
+
+
+@pytest.fixture
+def context(browser, system):
+    ctx = browser.new_context(viewport=WIDE)
+    guard = Guard(ctx, system.api_url)
+    ctx.guard = guard
+    yield ctx
+    ctx.close()
+    guard.check()
+
+
+@pytest.fixture
+def page(context):
+    p = context.new_page()
+    context.guard.watch(p)
+    return p
+
+
+def shot(page, shots: Path, name: str, full: bool = True) -> Path:
+    path = shots / name
+    page.screenshot(path=str(path), full_page=full)
+    return path
+
+
+def wait_for(check, timeout: float, what: str, step: float = 0.2):
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            value = check()
+        except Exception:  # noqa: BLE001 - the page is changing under us
+            value = None
+        if value:
+            return value
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout:g} s waiting for {what}")
+        time.sleep(step)
+
+
+def badge(row) -> str:
+    return row.locator(".badge").first.inner_text().strip()
+
+
+def status_of(page) -> str:
+    return page.locator(".head-badges .badge").first.inner_text().strip()
+
+
+def short_doc(mission_id: str, rtf: float | str = "Infinity", **changes) -> dict:
+    doc = short_paper(load_mission(PAPER)).model_dump(mode="json", exclude_none=True)
+    doc.update(id=mission_id, realtime_factor=rtf, state_rate_hz=20.0, **changes)
+    return doc
+
+
+def finished(http, mission_id: str, timeout: float = 120.0) -> dict:
+    return wait_for(lambda: (m := http.get(f"/missions/{mission_id}").json())["status"] in TERMINAL and m,
+                    timeout, f"{mission_id} to end")
+
+
+# ---- the acceptance tests
+
+
+def test_the_paper_preset_through_the_form_live_to_completed(system, page, shots):
+    page.goto(system.api_url + "/")
+    page.get_by_role("heading", name="Missions").wait_for()
+    page.locator("nav.main").get_by_role("link", name="New mission").click()
+    page.get_by_label("Preset").select_option("paper-circle")
+    page.get_by_label("Mission id").fill("paper-web")
+    page.get_by_label("Real-time factor").fill("inf")
+    shot(page, shots, "new-mission.png")
+    page.get_by_role("button", name="Submit").click()
+    page.wait_for_url("**/#/missions/paper-web", timeout=15_000)
+    # Followed live: it flies, the plots grow.
+    wait_for(lambda: status_of(page) == "running", 60, "running")
+    plots = page.locator("#h-plots")
+    first = int(wait_for(lambda: re.search(r"(\d+) states shown · live", plots.inner_text()), 60,
+                         "live states").group(1))
+    wait_for(lambda: int(re.search(r"(\d+) states shown", plots.inner_text()).group(1)) > first + 20, 60,
+             "more states")
+    assert page.locator(".plot canvas").count() == 4
+    shot(page, shots, "mission-live.png")
+    # The table has it, and follows it to its end without a reload.
+    page.locator("nav.main").get_by_role("link", name="Missions").click()
+    row = page.locator('tr[data-mission="paper-web"]')
+    row.wait_for(timeout=10_000)
+    page.evaluate("window.notReloaded = true")
+    wait_for(lambda: badge(row) == "completed", 180, "completed in the table")
+    wait_for(lambda: "SAFE" in row.inner_text() and "1.755" in row.inner_text(), 30, "its numbers")
+    assert page.evaluate("window.notReloaded") is True
+    shot(page, shots, "missions.png", full=False)
+    # Its page: the verdict and the paper's number.
+    row.get_by_role("link", name="paper-web").click()
+    page.get_by_text("base turned 1.755°").wait_for(timeout=30_000)
+    assert page.locator(".verdict-big").inner_text().strip() == "SAFE"
+    assert status_of(page) == "completed"
+    timeline = page.get_by_role("list", name="Status timeline").inner_text()
+    for step in ("accepted", "planned", "running", "completed", "planner/", "kinematics/"):
+        assert step in timeline
+    wait_for(lambda: "live" not in plots.inner_text()
+             and int(re.search(r"(\d+) states shown", plots.inner_text()).group(1)) > 2000, 30,
+             "the whole recording plotted")
+    assert page.get_by_role("progressbar", name="Simulated time").get_attribute("aria-valuenow") == "85.00"
+    page.wait_for_timeout(500)
+    shot(page, shots, "mission-completed.png")
+    shot(page, shots, "mission-completed-fold.png", full=False)
+    if os.environ.get("FLYALONG_DOCS_SCREENSHOTS"):
+        page.screenshot(path=str(ROOT / "docs" / "dashboard.png"), full_page=True,
+                        clip={"x": 0, "y": 0, "width": WIDE["width"], "height": 1480})
+    # Downloads are links to the API's artifacts.
+    recording = page.get_by_role("link", name="Recording (MCAP)")
+    assert recording.get_attribute("href") == "/missions/paper-web/recording"
+
+
+def test_a_negative_radius_shows_the_apis_message_beside_the_field(system, page, http, shots):
+    page.goto(system.api_url + "/#/new")
+    page.get_by_label("Preset").select_option("paper-circle")
+    radius = page.get_by_label("Radius")
+    radius.fill("-0.35")
+    radius.press("Tab")
+    page.get_by_role("button", name="Submit").click()
+    error = page.locator("#" + radius.get_attribute("aria-describedby").split()[0])
+    wait_for(lambda: error.is_visible() and error.inner_text(), 10, "the radius's error")
+    # The API's own words, for the field it names.
+    doc = load_mission(PAPER).model_dump(mode="json", exclude_none=True)
+    doc["trajectory"][1]["radius"] = -0.35
+    problem = http.post("/missions", json=doc).json()
+    assert problem["errors"] == [{"field": "trajectory[1].circle.radius",
+                                  "message": "Input should be greater than 0"}]
+    assert error.inner_text() == "Input should be greater than 0"
+    assert radius.get_attribute("aria-invalid") == "true"
+    box, err = radius.bounding_box(), error.bounding_box()
+    assert abs(err["y"] - (box["y"] + box["height"])) < 40 and abs(err["x"] - box["x"]) < 40, (box, err)
+    assert page.url.endswith("#/new")  # nothing was submitted
+    radius.scroll_into_view_if_needed()
+    shot(page, shots, "bad-radius.png", full=False)
+    # Fixed, it goes through.
+    radius.fill("0.35")
+    radius.press("Tab")
+    assert not error.is_visible()
+
+
+def test_cancel_ends_a_running_mission_as_cancelled(system, page, http, shots):
+    assert http.post("/missions", json=short_doc("to-cancel", rtf=1.0)).status_code == 202
+    page.goto(system.api_url + "/#/missions/to-cancel")
+    wait_for(lambda: status_of(page) == "running", 60, "running")
+    page.get_by_role("button", name="Cancel").click()
+    wait_for(lambda: status_of(page) == "cancelled", 15, "cancelled on the page")
+    m = http.get("/missions/to-cancel").json()
+    assert m["status"] == "cancelled" and m["reason"] == "cancelled"
+    assert m["sim_time"] < 20  # stopped, not flown to its end (24.5 s)
+    assert page.get_by_role("button", name="Cancel").count() == 0
+    shot(page, shots, "cancelled.png", full=False)
+
+
+def test_the_table_updates_while_a_mission_is_submitted_from_the_cli(system, page, tmp_path, shots):
+    page.goto(system.api_url + "/#/missions")
+    page.get_by_role("status").filter(has_text="● live").wait_for(timeout=15_000)
+    page.evaluate("window.notReloaded = true")
+    mission = tmp_path / "from-cli.yaml"
+    mission.write_text(yaml.safe_dump(short_doc("from-cli")))
+    result: dict = {}
+    cli = threading.Thread(target=lambda: result.update(
+        r=system.run("submit", str(mission), "--rtf", "inf", timeout=180)))
+    cli.start()
+    try:
+        row = page.locator('tr[data-mission="from-cli"]')
+        row.wait_for(timeout=30_000)
+        wait_for(lambda: badge(row) == "completed", 120, "completed in the table")
+        wait_for(lambda: "SAFE" in row.inner_text(), 30, "its verdict")
+    finally:
+        cli.join(timeout=180)
+    assert result["r"].returncode == 0, result["r"].stderr
+    assert page.evaluate("window.notReloaded") is True
+    shot(page, shots, "missions-after-cli.png", full=False)
+
+
+def test_compare_shows_two_missions(system, page, http, shots):
+    ids = [m["id"] for m in http.get("/missions", params={"status": "completed"}).json()["items"]][:2]
+    for mid in ("compare-a", "compare-b")[: 2 - len(ids)]:  # alone, this test makes its own
+        http.post("/missions", json=short_doc(mid, description=mid))
+        ids.append(finished(http, mid)["id"])
+    page.goto(system.api_url + "/#/missions")
+    for mid in ids:
+        page.get_by_label(f"Select {mid} to compare").check()
+    page.get_by_role("button", name="Compare selected (2)").click()
+    page.wait_for_url("**/#/compare?ids=*")
+    table = page.locator("table.compare")
+    wait_for(lambda: all(mid in table.inner_text() for mid in ids), 15, "both missions in the table")
+    text = table.inner_text()
+    assert text.count("SAFE") == 2 and "Base drift, circle" in text
+    wait_for(lambda: page.locator(".chart canvas").count() == 2, 15, "the two overlaid plots")
+    legend = page.locator(".chart").first.inner_text()
+    assert all(mid in legend for mid in ids)
+    assert page.locator(".range-row").count() == 6  # the chaser's joints
+    assert page.locator(".range-row").first.locator(".range-bar").count() == 2
+    diff = page.locator("#h-diff").locator("..").inner_text()
+    assert "trajectory" in diff or "realtime_factor" in diff  # what the two specs do differently
+    page.wait_for_timeout(500)
+    shot(page, shots, "compare.png")
+
+
+# ---- the other pages, keyboard, narrow screens, no outside URL
+
+
+def test_recordings_list_and_play_in_the_viewer(system, page, http, shots):
+    page.goto(system.api_url + "/#/recordings")
+    row = page.locator("tbody tr").filter(has_text="paper-web")
+    if not row.count():
+        pytest.skip("needs the paper mission of the first test")
+    row.first.wait_for(timeout=10_000)
+    name = row.first.locator("th").inner_text().split()[0]
+    row.first.get_by_role("button", name=f"Play {name} in the viewer").click()
+    link = page.get_by_role("link", name="Open the playback viewer")
+    link.wait_for(timeout=60_000)
+    url = link.get_attribute("href")
+    assert httpx.get(url, timeout=10).status_code == 200
+    assert page.locator("iframe.viewer").get_attribute("src") == url
+    assert http.get("/playback").json()["recording"] == name
+    shot(page, shots, "recordings.png", full=False)
+
+
+def test_system_lists_the_services_and_instances(system, page, shots):
+    page.goto(system.api_url + "/#/system")
+    services = page.get_by_role("heading", name="Services on the bus").locator("..")
+    wait_for(lambda: "kinematics" in services.inner_text(), 15, "the services")
+    text = services.inner_text()
+    for name in ("planner", "kinematics", "monitor", "collision", "recorder", "viewer"):
+        assert re.search(rf"{name}\s+1\b", text), text
+    api = page.get_by_role("heading", name="This API").locator("..").inner_text()
+    assert "prefix dashboard" in api and system.endpoint.removeprefix("tcp/") in api
+    assert f"127.0.0.1:{system.viewer_port}" in api
+    assert "eclipse-zenoh" in page.get_by_role("heading", name="Versions").locator("..").inner_text()
+    shot(page, shots, "system.png", full=False)
+
+
+def tab_to(page, accessible: str, limit: int = 250) -> None:
+    """Press Tab until the focused element's label or text is `accessible`."""
+    for _ in range(limit):
+        page.keyboard.press("Tab")
+        name = page.evaluate("""() => { const e = document.activeElement;
+            return (e.labels && e.labels[0] ? e.labels[0].innerText
+                    : e.getAttribute('aria-label') || e.innerText || '').trim(); }""")
+        if name.split("\n")[0].strip() == accessible:
+            return
+    raise AssertionError(f"{accessible!r} cannot be reached with Tab")
+
+
+def test_keyboard_reaches_everything_a_submission_needs(system, page):
+    page.goto(system.api_url + "/")
+    page.get_by_role("heading", name="Missions").wait_for()
+    page.keyboard.press("Tab")
+    assert page.evaluate("document.activeElement.innerText") == "Skip to content"
+    tab_to(page, "New mission")
+    page.keyboard.press("Enter")
+    page.get_by_role("heading", name="New mission").wait_for()
+    page.get_by_label("Mission id").wait_for()
+    for label in ("Preset", "Mission id", "Real-time factor", "Radius", "Submit"):
+        tab_to(page, label)
+    # Labelled: every input, select and textarea has an accessible name.
+    unlabelled = page.evaluate("""() => [...document.querySelectorAll('input, select, textarea')]
+        .filter(e => !(e.labels && e.labels.length) && !e.getAttribute('aria-label'))
+        .map(e => e.outerHTML)""")
+    assert unlabelled == []
+
+
+@pytest.mark.parametrize("where", ["#/missions", "#/new", "#/missions/paper-web", "#/compare", "#/recordings",
+                                   "#/system"])
+def test_narrow_screen_has_no_sideways_scroll(system, browser, shots, where):
+    ctx = browser.new_context(viewport=NARROW)
+    guard = Guard(ctx, system.api_url)
+    page = ctx.new_page()
+    guard.watch(page)
+    try:
+        page.goto(system.api_url + "/" + where)
+        page.locator("h1").first.wait_for()
+        page.wait_for_timeout(1500)
+        width = page.evaluate("document.documentElement.scrollWidth")
+        name = where.strip("#/").replace("/", "-") or "home"
+        shot(page, shots, f"narrow-{name}.png")
+        assert width <= NARROW["width"] + 1, f"{where}: {width} px wide on a {NARROW['width']} px screen"
+    finally:
+        ctx.close()
+    guard.check()
+
+
+REFERENCE = re.compile(r"""(?:src|href)=["']([^"'#]+)["']|from\s*["']([^"']+)["']"""
+                       r"""|import\(["']([^"']+)["']\)""")
+URL = re.compile(r"https?://([A-Za-z0-9.-]+)(?::\d+)?")
+# What may name another host without the page ever asking it for anything: XML namespaces, and
+# the libraries' licence banners (`/*! ... */`, kept as their licences ask).
+NAMESPACE = re.compile(r"""(xmlns(:\w+)?=|createElementNS\()["']https?://www\.w3\.org/[^"']*["']""")
+BANNER = re.compile(r"/\*!.*?\*/", re.S)
+
+
+def served_files(http) -> dict[str, str]:
+    """Every HTML/JS/CSS file the dashboard is made of, fetched from the API: what `/` loads
+    (followed through its imports) and everything under web/public."""
+    root = ROOT / "web" / "public"
+    paths = {"/"} | {f"/ui/{p.relative_to(root).as_posix()}" for p in root.rglob("*")
+                     if p.is_file() and p.suffix in (".html", ".js", ".mjs", ".css", ".svg")}
+    seen: dict[str, str] = {}
+    todo = list(paths)
+    while todo:
+        path = todo.pop()
+        if path in seen:
+            continue
+        r = http.get(path, headers={"Accept": "text/html"} if path == "/" else {})
+        assert r.status_code == 200, path
+        seen[path] = r.text
+        for ref in REFERENCE.findall(r.text):
+            target = next(x for x in ref if x)
+            if target.startswith("/") or target.startswith("."):
+                todo.append(urlparse(urljoin("http://x" + path, target)).path)
+    return seen
+
+
+def test_no_served_page_names_another_host(system, http):
+    files = served_files(http)
+    assert "/ui/js/app.js" in files and "/ui/vendor/lit-html/lit-html.js" in files
+    own = urlparse(system.api_url).hostname
+    found = {}
+    for path, text in files.items():
+        text = NAMESPACE.sub("", BANNER.sub("", text))
+        hosts = {h for h in URL.findall(text) if h not in (own, "localhost")}
+        if hosts:
+            found[path] = sorted(hosts)
+    assert not found, f"URLs of other hosts in the served dashboard: {found}"
+
+
+def test_every_page_loads_with_the_outside_network_blocked(system, context, shots):
+    for where in ("#/missions", "#/new", "#/compare", "#/recordings", "#/system", "#/missions/paper-web"):
+        page = context.new_page()
+        context.guard.watch(page)
+        page.goto(system.api_url + "/" + where)
+        page.locator("h1").first.wait_for()
+        page.wait_for_timeout(800)
+        page.close()
+    # (the context fixture's guard fails the test on any request beyond this machine)
+
+
+def test_the_readme_screenshot_is_in_docs():
+    assert (ROOT / "docs" / "dashboard.png").is_file()
+    assert "docs/dashboard.png" in (ROOT / "README.md").read_text()
