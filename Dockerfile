@@ -1,11 +1,20 @@
+# The dashboard's browser libraries, as pinned by web/package-lock.json (no CDN at run time).
+FROM node:20-slim AS web
+WORKDIR /web
+COPY web/package.json web/package-lock.json web/vendor.mjs ./
+RUN npm ci --no-audit --no-fund && node vendor.mjs
+
 # One image for every Flyalong service; compose.yaml picks the command.
 FROM python:3.11-slim
 WORKDIR /app
 COPY pyproject.toml README.md ./
 COPY services ./services
 COPY models ./models
-COPY web ./web
+COPY web/public ./web/public
+COPY --from=web /web/public/vendor ./web/public/vendor
 RUN pip install --no-cache-dir .
-# Installed (not editable), the package cannot find models/ beside itself: say where it is.
+# Installed (not editable), the package cannot find models/ and the dashboard beside itself: say
+# where they are.
 ENV FLYALONG_MODELS=/app/models
+ENV FLYALONG_WEB=/app/web/public
 CMD ["flyalong", "--help"]

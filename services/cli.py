@@ -201,6 +201,7 @@ def _up(args: argparse.Namespace) -> int:
             from services.api.config import load_api_config
 
             print(f"api: {load_api_config().url}", flush=True)
+            print(f"dashboard: {load_api_config().url}/  (open it in a browser)", flush=True)
         del instances
         if args.submit:
             import threading

@@ -314,7 +314,7 @@ def test_recordings_list_and_play_in_the_viewer(system, page, http, shots):
     link.wait_for(timeout=60_000)
     url = link.get_attribute("href")
     assert httpx.get(url, timeout=10).status_code == 200
-    assert page.locator("iframe.viewer").get_attribute("src") == url
+    assert page.locator("iframe.viewer").get_attribute("src") == url  # shown as it was asked for
     assert http.get("/playback").json()["recording"] == name
     shot(page, shots, "recordings.png", full=False)
 
@@ -334,13 +334,14 @@ def test_system_lists_the_services_and_instances(system, page, shots):
 
 
 def tab_to(page, accessible: str, limit: int = 250) -> None:
-    """Press Tab until the focused element's label or text is `accessible`."""
+    """Press Tab until the focused element's label or text is `accessible` (and its unit)."""
     for _ in range(limit):
         page.keyboard.press("Tab")
         name = page.evaluate("""() => { const e = document.activeElement;
             return (e.labels && e.labels[0] ? e.labels[0].innerText
                     : e.getAttribute('aria-label') || e.innerText || '').trim(); }""")
-        if name.split("\n")[0].strip() == accessible:
+        name = name.split("\n")[0].strip()
+        if name == accessible or name.startswith(f"{accessible} ("):  # "Radius (m)"
             return
     raise AssertionError(f"{accessible!r} cannot be reached with Tab")
 
@@ -398,6 +399,7 @@ def served_files(http) -> dict[str, str]:
     root = ROOT / "web" / "public"
     paths = {"/"} | {f"/ui/{p.relative_to(root).as_posix()}" for p in root.rglob("*")
                      if p.is_file() and p.suffix in (".html", ".js", ".mjs", ".css", ".svg")}
+    dashboard = ("/", "/ui/")  # not the API's /docs, which the page only links to
     seen: dict[str, str] = {}
     todo = list(paths)
     while todo:
@@ -410,7 +412,9 @@ def served_files(http) -> dict[str, str]:
         for ref in REFERENCE.findall(r.text):
             target = next(x for x in ref if x)
             if target.startswith("/") or target.startswith("."):
-                todo.append(urlparse(urljoin("http://x" + path, target)).path)
+                resolved = urlparse(urljoin("http://x" + path, target)).path
+                if resolved == "/" or resolved.startswith(dashboard[1]):
+                    todo.append(resolved)
     return seen
 
 
@@ -441,3 +445,29 @@ def test_every_page_loads_with_the_outside_network_blocked(system, context, shot
 def test_the_readme_screenshot_is_in_docs():
     assert (ROOT / "docs" / "dashboard.png").is_file()
     assert "docs/dashboard.png" in (ROOT / "README.md").read_text()
+
+
+def test_with_a_token_the_page_asks_for_it_and_keeps_it_in_a_cookie(browser, tmp_path):
+    from .api_process import ApiProcess
+
+    api = ApiProcess(f"sqlite:///{tmp_path / 'api.db'}", token="browser-token").start()
+    ctx = browser.new_context(viewport=WIDE)
+    guard = Guard(ctx, api.url)
+    try:
+        page = ctx.new_page()
+        guard.watch(page)
+        guard.expected = lambda text: "status of 401" in text  # what makes the page ask
+        page.goto(api.url + "/")
+        dialog = page.get_by_role("dialog", name="API token")
+        dialog.wait_for(timeout=15_000)
+        dialog.get_by_label("API token").fill("browser-token")
+        dialog.get_by_role("button", name="Use the token").click()
+        # The table's feed is an EventSource: it sends the cookie, not a header.
+        page.get_by_role("status").filter(has_text="● live").wait_for(timeout=15_000)
+        assert page.get_by_text("No missions yet").count() == 1
+        cookie = next(c for c in ctx.cookies() if c["name"] == "flyalong_token")
+        assert cookie["value"] == "browser-token" and cookie["sameSite"] == "Strict"
+    finally:
+        ctx.close()
+        api.stop()
+    guard.check()

@@ -37,6 +37,7 @@ function pageFor({ parts }) {
 
 let cleanup = null;
 let current = null;
+let routed = false;
 const main = document.getElementById("main");
 
 async function route() {
@@ -62,11 +63,12 @@ async function route() {
   }
   const el = document.createElement("div");
   main.append(el);
+  const navigated = routed;
+  routed = true;
   cleanup = (await page.mount(el, r)) || null;
-  if (current.page === page) {
-    const h1 = main.querySelector("h1");
-    if (h1 && document.activeElement === document.body) h1.focus({ preventScroll: true });
-  }
+  // After a navigation (not the first load: Tab starts at the skip link then), focus goes to
+  // the new page's heading, so a screen reader says where it is and Tab goes on from there.
+  if (navigated && current.page === page) main.querySelector("h1")?.focus({ preventScroll: true });
 }
 
 function highlight({ parts }) {

@@ -106,9 +106,13 @@ function plot() {
   });
 }
 
-// Spec fields whose values differ between the missions: what the comparison is about.
+// Spec fields whose values differ between the missions: what the comparison is about. Lists of
+// objects (the trajectory's segments) are walked into; lists of numbers (a position) are values.
 function flatten(obj, prefix = "", out = {}) {
-  if (obj && typeof obj === "object" && !Array.isArray(obj)) {
+  if (obj === null || obj === undefined) return out;
+  if (Array.isArray(obj) && obj.some((x) => x && typeof x === "object" && !Array.isArray(x))) {
+    obj.forEach((x, i) => flatten(x, `${prefix}[${i}]`, out));
+  } else if (typeof obj === "object" && !Array.isArray(obj)) {
     for (const [k, v] of Object.entries(obj)) flatten(v, prefix ? `${prefix}.${k}` : k, out);
   } else {
     out[prefix] = JSON.stringify(obj);

@@ -263,7 +263,7 @@ function numbersPanel(m) {
     return html`<section class="card" aria-labelledby="h-numbers"><h2 id="h-numbers">The paper's numbers</h2>
       <p class="muted">${TERMINAL.includes(m.status) ? (m.status === "completed" ? "Waiting for the summary…" : "No summary: the mission did not fly to its end.")
         : "Known when the mission ends: base drift over the closed circle, the probe's return error, the CoM drift."}</p>
-      ${m.detail ? html`<p>${m.detail}</p>` : nothing}</section>`;
+      </section>`;
   }
   return html`<section class="card" aria-labelledby="h-numbers">
     <h2 id="h-numbers">The paper's numbers</h2>

@@ -143,7 +143,7 @@ function row(m) {
       n.max_err_pos == null ? "–" : num(n.max_err_pos * 1000, 3)}</td>
     <td data-label="Duration (s)" class="num">${n.duration == null ? "–" : n.duration.toFixed(1)}</td>
     <td data-label="Robot">${m.robot}</td>
-    <td data-label="Created" title=${when(m.created)}>${ago(m.created)}</td>
+    <td data-label="Created" class="when" title=${when(m.created)}>${ago(m.created)}</td>
   </tr>`;
 }
 
@@ -179,7 +179,7 @@ function draw() {
     </form>
     ${s.error ? html`<p class="error" role="alert">${s.error.message}</p>` : nothing}
     <div class="table-wrap" tabindex="0" role="region" aria-label="Missions table">
-      <table class="missions" aria-busy=${s.loading ? "true" : "false"}>
+      <table class="missions cards" aria-busy=${s.loading ? "true" : "false"}>
         <thead><tr>
           <th scope="col"><span class="sr-only">Compare</span></th>
           <th scope="col">Mission</th><th scope="col">Status</th><th scope="col">Verdict</th>

@@ -58,8 +58,17 @@ async function start(route) {
 const stem = (id) => id.replace(/-[0-9a-f]{8}$/, "");
 const hex = () => Array.from(crypto.getRandomValues(new Uint8Array(4)), (b) => b.toString(16).padStart(2, "0")).join("");
 
+// A stored spec names every optional field, null when not given: the form shows what was given.
+function dropNulls(v) {
+  if (Array.isArray(v)) return v.map(dropNulls);
+  if (v && typeof v === "object") {
+    return Object.fromEntries(Object.entries(v).filter(([, x]) => x !== null).map(([k, x]) => [k, dropNulls(x)]));
+  }
+  return v;
+}
+
 async function use(spec, source, idStem) {
-  s.spec = structuredClone(spec);
+  s.spec = dropNulls(structuredClone(spec));
   s.spec.id = `${idStem}-${hex()}`; // a fresh id: the same id and spec again would be the old mission
   s.source = source;
   s.errors = new Map();
@@ -405,7 +414,7 @@ function yamlPanel() {
         <input id="f-yaml-file" type="file" accept=".yaml,.yml,.json,application/yaml,application/json"
           @change=${async (e) => { const f = e.target.files[0]; if (f) { s.yaml = await f.text(); draw(); } }}></div>
       <div class="field actions-inline">
-        <button type="button" @click=${() => { s.yaml = yamlDump(clean(s.spec), { lineWidth: 100 }); draw(); }}>Copy from the form</button>
+        <button type="button" @click=${() => { s.yaml = asYaml(s.spec); draw(); }}>Copy from the form</button>
         <button type="button" @click=${toForm}>Open in the form</button>
       </div>
     </div>
@@ -433,6 +442,13 @@ function toForm() {
     s.unplaced = [{ field: "(file)", message: err.message }];
   }
   draw();
+}
+
+// A mission file as people write them: inf as YAML's .inf, not the wire's "Infinity".
+function asYaml(spec) {
+  const doc = clean(spec);
+  if (doc.realtime_factor === "Infinity") doc.realtime_factor = Infinity;
+  return yamlDump(doc, { lineWidth: 100 });
 }
 
 // The spec as sent: optional fields left empty are gone; inf travels as "Infinity".
@@ -504,7 +520,7 @@ function draw() {
         <div class="tabs" role="group" aria-label="Edit as">
           <button type="button" aria-pressed=${s.mode === "form" ? "true" : "false"} @click=${() => { s.mode = "form"; draw(); }}>Form</button>
           <button type="button" aria-pressed=${s.mode === "yaml" ? "true" : "false"} @click=${() => {
-            if (!s.yaml && s.spec) s.yaml = yamlDump(clean(s.spec), { lineWidth: 100 });
+            if (!s.yaml && s.spec) s.yaml = asYaml(s.spec);
             s.mode = "yaml";
             draw();
           }}>YAML file</button>

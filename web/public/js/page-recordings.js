@@ -8,7 +8,7 @@ let s = null;
 
 export async function mount(el) {
   document.title = "Recordings · Flyalong";
-  s = { el, list: null, error: null, playing: null, busy: "" };
+  s = { el, list: null, error: null, playing: null, busy: "", embed: false };
   draw();
   await load();
   const timer = setInterval(load, 10000); // new files appear as missions fly
@@ -38,6 +38,7 @@ async function play(r) {
   draw();
   try {
     s.playing = await api(r.play, { method: "POST" });
+    s.embed = true; // asked for: shown here at once (not on every visit: a 3D page is heavy)
     s.error = null;
   } catch (err) {
     s.error = err;
@@ -57,26 +58,28 @@ function draw() {
     ${s.error ? html`<p class="error" role="alert">${s.error.message}</p>` : nothing}
     ${s.playing ? html`<section class="card playing" id="playing" tabindex="-1" aria-labelledby="h-playing">
       <h2 id="h-playing">In the playback viewer: ${s.playing.recording}</h2>
-      <p>It plays from its start, with Play, Pause, speed and the time slider.
+      <p>It plays from its start, with Play, Pause, speed and the time slider.</p>
+      <div class="actions">
         <a class="button primary" href=${s.playing.url} target="_blank" rel="noopener">Open the playback viewer</a>
-        <span class="muted small">${s.playing.url}</span></p>
-      <iframe class="viewer" src=${s.playing.url} title=${`Playback viewer: ${s.playing.recording}`} loading="lazy"></iframe>
+        <button type="button" @click=${() => { s.embed = !s.embed; draw(); }}>${s.embed ? "Hide it here" : "Show it here"}</button>
+        <span class="muted small">${s.playing.url}</span></div>
+      ${s.embed ? html`<iframe class="viewer" src=${s.playing.url} title=${`Playback viewer: ${s.playing.recording}`}></iframe>` : nothing}
     </section>` : nothing}
     <div class="table-wrap" tabindex="0" role="region" aria-label="Recordings table">
-      <table>
+      <table class="cards no-pick">
         <thead><tr><th scope="col">File</th><th scope="col">Mission</th><th scope="col">Recorded</th>
           <th scope="col" class="num">Length (s)</th><th scope="col">Outcome</th><th scope="col">Verdict</th>
           <th scope="col" class="num">Messages</th><th scope="col" class="num">Size</th><th scope="col">Actions</th></tr></thead>
         <tbody>${items.map((r) => html`<tr>
           <th scope="row" class="file">${r.name}${r.state !== "ok" ? html` <span class="badge badge-warn">${r.state}</span>` : nothing}</th>
-          <td>${r.mission ? html`<a href=${`#/missions/${r.mission_id}`}>${r.mission_id}</a>` : r.mission_id}</td>
-          <td>${when(r.started)}</td>
-          <td class="num">${fixed(r.duration, 1)}</td>
-          <td>${r.status}${r.reason ? html` <span class="reason">${r.reason}</span>` : nothing}</td>
-          <td>${verdictBadge(r.verdict)}</td>
-          <td class="num">${r.messages.toLocaleString()}</td>
-          <td class="num">${bytes(r.size)}</td>
-          <td class="row-actions">
+          <td data-label="Mission">${r.mission ? html`<a href=${`#/missions/${r.mission_id}`}>${r.mission_id}</a>` : r.mission_id}</td>
+          <td data-label="Recorded">${when(r.started)}</td>
+          <td data-label="Length (s)" class="num">${fixed(r.duration, 1)}</td>
+          <td data-label="Outcome">${r.status}${r.reason && r.reason !== r.status ? html` <span class="reason">${r.reason}</span>` : nothing}</td>
+          <td data-label="Verdict">${verdictBadge(r.verdict)}</td>
+          <td data-label="Messages" class="num">${r.messages.toLocaleString()}</td>
+          <td data-label="Size" class="num">${bytes(r.size)}</td>
+          <td class="row-actions wide-cell">
             <button type="button" @click=${() => play(r)} ?disabled=${!!s.busy} aria-label=${`Play ${r.name} in the viewer`}>
               ${s.busy === r.name ? "Opening…" : "Play in the viewer"}</button>
             <a href=${r.download} download aria-label=${`Download ${r.name}`}>Download</a></td>
