@@ -200,6 +200,20 @@ def next_event(inbox, kinds: tuple[str, ...], timeout: float = 30.0) -> MissionE
     raise AssertionError(f"no {'/'.join(kinds)} event within {timeout:g} s")
 
 
+def test_a_path_as_robot_is_refused_on_the_bus(system, tmp_path, paper_spec):
+    """On the bus robots and targets are model names: a path in a spec makes no service open it."""
+    for field, value in (("robot", "/etc/passwd"), ("robot", "../models/chaser")):
+        spec = MissionSpec.model_validate({**short_paper(paper_spec).model_dump(exclude_none=True),
+                                           "id": "by-path", field: value})
+        r = system.run("submit", str(mission_file(tmp_path, spec)), "--rtf", "inf")
+        assert r.returncode == 2, r.stdout + r.stderr
+        assert f"robot: robot {value!r}: on the bus a robot is the name of a registered model" in r.stdout
+    data = short_paper(paper_spec).model_dump(exclude_none=True)
+    data.update(id="target-by-path", target={**data["target"], "model": "/etc/passwd"})
+    r = system.run("submit", str(mission_file(tmp_path, MissionSpec.model_validate(data))), "--rtf", "inf")
+    assert r.returncode == 2 and "target.model: target '/etc/passwd': on the bus" in r.stdout, r.stdout
+
+
 def test_too_close_completes_with_its_violation_the_same_as_simulate(system, tmp_path):
     spec = short_paper(load_mission(ROOT / "models" / "missions" / "too-close.yaml"))
     local = run_mission(spec).summary
@@ -254,11 +268,10 @@ def test_ctrl_c_on_submit_cancels_the_mission(system, tmp_path, paper_spec):
     assert sub.returncode == 5 and "CANCELLED (cancelled)" in out
 
 
-def test_missions_beyond_the_slots_wait_queued_and_all_complete(system, paper_spec):
-    from services.kinematics.service import MAX_MISSIONS
-
+def test_twenty_missions_at_once_wait_queued_and_all_complete(system, paper_spec):
+    """Load is not loss: beyond the kinematics' slots missions wait `queued`, and all finish."""
     short = short_paper(paper_spec, rate_hz=200.0)
-    ids = [f"crowd-{i}" for i in range(MAX_MISSIONS + 2)]
+    ids = [f"crowd-{i}" for i in range(20)]
     with system.bus() as bus:
         inbox = bus.subscribe(bus.keys.all_missions("events"))
         time.sleep(0.2)
@@ -279,7 +292,7 @@ def test_missions_beyond_the_slots_wait_queued_and_all_complete(system, paper_sp
                 elif e.terminal:
                     ends[e.mission_id] = e
     assert {m: e.kind for m, e in ends.items()} == {m: "completed" for m in ids}
-    assert len(queued) >= 2, queued  # the ones beyond the slots waited their turn
+    assert len(queued) >= 20 - 4 - 2, queued  # the ones beyond the slots waited their turn
 
 
 def finished(system, mission_id: str, timeout: float = 20.0) -> dict[str, str]:

@@ -17,11 +17,13 @@ Publish time is always the receipt time (wall clock) at the recorder.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from services.messages import TERMINAL
 
 TIMED = ("state", "clearance")
+MAX_NS = 2**63  # MCAP's log times are unsigned 64-bit nanoseconds; this leaves room to add
 
 
 @dataclass
@@ -42,8 +44,12 @@ class LogClock:
                     natural = round(float(message["wall_time"]) * 1e9)
                     if message.get("kind") == "running" and self.start_ns is None:
                         self.start_ns = natural - round(float(message.get("sim_time") or 0.0) * 1e9)
-            except (KeyError, TypeError, ValueError):
+            except (KeyError, TypeError, ValueError, OverflowError):
                 natural = received_ns  # not the message it claims to be: recorded as received
+        if not 0 <= natural < MAX_NS:  # a time MCAP cannot hold (a bad payload): the receipt's
+            natural = received_ns
+        if self.start_ns is not None and not -MAX_NS < self.start_ns < MAX_NS:
+            self.start_ns = None
         self.last_ns = max(natural, self.last_ns)
         return self.last_ns
 
@@ -60,6 +66,14 @@ class Outcome:
     terminal: bool = False
     summary: bool = False
     counts: dict[str, int] = field(default_factory=dict)
+    first_state_t: float | None = None  # > 0: the file misses the mission's first states
+
+    @property
+    def gap(self) -> str:
+        """What the file misses of the mission's state stream ("" if nothing known)."""
+        if self.first_state_t is not None and self.first_state_t > 0.0:
+            return f"no states before t={self.first_state_t:.3f} s"
+        return ""
 
     @property
     def collision(self) -> bool:
@@ -70,7 +84,11 @@ class Outcome:
         self.counts[topic] = self.counts.get(topic, 0) + 1
         if message is None:
             return
-        if topic == "events" and message.get("kind") in TERMINAL:
+        if topic == "state" and self.first_state_t is None:
+            t = message.get("t")
+            if isinstance(t, float | int) and not isinstance(t, bool) and math.isfinite(t):
+                self.first_state_t = float(t)
+        elif topic == "events" and message.get("kind") in TERMINAL:
             if not self.terminal:
                 self.status = str(message["kind"])
                 self.reason = str(message.get("reason") or "")
@@ -82,7 +100,8 @@ class Outcome:
             if not self.terminal:
                 self.status = str(message["status"])
                 self.verdict = str(message.get("verdict") or "")
-                failure = message.get("failure") or {}
+                failure = message.get("failure")
+                failure = failure if isinstance(failure, dict) else {}  # a bad payload: none
                 self.reason = str(failure.get("reason") or "")
                 self.detail = str(failure.get("detail") or "")
         elif topic == "verdict" and "verdict" in message and not self.verdict:
@@ -90,5 +109,5 @@ class Outcome:
 
     def metadata(self) -> dict[str, str]:
         return {"status": self.status or "unfinished", "verdict": self.verdict or "unchecked",
-                "reason": self.reason, "detail": self.detail,
+                "reason": self.reason, "detail": self.detail, "gap": self.gap,
                 **{f"messages.{k}": str(v) for k, v in sorted(self.counts.items())}}
