@@ -51,6 +51,9 @@ def api_schema(tmp_path_factory):
 
 
 EXAMPLES = 20  # per operation: about 400 requests in all
+# Streams that never end by design (every mission's changes, for a live table): a generated
+# request would wait forever. Its messages are checked in test_dashboard_api.py.
+ENDLESS = {"GET /events"}
 
 
 def test_every_response_is_declared(api_schema):
@@ -61,6 +64,8 @@ def test_every_response_is_declared(api_schema):
     operations = [result.ok() for result in api_schema.get_all_operations()]
     assert len(operations) >= 15
     for operation in operations:
+        if operation.label in ENDLESS:
+            continue
 
         @settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=list(HealthCheck),
                   database=None)

@@ -29,8 +29,9 @@ BELOW: dict[str, set[str]] = {
     "viewer": {"messages", "robot", "recorder"},
     "simulate": {"messages", "robot", "floating", "planner", "kinematics", "collision", "recorder"},
     "bus": {"messages"},
-    # The mission service, on top: its plots are simulate's, its presets the planner's limits.
-    "api": {"messages", "robot", "planner", "recorder", "simulate"},
+    # The mission service, on top: its plots are simulate's, its presets the planner's limits,
+    # its playback viewer (the dashboard's "play in the viewer") and the viewer's address the viewer's.
+    "api": {"messages", "robot", "planner", "recorder", "simulate", "viewer"},
 }
 # app.py: the viewer's viser wiring; follower.py: the API's bus -> database side.
 WIRING = {"service.py", "cli.py", "app.py", "follower.py"}

@@ -103,9 +103,11 @@ def _versions() -> dict[str, str]:
 def system(ctx: Annotated[Context, Depends(context)]) -> SystemInfo:
     from sqlalchemy.engine import make_url
 
+    from services.planner.limits import Limits
     from services.viewer.config import ViewerConfigError, load_viewer_config
 
     bus = ctx.follower.bus.config
+    work = Limits.from_env()
     try:
         viewer = os.environ.get("FLYALONG_VIEWER_URL") or load_viewer_config().url
     except ViewerConfigError:
@@ -115,6 +117,6 @@ def system(ctx: Annotated[Context, Depends(context)]) -> SystemInfo:
         bus=BusInfo(mode=bus.mode, connect=list(bus.connect), listen=list(bus.listen), prefix=bus.prefix),
         database=make_url(ctx.store.url).render_as_string(hide_password=True),
         recordings=str(ctx.config.recordings.resolve()), viewer=viewer,
-        limits={"max_waiting": ctx.config.max_waiting, "max_steps": ctx.config.max_steps,
-                "max_body": ctx.config.max_body},
+        limits={"max_waiting": ctx.config.max_waiting, "max_steps": work.max_steps,
+                "max_states": work.max_states, "max_body": ctx.config.max_body},
         token=ctx.config.token is not None)

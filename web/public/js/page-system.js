@@ -104,8 +104,8 @@ function about() {
         <dt>Database</dt><dd><code>${x.database}</code></dd>
         <dt>Recordings</dt><dd><code>${x.recordings}</code></dd>
         <dt>3D viewer</dt><dd>${x.viewer ? html`<a href=${x.viewer} target="_blank" rel="noopener">${x.viewer}</a>` : "–"}</dd>
-        <dt>Limits</dt><dd>${x.limits.max_waiting} missions waiting, ${x.limits.max_steps.toLocaleString()} control steps per mission,
-          ${(x.limits.max_body / 1024).toFixed(0)} KiB per request</dd>
+        <dt>Limits</dt><dd>${x.limits.max_waiting} missions waiting; per mission ${x.limits.max_steps.toLocaleString()} control
+          steps and ${x.limits.max_states.toLocaleString()} states; ${(x.limits.max_body / 1024).toFixed(0)} KiB per request</dd>
         <dt>API docs</dt><dd><a href="/docs">/docs</a> · <a href="/openapi.json">/openapi.json</a></dd>
       </dl></section>
     <section class="card" aria-labelledby="h-versions"><h2 id="h-versions">Versions</h2>
