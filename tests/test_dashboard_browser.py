@@ -304,10 +304,10 @@ def test_compare_shows_two_missions(system, page, http, shots):
 
 def test_recordings_list_and_play_in_the_viewer(system, page, http, shots):
     page.goto(system.api_url + "/#/recordings")
+    page.get_by_text("in /").first.wait_for(timeout=10_000)  # the listing has come
     row = page.locator("tbody tr").filter(has_text="paper-web")
     if not row.count():
         pytest.skip("needs the paper mission of the first test")
-    row.first.wait_for(timeout=10_000)
     name = row.first.locator("th").inner_text().split()[0]
     row.first.get_by_role("button", name=f"Play {name} in the viewer").click()
     link = page.get_by_role("link", name="Open the playback viewer")
@@ -464,7 +464,7 @@ def test_with_a_token_the_page_asks_for_it_and_keeps_it_in_a_cookie(browser, tmp
         dialog.get_by_role("button", name="Use the token").click()
         # The table's feed is an EventSource: it sends the cookie, not a header.
         page.get_by_role("status").filter(has_text="● live").wait_for(timeout=15_000)
-        assert page.get_by_text("No missions yet").count() == 1
+        page.get_by_text("No missions yet").wait_for(timeout=10_000)
         cookie = next(c for c in ctx.cookies() if c["name"] == "flyalong_token")
         assert cookie["value"] == "browser-token" and cookie["sameSite"] == "Strict"
     finally:

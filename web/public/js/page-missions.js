@@ -2,7 +2,7 @@
 // so a view can be bookmarked; /events pushes every change, so the table never needs a reload.
 import { api } from "./api.js";
 import { go } from "./app.js";
-import { ago, deg, fixed, num, STATUSES, statusBadge, verdictBadge, VERDICTS, when } from "./format.js";
+import { ago, deg, num, STATUSES, statusBadge, verdictBadge, VERDICTS, when } from "./format.js";
 import { classMap, html, live, nothing, render, repeat } from "./html.js";
 
 const LIMIT = 25;
@@ -119,12 +119,6 @@ function toggle(id, on) {
   draw();
 }
 
-function progress(m) {
-  const n = m.numbers;
-  if (m.status !== "running" || m.sim_time == null) return nothing;
-  return html`<span class="muted small">${fixed(m.sim_time, 1)} / ${fixed(n.planned_duration, 1)} s</span>`;
-}
-
 function row(m) {
   const n = m.numbers;
   const below = n.min_clearance != null && n.safety_clearance != null && n.min_clearance < n.safety_clearance;
@@ -133,7 +127,7 @@ function row(m) {
       .checked=${live(s.selected.has(m.id))} @change=${(e) => toggle(m.id, e.target.checked)}></td>
     <th scope="row" class="id"><a href=${`#/missions/${m.id}`}>${m.id}</a>
       ${m.description ? html`<div class="desc" title=${m.description}>${m.description}</div>` : nothing}</th>
-    <td data-label="Status">${statusBadge(m.status, m.reason)} ${progress(m)}</td>
+    <td data-label="Status">${statusBadge(m.status, m.reason)}</td>
     <td data-label="Verdict">${verdictBadge(m.verdict)}</td>
     <td data-label="Min clearance (mm)" class=${classMap({ num: true, bad: below })}>${
       n.min_clearance == null ? "–" : (n.min_clearance * 1000).toFixed(1)}</td>

@@ -1,0 +1,83 @@
+"""The dashboard's own arithmetic, run by Node.js (which `make` needs for the dashboard anyway)
+and checked against the Python it mirrors: rotations (web/public/js/rotation.js against
+services/geometry.py, which the summary's drift comes from) and the API's field paths
+(web/public/js/paths.js, which put each error beside its field)."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+from services import geometry
+
+from .conftest import ROOT
+
+JS = ROOT / "web" / "public" / "js"
+
+
+def node(script: str, data: object) -> object:
+    if shutil.which("node") is None:
+        pytest.fail("node is missing: the dashboard needs Node.js (apt-get install nodejs npm)")
+    r = subprocess.run(["node", "--input-type=module", "-e", script], input=json.dumps(data),
+                       capture_output=True, text=True, timeout=60, cwd=JS)
+    assert r.returncode == 0, r.stderr
+    return json.loads(r.stdout)
+
+
+PRELUDE = "import * as __fs from 'node:fs';\n"
+READ = 'const data = JSON.parse(__fs.readFileSync(0, "utf8"));'
+
+
+def test_rotations_match_the_python_geometry():
+    rng = np.random.default_rng(7)
+    q0 = rng.normal(size=(50, 4))
+    q0 /= np.linalg.norm(q0, axis=1, keepdims=True)
+    q1 = rng.normal(size=(50, 4))
+    q1 /= np.linalg.norm(q1, axis=1, keepdims=True)
+    rpy = rng.uniform([-np.pi, -np.pi / 2, -np.pi], [np.pi, np.pi / 2, np.pi], size=(50, 3))
+    got = node(PRELUDE + f"""import * as r from "{(JS / 'rotation.js').as_uri()}";
+{READ}
+const out = data.q0.map((a, i) => ({{
+  angle: r.angleBetween(a, data.q1[i]),
+  relative: r.relativeRpy(a, data.q1[i]),
+  matrix: r.rpyToMatrix(data.rpy[i]),
+  back: r.matrixToRpy(r.rpyToMatrix(data.rpy[i])),
+  quat: r.matrixToQuaternion(r.quaternionToMatrix(a)),
+}}));
+console.log(JSON.stringify(out));""", {"q0": q0.tolist(), "q1": q1.tolist(), "rpy": rpy.tolist()})
+    for i, g in enumerate(got):
+        assert g["angle"] == pytest.approx(geometry.quaternion_angle(q0[i], q1[i]), abs=1e-12)
+        assert np.allclose(g["relative"], geometry.relative_rpy(q0[i], q1[i][None])[0], atol=1e-9)
+        assert np.allclose(g["matrix"], geometry.rpy_to_matrix(rpy[i]), atol=1e-12)
+        assert np.allclose(g["back"], rpy[i], atol=1e-9)
+        same = q0[i] if q0[i][3] >= 0 else -q0[i]  # q and -q: the same rotation, w >= 0 returned
+        assert np.allclose(g["quat"], same, atol=1e-9)
+
+
+def test_field_paths_as_the_api_names_them():
+    got = node(PRELUDE + f"""import * as p from "{(JS / 'paths.js').as_uri()}";
+{READ}
+const spec = {{ trajectory: [{{ type: "approach" }},
+  {{ type: "circle", radius: 0.35, frame: {{ position: [1, 2, 3] }} }}] }};
+p.setAt(spec, "trajectory[1].frame.position[2]", 9);
+p.setAt(spec, "initial.joints_deg[1]", -40);
+p.setAt(spec, "trajectory[1].radius", undefined);
+const known = new Set(["trajectory[1].circle.radius", "trajectory[1].circle.frame", "initial.joints_deg"]);
+console.log(JSON.stringify({{
+  tokens: p.tokens("trajectory[1].waypoints[0][2]"),
+  api: p.apiPath(spec, "trajectory[1].frame.position[0]"),
+  plain: p.apiPath(spec, "control.rate_hz"),
+  position: spec.trajectory[1].frame.position, joints: spec.initial.joints_deg,
+  radiusGone: !("radius" in spec.trajectory[1]),
+  placed: data.map((f) => p.placeError(f, known)),
+}}));""", ["trajectory[1].circle.radius", "trajectory[1].circle.frame.rotation", "initial.joints_deg[7]",
+          "bogus", "(top level)"])
+    assert got["tokens"] == ["trajectory", 1, "waypoints", 0, 2]
+    assert got["api"] == "trajectory[1].circle.frame.position[0]" and got["plain"] == "control.rate_hz"
+    assert got["position"] == [1, 2, 9] and got["joints"] == [None, -40] and got["radiusGone"]
+    assert got["placed"] == ["trajectory[1].circle.radius", "trajectory[1].circle.frame",
+                             "initial.joints_deg", None, None]
