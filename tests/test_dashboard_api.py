@@ -212,7 +212,7 @@ def test_series_recordings_and_playback_of_a_recording(api, http, bus, short_mes
     assert series["plan_duration"] == pytest.approx(24.5)
     s = series["states"]
     assert len(s["t"]) == 100 and s["t"][0] == 0.0 and s["t"][-1] == states[-1].t  # thinned, ends kept
-    assert len(s["q"][0]) == 6 and len(s["base_quaternion"][0]) == 4
+    assert len(s["q"][0]) == 6 and len(s["base_quaternion"][0]) == 4 and len(s["tau"][0]) == 6
     assert len(series["clearance"]["t"]) == len(series["clearance"]["min_distance"]) > 0
     assert http.get("/missions/recorded-one/series", params={"points": 1}).status_code == 422
     listing = http.get("/recordings").json()

@@ -177,7 +177,7 @@ def test_the_paper_preset_through_the_form_live_to_completed(system, page, shots
                          "live states").group(1))
     wait_for(lambda: int(re.search(r"(\d+) states shown", plots.inner_text()).group(1)) > first + 20, 60,
              "more states")
-    assert page.locator(".plot canvas").count() == 4
+    assert page.locator(".plot canvas").count() == 5  # joints, drift, clearance, tracking, torques
     shot(page, shots, "mission-live.png")
     # The table has it, and follows it to its end without a reload.
     page.locator("nav.main").get_by_role("link", name="Missions").click()

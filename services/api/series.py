@@ -22,6 +22,7 @@ class StateColumns(BaseModel):
     q: list[list[float]] = []  # rad, one list per row
     err_pos: list[float] = []  # m
     err_rot: list[float] = []  # rad
+    tau: list[list[float]] = []  # N m, the joint torques, one list per row (empty: not computed)
 
 
 class ClearanceColumns(BaseModel):
@@ -54,13 +55,14 @@ def read(recording: Path, mission_id: str, points: int) -> Series:
     st = recording.stat()
     finished, plan, states, clearances = _read(recording, st.st_size, st.st_mtime_ns, mission_id)
     s = StateColumns()
-    for t, position, quaternion, q, err_pos, err_rot in thin(states, points):
+    for t, position, quaternion, q, err_pos, err_rot, tau in thin(states, points):
         s.t.append(t)
         s.base_position.append(list(position))
         s.base_quaternion.append(list(quaternion))
         s.q.append(list(q))
         s.err_pos.append(err_pos)
         s.err_rot.append(err_rot)
+        s.tau.append(list(tau))
     c = ClearanceColumns()
     for t, distance, touching in thin(clearances, points):
         c.t.append(t)
@@ -90,7 +92,8 @@ def _read(recording: Path, size: int, mtime_ns: int, mission_id: str) -> tuple[b
                     b = doc["base"]
                     states.append((doc["seq"], (float(doc["t"]), tuple(b["position"]),
                                                 tuple(b["quaternion"]), tuple(doc["q"]),
-                                                float(doc["err_pos"]), float(doc["err_rot"]))))
+                                                float(doc["err_pos"]), float(doc["err_rot"]),
+                                                tuple(doc.get("tau") or ()))))
                 elif key[1] == "clearance":
                     clearances.append((doc["seq"], (float(doc["t"]), float(doc["min_distance"]),
                                                     bool(doc.get("in_collision")))))

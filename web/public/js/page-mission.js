@@ -7,6 +7,7 @@ import { ACTIVE, bytes, deg, fixed, mm, num, rtf, seconds, statusBadge, TERMINAL
 import { createRef, html, nothing, ref, render } from "./html.js";
 import { Chart, COLORS } from "./plots.js";
 import { robotInfo, systemInfo } from "./system-info.js";
+import { DEG } from "./rotation.js";
 import { Trace } from "./trace.js";
 
 const STEPS = ["accepted", "planned", "running"];
@@ -17,7 +18,8 @@ export async function mount(el, route) {
   const id = decodeURIComponent(route.parts[1]);
   document.title = `${id} · Flyalong`;
   s = { el, id, m: null, error: null, trace: null, simTime: null, planDuration: null, stream: null,
-    charts: {}, refs: { joints: createRef(), drift: createRef(), clearance: createRef(), tracking: createRef() },
+    charts: {}, refs: { joints: createRef(), drift: createRef(), clearance: createRef(), tracking: createRef(),
+      torques: createRef() },
     robot: null, system: null, action: "", view3d: null, recording: null, finishedSeries: false, timers: [] };
   const mine = s;
   draw();
@@ -96,22 +98,26 @@ function follow(mine) {
 }
 
 // After the end: the summary and verdict arrive just after the terminal event, the recording is
-// finished a moment later; then the plots are redrawn from the whole recording.
+// finished a moment later; then the plots are redrawn from the whole recording. A mission that
+// ended long ago has what it will ever have: asked once.
 async function settle(mine) {
-  for (let i = 0; i < 40 && mine === s; i++) {
+  const ended = new Date(mine.m.ended || mine.m.updated).getTime();
+  const patient = Date.now() - ended < 15000;
+  const pause = (ms) => new Promise((r) => setTimeout(r, ms));
+  for (let i = 0; patient && i < 40 && mine === s; i++) {
     try {
       mine.m = await api(`/missions/${encodeURIComponent(mine.id)}`);
     } catch {
       return;
     }
     draw();
-    if (mine.m.summary || mine.m.status === "cancelled" && i > 4) break;
-    await new Promise((r) => setTimeout(r, 500));
+    if (mine.m.summary || (!mine.m.events.some((r) => r.event.kind === "running") && i > 4)) break;
+    await pause(500);
   }
-  for (let i = 0; i < 30 && mine === s && !mine.finishedSeries; i++) {
+  for (let i = 0; (patient ? i < 30 : i < 1) && mine === s && !mine.finishedSeries; i++) {
     await loadSeries(mine, true);
     if (mine.finishedSeries) break;
-    await new Promise((r) => setTimeout(r, 1000));
+    await pause(1000);
   }
   if (mine === s) {
     mine.m = await api(`/missions/${encodeURIComponent(mine.id)}`).catch(() => mine.m);
@@ -179,6 +185,7 @@ function ensureCharts() {
     charts.tracking = new Chart(refs.tracking.value, { yLabel: "position error (mm)", y2Label: "rotation error (°)",
       digits: 3, series: [{ label: "position", unit: "mm", color: COLORS[0] },
         { label: "rotation", unit: "°", color: COLORS[1], scale: "y2" }] });
+    charts.torques = new Chart(refs.torques.value, { yLabel: "joint torque (N m)", series: names.map((n) => ({ label: n, unit: "N m" })) });
     s.drawn = -1;
   }
 }
@@ -194,6 +201,7 @@ function redraw(mine) {
   const margin = (s.m.spec.safety_clearance ?? 0.05) * 1000;
   s.charts.clearance.setData([t.ct, t.clearance, t.ct.map(() => margin)]);
   s.charts.tracking.setData([t.t, t.errPos, t.errRot]);
+  s.charts.torques.setData([t.t, ...t.torques]);
   draw(); // the progress bar and the live numbers
 }
 
@@ -281,13 +289,18 @@ function numbersPanel(m) {
       <dt>Simulated</dt><dd>${seconds(x.duration, 2)}: ${x.steps.toLocaleString()} steps, ${x.states.toLocaleString()} states,
         in ${seconds(x.wall_time, 1)} (${Math.round(x.steps_per_second).toLocaleString()} steps/s)</dd>
     </dl>
-    <table class="compact"><caption>Joint ranges over the mission</caption>
+    <table class="compact"><caption>Joints over the mission</caption>
       <thead><tr><th scope="col">joint</th><th scope="col" class="num">min (°)</th><th scope="col" class="num">max (°)</th>
-        <th scope="col" class="num">limits (°)</th></tr></thead>
+        <th scope="col" class="num">limits (°)</th>${x.torque_peaks?.length ? html`<th scope="col" class="num">peak torque (N m)</th>
+        <th scope="col" class="num">at t (s)</th><th scope="col" class="num">of its limit</th>` : nothing}</tr></thead>
       <tbody>${x.joint_ranges.map((j, i) => {
         const lim = s.robot?.joints[i];
+        const tp = x.torque_peaks?.find((p) => p.name === j.name);
+        const share = tp && tp.limit > 0 ? tp.peak / tp.limit : null;
         return html`<tr><th scope="row">${j.name}</th><td class="num">${fixed(j.min_deg, 2)}</td><td class="num">${fixed(j.max_deg, 2)}</td>
-          <td class="num muted">${lim ? `${(lim.lower * 57.29577951308232).toFixed(0)} … ${(lim.upper * 57.29577951308232).toFixed(0)}` : "–"}</td></tr>`;
+          <td class="num muted">${lim ? `${(lim.lower * DEG).toFixed(0)} … ${(lim.upper * DEG).toFixed(0)}` : "–"}</td>
+          ${x.torque_peaks?.length ? html`<td class="num">${tp ? num(tp.peak, 3) : "–"}</td><td class="num">${tp ? fixed(tp.time, 2) : "–"}</td>
+            <td class=${`num ${share != null && share > 1 ? "bad" : ""}`}>${share == null ? "–" : `${(share * 100).toFixed(share < 0.1 ? 1 : 0)} %`}</td>` : nothing}</tr>`;
       })}</tbody></table>
   </section>`;
 }
@@ -380,6 +393,7 @@ function draw() {
         ${chart("Base drift: attitude change since the start, and how far it moved (Fig. 8)", s.refs.drift, "base attitude drift over time")}
         ${chart("Clearance: closest monitored pair, and the safety margin", s.refs.clearance, "clearance over time")}
         ${chart("Tracking error of the probe", s.refs.tracking, "tracking error over time")}
+        ${chart("Joint torques it takes (free-floating, no gravity)", s.refs.torques, "joint torques over time")}
       </div>
     </section>
     <div class="grid-2">${downloads(m)}${view3d(m)}</div>

@@ -19,6 +19,8 @@ export class Trace {
     this.moved = []; // mm, base translation since the start
     this.errPos = []; // mm
     this.errRot = []; // deg
+    this.torques = Array.from({ length: dof }, () => []); // N m (null where a state has none)
+    this.hasTorques = false;
     this.ct = [];
     this.clearance = []; // mm
     this.version = 0; // bumps on every change: the plots redraw only then
@@ -28,7 +30,7 @@ export class Trace {
     return this.t.length ? this.t[this.t.length - 1] : -Infinity;
   }
 
-  addState(t, position, quaternion, q, errPos, errRot) {
+  addState(t, position, quaternion, q, errPos, errRot, tau) {
     if (t <= this.last) return; // thinned live states may repeat what the recording gave
     this.t.push(t);
     for (let i = 0; i < this.dof; i++) this.joints[i].push(q[i] * DEG);
@@ -40,6 +42,8 @@ export class Trace {
     this.moved.push(Math.hypot(position[0] - this.p0[0], position[1] - this.p0[1], position[2] - this.p0[2]) * 1000);
     this.errPos.push(errPos * 1000);
     this.errRot.push(errRot * DEG);
+    for (let i = 0; i < this.dof; i++) this.torques[i].push(tau?.length ? tau[i] : null);
+    if (tau?.length) this.hasTorques = true;
     this.version += 1;
   }
 
@@ -54,7 +58,7 @@ export class Trace {
   addSeries(series) {
     const s = series.states;
     for (let i = 0; i < s.t.length; i++) {
-      this.addState(s.t[i], s.base_position[i], s.base_quaternion[i], s.q[i], s.err_pos[i], s.err_rot[i]);
+      this.addState(s.t[i], s.base_position[i], s.base_quaternion[i], s.q[i], s.err_pos[i], s.err_rot[i], s.tau?.[i]);
     }
     const c = series.clearance;
     for (let i = 0; i < c.t.length; i++) this.addClearance(c.t[i], c.min_distance[i]);
@@ -62,6 +66,6 @@ export class Trace {
 
   // A RobotState from the event stream.
   addRobotState(state) {
-    this.addState(state.t, state.base.position, state.base.quaternion, state.q, state.err_pos, state.err_rot);
+    this.addState(state.t, state.base.position, state.base.quaternion, state.q, state.err_pos, state.err_rot, state.tau);
   }
 }
