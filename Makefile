@@ -8,7 +8,7 @@ OUT ?= runs/paper-circle
 
 WEB_VENDOR := web/public/vendor/VERSIONS.json
 
-.PHONY: install web system-deps up test lint bench models clean
+.PHONY: install web system-deps up test test-fast lint bench models clean
 
 install: $(STAMP)
 
@@ -44,6 +44,11 @@ up: $(STAMP) $(WEB_VENDOR)
 test: system-deps $(STAMP) $(WEB_VENDOR)
 	$(PY) -m ruff check services tests bench models
 	$(PY) -m pytest -q
+
+# The in-process tier only: no process started, no bus, no browser, nothing long (< 1 min).
+test-fast: $(STAMP)
+	$(PY) -m ruff check services tests bench models
+	$(PY) -m pytest -q -m "not system and not browser and not soak and not slow"
 
 bench: $(STAMP)
 	$(PY) bench/kinematics.py

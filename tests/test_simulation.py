@@ -20,11 +20,8 @@ from .conftest import short_paper
 
 
 @pytest.fixture(scope="module")
-def paper(paper_spec):
-    states: list[RobotState] = []
-    result = run_mission(paper_spec, [states.append])
-    result.states = states
-    return result
+def paper(paper_run):
+    return paper_run  # the session's one run of the whole paper mission, with its states
 
 
 def test_paper_mission_completes(paper):
@@ -102,6 +99,7 @@ def test_closed_circle_brings_the_probe_back_but_not_the_base(paper):
     assert np.linalg.norm(np.array(a.q) - np.array(b.q)) > 1e-3  # the joints do not return either
 
 
+@pytest.mark.slow  # the short mission at 500 Hz and at 2 kHz
 def test_finer_steps_change_little(paper_spec):
     """Convergence: the short mission at 500 Hz and 2 kHz ends in the same base pose. What
     differs is the joint path the controller takes (its tracking error is O(dt), ~1e-7 m), not
@@ -164,13 +162,18 @@ def test_same_start_other_way_completes_under_damping(chaser):
     assert s.max_err_pos < 0.01
 
 
-def test_too_fast_a_circle_fails_with_tracking(paper_spec):
-    spec = _variant(short_paper(paper_spec), trajectory__1__duration=2.0)
-    s = run_mission(spec).summary
-    assert s.status == "failed"
-    assert s.failure.reason == "tracking"
-    assert "over the bound" in s.failure.detail
-    assert s.rate_limited_steps > 0  # the rates saturated first
+def test_too_fast_a_circle_fails_with_rate_limit_at_the_first_command_over_it(paper_spec):
+    """The motors cannot go that fast: the first command over a joint's velocity limit ends
+    the mission, naming the joint (before, the rates were scaled down and the tracking failed
+    later). (At 2 s the circle's first acceleration needs more torque than joint 1 has.)"""
+    spec = _variant(short_paper(paper_spec), trajectory__1__duration=4.0)
+    states: list = []
+    s = run_mission(spec, [states.append]).summary
+    assert (s.status, s.failure.reason) == ("failed", "rate-limit")
+    assert "rad/s, over its velocity limit of 0.35 rad/s" in s.failure.detail
+    last = states[-1]
+    assert last.rate_limited and last.t == s.failure.time and max(map(abs, last.dq)) > 0.35
+    assert not any(x.rate_limited for x in states[:-1]) and s.rate_limited_steps == 1
 
 
 def test_unreachable_mission_fails_before_moving(paper_spec):
