@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import datetime as dt
 import threading
-import time
 
 import httpx
 import pytest
@@ -26,6 +25,9 @@ from . import sse_client
 from .api_process import ApiProcess
 from .conftest import PAPER, short_paper
 from .test_viewer_model import mission_messages, write_mcap
+from .waits import linked, until
+
+pytestmark = pytest.mark.system  # a real API process on a real bus
 
 TOKEN = "dash-token"
 
@@ -42,7 +44,10 @@ def bus(api):
     with api.bus() as b:  # a planner and a kinematics, played by this test
         b.token("kinematics", "fake")
         b.token("planner", "fake")
-        time.sleep(0.3)
+        linked(b, ["api"])  # what this session publishes from now on reaches the API
+        with api.client() as c:
+            until(lambda: {"planner", "kinematics"} <= set(c.get("/health").json()["services"]), 15,
+                  "the API to see the planner and the kinematics")
         yield b
 
 
@@ -50,17 +55,6 @@ def bus(api):
 def http(api, bus):
     with api.client() as c:
         yield c
-
-
-def until(check, timeout: float = 15.0, what: str = "condition"):
-    deadline = time.monotonic() + timeout
-    while True:
-        value = check()
-        if value:
-            return value
-        if time.monotonic() > deadline:
-            raise AssertionError(f"{what} not met within {timeout} s")
-        time.sleep(0.05)
 
 
 def say(bus, mission_id: str, kind: str, **kw) -> None:
@@ -110,18 +104,18 @@ def test_the_feed_tells_every_change_of_every_mission(api, http, bus):
     feed = Feed(api)
     r = http.post("/missions", json=spec_doc("feed-one"))
     assert r.status_code == 202
-    until(lambda: feed.seen("mission", id="feed-one", status="submitted"), what="the new mission in the feed")
+    until(lambda: feed.seen("mission", id="feed-one", status="submitted"), 15, "the new mission in the feed")
     say(bus, "feed-one", "accepted")
     say(bus, "feed-one", "running", sim_time=0.0)
-    until(lambda: feed.seen("mission", id="feed-one", status="running"), what="running in the feed")
+    until(lambda: feed.seen("mission", id="feed-one", status="running"), 15, "running in the feed")
     say(bus, "feed-one", "completed", sim_time=85.0, verdict="safe")
-    done = until(lambda: feed.seen("mission", id="feed-one", status="completed"), what="completed")[-1]
+    done = until(lambda: feed.seen("mission", id="feed-one", status="completed"), 15, "completed")[-1]
     assert done["verdict"] == "safe" and done["numbers"]["planned_duration"] == 85.0
     # A spec another client publishes on the bus is listed too.
     bus.put(bus.keys.mission("from-the-bus", "spec"), MissionSpec.model_validate(spec_doc("from-the-bus")))
-    until(lambda: feed.seen("mission", id="from-the-bus"), what="the bus's mission in the feed")
+    until(lambda: feed.seen("mission", id="from-the-bus"), 15, "the bus's mission in the feed")
     assert http.delete("/missions/feed-one").status_code == 204
-    until(lambda: feed.seen("deleted", id="feed-one"), what="the deletion in the feed")
+    until(lambda: feed.seen("deleted", id="feed-one"), 15, "the deletion in the feed")
     feed.stop = True
 
 
@@ -139,7 +133,7 @@ def test_a_listing_carries_the_key_numbers_and_finds_by_part_of_the_id(http, bus
         "collision": {"verdict": "safe", "safety_clearance": 0.05, "min_distance": 0.0714}}
     say(bus, "numbers-alpha", "completed", sim_time=85.0, verdict="safe")
     bus.put(bus.keys.mission("numbers-alpha", "summary"), MissionSummary.model_validate(summary))
-    until(lambda: http.get("/missions/numbers-alpha").json()["summary"] is not None, what="the summary")
+    until(lambda: http.get("/missions/numbers-alpha").json()["summary"] is not None, 15, "the summary")
     page = http.get("/missions", params={"q": "numbers"}).json()
     assert {m["id"] for m in page["items"]} == {"numbers-alpha", "numbers-beta"}
     n = next(m for m in page["items"] if m["id"] == "numbers-alpha")["numbers"]
@@ -171,30 +165,42 @@ def test_the_mission_stream_carries_clearances_beside_the_states(api, http, bus,
     short = short_messages[0].model_copy(update={"id": "with-clearance"})
     assert http.post("/missions", json=short.model_dump(mode="json", exclude_none=True)).status_code == 202
     say(bus, short.id, "running", sim_time=0.0)
-    states = [m for t, m in short_messages[1] if t == "state"][:60]
+    states = [renamed(m, short.id) for t, m in short_messages[1] if t == "state"]
     got: list[sse_client.Message] = []
 
     def read() -> None:
-        with api.client() as c:
-            got.extend(sse_client.collect(c, f"/missions/{short.id}/events", states=20, timeout=30)[1])
+        with api.client() as c, c.stream("GET", f"/missions/{short.id}/events", params={"states": 20},
+                                         timeout=httpx.Timeout(30, read=30)) as r:
+            got.extend(sse_client.read(r))  # until the stream ends, at the terminal event
 
     reader = threading.Thread(target=read, daemon=True)
     reader.start()
-    time.sleep(1.0)
+    until(lambda: any(m.event == "message" and m.json()["kind"] == "running" for m in list(got)), 15,
+          "the stream to be open (its first event)")
     pair = PairDistance(a="end_detector", b="target/bus", distance=0.08, point_a=[0, 0, 0],
                         point_b=[0, 0, 0.08])
+
+    def kinds() -> set[str]:
+        return {m.event for m in list(got)}
+
+    # A state and its clearance at a time, until the stream has carried both (it thins them).
     for s in states:
         bus.put(bus.keys.mission(short.id, "state"), s)
         bus.put(bus.keys.mission(short.id, "clearance"), Clearance(
             mission_id=short.id, seq=s.seq, t=s.t, min_distance=0.08 - s.t * 1e-3, closest=pair,
             in_collision=False, below_margin=False, closest_pairs=[pair]))
-        time.sleep(0.02)
+        try:
+            until(lambda: {"state", "clearance"} <= kinds(), 0.06, "a state and a clearance")
+            break
+        except AssertionError:
+            continue
     say(bus, short.id, "completed", sim_time=states[-1].t, verdict="safe")
     reader.join(timeout=30)
-    kinds = [m.event for m in got]
-    assert "state" in kinds and "clearance" in kinds, kinds
+    assert {"state", "clearance"} <= kinds(), kinds()
     c = next(m.json() for m in got if m.event == "clearance")
-    assert c["mission_id"] == short.id and 0.07 < c["min_distance"] <= 0.08
+    assert c["mission_id"] == short.id and 0.05 < c["min_distance"] <= 0.08
+    state = next(m.json() for m in got if m.event == "state")
+    assert state["mission_id"] == short.id and len(state["q"]) == 6
     assert got[-1].json()["kind"] == "completed"
 
 
@@ -225,7 +231,7 @@ def test_series_recordings_and_playback_of_a_recording(api, http, bus, short_mes
     assert http.get("/playback").json() is None
     played = http.post(rec["play"]).json()
     assert played["recording"] == rec["name"] and played["missions"] == [f"recorded-one ({rec['name']})"]
-    until(lambda: httpx.get(played["url"], timeout=5).status_code == 200, what="the playback viewer")
+    until(lambda: httpx.get(played["url"], timeout=5).status_code == 200, 15, "the playback viewer")
     assert http.get("/playback").json()["url"] == played["url"]
 
 

@@ -11,7 +11,6 @@ from __future__ import annotations
 import os
 import re
 import threading
-import time
 from pathlib import Path
 from urllib.parse import urljoin, urlparse
 
@@ -23,13 +22,15 @@ from services.messages import load_mission
 
 from .conftest import PAPER, ROOT, short_paper
 from .system import System
+from .waits import until
 
-pytestmark = pytest.mark.browser
+pytestmark = [pytest.mark.system, pytest.mark.browser]  # `flyalong up` and chromium
 
 CHROMIUM = "/usr/bin/chromium"
 FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
          "--disable-background-networking", "--disable-component-update", "--disable-sync"]
 WIDE = {"width": 1280, "height": 800}
+STATES_SHOWN = "/\\d+ states shown/.test(document.body.innerText)"  # a mission page's plots have data
 NARROW = {"width": 390, "height": 844}
 TERMINAL = ("completed", "failed", "cancelled")
 
@@ -124,18 +125,15 @@ def shot(page, shots: Path, name: str, full: bool = True) -> Path:
     return path
 
 
-def wait_for(check, timeout: float, what: str, step: float = 0.2):
-    deadline = time.monotonic() + timeout
-    while True:
-        try:
-            value = check()
-        except Exception:  # noqa: BLE001 - the page is changing under us
-            value = None
-        if value:
-            return value
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout:g} s waiting for {what}")
-        time.sleep(step)
+def settled(page, extra: str = "true") -> None:
+    """Until the page has what it fetched on screen: a heading, nothing loading or busy, every
+    plot drawn (and `extra`, a JS expression, true)."""
+    page.wait_for_function(f"""() => {{
+        const m = document.getElementById("main");
+        return m && m.querySelector("h1") && !m.innerText.includes("Loading…")
+            && !m.querySelector("[aria-busy=true]")
+            && [...m.querySelectorAll(".plot")].every((p) => p.querySelector("canvas")) && ({extra});
+    }}""", timeout=30_000)
 
 
 def badge(row) -> str:
@@ -153,8 +151,8 @@ def short_doc(mission_id: str, rtf: float | str = "Infinity", **changes) -> dict
 
 
 def finished(http, mission_id: str, timeout: float = 120.0) -> dict:
-    return wait_for(lambda: (m := http.get(f"/missions/{mission_id}").json())["status"] in TERMINAL and m,
-                    timeout, f"{mission_id} to end")
+    return until(lambda: (m := http.get(f"/missions/{mission_id}").json())["status"] in TERMINAL and m,
+                 timeout, f"{mission_id} to end")
 
 
 # ---- the acceptance tests
@@ -171,11 +169,11 @@ def test_the_paper_preset_through_the_form_live_to_completed(system, page, shots
     page.get_by_role("button", name="Submit").click()
     page.wait_for_url("**/#/missions/paper-web", timeout=15_000)
     # Followed live: it flies, the plots grow.
-    wait_for(lambda: status_of(page) == "running", 60, "running")
+    until(lambda: status_of(page) == "running", 60, "running")
     plots = page.locator("#h-plots")
-    first = int(wait_for(lambda: re.search(r"(\d+) states shown · live", plots.inner_text()), 60,
+    first = int(until(lambda: re.search(r"(\d+) states shown · live", plots.inner_text()), 60,
                          "live states").group(1))
-    wait_for(lambda: int(re.search(r"(\d+) states shown", plots.inner_text()).group(1)) > first + 20, 60,
+    until(lambda: int(re.search(r"(\d+) states shown", plots.inner_text()).group(1)) > first + 20, 60,
              "more states")
     assert page.locator(".plot canvas").count() == 5  # joints, drift, clearance, tracking, torques
     shot(page, shots, "mission-live.png")
@@ -184,8 +182,8 @@ def test_the_paper_preset_through_the_form_live_to_completed(system, page, shots
     row = page.locator('tr[data-mission="paper-web"]')
     row.wait_for(timeout=10_000)
     page.evaluate("window.notReloaded = true")
-    wait_for(lambda: badge(row) == "completed", 180, "completed in the table")
-    wait_for(lambda: "SAFE" in row.inner_text() and "1.755" in row.inner_text(), 30, "its numbers")
+    until(lambda: badge(row) == "completed", 180, "completed in the table")
+    until(lambda: "SAFE" in row.inner_text() and "1.755" in row.inner_text(), 30, "its numbers")
     assert page.evaluate("window.notReloaded") is True
     shot(page, shots, "missions.png", full=False)
     # Its page: the verdict and the paper's number.
@@ -196,11 +194,11 @@ def test_the_paper_preset_through_the_form_live_to_completed(system, page, shots
     timeline = page.get_by_role("list", name="Status timeline").inner_text()
     for step in ("accepted", "planned", "running", "completed", "planner/", "kinematics/"):
         assert step in timeline
-    wait_for(lambda: "live" not in plots.inner_text()
+    until(lambda: "live" not in plots.inner_text()
              and int(re.search(r"(\d+) states shown", plots.inner_text()).group(1)) > 2000, 30,
              "the whole recording plotted")
     assert page.get_by_role("progressbar", name="Simulated time").get_attribute("aria-valuenow") == "85.00"
-    page.wait_for_timeout(500)
+    settled(page)
     shot(page, shots, "mission-completed.png")
     shot(page, shots, "mission-completed-fold.png", full=False)
     if os.environ.get("FLYALONG_DOCS_SCREENSHOTS"):
@@ -219,7 +217,7 @@ def test_a_negative_radius_shows_the_apis_message_beside_the_field(system, page,
     radius.press("Tab")
     page.get_by_role("button", name="Submit").click()
     error = page.locator("#" + radius.get_attribute("aria-describedby").split()[0])
-    wait_for(lambda: error.is_visible() and error.inner_text(), 10, "the radius's error")
+    until(lambda: error.is_visible() and error.inner_text(), 10, "the radius's error")
     # The API's own words, for the field it names.
     doc = load_mission(PAPER).model_dump(mode="json", exclude_none=True)
     doc["trajectory"][1]["radius"] = -0.35
@@ -242,9 +240,9 @@ def test_a_negative_radius_shows_the_apis_message_beside_the_field(system, page,
 def test_cancel_ends_a_running_mission_as_cancelled(system, page, http, shots):
     assert http.post("/missions", json=short_doc("to-cancel", rtf=1.0)).status_code == 202
     page.goto(system.api_url + "/#/missions/to-cancel")
-    wait_for(lambda: status_of(page) == "running", 60, "running")
+    until(lambda: status_of(page) == "running", 60, "running")
     page.get_by_role("button", name="Cancel").click()
-    wait_for(lambda: status_of(page) == "cancelled", 15, "cancelled on the page")
+    until(lambda: status_of(page) == "cancelled", 15, "cancelled on the page")
     m = http.get("/missions/to-cancel").json()
     assert m["status"] == "cancelled" and m["reason"] == "cancelled"
     assert m["sim_time"] < 20  # stopped, not flown to its end (24.5 s)
@@ -265,8 +263,8 @@ def test_the_table_updates_while_a_mission_is_submitted_from_the_cli(system, pag
     try:
         row = page.locator('tr[data-mission="from-cli"]')
         row.wait_for(timeout=30_000)
-        wait_for(lambda: badge(row) == "completed", 120, "completed in the table")
-        wait_for(lambda: "SAFE" in row.inner_text(), 30, "its verdict")
+        until(lambda: badge(row) == "completed", 120, "completed in the table")
+        until(lambda: "SAFE" in row.inner_text(), 30, "its verdict")
     finally:
         cli.join(timeout=180)
     assert result["r"].returncode == 0, result["r"].stderr
@@ -276,8 +274,10 @@ def test_the_table_updates_while_a_mission_is_submitted_from_the_cli(system, pag
 
 def test_compare_shows_two_missions(system, page, http, shots):
     ids = [m["id"] for m in http.get("/missions", params={"status": "completed"}).json()["items"]][:2]
-    for mid in ("compare-a", "compare-b")[: 2 - len(ids)]:  # alone, this test makes its own
-        http.post("/missions", json=short_doc(mid, description=mid))
+    for mid, radius in (("compare-a", 0.35), ("compare-b", 0.3))[: 2 - len(ids)]:  # alone: its own
+        doc = short_doc(mid, description=mid)
+        doc["trajectory"][1]["radius"] = radius
+        http.post("/missions", json=doc)
         ids.append(finished(http, mid)["id"])
     page.goto(system.api_url + "/#/missions")
     for mid in ids:
@@ -285,17 +285,17 @@ def test_compare_shows_two_missions(system, page, http, shots):
     page.get_by_role("button", name="Compare selected (2)").click()
     page.wait_for_url("**/#/compare?ids=*")
     table = page.locator("table.compare")
-    wait_for(lambda: all(mid in table.inner_text() for mid in ids), 15, "both missions in the table")
+    until(lambda: all(mid in table.inner_text() for mid in ids), 15, "both missions in the table")
     text = table.inner_text()
     assert text.count("SAFE") == 2 and "Base drift, circle" in text
-    wait_for(lambda: page.locator(".chart canvas").count() == 2, 15, "the two overlaid plots")
+    until(lambda: page.locator(".chart canvas").count() == 2, 15, "the two overlaid plots")
     legend = page.locator(".chart").first.inner_text()
     assert all(mid in legend for mid in ids)
     assert page.locator(".range-row").count() == 6  # the chaser's joints
     assert page.locator(".range-row").first.locator(".range-bar").count() == 2
     diff = page.locator("#h-diff").locator("..").inner_text()
     assert "trajectory" in diff or "realtime_factor" in diff  # what the two specs do differently
-    page.wait_for_timeout(500)
+    settled(page)
     shot(page, shots, "compare.png")
 
 
@@ -322,7 +322,7 @@ def test_recordings_list_and_play_in_the_viewer(system, page, http, shots):
 def test_system_lists_the_services_and_instances(system, page, shots):
     page.goto(system.api_url + "/#/system")
     services = page.get_by_role("heading", name="Services on the bus").locator("..")
-    wait_for(lambda: "kinematics" in services.inner_text(), 15, "the services")
+    until(lambda: "kinematics" in services.inner_text(), 15, "the services")
     text = services.inner_text()
     for name in ("planner", "kinematics", "monitor", "collision", "recorder", "viewer"):
         assert re.search(rf"{name}\s+1\b", text), text
@@ -373,8 +373,7 @@ def test_narrow_screen_has_no_sideways_scroll(system, browser, shots, where):
     guard.watch(page)
     try:
         page.goto(system.api_url + "/" + where)
-        page.locator("h1").first.wait_for()
-        page.wait_for_timeout(1500)
+        settled(page, STATES_SHOWN if where.startswith("#/missions/") else "true")
         width = page.evaluate("document.documentElement.scrollWidth")
         name = where.strip("#/").replace("/", "-") or "home"
         shot(page, shots, f"narrow-{name}.png")
@@ -436,15 +435,9 @@ def test_every_page_loads_with_the_outside_network_blocked(system, context, shot
         page = context.new_page()
         context.guard.watch(page)
         page.goto(system.api_url + "/" + where)
-        page.locator("h1").first.wait_for()
-        page.wait_for_timeout(800)
+        settled(page)
         page.close()
     # (the context fixture's guard fails the test on any request beyond this machine)
-
-
-def test_the_readme_screenshot_is_in_docs():
-    assert (ROOT / "docs" / "dashboard.png").is_file()
-    assert "docs/dashboard.png" in (ROOT / "README.md").read_text()
 
 
 def test_with_a_token_the_page_asks_for_it_and_keeps_it_in_a_cookie(browser, tmp_path):

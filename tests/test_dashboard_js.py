@@ -16,6 +16,8 @@ from services import geometry
 
 from .conftest import ROOT
 
+pytestmark = pytest.mark.system  # each test runs node
+
 JS = ROOT / "web" / "public" / "js"
 
 

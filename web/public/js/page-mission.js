@@ -289,7 +289,8 @@ function numbersPanel(m) {
       <dt>Simulated</dt><dd>${seconds(x.duration, 2)}: ${x.steps.toLocaleString()} steps, ${x.states.toLocaleString()} states,
         in ${seconds(x.wall_time, 1)} (${Math.round(x.steps_per_second).toLocaleString()} steps/s)</dd>
     </dl>
-    <table class="compact"><caption>Joints over the mission</caption>
+    <div class="table-wrap" tabindex="0" role="region" aria-label="Joints over the mission"><table class="compact">
+      <caption>Joints over the mission</caption>
       <thead><tr><th scope="col">joint</th><th scope="col" class="num">min (°)</th><th scope="col" class="num">max (°)</th>
         <th scope="col" class="num">limits (°)</th>${x.torque_peaks?.length ? html`<th scope="col" class="num">peak torque (N m)</th>
         <th scope="col" class="num">at t (s)</th><th scope="col" class="num">of its limit</th>` : nothing}</tr></thead>
@@ -301,7 +302,7 @@ function numbersPanel(m) {
           <td class="num muted">${lim ? `${(lim.lower * DEG).toFixed(0)} … ${(lim.upper * DEG).toFixed(0)}` : "–"}</td>
           ${x.torque_peaks?.length ? html`<td class="num">${tp ? num(tp.peak, 3) : "–"}</td><td class="num">${tp ? fixed(tp.time, 2) : "–"}</td>
             <td class=${`num ${share != null && share > 1 ? "bad" : ""}`}>${share == null ? "–" : `${(share * 100).toFixed(share < 0.1 ? 1 : 0)} %`}</td>` : nothing}</tr>`;
-      })}</tbody></table>
+      })}</tbody></table></div>
   </section>`;
 }
 
