@@ -50,3 +50,9 @@ services:
       FLYALONG_RECORDINGS: /data/recordings
     volumes: [./deploy/bus:/etc/flyalong/bus:ro, ./secrets/certs:/etc/flyalong/certs:ro,
               ./recordings:/data/recordings]
+  foxglove:
+    environment:
+      <<: *secure-client
+      FLYALONG_FOXGLOVE_HOST: 0.0.0.0
+      FLYALONG_FOXGLOVE_PORT: "8765"
+    volumes: *secure-volumes

@@ -77,3 +77,12 @@ services:
       POSTGRES_PASSWORD: flyalong
       POSTGRES_DB: flyalong
     volumes: ["./var/postgres:/var/lib/postgresql/data"]
+
+  foxglove:  # the live Foxglove view (`flyalong up --foxglove` on one machine)
+    <<: *flyalong
+    command: ["flyalong", "service", "foxglove"]
+    environment:
+      <<: *client-env
+      FLYALONG_FOXGLOVE_HOST: 0.0.0.0
+      FLYALONG_FOXGLOVE_PORT: "8765"
+    ports: ["8765:8765"]

@@ -27,6 +27,7 @@ BELOW: dict[str, set[str]] = {
     "recorder": {"messages", "robot"},
     "monitor": {"messages"},
     "viewer": {"messages", "robot", "recorder"},
+    "foxglove_live": {"messages", "robot", "recorder"},
     "simulate": {"messages", "robot", "floating", "planner", "kinematics", "collision", "recorder"},
     "bus": {"messages"},
     # The mission service, on top: its plots are simulate's, its presets the planner's limits,
@@ -45,6 +46,7 @@ CORES = [
     "services.recorder.replay", "services.recorder.recover", "services.monitor.book",
     "services.viewer.model", "services.viewer.recording", "services.simulate",
     "services.api.lifecycle", "services.api.submission", "services.api.store",
+    "services.foxglove_live.live",
 ]
 
 
