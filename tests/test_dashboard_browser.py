@@ -3,7 +3,8 @@
 with the network beyond this machine blocked, and a test fails if a page asks for anything
 there or throws.
 
-Screenshots are kept in a tmp folder (the path is printed); with FLYALONG_DOCS_SCREENSHOTS=1
+Screenshots are kept as the tests' artifacts in runs/test-artifacts/dashboard/ (or
+$FLYALONG_TEST_ARTIFACTS/dashboard/), replaced on every run; with FLYALONG_DOCS_SCREENSHOTS=1
 the README's docs/dashboard.png is taken again."""
 
 from __future__ import annotations
@@ -56,8 +57,12 @@ def browser():
 
 
 @pytest.fixture(scope="module")
-def shots(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("dashboard-screenshots")
+def shots():
+    """The screenshots' folder, kept after the run (a tmp folder is gone three runs later)."""
+    folder = Path(os.environ.get("FLYALONG_TEST_ARTIFACTS") or ROOT / "runs" / "test-artifacts") / "dashboard"
+    folder.mkdir(parents=True, exist_ok=True)
+    for old in folder.glob("*.png"):  # this run's only: none left from an earlier one
+        old.unlink()
     yield folder
     print(f"\ndashboard screenshots in {folder}")
 
@@ -66,6 +71,17 @@ def shots(tmp_path_factory):
 def http(system):
     with httpx.Client(base_url=system.api_url, timeout=30) as c:
         yield c
+
+
+@pytest.fixture(scope="module")
+def flown(system, http) -> list[str]:
+    """Missions that have completed, newest first: those the tests before flew (the paper one
+    of the first), else a short one of its own, so that a test run alone has one too."""
+    done = [m["id"] for m in http.get("/missions", params={"status": "completed"}).json()["items"]]
+    if not done:
+        assert http.post("/missions", json=short_doc("flown")).status_code == 202
+        done = [finished(http, "flown")["id"]]
+    return done
 
 
 class Guard:
@@ -262,7 +278,7 @@ def test_the_table_updates_while_a_mission_is_submitted_from_the_cli(system, pag
     cli.start()
     try:
         row = page.locator('tr[data-mission="from-cli"]')
-        row.wait_for(timeout=30_000)
+        row.wait_for(timeout=90_000)  # a new process's start: slow on a busy machine
         until(lambda: badge(row) == "completed", 120, "completed in the table")
         until(lambda: "SAFE" in row.inner_text(), 30, "its verdict")
     finally:
@@ -299,15 +315,14 @@ def test_compare_shows_two_missions(system, page, http, shots):
     shot(page, shots, "compare.png")
 
 
-# ---- the other pages, keyboard, narrow screens, no outside URL
+# ---- the other pages, keyboard, both screen sizes, no outside URL
 
 
-def test_recordings_list_and_play_in_the_viewer(system, page, http, shots):
+def test_recordings_list_and_play_in_the_viewer(system, page, http, flown, shots):
     page.goto(system.api_url + "/#/recordings")
     page.get_by_text("in /").first.wait_for(timeout=10_000)  # the listing has come
-    row = page.locator("tbody tr").filter(has_text="paper-web")
-    if not row.count():
-        pytest.skip("needs the paper mission of the first test")
+    row = page.locator("tbody tr").filter(has_text=flown[0])
+    row.first.wait_for(timeout=10_000)
     name = row.first.locator("th").inner_text().split()[0]
     row.first.get_by_role("button", name=f"Play {name} in the viewer").click()
     link = page.get_by_role("link", name="Open the playback viewer")
@@ -364,23 +379,31 @@ def test_keyboard_reaches_everything_a_submission_needs(system, page):
     assert unlabelled == []
 
 
-@pytest.mark.parametrize("where", ["#/missions", "#/new", "#/missions/paper-web", "#/compare", "#/recordings",
-                                   "#/system"])
-def test_narrow_screen_has_no_sideways_scroll(system, browser, shots, where):
-    ctx = browser.new_context(viewport=NARROW)
-    guard = Guard(ctx, system.api_url)
-    page = ctx.new_page()
-    guard.watch(page)
-    try:
-        page.goto(system.api_url + "/" + where)
-        settled(page, STATES_SHOWN if where.startswith("#/missions/") else "true")
-        width = page.evaluate("document.documentElement.scrollWidth")
-        name = where.strip("#/").replace("/", "-") or "home"
-        shot(page, shots, f"narrow-{name}.png")
-        assert width <= NARROW["width"] + 1, f"{where}: {width} px wide on a {NARROW['width']} px screen"
-    finally:
-        ctx.close()
-    guard.check()
+def test_every_page_at_1280x800_and_on_a_phone_with_the_outside_blocked(system, browser, flown, shots):
+    """Each page, loaded afresh, drawn whole (plots too), at both sizes: no sideways scroll, no
+    request beyond this machine, no error; a screenshot of each."""
+    pages = ["#/missions", "#/new", f"#/missions/{flown[0]}", f"#/compare?ids={','.join(flown[:2])}",
+             "#/recordings", "#/system"]
+    too_wide = []
+    for size, viewport in (("wide", WIDE), ("narrow", NARROW)):
+        ctx = browser.new_context(viewport=viewport)
+        guard = Guard(ctx, system.api_url)
+        try:
+            for where in pages:
+                page = ctx.new_page()
+                guard.watch(page)
+                page.goto(system.api_url + "/" + where)
+                settled(page, STATES_SHOWN if where.startswith("#/missions/") else "true")
+                width = page.evaluate("document.documentElement.scrollWidth")
+                if width > viewport["width"] + 1:
+                    too_wide.append(f"{where}: {width} px wide on a {viewport['width']} px screen")
+                name = where.strip("#/").split("?")[0].replace("/", "-").replace(flown[0], "flown")
+                shot(page, shots, f"{size}-{name}.png")
+                page.close()
+        finally:
+            ctx.close()
+        guard.check()
+    assert not too_wide, too_wide
 
 
 REFERENCE = re.compile(r"""(?:src|href)=["']([^"'#]+)["']|from\s*["']([^"']+)["']"""
@@ -428,16 +451,6 @@ def test_no_served_page_names_another_host(system, http):
         if hosts:
             found[path] = sorted(hosts)
     assert not found, f"URLs of other hosts in the served dashboard: {found}"
-
-
-def test_every_page_loads_with_the_outside_network_blocked(system, context, shots):
-    for where in ("#/missions", "#/new", "#/compare", "#/recordings", "#/system", "#/missions/paper-web"):
-        page = context.new_page()
-        context.guard.watch(page)
-        page.goto(system.api_url + "/" + where)
-        settled(page)
-        page.close()
-    # (the context fixture's guard fails the test on any request beyond this machine)
 
 
 def test_with_a_token_the_page_asks_for_it_and_keeps_it_in_a_cookie(browser, tmp_path):

@@ -83,3 +83,34 @@ console.log(JSON.stringify({{
     assert got["position"] == [1, 2, 9] and got["joints"] == [None, -40] and got["radiusGone"]
     assert got["placed"] == ["trajectory[1].circle.radius", "trajectory[1].circle.frame",
                              "initial.joints_deg", None, None]
+
+
+def test_a_trace_in_plot_units_and_a_fresh_trace_never_reuses_a_version():
+    rng = np.random.default_rng(3)
+    quats = rng.normal(size=(3, 4))
+    quats /= np.linalg.norm(quats, axis=1, keepdims=True)
+    spec = {"initial": {"base": {"position": [0, 0, 0], "quaternion": quats[0].tolist()}}}
+    series = {"states": {"t": [0.0, 0.1, 0.2], "base_position": [[0, 0, 0], [0.001, 0, 0], [0, 0.002, 0]],
+                         "base_quaternion": quats.tolist(), "q": [[0.1, 0.2]] * 3,
+                         "err_pos": [0.0, 1e-6, 2e-6], "err_rot": [0.0, 0.0, 0.01]},
+              "clearance": {"t": [0.0, 0.2], "min_distance": [0.08, 0.0714]}}
+    got = node(PRELUDE + f"""import {{ Trace }} from "{(JS / 'trace.js').as_uri()}";
+{READ}
+const a = new Trace(data.spec, 2);
+a.addSeries(data.series);
+const before = a.version;
+a.addState(0.1, [9, 9, 9], [0, 0, 0, 1], [0, 0], 0, 0);  // a live state the recording had: ignored
+const b = new Trace(data.spec, 2);
+b.addSeries(data.series);  // the same content, as a page's fresh trace after the recording
+console.log(JSON.stringify({{ drift: a.drift, moved: a.moved, errPos: a.errPos, errRot: a.errRot,
+  joints: a.joints, clearance: a.clearance, n: a.t.length, same: a.version === before,
+  versions: [a.version, b.version] }}));""", {"spec": spec, "series": series})
+    assert got["n"] == 3 and got["same"]
+    want = [np.degrees(geometry.quaternion_angle(quats[0], q)) for q in quats]
+    assert got["drift"] == pytest.approx(want, abs=1e-9)
+    assert got["moved"] == pytest.approx([0.0, 1.0, 2.0]) and got["errPos"] == pytest.approx([0, 1e-3, 2e-3])
+    assert got["errRot"][2] == pytest.approx(np.degrees(0.01))
+    assert got["joints"][1] == pytest.approx([np.degrees(0.2)] * 3)
+    assert got["clearance"] == pytest.approx([80.0, 71.4])
+    a, b = got["versions"]
+    assert a != b  # else the plots, which redraw on a new version, would keep the old trace's curves

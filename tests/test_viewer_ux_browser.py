@@ -37,7 +37,7 @@ from .test_viewer_browser import (  # noqa: F401 - browser: a fixture
 )
 from .test_viewer_model import mission_messages, write_mcap
 
-pytestmark = pytest.mark.browser
+pytestmark = [pytest.mark.system, pytest.mark.browser]  # viewer processes, `flyalong up`, chromium
 NAME = "paper-short (paper-short.mcap)"
 
 

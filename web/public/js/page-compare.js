@@ -13,7 +13,7 @@ let s = null;
 export async function mount(el, route) {
   document.title = "Compare · Flyalong";
   s = { el, ids: idsOf(route), missions: new Map(), traces: new Map(), recent: [], error: null, charts: {},
-    refs: { drift: createRef(), clearance: createRef() }, robot: null, search: "" };
+    refs: { drift: createRef(), clearance: createRef() }, robot: null, search: "", loading: 0 };
   draw();
   loadRecent();
   await load();
@@ -37,20 +37,22 @@ function setIds(ids) {
 
 async function loadRecent() {
   const mine = s;
+  mine.loading += 1;
   try {
     const page = await api("/missions?limit=50");
-    if (mine === s) {
-      mine.recent = page.items;
-      draw();
-    }
+    if (mine === s) mine.recent = page.items;
   } catch {
     // the picker stays empty; ids in the URL still work
+  } finally {
+    mine.loading -= 1;
+    if (mine === s) draw();
   }
 }
 
 async function load() {
   const mine = s;
   mine.error = null;
+  mine.loading += 1;
   draw();
   await Promise.all(mine.ids.map(async (id) => {
     if (mine.missions.has(id)) return;
@@ -70,13 +72,15 @@ async function load() {
       mine.error = err;
     }
   }));
+  mine.loading -= 1;
   if (mine !== s) return;
   plot();
   draw();
 }
 
+// The missions loaded whole: their numbers and their series (or none, when there is no recording).
 function shown() {
-  return s.ids.filter((id) => s.missions.has(id));
+  return s.ids.filter((id) => s.missions.has(id) && s.traces.has(id));
 }
 
 function ensureCharts(ids) {
@@ -189,9 +193,10 @@ function draw() {
   const ids = shown();
   render(html`
     <div class="page-head"><h1 tabindex="-1">Compare</h1>
-      <span class="muted">${ids.length} mission${ids.length === 1 ? "" : "s"}</span></div>
+      <span class="muted" aria-busy=${s.loading ? "true" : "false"}>${s.loading ? "Loading…"
+        : `${ids.length} mission${ids.length === 1 ? "" : "s"}`}</span></div>
     ${s.error ? html`<p class="error" role="alert">${s.error.message}</p>` : nothing}
-    ${ids.length < 2 ? html`<p class="muted">Pick two or more missions below (or tick them in the missions table).</p>` : nothing}
+    ${ids.length < 2 && !s.loading ? html`<p class="muted">Pick two or more missions below (or tick them in the missions table).</p>` : nothing}
     ${ids.length ? html`
       <section class="card" aria-labelledby="h-key"><h2 id="h-key">Key numbers</h2>${table(ids)}</section>
       <div class="grid-2">

@@ -20,7 +20,8 @@ export async function mount(el, route) {
   s = { el, id, m: null, error: null, trace: null, simTime: null, planDuration: null, stream: null,
     charts: {}, refs: { joints: createRef(), drift: createRef(), clearance: createRef(), tracking: createRef(),
       torques: createRef() },
-    robot: null, system: null, action: "", view3d: null, recording: null, finishedSeries: false, timers: [] };
+    robot: null, system: null, action: "", view3d: null, recording: null, finishedSeries: false, timers: [],
+    drawn: -1, shown: 0 };
   const mine = s;
   draw();
   try {
@@ -36,6 +37,7 @@ export async function mount(el, route) {
   mine.trace = new Trace(mine.m.spec, dof());
   draw();
   await loadSeries(mine);
+  redraw(mine); // at once, not at the next tick
   if (!TERMINAL.includes(mine.m.status)) follow(mine);
   else settle(mine);
   mine.timers.push(setInterval(() => redraw(mine), 400));
@@ -116,6 +118,7 @@ async function settle(mine) {
   }
   for (let i = 0; (patient ? i < 30 : i < 1) && mine === s && !mine.finishedSeries; i++) {
     await loadSeries(mine, true);
+    redraw(mine);
     if (mine.finishedSeries) break;
     await pause(1000);
   }
@@ -196,6 +199,7 @@ function redraw(mine) {
   const t = s.trace;
   if (!s.charts.joints || s.drawn === t.version) return;
   s.drawn = t.version;
+  s.shown = t.t.length; // what the heading says: the states the plots have, not those on the way
   s.charts.joints.setData([t.t, ...t.joints]);
   s.charts.drift.setData([t.t, t.drift, t.roll, t.pitch, t.yaw, t.moved]);
   const margin = (s.m.spec.safety_clearance ?? 0.05) * 1000;
@@ -388,7 +392,7 @@ function draw() {
     </div>
     ${numbersPanel(m)}
     <section class="card" aria-labelledby="h-plots">
-      <h2 id="h-plots">Plots <span class="muted small">${s.trace?.t.length ? `${s.trace.t.length} states shown` : "waiting for states"}${active ? " · live" : ""}</span></h2>
+      <h2 id="h-plots">Plots <span class="muted small">${s.shown ? `${s.shown} states shown` : "waiting for states"}${active ? " · live" : ""}</span></h2>
       <div class="charts">
         ${chart("Joint angles (the paper's Fig. 7)", s.refs.joints, "joint angles over time")}
         ${chart("Base drift: attitude change since the start, and how far it moved (Fig. 8)", s.refs.drift, "base attitude drift over time")}

@@ -86,5 +86,6 @@ function draw() {
         </tr>`)}</tbody>
       </table>
       ${s.list && !items.length ? html`<p class="empty">No recordings yet: the recorder writes one per mission.</p>` : nothing}
+      ${!s.list && !s.error ? html`<p class="muted">Loading…</p>` : nothing}
     </div>`, s.el);
 }

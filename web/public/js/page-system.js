@@ -9,9 +9,9 @@ const EXPECTED = ["planner", "kinematics", "monitor", "collision", "recorder", "
 
 export async function mount(el) {
   document.title = "System · Flyalong";
-  s = { el, health: null, system: null, metrics: null, error: null };
+  s = { el, health: null, system: null, metrics: null, error: null, systemError: null };
   draw();
-  api("/system").then((x) => { if (s) { s.system = x; draw(); } }).catch((err) => { if (s) { s.error = err; draw(); } });
+  api("/system").then((x) => { if (s) { s.system = x; draw(); } }).catch((err) => { if (s) { s.systemError = err; draw(); } });
   await refresh();
   const timer = setInterval(refresh, 2000);
   return () => {
@@ -94,7 +94,10 @@ function activity() {
 
 function about() {
   const x = s.system;
-  if (!x) return nothing;
+  if (!x) {
+    return html`<section class="card"><p class=${s.systemError ? "error" : "muted"}>${s.systemError
+      ? `This API's details: ${s.systemError.message}` : "Loading…"}</p></section>`;
+  }
   return html`<section class="card" aria-labelledby="h-api"><h2 id="h-api">This API</h2>
       <dl class="facts">
         <dt>Instance</dt><dd>${x.api} on ${x.host}</dd>

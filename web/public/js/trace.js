@@ -4,6 +4,11 @@
 // (where every mission starts), so a page opened mid-flight draws the same curve.
 import { DEG, angleBetween, orientationMatrix, matrixToQuaternion, relativeRpy } from "./rotation.js";
 
+// Versions from one counter for every Trace: a page that swaps its trace for a fresh one (the
+// whole recording after the live states) never meets the version it last drew by chance.
+let versions = 0;
+const nextVersion = () => ++versions;
+
 export class Trace {
   constructor(spec, dof) {
     const base = spec?.initial?.base || { position: [0, 0, 0] };
@@ -23,7 +28,7 @@ export class Trace {
     this.hasTorques = false;
     this.ct = [];
     this.clearance = []; // mm
-    this.version = 0; // bumps on every change: the plots redraw only then
+    this.version = nextVersion(); // new on every change: the plots redraw only then
   }
 
   get last() {
@@ -44,14 +49,14 @@ export class Trace {
     this.errRot.push(errRot * DEG);
     for (let i = 0; i < this.dof; i++) this.torques[i].push(tau?.length ? tau[i] : null);
     if (tau?.length) this.hasTorques = true;
-    this.version += 1;
+    this.version = nextVersion();
   }
 
   addClearance(t, distance) {
     if (this.ct.length && t <= this.ct[this.ct.length - 1]) return;
     this.ct.push(t);
     this.clearance.push(distance * 1000);
-    this.version += 1;
+    this.version = nextVersion();
   }
 
   // The series endpoint's columns.
