@@ -79,6 +79,7 @@ function follow(mine) {
       mine.m.status = event.kind;
       mine.m.reason = event.reason;
       mine.m.verdict = event.verdict ?? mine.m.verdict;
+      if (mine.action.startsWith("Cancel requested")) mine.action = ""; // it has: the status says so
       es.close();
       settle(mine);
     } else if (RANK[event.kind] > (RANK[mine.m.status] ?? -1)) {
@@ -134,8 +135,11 @@ async function cancel() {
   s.action = "Cancel requested…";
   draw();
   try {
-    s.m = await api(`/missions/${encodeURIComponent(s.id)}/cancel`, { method: "POST" });
-    s.action = s.m.status === "cancelled" ? "" : "Cancel requested: the mission stops within 0.5 s.";
+    await api(`/missions/${encodeURIComponent(s.id)}/cancel`, { method: "POST" });
+    // The end comes on the stream (its terminal event may even be here before this answer):
+    // the status is the stream's, never set back by the answer's.
+    s.m.cancel_requested = true;
+    s.action = TERMINAL.includes(s.m.status) ? "" : "Cancel requested: the mission stops within 0.5 s.";
   } catch (err) {
     s.action = err.message;
   }
@@ -279,7 +283,7 @@ function numbersPanel(m) {
   }
   return html`<section class="card" aria-labelledby="h-numbers">
     <h2 id="h-numbers">The paper's numbers</h2>
-    ${x.failure ? html`<p class="error">${x.failure.reason} at t = ${fixed(x.failure.time, 2)} s: ${x.failure.detail}</p>` : nothing}
+    ${x.failure ? html`<p class=${x.failure.reason === "cancelled" ? "warn" : "error"}>${x.failure.reason} at t = ${fixed(x.failure.time, 2)} s: ${x.failure.detail}</p>` : nothing}
     ${x.circles.map((c, i) => html`<p class="headline">Closed circle${x.circles.length > 1 ? ` ${i + 1}` : ""}
       ${fixed(c.t_start, 1)}–${fixed(c.t_end, 1)} s: probe back within ${num(c.ee_return_error * 1000, 3)} mm,
       <strong>base turned ${deg(c.base_rotation_deg, 3)}</strong> and moved ${fixed(c.base_translation * 1000, 2)} mm
@@ -385,7 +389,8 @@ function draw() {
       <span class="muted" role="status">${s.action || (m.cancel_requested && active ? "Cancel requested…" : "")}</span>
     </div>
     ${progressBar(m)}
-    ${m.reason && m.status !== "completed" ? html`<p class="error">${m.status}: ${m.reason}${m.detail ? ` — ${m.detail}` : ""}</p>` : nothing}
+    ${m.reason && m.status !== "completed" ? html`<p class=${m.status === "cancelled" ? "warn" : "error"}>${m.status}${
+      m.reason !== m.status ? `: ${m.reason}` : ""}${m.detail ? ` — ${m.detail}` : ""}</p>` : nothing}
     <div class="grid-2">
       <section class="card" aria-labelledby="h-timeline"><h2 id="h-timeline">Status</h2>${timeline(m)}</section>
       ${verdictPanel(m)}
