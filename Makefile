@@ -6,10 +6,11 @@ STAMP := $(VENV)/.installed-stamp
 MISSION ?= models/missions/paper-circle.yaml
 OUT ?= runs/paper-circle
 
+WEB_VENDOR := web/public/vendor/VERSIONS.json
 NODE_TEST := tests/foxglove
 NODE_STAMP := $(NODE_TEST)/node_modules/.package-lock.json
 
-.PHONY: install system-deps node-deps up test test-fast lint bench models clean
+.PHONY: install web system-deps node-deps up test test-fast lint bench models clean
 
 install: $(STAMP)
 
@@ -18,6 +19,16 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[dev]'
 	@touch $(STAMP)
+
+# The dashboard's browser libraries, pinned by web/package-lock.json: npm installs them, then
+# web/vendor.mjs copies the files the page loads into web/public/vendor (served by the API; no
+# CDN, no build). Needs Node.js and npm (Debian: apt-get install nodejs npm).
+web: $(WEB_VENDOR)
+
+$(WEB_VENDOR): web/package.json web/package-lock.json web/vendor.mjs
+	@command -v npm >/dev/null || scripts/system-deps /usr/bin/npm=npm
+	cd web && npm ci --no-audit --no-fund --loglevel=error
+	cd web && node vendor.mjs
 
 # What pip cannot install, as PATH=PACKAGE, installed with apt-get when missing (as root; else
 # the command to run is printed). The browser tests drive Debian's chromium through Playwright,
@@ -38,10 +49,10 @@ $(NODE_STAMP): $(NODE_TEST)/package.json $(NODE_TEST)/package-lock.json
 	cd $(NODE_TEST) && npm ci --no-audit --no-fund --loglevel=error
 	@touch $(NODE_STAMP)
 
-up: $(STAMP)
+up: $(STAMP) $(WEB_VENDOR)
 	$(VENV)/bin/flyalong up --submit $(MISSION)
 
-test: system-deps $(STAMP) $(NODE_STAMP)
+test: system-deps $(STAMP) $(WEB_VENDOR) $(NODE_STAMP)
 	$(PY) -m ruff check services tests bench models
 	$(PY) -m pytest -q --durations=30
 
@@ -57,4 +68,4 @@ models: $(STAMP)
 	$(PY) models/build_models.py
 
 clean:
-	rm -rf $(VENV) runs .pytest_cache $(NODE_TEST)/node_modules
+	rm -rf $(VENV) runs .pytest_cache web/node_modules web/public/vendor $(NODE_TEST)/node_modules

@@ -207,6 +207,7 @@ def _up(args: argparse.Namespace) -> int:
             from services.api.config import load_api_config
 
             print(f"api: {load_api_config().url}", flush=True)
+            print(f"dashboard: {load_api_config().url}/  (open it in a browser)", flush=True)
         if "foxglove" in sup.services and not sup.children["foxglove"].down:
             from services.foxglove_live.config import load_foxglove_config
 

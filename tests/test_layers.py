@@ -31,8 +31,10 @@ BELOW: dict[str, set[str]] = {
     "foxglove_live": {"messages", "robot", "recorder"},
     "simulate": {"messages", "robot", "floating", "planner", "kinematics", "collision", "recorder"},
     "bus": {"messages"},
-    # The mission service, on top: its plots are simulate's, its presets the planner's limits.
-    "api": {"messages", "robot", "collision", "planner", "recorder", "simulate"},
+    # The mission service, on top: its plots are simulate's, its presets the planner's limits,
+    # its playback viewer (the dashboard's "play in the viewer") and the viewer's address the viewer's,
+    # an uploaded robot's check the collision world's.
+    "api": {"messages", "robot", "collision", "planner", "recorder", "simulate", "viewer"},
 }
 # app.py: the viewer's viser wiring; follower.py: the API's bus -> database side.
 WIRING = {"service.py", "cli.py", "app.py", "follower.py"}
