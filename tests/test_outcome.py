@@ -41,8 +41,21 @@ def test_the_earlier_failure_wins():
 
 def test_a_cancel_is_cancelled_unless_a_contact_came_first():
     cancel = Failure(reason="cancelled", time=3.0, detail="cancelled by me")
-    assert decide(cancel, verdict("safe"), 100)[:3] == ("cancelled", "safe", cancel)
+    status, v, failure, c = decide(cancel, verdict("safe"), 100)
+    assert (status, v, failure) == ("cancelled", "unchecked", cancel)
     assert decide(cancel, verdict("collision", first=2.0), 100)[0] == "failed"
+
+
+def test_a_mission_that_ended_before_its_plan_is_never_safe():
+    """Clear over what was flown, but the trajectory asked for was not all flown."""
+    for reason in ("cancelled", "torque-limit", "tracking"):
+        end = Failure(reason=reason, time=3.0, detail="")
+        status, v, _, c = decide(end, verdict("safe"), 100)
+        assert v == "unchecked" and "the rest of its plan was never flown" in c.detail
+        assert f"ended {status} at t=3.00 s" in c.detail and c.states_checked == 100
+    # what was seen stays seen
+    late = Failure(reason="tracking", time=9.0, detail="")
+    assert decide(late, verdict("clearance-violated"), 100)[1] == "clearance-violated"
 
 
 def test_a_safe_verdict_over_fewer_states_than_flown_is_unchecked():

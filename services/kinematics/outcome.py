@@ -12,7 +12,10 @@ verdict are the same wherever the mission ran. Rules, in order:
 - otherwise `completed`.
 
 The verdict is the collision check's. A `safe` over fewer states than were flown is
-`unchecked`: a check that did not see everything cannot say safe.
+`unchecked`: a check that did not see everything cannot say safe. So is the `safe` of a mission
+that ended before its plan did (cancelled, or failed other than by a contact): the states flown
+were clear, but the trajectory asked for was never all flown, and a green SAFE beside it would
+read as the trajectory's. A violation or a contact seen stays what it is.
 """
 
 from __future__ import annotations
@@ -61,6 +64,12 @@ def decide(failure: Failure | None, collision: CollisionSummary, states: int,
         return "failed", collision.verdict, hit, collision
     if failure is not None:
         status: Status = "cancelled" if failure.reason == "cancelled" else "failed"
+        if collision.verdict == "safe":
+            collision = collision.model_copy(update={
+                "verdict": "unchecked",
+                "detail": f"clear over the {collision.states_checked} states flown; the mission "
+                          f"ended {status} at t={failure.time:.2f} s, the rest of its plan was "
+                          "never flown"})
         return status, collision.verdict, failure, collision
     return "completed", collision.verdict, None, collision
 
