@@ -21,7 +21,8 @@ BELOW: dict[str, set[str]] = {
     "messages": set(),
     "robot": {"messages"},
     "floating": {"messages", "robot"},
-    "planner": {"messages", "robot", "floating"},
+    # The planner plans around obstacles (the drift-minimising approach keeps the clearance).
+    "planner": {"messages", "robot", "floating", "collision"},
     "kinematics": {"messages", "robot", "floating", "planner"},
     "collision": {"messages", "robot"},
     "recorder": {"messages", "robot"},
@@ -33,8 +34,10 @@ BELOW: dict[str, set[str]] = {
     # Sweeps: many runs of the in-process pipeline (on Ray), each published on the bus.
     "sweep": {"messages", "robot", "floating", "planner", "kinematics", "collision", "recorder",
               "simulate", "bus"},
-    # The mission service, on top: its plots are simulate's, its presets the planner's limits.
-    "api": {"messages", "robot", "planner", "recorder", "simulate", "sweep"},
+    # The mission service, on top: its plots are simulate's, its presets the planner's limits,
+    # its playback viewer (the dashboard's "play in the viewer") and the viewer's address the viewer's,
+    # an uploaded robot's check the collision world's.
+    "api": {"messages", "robot", "collision", "planner", "recorder", "simulate", "viewer", "sweep"},
 }
 # app.py: the viewer's viser wiring; follower.py: the API's bus -> database side.
 WIRING = {"service.py", "cli.py", "app.py", "follower.py"}

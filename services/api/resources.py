@@ -6,7 +6,7 @@ from __future__ import annotations
 import datetime as dt
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict
+from pydantic import BaseModel, ConfigDict, Field
 
 from services.messages import (
     CollisionSummary,
@@ -39,6 +39,24 @@ class MissionLinks(Envelope):
     plots: dict[str, str]
 
 
+class KeyNumbers(Envelope):
+    """What a list of missions shows of each, from its summary and collision verdict (None
+    until known): the paper's numbers and the check's closest approach."""
+
+    planned_duration: float  # s simulated, from the spec (an approach without a duration: its bound)
+    duration: float | None = None  # s simulated, reached
+    wall_time: float | None = None  # s the flight took
+    min_clearance: float | None = None  # m, closest monitored pair over the mission
+    safety_clearance: float | None = None  # m, the margin it was checked against
+    circle_base_rotation_deg: float | None = None  # the base's turn over the first closed circle
+    circle_return_error: float | None = None  # m, the probe's return error over that circle
+    base_rotation_deg: float | None = None  # over the whole mission
+    base_translation: float | None = None  # m, over the whole mission
+    max_err_pos: float | None = None  # m, tracking
+    max_err_rot_deg: float | None = None
+    max_com_drift: float | None = None  # m
+
+
 class EventRecord(Envelope):
     seq: int  # 1, 2, ... per mission: the SSE id
     received: dt.datetime  # when the API stored it
@@ -69,6 +87,7 @@ class Mission(Envelope):
     summary: MissionSummary | None = None
     collision: CollisionSummary | None = None
     artifacts: dict[str, int]  # name -> bytes, of the files known so far
+    numbers: KeyNumbers
     links: MissionLinks
 
 
@@ -84,6 +103,7 @@ class MissionBrief(Envelope):
     created: dt.datetime
     updated: dt.datetime
     sim_time: float | None = None
+    numbers: KeyNumbers
     links: MissionLinks
 
 
@@ -111,6 +131,20 @@ class RobotInfo(BaseModel):
     urdf: str  # URL of the URDF
 
 
+class RobotUpload(BaseModel):
+    """A robot to register (POST /robots): its URDF and the mesh files the URDF names."""
+
+    model_config = ConfigDict(extra="forbid")
+    name: str = Field(max_length=64, description="the model's name on the bus (MissionSpec.robot): "
+                      "lower-case letters, digits, '-', '_'", examples=["my-arm"])
+    urdf: str = Field(max_length=4_000_000, description="the URDF's XML text; meshes named by "
+                      "paths relative to it, each among `files`; a frame `probe` is the probe")
+    srdf: str | None = Field(default=None, max_length=1_000_000, description="the SRDF: the body "
+                             "pairs the collision check leaves out (adjacent links)")
+    files: dict[str, str] = Field(default_factory=dict, description="mesh files by their path "
+                                  "relative to the URDF (`meshes/link1.stl`) → contents in base64")
+
+
 class PresetInfo(BaseModel):
     name: str
     id: str
@@ -131,6 +165,28 @@ class Health(BaseModel):
     bus_prefix: str
     services: dict[str, ServiceHealth]
     missing: list[str]
+
+
+class BusInfo(BaseModel):
+    mode: str  # peer / client / router
+    connect: list[str]  # Zenoh endpoints
+    listen: list[str]
+    prefix: str
+
+
+class SystemInfo(BaseModel):
+    """Where this API runs and what it runs with (the dashboard's System page)."""
+
+    api: str  # this instance
+    host: str
+    url: str  # where it listens
+    versions: dict[str, str]  # python and the packages, as installed here
+    bus: BusInfo
+    database: str  # its URL, without the password
+    recordings: str  # the recorder's folder, as this API finds it
+    viewer: str | None  # the live 3D viewer (FLYALONG_VIEWER_URL, else its host and port)
+    limits: dict[str, int]
+    token: bool  # a token is needed
 
 
 class SweepLinks(Envelope):
