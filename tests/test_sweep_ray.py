@@ -130,10 +130,15 @@ def test_a_run_that_times_out_is_retried_then_the_failed_subset_runs_again(ray_l
     for r in places.book.runs("slow-1"):
         assert (r.status, r.reason, r.attempts, r.passed) == ("error", "timeout", 2, False)
         assert "timed out after 0.05 s (attempt 2 of 2)" in r.detail
+        m = places.store.get(r.mission_id)  # its mission ended too: never left running
+        assert (m.status, m.reason, m.verdict) == ("failed", "internal", "unchecked")
+        assert "sweep run not executed (timeout)" in m.detail
     assert main(["sweep", "--rerun-failed", "slow-1", "--no-bus", "--quiet", "--timeout", "300"]) == 0
     last = capsys.readouterr().out.strip().splitlines()[-1]
     assert last == "pass rate 100.0% (2/2 runs completed and safe)"
     assert [(r.status, r.attempts) for r in places.book.runs("slow-1")] == [("completed", 3)] * 2
+    for r in places.book.runs("slow-1"):  # and its mission is the new flight's
+        assert places.store.get(r.mission_id).status == "completed"
 
 
 def test_each_run_is_on_the_bus_as_a_mission_that_no_service_flies_again(ray_local, places, capsys):

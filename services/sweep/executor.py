@@ -18,7 +18,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from services.messages import MissionEvent, MissionSummary, SweepRun
+from services.messages import MissionEvent, MissionSummary, SweepRun, instance_name, mission_event
 
 Change = Callable[[SweepRun, list[MissionEvent]], None]
 _starting = threading.Lock()  # two sweeps of the API starting Ray at once: one starts it
@@ -90,13 +90,23 @@ def execute_runs(runs: list[SweepRun], options: Options, on_change: Change,
         on_change(run, events or [])
         return run
 
+    def not_executed(run: SweepRun, reason: str, detail: str) -> SweepRun:
+        """The run ends `error`, and its mission ends too (it is never left running): failed
+        (internal) with the reason in its detail, or cancelled when the sweep was interrupted."""
+        ended = run.model_copy(update={"status": "error", "reason": reason, "passed": False,
+                                       "detail": detail})
+        kind = "cancelled" if reason == "interrupted" else "failed"
+        e = mission_event(run.mission_id, kind, f"sweep/{instance_name()}",
+                          reason="cancelled" if kind == "cancelled" else "internal",
+                          detail=f"sweep run not executed ({reason}): {detail}", verdict="unchecked")
+        return change(ended, [e])
+
     def attempt_failed(run: SweepRun, reason: str, why: str) -> None:
         if run.attempts <= options.retries:
             todo.append(change(run.model_copy(update={"status": "pending", "detail": why})))
         else:
-            done[run.index] = change(run.model_copy(update={
-                "status": "error", "reason": reason, "passed": False,
-                "detail": f"{why} (attempt {run.attempts} of {options.retries + 1})"}))
+            done[run.index] = not_executed(run, reason, f"{why} (attempt {run.attempts} of "
+                                                        f"{options.retries + 1})")
 
     slots, slots_read = 1, -1e9
     try:
@@ -128,9 +138,8 @@ def execute_runs(runs: list[SweepRun], options: Options, on_change: Change,
     except BaseException:  # Ctrl-C, or the API stopping: what flies is cancelled, and said so
         for ref, (run, _t0) in flying.items():
             ray.cancel(ref, force=True)
-            done[run.index] = change(run.model_copy(update={
-                "status": "error", "reason": "interrupted", "passed": False,
-                "detail": "the sweep was interrupted while this run flew"}))
+            done[run.index] = not_executed(run, "interrupted",
+                                           "the sweep was interrupted while this run flew")
         raise
     return [done[r.index] for r in runs if r.index in done]
 
