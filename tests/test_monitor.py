@@ -50,3 +50,35 @@ def test_a_late_planned_event_does_not_step_a_running_mission_back():
     assert b.missions["a"].holder == "kinematics/k"
     (v,) = b.on_liveliness("kinematics", "k", False)
     assert v.mission_id == "a"
+
+
+def claim(mid: str, service: str, attempt: int, attempts: int) -> MissionEvent:
+    return MissionEvent(mission_id=mid, kind="claimed", service=service, wall_time=0.0,
+                        attempt=attempt, attempts=attempts)
+
+
+def test_a_mission_with_a_retry_left_waits_for_the_next_attempt():
+    b = MissionBook()
+    b.on_event(claim("a", "kinematics/k-1", 1, 2), 0.0)
+    b.on_event(ev("a", "running", "kinematics/k-1"), 0.1)
+    b.on_event(claim("b", "kinematics/k-1", 1, 2), 0.0)
+    assert b.on_liveliness("kinematics", "k-1", False, now=1.0) == []
+    # "a" is claimed again (attempt 2) in time; "b" is not.
+    b.on_event(claim("a", "kinematics/k-2", 2, 2), 1.5)
+    b.on_event(ev("b", "queued", "kinematics/k-1"), 1.6)  # late, from the dead one: nothing
+    out = b.on_tick(3.5)
+    assert [(v.mission_id, v.reason) for v in out] == [("b", "service-lost")]
+    assert "attempt 1 of 2" in out[0].detail
+    assert b.missions["a"].holder == "kinematics/k-2"
+    # The second attempt's holder dies too: no attempt is left.
+    out = b.on_liveliness("kinematics", "k-2", False, now=4.0)
+    assert [(v.mission_id, v.reason) for v in out] == [("a", "service-lost")]
+
+
+def test_claims_of_collision_and_recorder_hold_nothing():
+    b = MissionBook()
+    b.on_event(ev("a", "planned", "planner/p"), 0.0)
+    b.on_event(claim("a", "collision/c-1", 1, 1), 0.0)
+    b.on_event(claim("a", "recorder/r-1", 1, 1), 0.0)
+    assert b.on_liveliness("collision", "c-1", False, now=1.0) == []
+    assert b.missions["a"].holder == "planner/p"

@@ -90,12 +90,15 @@ def test_malformed_spec_is_a_failed_event_and_the_planner_goes_on(system, tmp_pa
         events = bus.subscribe(bus.keys.mission("garbled", "events"))
         linked(bus, ["planner"])
         bus.put(bus.keys.mission("garbled", "spec"), b'{"id": "garbled", "initial": 3')
-        item = events.get(timeout=10)
-        assert item is not None
-        e = decode(MissionEvent, item.payload)
+        def outcome():  # the services' claims of the mission (`claimed`) come on the way
+            item = next_item(events, lambda i: decode(MissionEvent, i.payload).kind != "claimed",
+                             10, "the planner's answer")
+            return decode(MissionEvent, item.payload)
+
+        e = outcome()
         assert e.kind == "failed" and e.reason == "invalid" and "not valid JSON" in e.detail
         bus.put(bus.keys.mission("garbled", "spec"), b'{"id": "garbled", "initial": {"joints": [1]}}')
-        e = decode(MissionEvent, events.get(timeout=10).payload)
+        e = outcome()
         assert e.kind == "failed" and e.detail.endswith("trajectory: Field required")
     r = system.run("submit", str(mission_file(tmp_path, short_paper(paper_spec))), "--rtf", "inf")
     assert r.returncode == 0, r.stdout + r.stderr

@@ -4,6 +4,11 @@ the end of the flight (a query on …/verdict) or another service ended the miss
 
 One thread does the work; the Zenoh callbacks only queue (services.bus.Inbox). A state is
 ~0.1 ms of work here (bench/collision.py): one core keeps up with a 1 kHz stream.
+
+With several collision instances each mission is checked by one (services.bus.share): the
+first message of a mission makes its owner claim it; what comes while the claim settles is
+held, then checked (or dropped, if another instance's). Only the owner answers its verdict
+query. A mission flown again (a retry: the kinematics' claim of attempt 2) is checked afresh.
 """
 
 from __future__ import annotations
@@ -14,8 +19,9 @@ from collections import OrderedDict, deque
 
 import zenoh
 
-from services.bus import Bus, Inbox, Publisher, Received
+from services.bus import Bus, Inbox, Liveliness, Publisher, Received
 from services.bus.runner import Service, log
+from services.bus.share import Held, Share
 from services.messages import (
     TERMINAL,
     CollisionSummary,
@@ -48,6 +54,8 @@ class CollisionService(Service):
         self.publishers: dict[str, Publisher] = {}
         self.finished: deque[str] = deque(maxlen=FINISHED_MEMORY)
         self.bad_payloads = 0
+        self.share = Share(self, self.inbox, forget_on_end=False)
+        self.settling: Held[Received] = Held(self.share, self.receive)  # while a claim settles
 
     def run(self) -> None:
         try:
@@ -55,7 +63,10 @@ class CollisionService(Service):
                 item = self.inbox.get(timeout=0.02)
                 try:
                     if isinstance(item, Received):
-                        self.receive(item)
+                        self.sort(item)
+                    elif isinstance(item, Liveliness):
+                        self.share.on_liveliness(item)
+                    self.settling.settle()
                     while (query := self.queries.get(timeout=0)) is not None:
                         self.on_query(query)
                     self.answer_and_finish(time.monotonic())
@@ -67,6 +78,32 @@ class CollisionService(Service):
                     q.drop()
             for pub in self.publishers.values():
                 pub.close()
+
+    def sort(self, item: Received) -> None:
+        """Into this instance's work if the mission is its own (claims and ends are followed
+        whoever's the mission is)."""
+        parsed = self.bus.keys.parse_mission(item.key)
+        if parsed is None:
+            return
+        mid, topic = parsed
+        if topic == "events":
+            e = self.share.event(item.payload)
+            retry = (e is not None and e.kind == "claimed" and e.service.startswith("kinematics/")
+                     and (e.attempt or 1) > 1)
+            if retry and mid in self.watches and self.share.assigner.holds(mid):
+                self.check_afresh(mid)
+        self.settling.add(mid, item)
+
+    def check_afresh(self, mid: str) -> None:
+        """The mission is flown again from its start: its states so far are not this flight's."""
+        old = self.watches.pop(mid)
+        if old.spec is None:
+            return
+        log(self.name, f"{mid}: flown again: checking afresh")
+        watch = self.watches[mid] = MissionWatch(mid, time.monotonic())
+        early, results = watch.on_spec(old.spec, time.monotonic())
+        if early is not None:
+            self.put(mid, "verdict", early)
 
     def receive(self, item: Received) -> None:
         parsed = self.bus.keys.parse_mission(item.key)
@@ -132,6 +169,9 @@ class CollisionService(Service):
             query.drop()
             return
         mid = ask.mission_id
+        if not (self.share.assigner.holds(mid) or self.share.assigner.owner(mid) == self.instance):
+            query.drop()  # another instance's mission: that one answers
+            return
         now = time.monotonic()
         watch = self.watches.get(mid)
         if watch is None:  # a spec never seen, or a verdict already given: say what we know

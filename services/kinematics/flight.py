@@ -45,9 +45,13 @@ def fly(sim: Simulation, out: Callable[[RobotState], None],
         states.close()
 
 
-def running_event(plan: Plan, service: str) -> MissionEvent:
+def running_event(plan: Plan, service: str, attempt: int = 1) -> MissionEvent:
+    attempts = 1 + plan.retries
     return mission_event(plan.mission_id, "running", service, sim_time=0.0,
-                         detail=f"{plan.duration:.3f} s at real-time factor {plan.realtime_factor:g}")
+                         detail=f"{plan.duration:.3f} s at real-time factor {plan.realtime_factor:g}"
+                         + (f" (attempt {attempt} of {attempts})" if attempts > 1 else ""),
+                         attempt=attempt if attempts > 1 else None,
+                         attempts=attempts if attempts > 1 else None)
 
 
 def outcome_event(summary: MissionSummary, service: str) -> MissionEvent:

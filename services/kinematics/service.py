@@ -5,6 +5,11 @@ MissionSummary (…/summary) and the terminal event published. A cancel (…/can
 flying mission within 0.5 s, a waiting one at once.
 
 Up to MAX_MISSIONS fly at once; more wait their turn, `queued`, up to MAX_QUEUED (then `busy`).
+
+With several kinematics instances each mission is flown by one (services.bus.share: claimed,
+settled, then flown). Every instance keeps the plans of the missions in flight elsewhere: when
+the instance flying one dies and its spec allows retries, the next instance in its ranking
+claims the next attempt and flies it again from the start.
 """
 
 from __future__ import annotations
@@ -13,12 +18,15 @@ import math
 import os
 import threading
 import time
-from collections import deque
+from collections import OrderedDict, deque
 from concurrent.futures import ThreadPoolExecutor
 
 from services.bus import Bus, Liveliness, Received
+from services.bus.assign import Decision
 from services.bus.runner import Service, log
+from services.bus.share import Share
 from services.messages import (
+    TERMINAL,
     CollisionSummary,
     DecodeError,
     Plan,
@@ -37,6 +45,7 @@ MAX_MISSIONS = int(os.environ.get("FLYALONG_KINEMATICS_SLOTS", 4))  # flying at 
 # Waiting for a slot; beyond, a plan is refused (`busy`) rather than held without end.
 MAX_QUEUED = int(os.environ.get("FLYALONG_KINEMATICS_QUEUE", 64))
 VERDICT_WAIT = 3.0  # s for the collision service's answer at the end
+PLAN_MEMORY = 256  # plans of missions in flight (here or elsewhere) kept for a retry
 
 
 class KinematicsService(Service):
@@ -49,7 +58,12 @@ class KinematicsService(Service):
         for topic in ("clearance", "verdict", "cancel"):
             bus.subscribe(keys.all_missions(topic), self.mail)  # type: ignore[arg-type]
         self.inbox = bus.subscribe(keys.all_missions("plan"))
+        bus.subscribe(keys.all_missions("events"), self.inbox)  # claims, and missions' ends
         bus.watch_services(self.inbox, service="collision")
+        self.share = Share(self, self.inbox)
+        self.plans: OrderedDict[str, Plan] = OrderedDict()  # missions not ended, any instance's
+        self.settling: set[str] = set()  # claimed here, not settled yet
+        self.attempts: dict[str, int] = {}  # the attempt flown here
         self.collision: set[str] = set()  # live collision instances
         self.queue: deque[Plan] = deque()
         self.announced: set[str] = set()  # queued missions whose `queued` event is out
@@ -60,12 +74,16 @@ class KinematicsService(Service):
     def run(self) -> None:
         try:
             while not self.stop.is_set():
-                item = self.inbox.get(timeout=0.05)
+                item = self.inbox.get(timeout=0.01 if self.settling else 0.05)
                 try:
                     if isinstance(item, Received):
                         self.receive(item)
-                    elif isinstance(item, Liveliness):
+                    elif isinstance(item, Liveliness) and item.service == "collision":
                         (self.collision.add if item.alive else self.collision.discard)(item.instance)
+                    elif isinstance(item, Liveliness):
+                        self.on_member(item)
+                    for mid in list(self.settling):
+                        self.consider(mid)
                     self.dispatch()
                 except Exception as err:  # noqa: BLE001 - a bug must not take the service down
                     log(self.name, f"{getattr(item, 'key', 'dispatch')}: {err!r}")
@@ -76,11 +94,59 @@ class KinematicsService(Service):
                 self.publish_event(plan.mission_id, "failed", reason="service-lost",
                                    verdict="unchecked", detail="kinematics service stopped")
 
+    def on_member(self, item: Liveliness) -> None:
+        """A kinematics instance came or went: a mission it was flying is flown again here if
+        its spec allows another attempt and this instance is next in its ranking; a plan whose
+        owner went before it claimed it is looked at again."""
+        orphans = {o.mission_id: o for o in self.share.on_liveliness(item)}
+        for mid in list(self.plans):
+            orphan = orphans.get(mid)
+            if orphan is not None:
+                if orphan.attempt < orphan.attempts:
+                    log(self.name, f"{mid}: {item.instance} died flying attempt {orphan.attempt} "
+                        f"of {orphan.attempts}")
+                    self.consider(mid)
+            elif not self.share.assigner.claimants(mid):
+                self.consider(mid)
+
+    def consider(self, mid: str) -> None:
+        """Queue the plan if the mission is this instance's (claimed and settled)."""
+        plan = self.plans.get(mid)
+        if plan is None:
+            self.settling.discard(mid)
+            return
+        decision = self.share.decide(mid, 1 + plan.retries)
+        if decision is Decision.WAIT:
+            self.settling.add(mid)
+            return
+        self.settling.discard(mid)
+        if decision is not Decision.GO or mid in self.attempts:
+            return
+        self.attempts[mid] = self.share.assigner.attempt(mid)
+        if len(self.queue) >= MAX_QUEUED:
+            self.publish_event(mid, "failed", reason="busy", verdict="unchecked",
+                               detail=f"{MAX_MISSIONS} missions flying and {MAX_QUEUED} waiting "
+                               "on this kinematics service: try again later")
+            return
+        self.queue.append(plan)
+
+    def on_event(self, mid: str, payload: bytes) -> None:
+        e = self.share.event(payload)
+        if e is not None and e.kind in TERMINAL:
+            self.plans.pop(mid, None)
+            self.settling.discard(mid)
+            with self.lock:
+                if mid not in self.flying:
+                    self.attempts.pop(mid, None)
+
     def receive(self, item: Received) -> None:
         parsed = self.bus.keys.parse_mission(item.key)
         if parsed is None:
             return
         mid = parsed[0]
+        if parsed[1] == "events":
+            self.on_event(mid, item.payload)
+            return
         try:
             plan = decode(Plan, item.payload)
         except DecodeError as err:
@@ -90,12 +156,10 @@ class KinematicsService(Service):
             self.publish_event(mid, "failed", reason="invalid", verdict="unchecked",
                                detail=f"plan: mission_id {plan.mission_id!r} does not match the key")
             return
-        if len(self.queue) >= MAX_QUEUED:
-            self.publish_event(mid, "failed", reason="busy", verdict="unchecked",
-                               detail=f"{MAX_MISSIONS} missions flying and {MAX_QUEUED} waiting "
-                               "on this kinematics service: try again later")
-            return
-        self.queue.append(plan)
+        self.plans[mid] = plan
+        while len(self.plans) > PLAN_MEMORY:
+            self.plans.popitem(last=False)
+        self.consider(mid)
 
     def dispatch(self) -> None:
         """Start what fits; end at once the waiting missions that were cancelled."""
@@ -130,7 +194,8 @@ class KinematicsService(Service):
         mid = plan.mission_id
         try:
             sim = Simulation(plan)
-            self.bus.put(self.bus.keys.mission(mid, "events"), running_event(plan, self.me))
+            self.bus.put(self.bus.keys.mission(mid, "events"),
+                         running_event(plan, self.me, self.attempts.get(mid, 1)))
             gate = ClearanceGate(box, lambda: bool(self.collision), lambda t: log(self.name, t))
             publish = self.bus.publisher(self.bus.keys.mission(mid, "state"), express=True)
             pace = Pacer(plan.realtime_factor, box.wake, self.stop)
@@ -150,6 +215,7 @@ class KinematicsService(Service):
             self.mail.close(mid)
             with self.lock:
                 self.flying.discard(mid)
+                self.attempts.pop(mid, None)
 
     def stopping(self, box: Mailbox) -> tuple[str, str] | None:
         if box.cancel is not None:

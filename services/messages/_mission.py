@@ -129,6 +129,9 @@ class MissionSpec(Frozen):
     state_rate_hz: Annotated[float, Field(gt=0, allow_inf_nan=False)] = 100.0
     realtime_factor: Annotated[float, Field(gt=0)] = 1.0  # inf: as fast as possible
     safety_clearance: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 0.05  # m
+    # Times the mission is flown again from its start by another kinematics instance when the
+    # one flying it dies (0: it ends `failed: service-lost`).
+    retries: Annotated[int, Field(ge=0, le=10)] = 0
 
     @field_validator("realtime_factor")
     @classmethod

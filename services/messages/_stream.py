@@ -90,6 +90,7 @@ class Plan(Frozen):
     start_pose: Pose
     path_times: list[float]
     path: list[Vec3]
+    retries: int = 0  # the spec's: runs again from the start if its kinematics instance dies
 
 
 class RobotState(Frozen):
@@ -115,9 +116,10 @@ class RobotState(Frozen):
 
 
 # `warning`: something went wrong beside the flight (a recording that cannot be written); the
-# mission goes on and its outcome is not changed by it.
-EventKind = Literal["accepted", "queued", "planned", "running", "warning", "completed", "failed",
-                    "cancelled"]
+# mission goes on and its outcome is not changed by it. `claimed`: an instance of a service
+# takes the mission (one of several instances: services.bus.assign); it changes no status.
+EventKind = Literal["accepted", "claimed", "queued", "planned", "running", "warning", "completed",
+                    "failed", "cancelled"]
 Status = Literal["completed", "failed", "cancelled"]
 TERMINAL: tuple[str, ...] = ("completed", "failed", "cancelled")
 # The collision check's verdict: `unchecked` whenever the check did not see the whole mission.
@@ -140,6 +142,10 @@ class MissionEvent(Frozen):
     reason: FailureReason | None = None
     detail: str = ""
     verdict: Verdict | None = None  # set on terminal events
+    # On `claimed` (and the kinematics' `running`): which run of the mission this is, of how
+    # many at most (1 + the spec's retries); a retry starts the mission again from its start.
+    attempt: int | None = None
+    attempts: int | None = None
 
     @property
     def terminal(self) -> bool:
@@ -148,12 +154,13 @@ class MissionEvent(Frozen):
 
 def mission_event(mission_id: str, kind: str, service: str, *, reason: str | None = None,
                   detail: str = "", sim_time: float | None = None, verdict: str | None = None,
-                  wall_time: float | None = None) -> MissionEvent:
+                  wall_time: float | None = None, attempt: int | None = None,
+                  attempts: int | None = None) -> MissionEvent:
     """The one way a MissionEvent is made (wall time now unless given)."""
     return MissionEvent(mission_id=mission_id, kind=kind, service=service,  # type: ignore[arg-type]
                         wall_time=time.time() if wall_time is None else wall_time,
                         sim_time=sim_time, reason=reason, detail=detail,  # type: ignore[arg-type]
-                        verdict=verdict)  # type: ignore[arg-type]
+                        verdict=verdict, attempt=attempt, attempts=attempts)  # type: ignore[arg-type]
 
 
 class VerdictQuery(Frozen):

@@ -33,7 +33,8 @@ class MonitorService(Service):
                 except DecodeError:
                     pass  # not an event: nothing to follow
             elif isinstance(item, Liveliness):
-                verdicts += self.book.on_liveliness(item.service, item.instance, item.alive)
+                verdicts += self.book.on_liveliness(item.service, item.instance, item.alive,
+                                                    now)
             verdicts += self.book.on_tick(now)
             for v in verdicts:
                 self.publish_event(v.mission_id, "failed", reason=v.reason, detail=v.detail,

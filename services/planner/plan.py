@@ -59,7 +59,7 @@ def build_plan(spec: MissionSpec, robot: Robot) -> Plan:
                 control=spec.control, state_rate_hz=spec.state_rate_hz,
                 realtime_factor=spec.realtime_factor, safety_clearance=spec.safety_clearance,
                 duration=at.t, segments=segments,
-                start_pose=start_pose, path_times=[], path=[])
+                start_pose=start_pose, path_times=[], path=[], retries=spec.retries)
     return _with_path(plan, _Reach(robot, base, theta), spec)
 
 

@@ -6,6 +6,9 @@ its mission runs, a repeat is acknowledged again and not planned twice.
 
 While a mission runs the planner also answers queries for its spec and plan (on the same
 keys): a service that restarts mid-mission (collision, recorder) asks for what it missed.
+
+With several planners each mission is planned by one (services.bus.share: the instance that
+wins it claims it, and acts once its claim has settled); that one also answers its queries.
 """
 
 from __future__ import annotations
@@ -15,12 +18,13 @@ import threading
 from collections import OrderedDict
 from dataclasses import dataclass
 
-from services.bus import Bus, Received
+from services.bus import Bus, Liveliness, Received
+from services.bus.assign import Decision
 from services.bus.runner import Service, log
+from services.bus.share import Share
 from services.messages import (
     TERMINAL,
     DecodeError,
-    MissionEvent,
     MissionFileError,
     MissionSpec,
     decode,
@@ -49,19 +53,43 @@ class PlannerService(Service):
         bus.queryable(bus.keys.all_missions("spec"), self.inbox)
         bus.queryable(bus.keys.all_missions("plan"), self.inbox)
         self.in_flight: OrderedDict[str, InFlight] = OrderedDict()
+        self.share = Share(self, self.inbox)
+        self.settling: dict[str, Received] = {}  # specs whose claim is settling (or warming up)
 
     def run(self) -> None:
         while not self.stop.is_set():
-            item = self.inbox.get(timeout=0.2)
-            if item is None:
-                continue
+            item = self.inbox.get(timeout=0.02 if self.settling else 0.2)
             try:
                 if isinstance(item, Received):
-                    self.handle(item)
-                else:
+                    self.receive(item)
+                elif isinstance(item, Liveliness):
+                    self.share.on_liveliness(item)
+                elif item is not None:
                     self.answer(item)
+                for mission_id, spec in list(self.settling.items()):
+                    self.take(mission_id, spec)
             except Exception as err:  # noqa: BLE001 - a bug must not take the service down
                 log(self.name, f"{getattr(item, 'key', item)}: {err!r}")
+
+    def receive(self, item: Received) -> None:
+        parsed = self.bus.keys.parse_mission(item.key)
+        if parsed is None:
+            return
+        if parsed[1] == "events":
+            self.on_event(parsed[0], item.payload)
+        else:
+            self.take(parsed[0], item)
+
+    def take(self, mission_id: str, spec: Received) -> None:
+        """Plan the spec if this planner is the mission's (a resend of a spec another
+        planner has is not ours: its submitter hears that one's acknowledgement)."""
+        decision = self.share.decide(mission_id)
+        if decision is Decision.WAIT:
+            self.settling[mission_id] = spec  # the latest resend
+            return
+        self.settling.pop(mission_id, None)
+        if decision is Decision.GO:
+            self.handle(spec)
 
     def answer(self, query) -> None:
         """A query for the spec or plan of a mission in flight (a restarted service's)."""
@@ -109,11 +137,8 @@ class PlannerService(Service):
         self.bus.put(events, planned_event(plan, self.me))
 
     def on_event(self, mission_id: str, payload: bytes) -> None:
-        try:
-            e = decode(MissionEvent, payload)
-        except DecodeError:
-            return
-        if e.kind in TERMINAL:
+        e = self.share.event(payload)
+        if e is not None and e.kind in TERMINAL:
             self.in_flight.pop(mission_id, None)
 
 

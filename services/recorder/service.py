@@ -1,7 +1,11 @@
 """The recorder service: every message of every mission (…/missions/**) into one MCAP file and
 one CSV text log per mission, in FLYALONG_RECORDINGS (default `recordings/` in the working
 directory). A recording that cannot be written is reported as the mission's `failed` event
-(reason `io`); the recorder goes on. SIGTERM/SIGINT finish every open file."""
+(reason `io`); the recorder goes on. SIGTERM/SIGINT finish every open file.
+
+With several recorders each mission is recorded by one (services.bus.share): the first message
+of a mission makes its owner claim it; what comes while the claim settles is held, then
+recorded with its arrival time (or dropped, if another recorder's)."""
 
 from __future__ import annotations
 
@@ -11,8 +15,9 @@ from pathlib import Path
 
 import zenoh
 
-from services.bus import Bus, Inbox
+from services.bus import Bus, Inbox, Liveliness
 from services.bus.runner import Service, log
+from services.bus.share import Held, Share
 
 from .archive import Archive, Problem
 from .catalog import recordings_dir
@@ -44,12 +49,20 @@ class RecorderService(Service):
                                                          zenoh.handlers.FifoChannel(INBOX))
         self.replies = Inbox()  # the spec and plan of missions whose start we missed
         self.asked: set[str] = set()
+        self.members = Inbox()
+        self.share = Share(self, self.members, forget_on_end=False)
+        # (key, payload, arrival ns) of missions whose claim is settling
+        self.held: Held[tuple[str, bytes, int]] = Held(self.share, lambda m: self.record(*m))
         log(self.name, f"recording into {self.directory.resolve()}")
 
     def run(self) -> None:
         try:
             while not self.stop.is_set():
-                self.drain(wait=0.1)
+                while (member := self.members.get(timeout=0)) is not None:
+                    if isinstance(member, Liveliness):
+                        self.share.on_liveliness(member)
+                self.drain(wait=0.02 if self.held else 0.1)
+                self.held.settle()
                 while (reply := self.replies.get(timeout=0)) is not None:
                     self.report(self.archive.receive(reply.key, reply.payload, time.time_ns()))
                 self.report(self.archive.tick())
@@ -76,13 +89,26 @@ class RecorderService(Service):
                 continue
             key = str(sample.key_expr)
             try:
-                self.report(self.archive.receive(key, sample.payload.to_bytes(), time.time_ns()))
-                self.ask_for_the_start(key)
+                self.sort(key, sample.payload.to_bytes(), time.time_ns())
             except Exception as err:  # noqa: BLE001 - a bug with one message must not stop the rest
                 log(self.name, f"{key}: not recorded: {err!r}")
             idle_since = now
             if now - started > limit:
                 return
+
+    def sort(self, key: str, payload: bytes, received_ns: int) -> None:
+        """Recorded if the mission is this recorder's (its claims are followed whoever's)."""
+        parsed = self.bus.keys.parse_mission(key)
+        if parsed is None:
+            self.record(key, payload, received_ns)  # the archive says what it is not
+            return
+        if parsed[1] == "events":
+            self.share.event(payload)  # a bad one is recorded as it came, if the mission is ours
+        self.held.add(parsed[0], (key, payload, received_ns))
+
+    def record(self, key: str, payload: bytes, received_ns: int) -> None:
+        self.report(self.archive.receive(key, payload, received_ns))
+        self.ask_for_the_start(key)
 
     def ask_for_the_start(self, key: str) -> None:
         """A recording that began without its spec (this recorder started mid-mission): ask the

@@ -1,0 +1,110 @@
+"""A service instance's share of the missions, on the bus: services.bus.assign's Assigner fed
+with the liveliness of the service's instances and the `claimed` events it hears, and the
+claims it makes published as events. Used by planner, kinematics, collision and recorder."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import Generic, TypeVar
+
+from services.messages import TERMINAL, DecodeError, MissionEvent, decode
+
+from .assign import Assigner, Decision, Orphan
+from .runner import Service
+from .session import Inbox, Liveliness
+
+
+class Share:
+    """`forget_on_end`: a mission's claims are dropped at its terminal event (planner,
+    kinematics); collision and recorder still receive its messages after it (a verdict, the
+    summary: no order across keys), so they keep them (bounded by assign.MEMORY)."""
+
+    def __init__(self, service: Service, inbox: Inbox, forget_on_end: bool = True) -> None:
+        self.service = service
+        self.forget_on_end = forget_on_end
+        self.assigner = Assigner(service.instance, time.monotonic())
+        service.bus.watch_services(inbox, service=service.name)
+
+    def on_liveliness(self, item: Liveliness) -> list[Orphan]:
+        """Membership of this service (others' liveliness is not ours to follow)."""
+        if item.service != self.service.name:
+            return []
+        if item.alive:
+            self.assigner.join(item.instance, time.monotonic())
+            return []
+        return self.assigner.leave(item.instance, time.monotonic())
+
+    def event(self, payload: bytes) -> MissionEvent | None:
+        """A mission's event payload, decoded and taken note of (None if it is none)."""
+        try:
+            e = decode(MissionEvent, payload)
+        except DecodeError:
+            return None
+        self.on_event(e)
+        return e
+
+    def on_event(self, e: MissionEvent) -> None:
+        """A claim of one of this service's instances, or a mission's end."""
+        if e.kind in TERMINAL:
+            if self.forget_on_end:
+                self.assigner.forget(e.mission_id)
+            return
+        service, _, instance = e.service.partition("/")
+        if e.kind == "claimed" and service == self.service.name and instance:
+            self.assigner.claimed(e.mission_id, instance, e.attempt or 1, e.attempts or 1,
+                                  time.monotonic())
+
+    def decide(self, mission_id: str, attempts: int = 1) -> Decision:
+        """Whether this instance handles the mission; a claim is published on the way (and,
+        alone, the answer is GO at once: no settle time)."""
+        now = time.monotonic()
+        decision = self.assigner.decide(mission_id, now)
+        if decision is Decision.CLAIM:
+            attempt = self.assigner.attempt(mission_id)
+            self.assigner.claimed(mission_id, self.service.instance, attempt, attempts, now)
+            self.service.publish_event(mission_id, "claimed", attempt=attempt, attempts=attempts,
+                                       detail=f"attempt {attempt} of {attempts}" if attempts > 1
+                                       else "")
+            decision = self.assigner.decide(mission_id, now)
+        return decision
+
+    def mine(self, mission_id: str) -> bool:
+        """GO, as a yes or no (for the services that decide per message)."""
+        return self.decide(mission_id) is Decision.GO
+
+
+T = TypeVar("T")
+
+
+class Held(Generic[T]):
+    """Messages of missions not decided yet (a claim settling), held per mission in order and
+    handed to `handle` once the mission is this instance's (dropped if another's). Call
+    `settle()` often (each loop turn): a claim settles in assign.SETTLE."""
+
+    def __init__(self, share: Share, handle: Callable[[T], None]) -> None:
+        self.share = share
+        self.handle = handle
+        self.missions: dict[str, list[T]] = {}
+
+    def __bool__(self) -> bool:
+        return bool(self.missions)
+
+    def add(self, mission_id: str, message: T) -> None:
+        held = self.missions.setdefault(mission_id, [])
+        held.append(message)
+        if len(held) == 1:  # decided now unless its claim is settling
+            self._decide(mission_id)
+
+    def settle(self) -> None:
+        for mission_id in list(self.missions):
+            self._decide(mission_id)
+
+    def _decide(self, mission_id: str) -> None:
+        decision = self.share.decide(mission_id)
+        if decision is Decision.WAIT:
+            return
+        held = self.missions.pop(mission_id, [])
+        if decision is Decision.GO:
+            for message in held:
+                self.handle(message)
