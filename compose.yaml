@@ -1,6 +1,10 @@
 # Flyalong across several hosts: a Zenoh router and one container per service, every service a
 # Zenoh client of the router. `docker compose up`, then from any host on the network:
 #   FLYALONG_ZENOH_MODE=client FLYALONG_ZENOH_CONNECT=tcp/<router host>:7447 flyalong submit MISSION
+# Planner, kinematics, collision and recorder scale: `docker compose up --scale kinematics=3`
+# (each mission is still handled by one instance of each: docs/architecture.md). Their
+# instance names are <hostname>-<pid>, and each container has a hostname of its own: so they
+# set no `hostname`, `container_name` or host `ports` (tests/test_compose.py checks it).
 x-flyalong: &flyalong
   build: .
   image: flyalong:latest

@@ -18,6 +18,7 @@ from services.messages import (
     MissionSummary,
     Plan,
     RobotState,
+    acknowledges,
     decode,
     instance_name,
 )
@@ -101,7 +102,7 @@ def submit(bus: Bus, spec: MissionSpec, on_event: Callable[[MissionEvent], None]
         try:
             if parsed[1] == "events":
                 e = decode(MissionEvent, item.payload)
-                acknowledged = True  # any event: some service has the spec
+                acknowledged = acknowledged or acknowledges(e)  # the planner has the spec
                 if on_event is not None:
                     on_event(e)
                 if e.terminal and terminal is None:

@@ -79,3 +79,32 @@ def test_the_secure_override_gives_every_client_tls_a_user_and_the_shipped_confi
         assert env["FLYALONG_ZENOH_USER"] == "flyalong-service", name
         assert env["FLYALONG_ZENOH_CONNECT"] == "tls/router:7447", name
         assert any(v.startswith("./deploy/bus:/etc/flyalong/bus") for v in svc["volumes"]), name
+
+
+SCALABLE = ("planner", "kinematics", "collision", "recorder")  # several instances, one per mission
+
+
+def test_the_live_services_scale_with_names_of_their_own():
+    """`docker compose up --scale kinematics=3`: a container's hostname is its own id, and
+    an instance is named <hostname>-<pid> (the pid is the same in every container), so the
+    scalable services must not pin a hostname, a container name or a host port."""
+    services = compose()["services"]
+    for name in SCALABLE:
+        svc = services[name]
+        for pinned in ("hostname", "container_name", "ports"):
+            assert pinned not in svc, (name, pinned)
+        assert svc.get("deploy", {}).get("replicas", 1) >= 1
+
+
+def test_instance_names_differ_between_containers_with_the_same_pid(monkeypatch):
+    import os
+    import socket
+
+    from services.messages import instance_name
+
+    monkeypatch.setattr(os, "getpid", lambda: 1)
+    names = set()
+    for host in ("3f2a9c1b7d4e", "8e1d0c6a2b5f", "a0b1c2d3e4f5"):  # container ids as hostnames
+        monkeypatch.setattr(socket, "gethostname", lambda host=host: host)
+        names.add(instance_name())
+    assert names == {"3f2a9c1b7d4e-1", "8e1d0c6a2b5f-1", "a0b1c2d3e4f5-1"}

@@ -150,3 +150,18 @@ def test_round_trip_through_json_is_exact():
 def test_paper_mission_file_is_what_make_up_submits():
     assert f"MISSION ?= {PAPER.relative_to(ROOT)}\n" in (ROOT / "Makefile").read_text()
     assert load_mission(PAPER).id == "paper-circle"
+
+
+def test_only_the_planner_acknowledges_a_spec_by_a_claim():
+    from services.messages import MissionEvent, acknowledges
+
+    def ev(kind: str, service: str) -> MissionEvent:
+        return MissionEvent(mission_id="m", kind=kind, service=service, wall_time=0.0)  # type: ignore[arg-type]
+
+    assert acknowledges(ev("claimed", "planner/p-1"))
+    assert acknowledges(ev("accepted", "planner/p-1"))
+    # The collision check and the recorder claim at the first message, maybe before the planner
+    # has the spec: a submitter that stopped sending it then would wait for ever.
+    assert not acknowledges(ev("claimed", "collision/c-1"))
+    assert not acknowledges(ev("claimed", "recorder/r-1"))
+    assert acknowledges(ev("failed", "monitor/m-1"))

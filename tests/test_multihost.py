@@ -9,11 +9,16 @@ import secrets
 import signal
 import subprocess
 import sys
+from collections import Counter
 from collections.abc import Iterator
 
 import pytest
+import yaml
 
-from .conftest import PAPER, ROOT
+from services.bus.assign import owner
+from services.simulate import run_mission
+
+from .conftest import PAPER, ROOT, short_paper
 from .system import Running
 
 pytestmark = pytest.mark.system
@@ -104,3 +109,32 @@ def test_paper_mission_across_hosts_through_the_router(network: Network):
     assert {"planner", "kinematics"} <= services
     # Every service process is still up.
     assert all(p.proc.poll() is None for p in network.procs)
+
+
+def test_missions_shared_by_kinematics_instances_on_two_hosts(network: Network, tmp_path,
+                                                              paper_spec):
+    """A second kinematics instance on another host: four missions submitted at once are each
+    flown once, by the instance rendezvous hashing names, and both fly."""
+    first = next(p for p in network.procs if p.proc.args[-1] == "kinematics")
+    second = network.spawn("ground", "service", "kinematics")
+    second.out.wait_for("running as", 60)
+    names = [p.out.wait_for(lambda line: "running as kinematics/" in line, 5)
+             .split("kinematics/")[1].split()[0] for p in (first, second)]
+    batches = ([f"two-{n}-{i}" for i in range(4)] for n in range(1000))
+    ids = next(b for b in batches if len({owner(m, names) for m in b}) == 2)  # both get work
+    spec = short_paper(paper_spec)
+    expected = run_mission(spec.model_copy(update={"realtime_factor": float("inf")})).summary
+    path = tmp_path / "short.yaml"
+    path.write_text(yaml.safe_dump(spec.model_dump(mode="json", exclude_none=True)))
+    subs = [network.spawn("ground", "submit", str(path), "--id", m, "--rtf", "inf",
+                          "--timeout", "90") for m in ids]
+    flew = Counter()
+    for m, sub in zip(ids, subs, strict=True):
+        out = sub.wait(timeout=120)
+        assert sub.proc.returncode == 0, out
+        running = [line for line in out.splitlines() if line.startswith(f"{m} running ")]
+        assert len(running) == 1, out
+        assert f"[kinematics/{owner(m, names)}]" in running[0], (names, out)
+        flew[owner(m, names)] += 1
+        assert f", {expected.states} states" in out, out  # each state flown once
+    assert len(flew) == 2

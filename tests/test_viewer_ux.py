@@ -213,3 +213,18 @@ def test_the_status_never_goes_back_when_events_cross(short_messages):
         model.ingest("crossed", "events", encode(mission_event("crossed", kind, service, detail=detail)))
     v = model.missions["crossed"]
     assert v.status == "running" and v.status_detail == "24.500 s at real-time factor 4"
+
+
+def test_a_claim_is_no_stage_of_the_mission(short_messages):
+    """Several instances claim a mission (`claimed`, at any time, in any order): the status
+    still follows accepted, planned, running."""
+    model = vm.ViewerModel()
+    flown = [(t, m) for t, m in short_messages if t not in ("events", "summary", "verdict")]
+    feed(model, flown[:3])
+    for who in ("collision/c-1", "planner/p-1"):
+        model.ingest("paper-short", "events", encode(mission_event("paper-short", "claimed", who)))
+    model.ingest("paper-short", "events", encode(mission_event("paper-short", "running",
+                                                               "kinematics/k-1", sim_time=0.0)))
+    model.ingest("paper-short", "events", encode(mission_event("paper-short", "claimed",
+                                                               "recorder/r-1")))
+    assert model.missions["paper-short"].status == "running"

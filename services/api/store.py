@@ -17,7 +17,7 @@ from sqlalchemy import delete, func, or_, select, text
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, sessionmaker
 
-from services.messages import CollisionSummary, MissionEvent, MissionSpec, MissionSummary
+from services.messages import CollisionSummary, MissionEvent, MissionSpec, MissionSummary, acknowledges
 
 from . import lifecycle
 from .db import ADMISSION_LOCK, connect, migrate
@@ -270,7 +270,7 @@ class Store:
                     m.last_seq = seq
                     m.status, m.holder, m.reason, m.detail = p.status, p.holder, p.reason, p.detail
                     m.verdict, m.sim_time, m.updated = p.verdict, p.sim_time, t
-                    m.acknowledged = True
+                    m.acknowledged = m.acknowledged or acknowledges(e)
                     if step.started and m.started is None:
                         m.started = t
                     if step.ended:

@@ -44,6 +44,7 @@ from ._stream import (
     TorquePeak,
     Verdict,
     VerdictQuery,
+    acknowledges,
     mission_event,
 )
 from ._wire import (
@@ -73,7 +74,7 @@ __all__ = [
     "InitialState", "JointRange", "JointsSegment", "Keys", "LineSegment", "MESSAGES",
     "MissionError", "MissionEvent", "MissionFileError", "MissionSpec", "MissionSummary",
     "PairDistance", "Plan", "PlannedCircle", "PlannedHold", "PlannedJoints", "PlannedLine",
-    "PlannedSegment", "Pose", "PoseInput", "RobotState", "StartState", "Status", "TERMINAL",
+    "PlannedSegment", "Pose", "PoseInput", "RobotState", "StartState", "Status", "TERMINAL", "acknowledges",
     "TOPICS", "TOPIC_MODELS", "TargetSpec", "TorquePeak", "Verdict", "VerdictQuery", "decode",
     "encode", "failure_of", "flat_json_schema", "format_validation_error", "instance_name", "json_schema",
     "load_mission", "matrix_to_quaternion", "mission_event", "parse_mission", "parse_mission_key",

@@ -152,6 +152,13 @@ class MissionEvent(Frozen):
         return self.kind in TERMINAL
 
 
+def acknowledges(e: MissionEvent) -> bool:
+    """Whether the event says the planner has the mission's spec (its submitter stops sending
+    it): any event but the claim of a service other than the planner (collision and recorder
+    claim a mission at its first message, which may come before the planner has it)."""
+    return e.kind != "claimed" or e.service.startswith("planner/")
+
+
 def mission_event(mission_id: str, kind: str, service: str, *, reason: str | None = None,
                   detail: str = "", sim_time: float | None = None, verdict: str | None = None,
                   wall_time: float | None = None, attempt: int | None = None,

@@ -265,6 +265,8 @@ class MissionView:
         if e.kind == "warning":
             self.problem("warning", f"{e.reason}: {e.detail}")
             return
+        if e.kind == "claimed":
+            return  # an instance of a service took it: no stage of the mission
         if STAGE.get(e.kind, 9) < STAGE.get(self.status, -1):
             return  # a stage the mission is already past
         if self.source == "live" or e.terminal:
