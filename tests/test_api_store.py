@@ -37,7 +37,7 @@ def ev(mission_id: str, kind: str, service: str = "kinematics/a", **kw) -> Missi
 
 
 def test_migrations_build_exactly_the_models(store):
-    assert current_revision(store.engine) == "0001"
+    assert current_revision(store.engine) == "0002"
     with store.engine.connect() as conn:
         diff = compare_metadata(MigrationContext.configure(conn, opts={"compare_type": True}),
                                 Base.metadata)

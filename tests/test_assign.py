@@ -144,3 +144,13 @@ def test_a_dead_claimant_leaves_an_orphan_with_its_attempt() -> None:
     assert a.decide("m", 3.0) is Decision.CLAIM  # the only one left
     a.forget("m")
     assert a.attempt("m") == 1
+
+
+def test_another_s_mission_is_looked_at_again_when_its_owner_leaves():
+    a = _warm("a", {"a", "b"})
+    m = next(f"m{i}" for i in range(100) if ranked(f"m{i}", {"a", "b"})[0] == "b")
+    t = WARMUP + 1
+    assert a.decide(m, t) is Decision.THEIRS
+    assert a.decide(m, t) is Decision.THEIRS  # kept: the same view
+    a.leave("b", t)
+    assert a.decide(m, t) is Decision.CLAIM

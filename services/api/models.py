@@ -103,6 +103,8 @@ class Event(Base):
     reason: Mapped[str | None] = mapped_column(String(32))
     detail: Mapped[str] = mapped_column(Text, default="")
     verdict: Mapped[str | None] = mapped_column(String(24))
+    attempt: Mapped[int | None] = mapped_column(Integer)  # of a mission that may be flown again
+    attempts: Mapped[int | None] = mapped_column(Integer)
     # The same event heard twice (a re-delivery, the recording read back after a restart,
     # a second API instance) is stored once.
     fingerprint: Mapped[str] = mapped_column(String(64))

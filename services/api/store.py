@@ -96,6 +96,8 @@ def to_event(row: Event) -> MissionEvent:
            "detail": row.detail}
     if row.verdict is not None:
         doc["verdict"] = row.verdict
+    if row.attempt is not None:
+        doc["attempt"], doc["attempts"] = row.attempt, row.attempts
     return MissionEvent.model_validate(doc)
 
 
@@ -264,7 +266,8 @@ class Store:
                     t = now()
                     s.add(Event(mission_id=e.mission_id, seq=seq, kind=e.kind, service=e.service,
                                 wall_time=e.wall_time, sim_time=e.sim_time, reason=e.reason,
-                                detail=e.detail, verdict=e.verdict, fingerprint=fp, received=t))
+                                detail=e.detail, verdict=e.verdict, attempt=e.attempt,
+                                attempts=e.attempts, fingerprint=fp, received=t))
                     step = lifecycle.advance(progress_of(m), e)
                     p = step.progress
                     m.last_seq = seq

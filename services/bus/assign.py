@@ -92,6 +92,10 @@ class Assigner:
         self.claims: OrderedDict[str, dict[str, Claim]] = OrderedDict()
         self.mine: dict[str, float] = {}  # mission -> when I claimed it (not yet committed)
         self.committed: OrderedDict[str, None] = OrderedDict()
+        # Missions found another's, at which view (`version` moves with every membership change
+        # and claim): their next messages are sorted out without hashing again.
+        self.version = 0
+        self.theirs: OrderedDict[str, int] = OrderedDict()
 
     # --- what the bus says -------------------------------------------------------------
 
@@ -100,6 +104,7 @@ class Assigner:
             self.live.add(instance)
             self.gone.discard(instance)
             self.changed = now
+            self.version += 1
 
     def leave(self, instance: str, now: float) -> list[Orphan]:
         """An instance is gone; returns the missions it was the last live claimant of (not
@@ -109,6 +114,7 @@ class Assigner:
         self.live.discard(instance)
         self.gone.add(instance)
         self.changed = now
+        self.version += 1
         out = []
         for mid, claims in self.claims.items():
             if instance in claims and not self.live.intersection(claims):
@@ -122,6 +128,7 @@ class Assigner:
         (its claim can travel faster than its token); one seen leaving stays gone."""
         if instance not in self.gone and instance not in self.live and now is not None:
             self.join(instance, now)
+        self.version += 1
         claims = self.claims.setdefault(mission_id, {})
         self.claims.move_to_end(mission_id)
         known = claims.get(instance)
@@ -135,6 +142,7 @@ class Assigner:
         self.claims.pop(mission_id, None)
         self.mine.pop(mission_id, None)
         self.committed.pop(mission_id, None)
+        self.theirs.pop(mission_id, None)
 
     # --- what to do ----------------------------------------------------------------------
 
@@ -171,7 +179,13 @@ class Assigner:
                     self.committed.popitem(last=False)
                 return Decision.GO
             return Decision.WAIT
+        if self.theirs.get(mission_id) == self.version:
+            return Decision.THEIRS
         if self.owner(mission_id) != self.me:
+            self.theirs[mission_id] = self.version
+            self.theirs.move_to_end(mission_id)
+            while len(self.theirs) > MEMORY:
+                self.theirs.popitem(last=False)
             return Decision.THEIRS
         if now - self.started < self.warmup:
             return Decision.WAIT  # the others' liveliness may not have reached us yet
