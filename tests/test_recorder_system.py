@@ -18,6 +18,7 @@ import pytest
 import yaml
 
 from services.bus import Bus, BusConfig, Liveliness
+from services.bus.assign import owner
 from services.client import wait_for_services
 from services.messages import TERMINAL, Keys, MissionSpec, MissionSummary, RobotState
 from services.recorder import csv_row, open_recording
@@ -127,6 +128,21 @@ class Recorder:
         # Its token, declared once it subscribed, has spread: the peers that publish missions
         # link to it by the same gossip, done before a submit (a new process) is even started.
 
+    def own(self, system: System, base: str) -> str:
+        """A mission id this recorder records (each mission is one recorder's: `flyalong up`
+        runs one beside it), by the recorders' own rendezvous hashing."""
+        def recorders() -> set[str] | None:
+            live = {i for _, i in bus.alive("recorder")}
+            return live if self.instance in live and len(live) > 1 else None
+
+        try:
+            with system.bus() as bus:
+                live = until(recorders, 20, "this recorder and up's on the bus")
+        except BaseException:
+            self.stop()
+            raise
+        return next(f"{base}-{n}" for n in range(1000) if owner(f"{base}-{n}", live) == self.instance)
+
     def text(self) -> str:
         if not self.out.closed:
             self.out.flush()
@@ -228,8 +244,9 @@ def test_csv_deleted_mid_mission_comes_back_and_goes_on(system, tmp_path, paper_
 
 
 def test_kill_9_loses_at_most_the_last_second(system, tmp_path, paper_spec):
-    spec, f = mission(tmp_path, short_paper(paper_spec), "rec-crash", realtime_factor=1.0)
     rec = Recorder(system, tmp_path / "crash", tmp_path / "recorder.log")
+    spec, f = mission(tmp_path, short_paper(paper_spec), rec.own(system, "rec-crash"),
+                      realtime_factor=1.0)
     sub = None
     try:
         with system.bus() as bus:
@@ -277,8 +294,9 @@ def test_kill_9_loses_at_most_the_last_second(system, tmp_path, paper_spec):
 
 
 def test_sigterm_finishes_the_file_with_everything_received(system, tmp_path, paper_spec):
-    spec, f = mission(tmp_path, short_paper(paper_spec), "rec-term", realtime_factor=2.0)
     rec = Recorder(system, tmp_path / "term", tmp_path / "recorder.log")
+    spec, f = mission(tmp_path, short_paper(paper_spec), rec.own(system, "rec-term"),
+                      realtime_factor=2.0)
     sub = None
     try:
         with system.bus() as bus:
@@ -311,8 +329,9 @@ def test_unwritable_directory_is_a_warning_and_the_recorder_goes_on(system, tmp_
     API and the viewer), not its outcome: the mission flies on and completes."""
     (tmp_path / "file").write_text("not a directory")
     rec = Recorder(system, tmp_path / "file" / "recordings", tmp_path / "recorder.log")
+    ids = (rec.own(system, "rec-nowhere"), rec.own(system, "rec-nowhere-again"))
     try:
-        for mission_id in ("rec-nowhere", "rec-nowhere-2"):
+        for mission_id in ids:
             spec, f = mission(tmp_path, short_paper(paper_spec), mission_id)
             with system.bus() as bus:
                 events = bus.subscribe(bus.keys.mission(spec.id, "events"))
@@ -329,10 +348,8 @@ def test_unwritable_directory_is_a_warning_and_the_recorder_goes_on(system, tmp_
     finally:
         rec.stop()
     assert "Not a directory" in rec.text()
-    for mission_id in ("rec-nowhere", "rec-nowhere-2"):  # the other recorder's failure events
-        path = finished(recordings(system), mission_id)  # do not split up's recording
-        assert files_of(recordings(system), mission_id) == [path]
-        assert sum(m.topic.endswith("/spec") for m in bus_messages(path)) == 1
+    for mission_id in ids:  # each mission is one recorder's: the other did not record it
+        assert files_of(recordings(system), mission_id) == []
 
 
 @pytest.fixture
@@ -353,7 +370,7 @@ def test_disk_full_is_a_warning_and_what_was_written_is_recoverable(system, tmp_
                                                                          small_disk):
     rec = Recorder(system, small_disk, tmp_path / "recorder.log")
     try:
-        spec, f = mission(tmp_path, short_paper(paper_spec), "rec-full")
+        spec, f = mission(tmp_path, short_paper(paper_spec), rec.own(system, "rec-full"))
         with system.bus() as bus:
             events = bus.subscribe(bus.keys.mission(spec.id, "events"))
             linked(bus, [f"recorder/{rec.instance}"])
