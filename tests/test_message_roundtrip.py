@@ -130,8 +130,10 @@ def strategy(tp: Any, metadata: list, where: str) -> st.SearchStrategy:
         return messages(tp)
     if tp is bool:
         return st.booleans()
-    if tp is int:
-        return st.integers()  # unbounded: JSON numbers are, and so are Python's ints
+    if tp is int:  # unbounded unless the field says (JSON numbers are, and Python's ints)
+        lo = next((m.ge for m in metadata if isinstance(m, at.Ge)), None)
+        hi = next((m.le for m in metadata if isinstance(m, at.Le)), None)
+        return st.integers(min_value=lo, max_value=hi)
     if tp is float:
         return floats(metadata)
     if tp is str:
