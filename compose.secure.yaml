@@ -47,6 +47,7 @@ services:
       FLYALONG_API_PORT: "8000"
       FLYALONG_DATABASE_URL: postgresql://flyalong:flyalong@postgres:5432/flyalong
       FLYALONG_API_TOKEN: ${FLYALONG_API_TOKEN:?set FLYALONG_API_TOKEN for the API}
+      RAY_AUTH_TOKEN: ${FLYALONG_RAY_TOKEN:?set FLYALONG_RAY_TOKEN for the Ray cluster}
       FLYALONG_RECORDINGS: /data/recordings
     volumes: [./deploy/bus:/etc/flyalong/bus:ro, ./secrets/certs:/etc/flyalong/certs:ro,
               ./recordings:/data/recordings]
@@ -54,12 +55,14 @@ services:
     environment:
       <<: *secure-client
       FLYALONG_RECORDINGS: /data/recordings
+      RAY_AUTH_TOKEN: ${FLYALONG_RAY_TOKEN:?set FLYALONG_RAY_TOKEN for the Ray cluster}
     volumes: [./deploy/bus:/etc/flyalong/bus:ro, ./secrets/certs:/etc/flyalong/certs:ro,
               ./recordings:/data/recordings]
   ray-worker:
     environment:
       <<: *secure-client
       FLYALONG_RECORDINGS: /data/recordings
+      RAY_AUTH_TOKEN: ${FLYALONG_RAY_TOKEN:?set FLYALONG_RAY_TOKEN for the Ray cluster}
     volumes: [./deploy/bus:/etc/flyalong/bus:ro, ./secrets/certs:/etc/flyalong/certs:ro,
               ./recordings:/data/recordings]
   foxglove:

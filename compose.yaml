@@ -2,11 +2,17 @@
 # Zenoh client of the router. `docker compose up`, then from any host on the network:
 #   FLYALONG_ZENOH_MODE=client FLYALONG_ZENOH_CONNECT=tcp/<router host>:7447 flyalong submit MISSION
 # Ray's token authentication (on by default since Ray 2.61): every node of the sweeps' Ray
-# cluster, and the API that joins it, share one token.
+# cluster, and the API that joins it, share one token. Its default is for one machine only (the
+# head's port is published on loopback): set FLYALONG_RAY_TOKEN (compose.secure.yaml requires
+# it) before publishing the port to other hosts.
 x-ray-auth: &ray-auth
   RAY_AUTH_MODE: token
-  RAY_AUTH_TOKEN: ${FLYALONG_RAY_TOKEN:?set FLYALONG_RAY_TOKEN for the Ray cluster}
+  RAY_AUTH_TOKEN: ${FLYALONG_RAY_TOKEN:-flyalong-local-only}
 
+# Planner, kinematics, collision and recorder scale: `docker compose up --scale kinematics=3`
+# (each mission is still handled by one instance of each: docs/architecture.md). Their
+# instance names are <hostname>-<pid>, and each container has a hostname of its own: so they
+# set no `hostname`, `container_name` or host `ports` (tests/test_compose.py checks it).
 x-flyalong: &flyalong
   build: .
   image: flyalong:latest
@@ -108,7 +114,7 @@ services:
       <<: [*client-env, *ray-auth]
       FLYALONG_RECORDINGS: /data/recordings
     volumes: ["./recordings:/data/recordings"]
-    ports: ["6379:6379"]
+    ports: ["127.0.0.1:6379:6379"]
 
   ray-worker:
     <<: *flyalong

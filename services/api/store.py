@@ -17,7 +17,7 @@ from sqlalchemy import delete, func, or_, select, text
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, sessionmaker
 
-from services.messages import CollisionSummary, MissionEvent, MissionSpec, MissionSummary
+from services.messages import CollisionSummary, MissionEvent, MissionSpec, MissionSummary, acknowledges
 
 from . import lifecycle
 from .db import ADMISSION_LOCK, connect, migrate
@@ -96,6 +96,8 @@ def to_event(row: Event) -> MissionEvent:
            "detail": row.detail}
     if row.verdict is not None:
         doc["verdict"] = row.verdict
+    if row.attempt is not None:
+        doc["attempt"], doc["attempts"] = row.attempt, row.attempts
     return MissionEvent.model_validate(doc)
 
 
@@ -276,13 +278,14 @@ class Store:
                     t = now()
                     s.add(Event(mission_id=e.mission_id, seq=seq, kind=e.kind, service=e.service,
                                 wall_time=e.wall_time, sim_time=e.sim_time, reason=e.reason,
-                                detail=e.detail, verdict=e.verdict, fingerprint=fp, received=t))
+                                detail=e.detail, verdict=e.verdict, attempt=e.attempt,
+                                attempts=e.attempts, fingerprint=fp, received=t))
                     step = lifecycle.advance(progress_of(m), e)
                     p = step.progress
                     m.last_seq = seq
                     m.status, m.holder, m.reason, m.detail = p.status, p.holder, p.reason, p.detail
                     m.verdict, m.sim_time, m.updated = p.verdict, p.sim_time, t
-                    m.acknowledged = True
+                    m.acknowledged = m.acknowledged or acknowledges(e)
                     if step.started and m.started is None:
                         m.started = t
                     if step.ended:
