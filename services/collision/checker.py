@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from services.messages import Clearance, CollisionSummary, PairDistance, RobotState
+from services.messages import Clearance, CollisionSummary, PairDistance, RobotState, trusted
 
 from .verdict import VerdictTracker
 from .world import CollisionWorld
@@ -36,14 +36,16 @@ class ClearanceChecker:
         near = near[np.argsort(d[near], kind="stable")]
         pairs = [self._pair(int(k), float(d[k])) for k in near]
         m = pairs[0].distance
-        return Clearance(mission_id=self.mission_id, seq=state.seq, t=state.t, min_distance=m,
-                         closest=pairs[0], in_collision=m <= 0.0, below_margin=m < self.margin,
-                         closest_pairs=pairs)
+        # Built from checked numbers at the state rate: no validation (tests validate them).
+        return trusted(Clearance, dict(
+            mission_id=self.mission_id, seq=state.seq, t=state.t, min_distance=m,
+            closest=pairs[0], in_collision=m <= 0.0, below_margin=m < self.margin,
+            closest_pairs=pairs))
 
     def _pair(self, k: int, distance: float) -> PairDistance:
         a, b = self.world.names[k]
         pa, pb = self.world.witness(k)
-        return PairDistance(a=a, b=b, distance=distance, point_a=pa, point_b=pb)
+        return trusted(PairDistance, dict(a=a, b=b, distance=distance, point_a=pa, point_b=pb))
 
     def summary(self) -> CollisionSummary | None:
         return self.tracker.summary()

@@ -23,12 +23,13 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
+from scipy.linalg.blas import dgemm
 from scipy.linalg.lapack import dgesv
 
 from services.robot import Robot
 
 
-@dataclass
+@dataclass(slots=True)
 class Evaluation:
     """Everything at one θ, in the base frame (base at the identity)."""
 
@@ -49,11 +50,16 @@ class FreeFloating:
         self.fid = robot.ee_frame_id
         self.n = robot.n
         self._q = pin.neutral(self.model)  # base at the identity; joints written per call
+        # Only terms()/evaluate() write self.data (com() reads it after them); the others have a
+        # pin.Data of their own, so that the step's midpoint, or a check, can run in between.
+        self._data_twist = robot.model.createData()
+        self._q_twist = pin.neutral(self.model)
 
     def base_map(self, theta: np.ndarray) -> np.ndarray:
         """G(θ) such that the base twist (base frame) is v_b = G θ̇."""
-        self._q[7:] = theta
-        a = pin.computeCentroidalMap(self.model, self.data, self._q)
+        q = self._q_twist
+        q[7:] = theta
+        a = pin.computeCentroidalMap(self.model, self._data_twist, q)
         _, _, g, info = dgesv(a[:, :6], a[:, 6:])
         if info != 0:  # A_b is the locked system's spatial inertia: singular only if massless
             raise np.linalg.LinAlgError("the base block of the centroidal map is singular")
@@ -61,8 +67,9 @@ class FreeFloating:
 
     def base_twist(self, theta: np.ndarray, rates: np.ndarray) -> np.ndarray:
         """v_b = G(θ) θ̇ without forming G: one right-hand side instead of n."""
-        self._q[7:] = theta
-        a = pin.computeCentroidalMap(self.model, self.data, self._q)
+        q = self._q_twist
+        q[7:] = theta
+        a = pin.computeCentroidalMap(self.model, self._data_twist, q)
         _, _, y, info = dgesv(a[:, :6], a[:, 6:] @ rates)
         if info != 0:
             raise np.linalg.LinAlgError("the base block of the centroidal map is singular")
@@ -70,17 +77,28 @@ class FreeFloating:
 
     def evaluate(self, theta: np.ndarray) -> Evaluation:
         """G, J* and the probe pose at θ, all in the base frame."""
+        g, jstar, ee = self.terms(theta)
+        return Evaluation(g, jstar, ee.translation.copy(), ee.rotation.copy(), self.com())
+
+    def terms(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, pin.SE3]:
+        """evaluate()'s G, J* and probe placement (an SE3), for the control loop: one forward
+        pass (computeCentroidalMap also leaves the joint placements and Jacobian columns,
+        data.oMi and data.J, that the frame's Jacobian and placement read), one solve, one
+        product. `com()` then gives the CoM at the same θ."""
         m, d, q = self.model, self.data, self._q
         q[7:] = theta
-        pin.computeJointJacobians(m, d, q)
-        oMf = pin.updateFramePlacement(m, d, self.fid)
-        jac = pin.getFrameJacobian(m, d, self.fid, pin.LOCAL_WORLD_ALIGNED)
         a = pin.computeCentroidalMap(m, d, q)
+        jac = pin.getFrameJacobian(m, d, self.fid, pin.LOCAL_WORLD_ALIGNED)
         _, _, h, info = dgesv(a[:, :6], a[:, 6:])  # h = A_b⁻¹ A_m = −G
-        if info != 0:
+        if info != 0:  # A_b is the locked system's spatial inertia: singular only if massless
             raise np.linalg.LinAlgError("the base block of the centroidal map is singular")
-        return Evaluation(-h, jac[:, 6:] - jac[:, :6] @ h, oMf.translation.copy(),
-                          oMf.rotation.copy(), d.com[0].copy())
+        # J* = J_m − J_b h in one BLAS call (the same numbers as numpy's jm − jb @ h).
+        return -h, dgemm(-1.0, jac[:, :6], h, 1.0, jac[:, 6:]), pin.updateFramePlacement(
+            m, d, self.fid)
+
+    def com(self) -> np.ndarray:
+        """The system CoM (base frame) at the θ of the last terms() or evaluate()."""
+        return self.data.com[0].copy()
 
     def momentum(self, base: pin.SE3, theta: np.ndarray, base_twist: np.ndarray,
                  rates: np.ndarray) -> np.ndarray:
@@ -88,7 +106,7 @@ class FreeFloating:
         to move the robot."""
         q = self.robot.configuration(base, theta)
         v = np.concatenate([base_twist, rates])
-        return pin.computeCentroidalMomentum(self.model, self.data, q, v).vector.copy()
+        return pin.computeCentroidalMomentum(self.model, self._data_twist, q, v).vector.copy()
 
 
 def magnus4(v0: np.ndarray, vm: np.ndarray, v1: np.ndarray, dt: float) -> np.ndarray:
@@ -99,19 +117,21 @@ def magnus4(v0: np.ndarray, vm: np.ndarray, v1: np.ndarray, dt: float) -> np.nda
     on θ only, and θ is known over a control step, this is the exact structure Magnus
     integrators are for; the local error is O(dt⁵), as for RK4.
     """
-    # [V0, V1] = (ω0 × v1 + v0 × ω1, ω0 × ω1), on Python floats: for 3-vectors this is
-    # several times faster than np.cross, and this runs every control step.
+    # [V0, V1] = (ω0 × v1 + v0 × ω1, ω0 × ω1), and the whole sum, on Python floats: for
+    # 6-vectors this is several times faster than numpy's small-array calls, and it runs every
+    # control step. The operations are numpy's own, in its order: the result is the same.
     a1, a2, a3, a4, a5, a6 = v0.tolist()
+    m1, m2, m3, m4, m5, m6 = vm.tolist()
     b1, b2, b3, b4, b5, b6 = v1.tolist()
-    br = np.array([
-        a5 * b3 - a6 * b2 + a2 * b6 - a3 * b5,
-        a6 * b1 - a4 * b3 + a3 * b4 - a1 * b6,
-        a4 * b2 - a5 * b1 + a1 * b5 - a2 * b4,
-        a5 * b6 - a6 * b5,
-        a6 * b4 - a4 * b6,
-        a4 * b5 - a5 * b4,
-    ])
-    return (dt / 6.0) * (v0 + 4.0 * vm + v1) + (dt * dt / 12.0) * br
+    c1, c2 = dt / 6.0, dt * dt / 12.0
+    return np.array((
+        c1 * (a1 + 4.0 * m1 + b1) + c2 * (a5 * b3 - a6 * b2 + a2 * b6 - a3 * b5),
+        c1 * (a2 + 4.0 * m2 + b2) + c2 * (a6 * b1 - a4 * b3 + a3 * b4 - a1 * b6),
+        c1 * (a3 + 4.0 * m3 + b3) + c2 * (a4 * b2 - a5 * b1 + a1 * b5 - a2 * b4),
+        c1 * (a4 + 4.0 * m4 + b4) + c2 * (a5 * b6 - a6 * b5),
+        c1 * (a5 + 4.0 * m5 + b5) + c2 * (a6 * b4 - a4 * b6),
+        c1 * (a6 + 4.0 * m6 + b6) + c2 * (a4 * b5 - a5 * b4),
+    ))
 
 
 def integrate_joint_path(ff: FreeFloating, base: pin.SE3, thetas: np.ndarray, dt: float) -> pin.SE3:

@@ -142,6 +142,15 @@ class SpaceDyn:
         g = -np.linalg.solve(hb, hm)
         return Evaluation(g, jm + js @ g, p_e, r_e, com)
 
+    def terms(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, pin.SE3]:
+        """FreeFloating.terms: (G, J*, probe placement); com() then gives the CoM."""
+        ev = self.evaluate(theta)
+        self._com = ev.com
+        return ev.base_map, ev.jacobian, pin.SE3(ev.ee_rotation, ev.ee_position)
+
+    def com(self) -> np.ndarray:
+        return self._com.copy()
+
     def momentum(self, base: pin.SE3, theta: np.ndarray, base_twist: np.ndarray,
                  rates: np.ndarray) -> np.ndarray:
         """Momentum about the system CoM (world axes), like Pinocchio's centroidal momentum."""

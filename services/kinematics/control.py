@@ -44,6 +44,30 @@ def fast_solve(jac: np.ndarray, x: np.ndarray, damping: float,
     return dls_solve(jac, x, damping, threshold)
 
 
+class SquareSolver:
+    """fast_solve with one LAPACK call: J⁻¹ and J⁻¹x from one LU factorisation of J, with the
+    right-hand sides [I | x] in a buffer of its own (one solver per loop: not shared).
+
+    The caller writes x into `x` (or, as two 3-vectors, into `halves`, a (2, 3) view of it)
+    and calls `solve`."""
+
+    def __init__(self) -> None:
+        self._rhs = np.asfortranarray(np.hstack([_EYE6, np.zeros((6, 1))]))
+        self.x = self._rhs[:, 6]
+        self.halves = self.x.reshape(2, 3)
+        assert np.shares_memory(self.halves, self._rhs)
+
+    def solve(self, jac: np.ndarray, damping: float,
+              threshold: float) -> tuple[np.ndarray, float | None]:
+        if jac.shape == (6, 6):
+            _, _, out, info = dgesv(jac, self._rhs)  # the buffer is copied, never overwritten
+            if info == 0:
+                inv = out.T[:6].ravel()  # out is column-major: J⁻¹'s columns are contiguous
+                if inv @ inv * threshold * threshold <= 1.0:
+                    return out[:, 6], None
+        return dls_solve(jac, self.x.copy(), damping, threshold)
+
+
 def sigma_min(jac: np.ndarray) -> float:
     _, s, _, info = dgesdd(jac, compute_uv=0)
     if info != 0:

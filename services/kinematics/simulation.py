@@ -35,22 +35,23 @@ from services.messages import (
     Pose,
     RobotState,
     TorquePeak,
+    trusted,
 )
 from services.planner.reference import CompiledPlan
 from services.robot import Robot, load_robot
 
-from .control import fast_solve, sigma_min
+from .control import SquareSolver, sigma_min
 from .outcome import decide
 
 
 # States are built by this module from checked numbers, hundreds of times a second: they skip
-# pydantic's validation (model_construct). Tests validate them against the schema.
+# pydantic's validation. Tests validate them against the schema.
 def se3_pose(x: pin.SE3) -> Pose:
     return rp_pose(x.translation, x.rotation)
 
 
 def rp_pose(p: np.ndarray, r: np.ndarray) -> Pose:
-    return Pose.model_construct(position=p.tolist(), quaternion=matrix_to_quaternion(r))
+    return trusted(Pose, {"position": p.tolist(), "quaternion": matrix_to_quaternion(r)})
 
 
 @dataclass
@@ -118,13 +119,22 @@ class Simulation:
             self.wall_time = time.perf_counter() - started
 
     def _run(self) -> Iterator[RobotState]:
+        # The hot loop: everything per step is a handful of numpy/Pinocchio calls on small
+        # arrays, so locals are bound once and the rare branches (a failure, a state to
+        # publish, a joint-limit look) are kept out of the common path.
         c, robot, ff, dt, rate = self.control, self.robot, self.ff, self.dt, self.rate
         kp, ko = c.gain_position, c.gain_orientation
+        damping, threshold = c.damping, c.singular_threshold
+        bound_pos, bound_rot = c.max_error_position, math.radians(c.max_error_rotation_deg)
         inv_limit = 1.0 / robot.rate_limit
-        target = self.reference.target
+        target, terms, base_twist = self.reference.target, ff.terms, ff.base_twist
+        log3, exp6, sqrt = pin.log3, pin.exp6, math.sqrt
+        circle_steps, decimation, steps_total = self._circle_steps, self.decimation, self.steps_total
+        solver = SquareSolver()
+        cmd, matmul = solver.halves, np.matmul
         x, theta = self.base0, self.joints0.copy()
-        ev = ff.evaluate(theta)
-        com0 = x.act(ev.com)
+        g, jstar, ee = terms(theta)  # G, J*, probe placement (base frame) at θ
+        com0 = x.act(ff.com())
         st = self._stats
         st.q_min, st.q_max = theta.copy(), theta.copy()
         p_ref, r_ref, q_ref = target(0.0)
@@ -132,63 +142,62 @@ class Simulation:
         prev_rates = np.zeros(robot.n)  # at rest before the start
         check_in = 0
         self._max_step = dt * robot.rate_limit
-        for k in range(self.steps_total + 1):
+        for k in range(steps_total + 1):
             t = k / rate
-            last = k == self.steps_total
+            last = k == steps_total
             p_next, r_next, q_next = (p_ref, r_ref, q_ref) if last else target((k + 1) / rate)
             rb = x.rotation
-            p_e = x.translation + rb @ ev.ee_position
-            r_e = rb @ ev.ee_rotation
+            xe = x * ee  # kept while p_e and r_e, views into it, are in use
+            p_e, r_e = xe.translation, xe.rotation
             if q_ref is not None:  # joint-space segment: track the joints directly
                 ff_rates = (q_next - q_ref) * rate if q_next is not None else 0.0
                 rates = ff_rates + kp * (q_ref - theta)
-                sigma = sigma_min(ev.jacobian)
+                sigma = sigma_min(jstar)
                 p_show, r_show = p_e, r_e
                 e_pos = e_rot = 0.0
             else:
-                assert p_ref is not None and r_ref is not None
                 e_lin = p_ref - p_e
-                e_ang = pin.log3(r_ref @ r_e.T)
+                e_ang = log3(r_ref @ r_e.T)
                 if p_next is None or r_next is None:
                     v_ff, w_ff = zero3, zero3
                 else:
                     # Secant twist of the plan over the step: exact for the plan.
                     v_ff = (p_next - p_ref) * rate
-                    w_ff = zero3 if r_next is r_ref else pin.log3(r_next @ r_ref.T) * rate
+                    w_ff = zero3 if r_next is r_ref else log3(r_next @ r_ref.T) * rate
                 # Both halves into the base frame at once: the rows of [a; b] R are (Rᵀa)ᵀ, (Rᵀb)ᵀ.
-                cmd = (np.array((v_ff + kp * e_lin, w_ff + ko * e_ang)) @ rb).ravel()
-                rates, sigma = fast_solve(ev.jacobian, cmd, c.damping, c.singular_threshold)
+                matmul(np.array((v_ff + kp * e_lin, w_ff + ko * e_ang)), rb, out=cmd)
+                rates, sigma = solver.solve(jstar, damping, threshold)
                 e1, e2, e3 = e_lin.tolist()
                 e4, e5, e6 = e_ang.tolist()
-                e_pos = math.sqrt(e1 * e1 + e2 * e2 + e3 * e3)
-                e_rot = math.sqrt(e4 * e4 + e5 * e5 + e6 * e6)
+                e_pos = sqrt(e1 * e1 + e2 * e2 + e3 * e3)
+                e_rot = sqrt(e4 * e4 + e5 * e5 + e6 * e6)
                 p_show, r_show = p_ref, r_ref
-            ratio = float((np.abs(rates) * inv_limit).max())
-            limited = ratio > 1.0
-            if limited:
-                st.rate_limited_steps += 1
-            if e_pos > st.max_err_pos:
-                st.max_err_pos = e_pos
-            if e_rot > st.max_err_rot:
-                st.max_err_rot = e_rot
+                if e_pos > st.max_err_pos:
+                    st.max_err_pos = e_pos
+                if e_rot > st.max_err_rot:
+                    st.max_err_rot = e_rot
+            limited = float((np.abs(rates) * inv_limit).max()) > 1.0
             if sigma is not None and sigma < st.min_sigma:
                 st.min_sigma = sigma
-            if k in self._circle_steps:
+            if k in circle_steps:
                 st.snapshots[k] = (x, p_e.copy())
-            v0 = ev.base_map @ rates
-            failing = self._check(t, e_pos, e_rot, sigma)
-            if limited and not failing:  # the motors cannot: the mission as planned is not flyable
-                self._fail_rate_limit(t, rates)
-                failing = True
-            publish = k % self.decimation == 0 or last or failing
-            if publish and sigma is None:  # known to be above the threshold; now its value
-                sigma = sigma_min(ev.jacobian)
-                st.min_sigma = min(st.min_sigma, sigma)
-            if publish:
-                tau = self._torques(t, theta, ev.base_map, rates, prev_rates)
+            v0 = g @ rates
+            # Within the bounds (and not NaN: a NaN fails both comparisons) nothing can fail.
+            failing = not (e_pos <= bound_pos and e_rot <= bound_rot) and \
+                self._check(t, e_pos, e_rot, sigma)
+            if limited:
+                st.rate_limited_steps += 1
+                if not failing:  # the motors cannot: the mission as planned is not flyable
+                    self._fail_rate_limit(t, rates)
+                    failing = True
+            if k % decimation == 0 or last or failing:
+                if sigma is None:  # known to be above the threshold; now its value
+                    sigma = sigma_min(jstar)
+                    st.min_sigma = min(st.min_sigma, sigma)
+                tau = self._torques(t, theta, g, rates, prev_rates)
                 failing = failing or self.failure is not None
                 yield self._state(k, t, x, theta, rates, v0, p_e, r_e, p_show, r_show, e_pos,
-                                  e_rot, ev.com, com0, sigma, limited, tau)
+                                  e_rot, ff.com(), com0, sigma, limited, tau)
             self.t_reached = t
             if last or failing:
                 return
@@ -197,24 +206,24 @@ class Simulation:
                 check_in -= 1
             elif (margin := self._limit_margin(theta_next)) < 0.0:
                 self._fail_joint_limit(t, theta_next)
-                sigma = sigma_min(ev.jacobian) if sigma is None else sigma
-                tau = self._torques(t, theta, ev.base_map, rates, prev_rates)
+                sigma = sigma_min(jstar) if sigma is None else sigma
+                tau = self._torques(t, theta, g, rates, prev_rates)
                 yield self._state(k, t, x, theta, rates, v0, p_e, r_e, p_show, r_show, e_pos,
-                                  e_rot, ev.com, com0, sigma, limited, tau)
+                                  e_rot, ff.com(), com0, sigma, limited, tau)
                 return
             else:
                 # Rates never exceed their limits (that ends the mission), so no joint can reach
                 # a limit sooner than `margin` / (its largest step): the check can wait until
                 # then, exactly.
                 check_in = min(int(margin) - 1, 100)
-            vm = ff.base_twist(0.5 * (theta + theta_next), rates)
-            ev = ff.evaluate(theta_next)
-            x = x * pin.exp6(magnus4(v0, vm, ev.base_map @ rates, dt))
-            self._last_base = x
+            vm = base_twist(0.5 * (theta + theta_next), rates)
+            g, jstar, ee = terms(theta_next)
+            x = x * exp6(magnus4(v0, vm, g @ rates, dt))
             theta = theta_next
             prev_rates = rates
             p_ref, r_ref, q_ref = p_next, r_next, q_next
             self.steps = k + 1
+            self._last_base = x
 
     def _limit_margin(self, theta: np.ndarray) -> float:
         """Distance to the nearest joint limit, in steps of that joint at its rate limit."""
@@ -258,12 +267,12 @@ class Simulation:
         self.states_out += 1
         self.t_reached = t
         label = self.plan.segments[self.reference.segment_index(t)].label
-        return RobotState.model_construct(
+        return trusted(RobotState, dict(
             mission_id=self.plan.mission_id, seq=k, t=t, base=se3_pose(x), base_twist=v0.tolist(),
             q=theta.tolist(), dq=rates.tolist(), ee=rp_pose(p_e, r_e), ee_ref=rp_pose(p_ref, r_ref),
             err_pos=e_pos, err_rot=e_rot, momentum=h.tolist(), com=com.tolist(),
             sigma_min=sigma, rate_limited=limited, segment=label, tau=tau.tolist(),
-        )
+        ))
 
     def _torques(self, t: float, theta: np.ndarray, base_map: np.ndarray, rates: np.ndarray,
                  prev_rates: np.ndarray) -> np.ndarray:
@@ -279,11 +288,11 @@ class Simulation:
         tau = self.dynamics.torques(theta, base_map @ smooth, smooth, accel)
         st = self._stats
         mag = np.abs(tau)
-        higher = mag > st.tau_peak
-        st.tau_peak = np.where(higher, mag, st.tau_peak)
-        st.tau_peak_t = np.where(higher, t, st.tau_peak_t)
-        over = mag > self.robot.effort_limit
-        if over.any() and self.failure is None:
+        if isinstance(st.tau_peak, float):  # the first state
+            st.tau_peak, st.tau_peak_t = np.zeros_like(mag), np.zeros_like(mag)
+        np.copyto(st.tau_peak_t, t, where=mag > st.tau_peak)
+        np.maximum(st.tau_peak, mag, out=st.tau_peak)
+        if (mag > self.robot.effort_limit).any() and self.failure is None:
             j = int(np.argmax(mag / self.robot.effort_limit))
             r = self.robot
             self._fail("torque-limit", t, f"{r.joint_names[j]} needs {tau[j]:+.3f} N m, over its "

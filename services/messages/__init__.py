@@ -46,6 +46,7 @@ from ._stream import (
     VerdictQuery,
     mission_event,
 )
+from ._trusted import trusted
 from ._wire import (
     CHUNK,
     ENCODING,
@@ -68,6 +69,7 @@ def json_schema(model: type) -> dict:
 
 
 __all__ = [
+    "trusted",
     "ApproachSegment", "CHUNK", "CancelRequest", "CircleClosure", "CircleSegment", "Clearance",
     "CollisionSummary", "ControlSpec", "DecodeError", "ENCODING", "Failure", "HoldSegment",
     "InitialState", "JointRange", "JointsSegment", "Keys", "LineSegment", "MESSAGES",

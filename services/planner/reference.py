@@ -82,6 +82,7 @@ class _Circle:
     def __init__(self, seg: PlannedCircle) -> None:
         self.c, rc = pose_matrix(seg.frame)
         self.e1, self.e2 = seg.radius * rc[:, 0], seg.radius * rc[:, 1]
+        self._lists = (self.c.tolist(), self.e1.tolist(), self.e2.tolist())
         _, self.rot = pose_matrix(Pose(position=[0, 0, 0], quaternion=seg.orientation))
         self.seg = seg
 
@@ -92,7 +93,12 @@ class _Circle:
 
     def target(self, t: float) -> Target:
         th = self.angle(t)[0]
-        return self.c + math.cos(th) * self.e1 + math.sin(th) * self.e2, self.rot, None
+        # c + cos θ e1 + sin θ e2 on Python floats, in numpy's order (the same numbers): this
+        # runs every control step, where one small-array call costs more than the sum.
+        co, si = math.cos(th), math.sin(th)
+        (c1, c2, c3), (a1, a2, a3), (b1, b2, b3) = self._lists
+        return np.array((c1 + co * a1 + si * b1, c2 + co * a2 + si * b2,
+                         c3 + co * a3 + si * b3)), self.rot, None
 
     def rates(self, t: float) -> Rates:
         th, dth = self.angle(t)

@@ -15,11 +15,14 @@ A file cut short is made whole again by `services.recorder.recover`.
 from __future__ import annotations
 
 import os
+import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
 
+import mcap.writer
 import pydantic_core
+import zstandard
 from mcap.writer import CompressionType, Writer
 from pydantic import BaseModel
 
@@ -42,6 +45,24 @@ CHUNK_SIZE = 64 * 1024  # bytes: a chunk is lost whole if the process dies befor
 FLUSH_INTERVAL = 0.5  # s: half the one-second crash budget, the rest covers queueing
 PROFILE = ""  # no MCAP profile: JSON channels with JSON schemas need none
 LIBRARY = "flyalong-recorder"
+
+
+class _KeptZstd:
+    """mcap's writer compresses each chunk with `zstandard.compress(data)`, which makes a new
+    compression context every call: most of the time the compression takes (bench/recorder.py
+    measures it). One context per thread, kept, gives the very same bytes."""
+
+    def __init__(self) -> None:
+        self._local = threading.local()
+
+    def compress(self, data: bytes) -> bytes:
+        cctx = getattr(self._local, "cctx", None)
+        if cctx is None:
+            cctx = self._local.cctx = zstandard.ZstdCompressor(level=3)  # compress()'s default
+        return cctx.compress(data)
+
+
+mcap.writer.zstandard = _KeptZstd()  # type: ignore[assignment] # the writer's only use of it
 
 
 class RecordingError(RuntimeError):
