@@ -51,7 +51,7 @@ test-fast: $(STAMP)
 	$(PY) -m pytest -q -m "not system and not browser and not soak and not slow"
 
 bench: $(STAMP)
-	$(PY) bench/kinematics.py
+	$(PY) bench/run
 
 models: $(STAMP)
 	$(PY) models/build_models.py

@@ -98,7 +98,7 @@ def mission_walls() -> dict:
                 walls[label] = time.perf_counter() - started
         finally:
             system.stop()
-        assert out.event.kind == "completed" and local.summary.verdict == "completed"
+        assert out.event.kind == "completed" and local.summary.status == "completed"
     return {"in_process_s": in_process, "distributed_s": walls["same_services"],
             "ratio": walls["same_services"] / in_process, "all_services_s": walls["all_services"],
             "all_ratio": walls["all_services"] / in_process, "states_received": out.states,

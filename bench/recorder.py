@@ -84,6 +84,34 @@ def core(spec: MissionSpec, messages: list[tuple[str, bytes]], repeat: int,
             "us_per_msg": 1e6 / best}
 
 
+def choices(spec: MissionSpec, messages: list[tuple[str, bytes]], repeat: int) -> list[dict]:
+    """One Recording (MCAP + Foxglove channels + CSV), as the recorder writes it, with each
+    compression and chunk size: msg/s and file size. The recorder's choice (zstd, 64 KiB
+    chunks: a chunk is what a killed process can lose) is the baseline."""
+    from mcap.writer import CompressionType
+
+    from services.recorder.recording import Recording
+
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for compression in (CompressionType.ZSTD, CompressionType.LZ4, CompressionType.NONE):
+            for chunk in (64 * 1024, 256 * 1024, 1024 * 1024):
+                best, size = 0.0, 0
+                for i in range(repeat):
+                    path = Path(tmp) / f"{compression.name}-{chunk}-{i}.mcap"
+                    started = time.thread_time()
+                    rec = Recording(path, spec.id, text_log=path.with_suffix(".csv"),
+                                    chunk_size=chunk, compression=compression)
+                    for topic, payload in messages:
+                        rec.write(topic, payload)
+                    rec.close()
+                    best = max(best, len(messages) / (time.thread_time() - started))
+                    size = path.stat().st_size
+                rows.append({"compression": compression.name.lower(), "chunk_kib": chunk // 1024,
+                             "msgs_per_s": best, "mib": size / 2**20})
+    return rows
+
+
 def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -155,6 +183,7 @@ def main() -> None:
     spec, messages = stream(args.seconds)
     c = core(spec, messages, args.repeat)
     every = core(spec, messages, args.repeat, foxglove_rate_hz=None)
+    options = choices(spec, messages, args.repeat)
     b = over_bus(spec, messages)
     mission_rate = STATE_RATE * (2 if any(t == "clearance" for t, _ in messages) else 1)
     print(f"1 kHz mission: {STATE_RATE:.0f} states/s ({mission_rate:.0f} messages/s with clearances); "
@@ -167,11 +196,17 @@ def main() -> None:
     print(f"core: {c['us_per_msg']:.1f} us per message (MCAP + Foxglove channels + CSV); bus: "
           f"publisher sent {b['publisher_msgs_per_s']:,.0f} msgs/s, recorder kept "
           f"{b['recorded']} of {b['published']}")
+    base = options[0]["msgs_per_s"]
+    print("one Recording, by compression and chunk size (CPU time; baseline zstd 64 KiB):")
+    for o in options:
+        print(f"  {o['compression']:<5} {o['chunk_kib']:>5} KiB {o['msgs_per_s']:>9,.0f} msgs/s "
+              f"({o['msgs_per_s'] / base:.2f}x)  {o['mib']:.2f} MiB")
     out = ROOT / "bench" / "results" / "recorder.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps({"state_rate_hz": STATE_RATE, "mission_msgs_per_s": mission_rate,
                                "target_msgs_per_s": TARGET * STATE_RATE, "foxglove_rate_hz": FOXGLOVE_RATE_HZ,
                                "core": c, "core_tf_every_state": every, "bus": b,
+                               "choices": options,
                                "python": platform.python_version(),
                                "machine": platform.machine()}, indent=2))
     print(f"written to {out.relative_to(ROOT)}")

@@ -110,7 +110,8 @@ class Recording:
                  text_log: str | Path | None = None, recorder: str = "",
                  chunk_size: int = CHUNK_SIZE, flush_interval: float = FLUSH_INTERVAL,
                  foxglove_rate_hz: float | None = FOXGLOVE_RATE_HZ,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = time.monotonic,
+                 compression: CompressionType = CompressionType.ZSTD) -> None:
         self.path = Path(path)
         self.monotonic = clock  # times the flushes (its own and the text log's), not the file
         self.mission_id = mission_id
@@ -132,7 +133,7 @@ class Recording:
             raise RecordingError(self.path, err, "create") from err
         try:
             self._writer = Writer(self._file, chunk_size=chunk_size,
-                                  compression=CompressionType.ZSTD, enable_data_crcs=True)
+                                  compression=compression, enable_data_crcs=True)
             self._writer.start(profile=PROFILE, library=LIBRARY)
             self.channels = self._register()
             self._writer.add_metadata("flyalong.mission", {
