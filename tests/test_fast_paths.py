@@ -7,6 +7,7 @@ context writes the bytes of zstandard.compress."""
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 import pinocchio as pin
@@ -28,13 +29,15 @@ vec6 = st.lists(st.floats(-2.0, 2.0), min_size=6, max_size=6).map(np.array)
 
 def test_states_and_clearances_built_unvalidated_equal_validated(paper_run, paper_spec, chaser):
     states = paper_run.states[::500]
-    for s in states:
-        assert RobotState.model_validate(s.model_dump()) == s
     checker = checker_for(paper_spec, chaser)
     assert checker is not None
-    for s in states:
-        c = checker.check(s)
-        assert Clearance.model_validate(c.model_dump()) == c
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a numpy scalar where a field wants a bool or float
+        for s in states:
+            assert RobotState.model_validate_json(s.model_dump_json()) == s
+            c = checker.check(s)
+            assert Clearance.model_validate_json(c.model_dump_json()) == c
+    assert all(type(s.rate_limited) is bool and type(s.sigma_min) is float for s in states)
 
 
 def test_trusted_refuses_a_class_with_aliases():

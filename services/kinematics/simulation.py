@@ -129,6 +129,7 @@ class Simulation:
         inv_limit = 1.0 / robot.rate_limit
         target, terms, base_twist = self.reference.target, ff.terms, ff.base_twist
         log3, exp6, sqrt = pin.log3, pin.exp6, math.sqrt
+        umax = np.maximum.reduce  # ndarray.max() goes through a Python wrapper
         circle_steps, decimation, steps_total = self._circle_steps, self.decimation, self.steps_total
         solver = SquareSolver()
         cmd, matmul = solver.halves, np.matmul
@@ -165,7 +166,8 @@ class Simulation:
                     v_ff = (p_next - p_ref) * rate
                     w_ff = zero3 if r_next is r_ref else log3(r_next @ r_ref.T) * rate
                 # Both halves into the base frame at once: the rows of [a; b] R are (Rᵀa)ᵀ, (Rᵀb)ᵀ.
-                matmul(np.array((v_ff + kp * e_lin, w_ff + ko * e_ang)), rb, out=cmd)
+                w_cmd = ko * e_ang if w_ff is zero3 else w_ff + ko * e_ang
+                matmul(np.array((v_ff + kp * e_lin, w_cmd)), rb, out=cmd)
                 rates, sigma = solver.solve(jstar, damping, threshold)
                 e1, e2, e3 = e_lin.tolist()
                 e4, e5, e6 = e_ang.tolist()
@@ -176,7 +178,7 @@ class Simulation:
                     st.max_err_pos = e_pos
                 if e_rot > st.max_err_rot:
                     st.max_err_rot = e_rot
-            limited = float((np.abs(rates) * inv_limit).max()) > 1.0
+            limited = float(umax(np.abs(rates) * inv_limit)) > 1.0
             if sigma is not None and sigma < st.min_sigma:
                 st.min_sigma = sigma
             if k in circle_steps:
@@ -259,7 +261,7 @@ class Simulation:
         h = self.ff.momentum(x, theta, v0, rates)
         com = x.act(com_base)
         st = self._stats
-        st.max_momentum = max(st.max_momentum, float(np.abs(h).max()))
+        st.max_momentum = max(st.max_momentum, float(np.maximum.reduce(np.abs(h))))
         d = com - com0
         st.max_com_drift = max(st.max_com_drift, math.sqrt(float(d @ d)))
         np.minimum(st.q_min, theta, out=st.q_min)
