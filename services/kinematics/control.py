@@ -33,19 +33,16 @@ def fast_solve(jac: np.ndarray, x: np.ndarray, damping: float,
 
     σ_min ≥ 1/‖J⁻¹‖_F, so when that bound is at or above the threshold no damping applies
     and θ̇ = J⁻¹x exactly; σ_min itself is then not computed (None). Otherwise, or when J is
-    not square or not invertible, this is dls_solve.
+    not square or not invertible, this is dls_solve. (The control loop keeps one SquareSolver,
+    which this is, with a buffer of its own.)
     """
-    if jac.shape[0] == jac.shape[1] == 6:
-        _, _, inv, info = dgesv(jac, _EYE6)
-        if info == 0:
-            flat = inv.ravel()
-            if flat @ flat * threshold * threshold <= 1.0:
-                return inv @ x, None
-    return dls_solve(jac, x, damping, threshold)
+    solver = SquareSolver()
+    solver.x[:] = x
+    return solver.solve(jac, damping, threshold)
 
 
 class SquareSolver:
-    """fast_solve with one LAPACK call: J⁻¹ and J⁻¹x from one LU factorisation of J, with the
+    """fast_solve's solve with one LAPACK call: J⁻¹ and J⁻¹x from one LU factorisation of J, the
     right-hand sides [I | x] in a buffer of its own (one solver per loop: not shared).
 
     The caller writes x into `x` (or, as two 3-vectors, into `halves`, a (2, 3) view of it)
