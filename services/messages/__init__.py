@@ -65,6 +65,7 @@ from ._sweep import (
     SweepStatus,
     WorstRun,
 )
+from ._trusted import trusted
 from ._wire import (
     CHUNK,
     ENCODING,
@@ -89,6 +90,7 @@ def json_schema(model: type) -> dict:
 __all__ = [
     "Dispersion", "Histogram", "RunStatus", "Spread", "SweepReport", "SweepRun", "SweepSpec",
     "SweepStatus", "WorstRun",
+    "trusted",
     "ApproachSegment", "CHUNK", "CancelRequest", "CircleClosure", "CircleSegment", "Clearance",
     "CollisionSummary", "ControlSpec", "DecodeError", "ENCODING", "Failure", "HoldSegment",
     "InitialState", "JointRange", "JointsSegment", "Keys", "LineSegment", "MESSAGES",
