@@ -348,6 +348,66 @@ def test_system_lists_the_services_and_instances(system, page, shots):
     shot(page, shots, "system.png", full=False)
 
 
+@pytest.fixture(scope="module")
+def swept(system, http) -> dict:
+    """A tiny sweep, done: 2 runs of a short mission (the API's Ray, a local instance), the
+    first joint dispersed."""
+    doc = short_paper(load_mission(PAPER), rate_hz=250.0).model_dump(mode="json", exclude_none=True)
+    doc["state_rate_hz"] = 20.0
+    joint = {"path": "initial.joints_deg[0]", "distribution": "uniform", "low": -1, "high": 1}
+    r = http.post("/sweeps", json={"id": "tiny", "description": "two runs", "mission": doc, "runs": 2,
+                                   "seed": 4, "dispersions": [joint]})
+    assert r.status_code == 202, r.text
+    sweep_id = r.json()["id"]
+    return until(lambda: (w := http.get(f"/sweeps/{sweep_id}").json())["status"] not in ("pending", "running")
+                 and w, 180, "the sweep to end")
+
+
+def test_a_sweep_its_pass_rate_and_its_runs_each_a_mission(system, page, swept, shots):
+    assert swept["status"] == "done" and swept["report"]["pass_rate"] == 1.0, swept
+    runs = swept["items"]
+    page.goto(system.api_url + "/#/sweeps")
+    row = page.locator(f"tr[data-sweep='{swept['id']}']")
+    row.wait_for(timeout=15_000)
+    cells = row.inner_text()
+    assert "2 / 2" in cells and "100.0%" in cells and swept["base_mission"] in cells, cells
+    # A bad field in the start form: the API's message, by its path, beside the textarea.
+    page.get_by_text("Start a sweep").click()
+    page.get_by_label("Sweep YAML").fill("id: bad\nmission: paper-circle\nruns: 2\ndispersions:\n"
+                                         '  - {path: "initial.joints[0]", distribution: normal, std: 1}\n')
+    page.get_by_role("button", name="Start the sweep").click()
+    error = page.locator("#sweep-yaml-err")
+    error.get_by_text("dispersions[0].path").wait_for(timeout=10_000)
+    assert "no such field" in error.inner_text()
+    assert page.get_by_label("Sweep YAML").get_attribute("aria-invalid") == "true"
+    shot(page, shots, "sweeps.png")
+
+    row.get_by_role("link", name=swept["id"]).click()
+    page.wait_for_url(f"**/#/sweeps/{swept['id']}")
+    settled(page, "document.querySelector('img.report')?.complete")
+    assert page.locator(".pass-rate").inner_text() == "100.0%"
+    assert page.evaluate("document.querySelector('img.report').naturalWidth") > 100  # the PNG came
+    dispersions = page.get_by_role("heading", name="Dispersions").locator("..").inner_text()
+    assert "initial.joints_deg[0]" in dispersions and "low -1, high 1 · added to the base" in dispersions
+    table = page.locator("table.runs tbody tr")
+    assert table.count() == 2
+    for r, tr in zip(runs, table.all(), strict=True):
+        link = tr.get_by_role("link", name=f"#{r['index']}")
+        assert link.get_attribute("href") == f"#/missions/{r['mission_id']}"
+        assert "SAFE" in tr.inner_text() and f"{r['values']['initial.joints_deg[0]']:.5g}" in tr.inner_text()
+    assert page.get_by_role("button", name="Rerun failed (0)").is_disabled()  # none failed
+    shot(page, shots, "sweep.png")
+    for r in runs:
+        page.get_by_label(f"Select run {r['index']} to compare").check()
+    page.get_by_role("button", name="Compare selected (2)").click()
+    page.wait_for_url("**/#/compare?ids=*")
+    assert page.url.endswith(f"#/compare?ids={runs[0]['mission_id']},{runs[1]['mission_id']}")
+    page.go_back()
+    page.locator("table.runs").get_by_role("link", name="#1").click()
+    page.get_by_role("heading", name=runs[1]["mission_id"]).wait_for(timeout=15_000)
+    assert status_of(page) == "completed"
+
+
 def tab_to(page, accessible: str, limit: int = 250) -> None:
     """Press Tab until the focused element's label or text is `accessible` (and its unit)."""
     for _ in range(limit):
@@ -379,11 +439,11 @@ def test_keyboard_reaches_everything_a_submission_needs(system, page):
     assert unlabelled == []
 
 
-def test_every_page_at_1280x800_and_on_a_phone_with_the_outside_blocked(system, browser, flown, shots):
+def test_every_page_at_1280x800_and_on_a_phone_with_the_outside_blocked(system, browser, flown, swept, shots):
     """Each page, loaded afresh, drawn whole (plots too), at both sizes: no sideways scroll, no
     request beyond this machine, no error; a screenshot of each."""
     pages = ["#/missions", "#/new", f"#/missions/{flown[0]}", f"#/compare?ids={','.join(flown[:2])}",
-             "#/recordings", "#/system"]
+             "#/sweeps", f"#/sweeps/{swept['id']}", "#/recordings", "#/system"]
     too_wide = []
     for size, viewport in (("wide", WIDE), ("narrow", NARROW)):
         ctx = browser.new_context(viewport=viewport)
@@ -397,7 +457,8 @@ def test_every_page_at_1280x800_and_on_a_phone_with_the_outside_blocked(system, 
                 width = page.evaluate("document.documentElement.scrollWidth")
                 if width > viewport["width"] + 1:
                     too_wide.append(f"{where}: {width} px wide on a {viewport['width']} px screen")
-                name = where.strip("#/").split("?")[0].replace("/", "-").replace(flown[0], "flown")
+                name = where.strip("#/").split("?")[0].replace("/", "-")
+                name = name.replace(flown[0], "flown").replace(swept["id"], "tiny")
                 shot(page, shots, f"{size}-{name}.png")
                 page.close()
         finally:

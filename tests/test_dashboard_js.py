@@ -13,8 +13,10 @@ import numpy as np
 import pytest
 
 from services import geometry
+from services.api.sweeps import RERUN, plan_sweep
+from services.messages import SweepSpec, load_mission
 
-from .conftest import ROOT
+from .conftest import PAPER, ROOT, short_paper
 
 pytestmark = pytest.mark.system  # each test runs node
 
@@ -114,3 +116,40 @@ console.log(JSON.stringify({{ drift: a.drift, moved: a.moved, errPos: a.errPos, 
     assert got["clearance"] == pytest.approx([80.0, 71.4])
     a, b = got["versions"]
     assert a != b  # else the plots, which redraw on a new version, would keep the old trace's curves
+
+
+def test_a_sweeps_numbers_as_the_page_writes_them_match_the_api():
+    """web/public/js/sweeps.js against the Python it mirrors: the value columns are the planned
+    runs' dispersed fields in the file's order, a dispersion adds or replaces as
+    Dispersion.offset() says, "Rerun failed" counts the API's RERUN statuses."""
+    base = short_paper(load_mission(PAPER)).model_dump(mode="json", exclude_none=True)
+    spec = SweepSpec.model_validate({"id": "js", "mission": base, "seed": 3, "dispersions": [
+        {"path": "initial.joints_deg[2]", "distribution": "normal", "std": 0.5},
+        {"path": "initial.joints_deg[0]", "distribution": "uniform", "low": -1, "high": 1,
+         "mode": "absolute"},
+        {"path": "target.pose.position[2]", "distribution": "grid", "values": [0.0, 0.01], "mode": "offset"},
+        {"path": "control.gain_position", "distribution": "grid", "values": [1.0, 2.0]}]})
+    _, runs = plan_sweep(spec, base, "js-1")
+    statuses = ["pending", "running", "completed", "failed", "cancelled", "error"]
+    docs = [{**r.model_dump(mode="json", include={"index", "values"}), "status": statuses[i % 6]}
+            for i, r in enumerate(runs)]
+    dispersions = [d.model_dump(mode="json", exclude_none=True) for d in spec.dispersions]
+    got = node(PRELUDE + f"""import * as w from "{(JS / 'sweeps.js').as_uri()}";
+{READ}
+console.log(JSON.stringify({{
+  columns: w.valueColumns(data.dispersions, data.runs),
+  params: data.dispersions.map(w.dispersionParameters),
+  again: w.rerunnable(data.runs).map((r) => r.status),
+  done: w.runsDone({{ pending: 2, running: 1, completed: 4, error: 1, failed: 1 }}),
+  rates: [w.passRate(0.5), w.passRate(1), w.passRate(null)],
+  active: [w.anyActive([{{ status: "done" }}, {{ status: "running" }}]), w.anyActive([{{ status: "done" }},
+    {{ status: "interrupted" }}]), w.anyActive([])],
+}}));""", {"dispersions": dispersions, "runs": docs})
+    assert len(runs) == 4  # the grids' product
+    assert got["columns"] == [d.path for d in spec.dispersions] == list(runs[0].values)
+    for text, d in zip(got["params"], spec.dispersions, strict=True):
+        assert text.endswith("added to the base" if d.offset() else "replaces the base"), (text, d)
+    assert got["params"][0].startswith("mean 0, std 0.5") and got["params"][3].startswith("values 1, 2")
+    assert got["again"] == [d["status"] for d in docs if d["status"] in RERUN]
+    assert got["done"] == 6  # completed, error and failed: ended; pending and running: not yet
+    assert got["rates"] == ["50.0%", "100.0%", "–"] and got["active"] == [True, False, False]

@@ -202,6 +202,7 @@ class SweepBrief(Envelope):
     id: str
     status: SweepStatus
     description: str = ""
+    base_mission: str = ""  # the id its base mission spec has (the runs are <sweep id>-<index>)
     created: dt.datetime
     updated: dt.datetime
     runs: int

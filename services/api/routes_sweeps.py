@@ -54,7 +54,8 @@ def _brief(row, runs) -> dict:
     for r in runs:
         progress[r.status] = progress.get(r.status, 0) + 1
     report = SweepReport.model_validate(row.report) if row.report else None
-    return dict(id=row.id, status=row.status, description=row.description, created=row.created,
+    return dict(id=row.id, status=row.status, description=row.description,
+                base_mission=(row.base or {}).get("id", ""), created=row.created,
                 updated=row.updated, runs=row.runs, progress=progress,
                 pass_rate=report.pass_rate if report is not None else None, links=links(row.id))
 

@@ -71,8 +71,10 @@ class ApiService(Service):
             self.stop.wait()
         finally:
             self.server.should_exit = True
+            # Ray first: its shutdown takes a second or two, and `flyalong up` kills a service
+            # still running after its grace period (5 s), which would leave Ray's processes.
+            self.sweeps.close()
             self.http_thread.join(timeout=5)
             self.follow_thread.join(timeout=5)
-            self.sweeps.close()
             self.follower.close()
             self.store.close()

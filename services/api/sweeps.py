@@ -10,6 +10,7 @@ bus carries them: the same event is stored once).
 from __future__ import annotations
 
 import json
+import os
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -190,9 +191,40 @@ class Launcher:
 
     def __post_init__(self) -> None:
         self.threads: dict[str, threading.Thread] = {}
+        self.driver: threading.Thread | None = None
+        self.ready, self.closing = threading.Event(), threading.Event()
+        # Ray's driver otherwise installs absl's failure signal handler, which takes SIGTERM
+        # from the API's own handler and kills the process at once: `flyalong up` stopping
+        # then left the API's local Ray instance (gcs, raylet) running. Read when ray is
+        # first imported, which here is on the driver thread, after this.
+        os.environ.setdefault("RAY_DISABLE_FAILURE_SIGNAL_HANDLER", "1")
+
+    def _drive(self) -> None:
+        """Ray's driver, on a thread that lives as long as the API: ray.shutdown() on another
+        thread than ray.init()'s, once that one has ended, takes 5 s more (the core worker's
+        teardown), as long as `flyalong up` waits for a service to stop before it kills it,
+        which then leaves the local Ray instance's processes running."""
+        from services.sweep.executor import ensure_ray
+
+        try:
+            ensure_ray()
+        except Exception as err:  # noqa: BLE001 - the sweep's own ensure_ray raises it again
+            self.log(f"cannot start Ray: {err!r}")
+        finally:
+            self.ready.set()
+        self.closing.wait()
+        import ray
+
+        if ray.is_initialized():
+            ray.shutdown()
 
     def start(self, sweep_id: str, only: list[int] | None = None) -> None:
+        if self.driver is None:
+            self.driver = threading.Thread(target=self._drive, name="ray-driver", daemon=True)
+            self.driver.start()
+
         def go() -> None:
+            self.ready.wait()
             try:
                 report = conduct(self.book, sweep_id, only, self.publish)
                 self.log(f"sweep {sweep_id}: pass rate {report.pass_rate:.1%} "
@@ -206,11 +238,9 @@ class Launcher:
 
     def close(self) -> None:
         """At the API's end: its Ray driver goes (a local Ray instance it started with it)."""
-        import sys
-
-        ray = sys.modules.get("ray")  # imported only if a sweep ran here
-        if ray is not None and ray.is_initialized():
-            ray.shutdown()
+        self.closing.set()
+        if self.driver is not None:
+            self.driver.join(timeout=4.0)
 
     def busy(self, sweep_id: str) -> bool:
         t = self.threads.get(sweep_id)

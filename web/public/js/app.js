@@ -1,5 +1,6 @@
 // The dashboard's shell: the header (navigation, the system's health), the hash router
-// (#/missions, #/new, #/missions/<id>, #/compare?ids=a,b, #/recordings, #/system) and the
+// (#/missions, #/new, #/missions/<id>, #/compare?ids=a,b, #/sweeps, #/sweeps/<id>, #/recordings,
+// #/system) and the
 // token form. Each page module exports mount(element, route) -> cleanup function.
 import { api, onUnauthorized, setToken } from "./api.js";
 import { html, render } from "./html.js";
@@ -8,12 +9,14 @@ import * as mission from "./page-mission.js";
 import * as missions from "./page-missions.js";
 import * as newMission from "./page-new.js";
 import * as recordings from "./page-recordings.js";
+import * as sweeps from "./page-sweeps.js";
 import * as system from "./page-system.js";
 
 const NAV = [
   ["#/missions", "Missions", missions],
   ["#/new", "New mission", newMission],
   ["#/compare", "Compare", compare],
+  ["#/sweeps", "Sweeps", sweeps],
   ["#/recordings", "Recordings", recordings],
   ["#/system", "System", system],
 ];
@@ -32,6 +35,7 @@ export function go(hash) {
 function pageFor({ parts }) {
   if (parts.length === 0 || (parts[0] === "missions" && parts.length === 1)) return missions;
   if (parts[0] === "missions" && parts.length === 2) return mission;
+  if (parts[0] === "sweeps" && parts.length <= 2) return sweeps;
   return NAV.find(([href]) => href === `#/${parts[0]}`)?.[2] || null;
 }
 
