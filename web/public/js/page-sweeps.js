@@ -105,7 +105,7 @@ function listRow(w) {
   return html`<tr data-sweep=${w.id}>
     <th scope="row" class="id"><a href=${`#/sweeps/${encodeURIComponent(w.id)}`}>${w.id}</a>
       ${w.description ? html`<div class="desc" title=${w.description}>${w.description}</div>` : nothing}</th>
-    <td data-label="Base mission" class="mono">${w.base_mission || "–"}</td>
+    <td data-label="Base mission"><span class="mono">${w.base_mission || "–"}</span></td>
     <td data-label="Status">${sweepBadge(w.status)}</td>
     <td data-label="Runs done" class="num">${runsDone(w.progress)} / ${w.runs}</td>
     <td data-label="Pass rate" class="num">${passRate(w.pass_rate)}</td>
@@ -180,10 +180,11 @@ function outcome(w) {
 function dispersions(w) {
   const list = w.spec.dispersions || [];
   return html`<section class="card" aria-labelledby="h-disp"><h2 id="h-disp">Dispersions</h2>
-    ${list.length ? html`<div class="table-wrap"><table class="compact">
+    ${list.length ? html`<div class="table-wrap"><table class="compact cards no-pick">
       <thead><tr><th scope="col">Field</th><th scope="col">Distribution</th><th scope="col">Parameters</th></tr></thead>
-      <tbody>${list.map((d) => html`<tr><th scope="row" class="mono">${d.path}</th><td>${d.distribution}</td>
-        <td>${dispersionParameters(d)}</td></tr>`)}</tbody></table></div>`
+      <tbody>${list.map((d) => html`<tr><th scope="row" class="mono">${d.path}</th>
+        <td data-label="Distribution">${d.distribution}</td>
+        <td data-label="Parameters">${dispersionParameters(d)}</td></tr>`)}</tbody></table></div>`
       : html`<p class="muted">None: every run flies the base mission.</p>`}
     <p class="muted small">Base mission <code>${w.base.id}</code>${typeof w.spec.mission === "string"
       ? html` (preset <code>${w.spec.mission}</code>)` : nothing}${Object.keys(w.spec.overrides || {}).length
@@ -195,14 +196,15 @@ function worst(w) {
   const list = w.report?.worst || [];
   if (!list.length) return nothing;
   return html`<section class="card" aria-labelledby="h-worst"><h2 id="h-worst">Worst runs</h2>
-    <div class="table-wrap"><table class="compact">
+    <div class="table-wrap"><table class="compact cards no-pick">
       <thead><tr><th scope="col">Run</th><th scope="col">Status</th><th scope="col">Verdict</th>
         <th scope="col" class="num">Min clearance (mm)</th><th scope="col" class="num">Base drift, circle (°)</th></tr></thead>
       <tbody>${list.map((x) => html`<tr>
         <th scope="row"><a class="mono" href=${`#/missions/${encodeURIComponent(x.mission_id)}`}>#${x.index}</a></th>
-        <td>${statusBadge(x.status, x.reason)}</td><td>${verdictBadge(x.verdict)}</td>
-        <td class="num">${x.min_clearance == null ? "–" : (x.min_clearance * 1000).toFixed(1)}</td>
-        <td class="num">${x.drift_deg == null ? "–" : x.drift_deg.toFixed(4)}</td></tr>`)}</tbody>
+        <td data-label="Status">${statusBadge(x.status, x.reason)}</td>
+        <td data-label="Verdict">${verdictBadge(x.verdict)}</td>
+        <td data-label="Min clearance (mm)" class="num">${x.min_clearance == null ? "–" : (x.min_clearance * 1000).toFixed(1)}</td>
+        <td data-label="Base drift, circle (°)" class="num">${x.drift_deg == null ? "–" : x.drift_deg.toFixed(4)}</td></tr>`)}</tbody>
     </table></div></section>`;
 }
 
@@ -267,8 +269,9 @@ function drawSweep() {
     ${progressBar(runsDone(w.progress), w.runs)}
     <div class="grid-2">${outcome(w)}${dispersions(w)}</div>
     ${w.report ? html`<section class="card" aria-labelledby="h-report"><h2 id="h-report">Report</h2>
-      <img class="report" src=${`${w.links.report_png}?t=${encodeURIComponent(w.updated)}`}
-        alt=${`The sweep's report: histograms of the base drift over the circle and of the minimum clearance over its ${w.report.executed} executed runs`}>
+      <a href=${w.links.report_png} target="_blank" rel="noopener" title="the report at full size">
+        <img class="report" src=${`${w.links.report_png}?t=${encodeURIComponent(w.updated)}`}
+          alt=${`The sweep's report: histograms of the base drift over the circle and of the minimum clearance over its ${w.report.executed} executed runs`}></a>
       </section>` : nothing}
     ${worst(w)}
     ${runs(w)}
