@@ -350,27 +350,35 @@ def test_system_lists_the_services_and_instances(system, page, shots):
 
 @pytest.fixture(scope="module")
 def swept(system, http) -> dict:
-    """A tiny sweep, done: 2 runs of a short mission (the API's Ray, a local instance), the
-    first joint dispersed."""
+    """A tiny sweep as submitted: 2 runs of a short mission (on the API's Ray, a local
+    instance), the first joint dispersed; `sweep_done` waits for its end."""
     doc = short_paper(load_mission(PAPER), rate_hz=250.0).model_dump(mode="json", exclude_none=True)
     doc["state_rate_hz"] = 20.0
     joint = {"path": "initial.joints_deg[0]", "distribution": "uniform", "low": -1, "high": 1}
     r = http.post("/sweeps", json={"id": "tiny", "description": "two runs", "mission": doc, "runs": 2,
                                    "seed": 4, "dispersions": [joint]})
     assert r.status_code == 202, r.text
-    sweep_id = r.json()["id"]
+    return r.json()
+
+
+def sweep_done(http, sweep_id: str) -> dict:
     return until(lambda: (w := http.get(f"/sweeps/{sweep_id}").json())["status"] not in ("pending", "running")
                  and w, 180, "the sweep to end")
 
 
-def test_a_sweep_its_pass_rate_and_its_runs_each_a_mission(system, page, swept, shots):
-    assert swept["status"] == "done" and swept["report"]["pass_rate"] == 1.0, swept
-    runs = swept["items"]
+def test_a_sweep_its_pass_rate_and_its_runs_each_a_mission(system, page, http, swept, shots):
+    # Opened while Ray starts and the runs fly: the list follows the sweep to its end by itself.
     page.goto(system.api_url + "/#/sweeps")
+    page.evaluate("window.notReloaded = true")
     row = page.locator(f"tr[data-sweep='{swept['id']}']")
     row.wait_for(timeout=15_000)
-    cells = row.inner_text()
-    assert "2 / 2" in cells and "100.0%" in cells and swept["base_mission"] in cells, cells
+    page.wait_for_function(f"""() => {{ const r = document.querySelector("tr[data-sweep='{swept['id']}']");
+        return r && r.innerText.includes("2 / 2") && r.innerText.includes("100.0%"); }}""", timeout=180_000)
+    assert page.evaluate("window.notReloaded") is True
+    done = sweep_done(http, swept["id"])
+    assert done["status"] == "done" and done["report"]["pass_rate"] == 1.0, done
+    runs = done["items"]
+    assert swept["base_mission"] in row.inner_text()
     # A bad field in the start form: the API's message, by its path, beside the textarea.
     page.get_by_text("Start a sweep").click()
     page.get_by_label("Sweep YAML").fill("id: bad\nmission: paper-circle\nruns: 2\ndispersions:\n"
@@ -439,9 +447,11 @@ def test_keyboard_reaches_everything_a_submission_needs(system, page):
     assert unlabelled == []
 
 
-def test_every_page_at_1280x800_and_on_a_phone_with_the_outside_blocked(system, browser, flown, swept, shots):
+def test_every_page_at_1280x800_and_on_a_phone_with_the_outside_blocked(system, browser, http, flown, swept,
+                                                                       shots):
     """Each page, loaded afresh, drawn whole (plots too), at both sizes: no sideways scroll, no
     request beyond this machine, no error; a screenshot of each."""
+    sweep_done(http, swept["id"])
     pages = ["#/missions", "#/new", f"#/missions/{flown[0]}", f"#/compare?ids={','.join(flown[:2])}",
              "#/sweeps", f"#/sweeps/{swept['id']}", "#/recordings", "#/system"]
     too_wide = []
