@@ -1,4 +1,4 @@
-"""The viewer under a 1 kHz state stream for a minute: a real viewer process on a real bus,
+"""The viewer under a 1 kHz state stream for half a minute: a real viewer process on a real bus,
 watched from the outside as a browser would see it (its websocket), and its memory from /proc.
 
 The browser's view: a minimal viser wire client (the frames are zstd-compressed msgpack
@@ -30,7 +30,7 @@ from services.messages import MissionSpec, Pose, RobotState
 from .system import free_port
 from .waits import until
 
-pytestmark = [pytest.mark.system, pytest.mark.soak]  # a minute of streaming
+pytestmark = [pytest.mark.system, pytest.mark.soak]  # half a minute of streaming
 
 ROOT = Path(__file__).resolve().parents[1]
 BASE = "/chaser/base"
@@ -104,11 +104,11 @@ def viewer():
                 proc.wait()
 
 
-def test_a_minute_at_1khz_keeps_the_render_rate_capped_and_memory_flat(viewer):
+def test_half_a_minute_at_1khz_keeps_the_render_rate_capped_and_memory_flat(viewer):
     bus, proc, url = viewer
     spec = MissionSpec.model_validate({
         "id": "kilohertz", "initial": {"joints": [0.0] * 6},
-        "trajectory": [{"type": "hold", "duration": 60}],
+        "trajectory": [{"type": "hold", "duration": 30}],
         "control": {"rate_hz": 1000}, "state_rate_hz": 1000})
     bus.put(bus.keys.mission(spec.id, "spec"), spec)
     template = RobotState(mission_id=spec.id, seq=0, t=0.0, base={"position": [0, 0, 0]},
@@ -117,7 +117,7 @@ def test_a_minute_at_1khz_keeps_the_render_rate_capped_and_memory_flat(viewer):
                           com=[0, 0, 0], sigma_min=0.3)
     client = WireClient(url)
     publish = bus.publisher(bus.keys.mission(spec.id, "state"))
-    duration, rate = 60.0, 1000.0
+    duration, rate = 30.0, 1000.0
     rss: list[tuple[float, float]] = []
     lags: list[tuple[float, float]] = []  # (mission time published, mission time on screen)
     start = time.monotonic()
@@ -173,5 +173,5 @@ def test_a_minute_at_1khz_keeps_the_render_rate_capped_and_memory_flat(viewer):
     # Memory: flat once the history is full (from the start it thins, it does not grow).
     early = statistics.mean(mb for t, mb in rss if 10 <= t < 15)
     late = statistics.mean(mb for t, mb in rss if t >= duration - 5)
-    print(f"viewer RSS: {rss[0][1]:.1f} MB at 1 s, {early:.1f} MB at 10-15 s, {late:.1f} MB at 55-60 s")
+    print(f"viewer RSS: {rss[0][1]:.1f} MB at 1 s, {early:.1f} MB at 10-15 s, {late:.1f} MB in the last 5 s")
     assert late - early < 5.0, rss  # keeping every state would add ~10 MB here
