@@ -21,15 +21,13 @@ import yaml
 
 from services.messages import load_mission
 
+from .chromium import launched
 from .conftest import PAPER, ROOT, short_paper
 from .system import System
 from .waits import until
 
 pytestmark = [pytest.mark.system, pytest.mark.browser]  # `flyalong up` and chromium
 
-CHROMIUM = "/usr/bin/chromium"
-FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-         "--disable-background-networking", "--disable-component-update", "--disable-sync"]
 WIDE = {"width": 1280, "height": 800}
 STATES_SHOWN = "/\\d+ states shown/.test(document.body.innerText)"  # a mission page's plots have data
 NARROW = {"width": 390, "height": 844}
@@ -46,14 +44,7 @@ def system():
 
 @pytest.fixture(scope="module")
 def browser():
-    if not Path(CHROMIUM).exists():
-        pytest.fail(f"{CHROMIUM} is missing: apt-get install -y chromium (make test does)")
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS, headless=True)
-        yield b
-        b.close()
+    yield from launched()
 
 
 @pytest.fixture(scope="module")

@@ -23,6 +23,7 @@ from PIL import Image
 from services.client import wait_for_services
 from services.messages import encode, load_mission
 
+from .chromium import launched
 from .conftest import PAPER, short_paper
 from .system import ROOT, Running, System, free_port
 from .test_viewer_model import mission_messages, write_mcap
@@ -30,9 +31,6 @@ from .waits import until
 
 pytestmark = pytest.mark.system  # and the ones that drive chromium: browser
 
-CHROMIUM = "/usr/bin/chromium"
-FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-         "--disable-background-networking", "--disable-component-update", "--disable-sync"]
 VIEWPORT = {"width": 1280, "height": 800}
 SCENE = (0, 0, 860, 800)  # the canvas left of the GUI panel (x0, y0, x1, y1)
 T_TEXT = re.compile(r"t = (\d+\.\d+) s")
@@ -41,14 +39,7 @@ OVERLAYS = ("Planned path", "Probe trace", "Base drift", "Closest pair")
 
 @pytest.fixture(scope="module")
 def browser():
-    if not Path(CHROMIUM).exists():
-        pytest.fail(f"{CHROMIUM} is missing: apt-get install -y chromium (make test does)")
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS, headless=True)
-        yield b
-        b.close()
+    yield from launched()
 
 
 def open_viewer(browser, url: str, scale: float = 1.0):
