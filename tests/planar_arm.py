@@ -85,7 +85,9 @@ def urdf(p: PlanarArm, name: str = "planar") -> str:
     """The arm as a URDF. Transverse inertias: a base box with Ixx, Iyy of 0.8, 0.9 × I0 and
     slender links with Ixx = 0.05 Izz, Iyy = Izz: positive and satisfying the triangle
     inequality. They cannot affect the planar motion (every ω is along z)."""
-    limit = '<limit lower="-6.283185307179586" upper="6.283185307179586" velocity="10" effort="100"/>'
+    # Motors strong enough for any arm drawn: the oracle checks the kinematics, not the motors
+    # (a heavy random arm needs over 100 N m, and the mission would end torque-limit).
+    limit = '<limit lower="-6.283185307179586" upper="6.283185307179586" velocity="10" effort="1e6"/>'
     return f"""<?xml version="1.0"?>
 <robot name="{name}">
   <link name="base">

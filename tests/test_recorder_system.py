@@ -175,7 +175,10 @@ def test_live_recording_holds_what_the_bus_carried_and_equals_simulate(system, t
     got = bus_messages(path)
     # Every message the independent subscriber saw is in the file, in order on its key.
     recorded = by_key((m.topic, m.data) for m in got)
-    assert recorded == by_key((i.key, i.payload) for i in seen)
+    heard = by_key((i.key, i.payload) for i in seen)
+    assert recorded == heard, {k: (len(recorded.get(k, [])), len(heard.get(k, [])),
+                                   [m[:80] for m in recorded.get(k, [])], [m[:80] for m in heard.get(k, [])])
+                               for k in set(recorded) | set(heard) if recorded.get(k) != heard.get(k)}
     assert verify(path) == len(read_all(path)[0])  # CRCs on
     _, info = read_all(path)
     for ch in info.channels.values():
