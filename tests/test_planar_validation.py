@@ -13,9 +13,10 @@ globally) and round-off. Measured against the time-free line-integral oracle: ~3
 The solve_ivp oracle (rtol 1e-12, atol 1e-14) is the coarser of the two: its error is
 ~rtol·max|φ| accumulated over the steps, measured ~1e-11 rad on the curve and ~2e-13 rad at
 the end for the default arm, at most ~1.4e-10 rad on the curve over 40 random arms and loops
-of the ranges below, and hypothesis has found arms where it reaches 1.7e-9. Hence 1e-8 rad
-for the IVP comparisons and 1e-11 rad (over three orders above the measured ~6e-15) for the
-time-free one.
+of the ranges below, and hypothesis has found arms where it reaches 1.7e-9, and 1.03e-8 on a
+heavy arm whose loop needs over 100 N m (such arms flew once the test's motors were made strong
+enough; the time-free oracle agreed there to 9e-16). Hence 5e-8 rad for the IVP comparisons
+and 1e-11 rad (over three orders above the measured ~6e-15) for the time-free one.
 """
 
 from __future__ import annotations
@@ -43,7 +44,7 @@ from .planar_arm import (
     urdf,
 )
 
-IVP_TOL = 1e-8  # rad: oracle integrated in time with solve_ivp (its own error reaches 2e-9)
+IVP_TOL = 5e-8  # rad: oracle integrated in time with solve_ivp (its own error reaches 1.03e-8)
 GEOMETRIC_TOL = 1e-11  # rad: oracle as a line integral in joint space (quad)
 _names = itertools.count()
 

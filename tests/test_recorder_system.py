@@ -84,7 +84,7 @@ def witness(bus: Bus, mission_id: str):
     """An independent subscriber to every key of a mission, linked to the services that
     publish them before anything is submitted (so it misses nothing the recorder gets)."""
     inbox = bus.subscribe(bus.keys.one_mission(mission_id))
-    linked(bus, ("planner", "kinematics", "monitor", "recorder"))
+    linked(bus, ("planner", "kinematics", "monitor", "recorder", "collision"))
     return inbox
 
 
