@@ -3,6 +3,7 @@ PYTHON ?= python3.11
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
+NATIVE := build/native/.built-stamp
 MISSION ?= models/missions/paper-circle.yaml
 OUT ?= runs/paper-circle
 
@@ -12,13 +13,21 @@ NODE_STAMP := $(NODE_TEST)/node_modules/.package-lock.json
 
 .PHONY: install web system-deps node-deps up test test-fast lint bench models clean
 
-install: $(STAMP)
+install: $(STAMP) $(NATIVE)
 
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV) || python3 -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[dev]'
+	$(PY) -m pip install --quiet -e '.[dev,native]'
 	@touch $(STAMP)
+
+# The compiled core (native/: the mission loop in C++ against the pin wheel's own headers and
+# libraries, into services/native/). Needs a C++ compiler (Debian: g++); CMake and Ninja come
+# from pip. A few minutes the first time; then only what changed.
+$(NATIVE): $(STAMP) native/CMakeLists.txt native/build.py $(wildcard native/*.cpp native/*.hpp)
+	@command -v c++ >/dev/null || scripts/system-deps /usr/bin/g++=g++
+	$(PY) native/build.py
+	@touch $(NATIVE)
 
 # The dashboard's browser libraries, pinned by web/package-lock.json: npm installs them, then
 # web/vendor.mjs copies the files the page loads into web/public/vendor (served by the API; no
@@ -49,23 +58,23 @@ $(NODE_STAMP): $(NODE_TEST)/package.json $(NODE_TEST)/package-lock.json
 	cd $(NODE_TEST) && npm ci --no-audit --no-fund --loglevel=error
 	@touch $(NODE_STAMP)
 
-up: $(STAMP) $(WEB_VENDOR)
+up: $(STAMP) $(NATIVE) $(WEB_VENDOR)
 	$(VENV)/bin/flyalong up --submit $(MISSION)
 
-test: system-deps $(STAMP) $(WEB_VENDOR) $(NODE_STAMP)
+test: system-deps $(STAMP) $(NATIVE) $(WEB_VENDOR) $(NODE_STAMP)
 	$(PY) -m ruff check services tests bench models
 	$(PY) -m pytest -q --durations=30
 
 # The in-process tier only: no process started, no bus, no browser, nothing long (< 1 min).
-test-fast: $(STAMP)
+test-fast: $(STAMP) $(NATIVE)
 	$(PY) -m ruff check services tests bench models
 	$(PY) -m pytest -q -m "not system and not browser and not soak and not slow"
 
-bench: $(STAMP)
+bench: $(STAMP) $(NATIVE)
 	$(PY) bench/run
 
 models: $(STAMP)
 	$(PY) models/build_models.py
 
 clean:
-	rm -rf $(VENV) runs .pytest_cache web/node_modules web/public/vendor $(NODE_TEST)/node_modules
+	rm -rf $(VENV) build services/native/_native*.so runs .pytest_cache web/node_modules web/public/vendor $(NODE_TEST)/node_modules

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 from hypothesis import strategies as st
 
 
@@ -59,3 +60,16 @@ def write(tmp: Path, seed: int, joints: int) -> Path:
 
 
 robots = st.tuples(st.integers(0, 2**31 - 1), st.integers(1, 8))
+
+
+def posed(tmp: Path, seed: int, joints: int) -> tuple[Path, np.ndarray, pin.SE3]:
+    """A random robot of at least 6 joints written to `tmp`, a random start θ0 for it, and its
+    probe's placement there (base at the identity)."""
+    from services.robot import load_robot
+
+    urdf = write(tmp, seed, max(joints, 6))
+    q0 = np.random.default_rng(seed).uniform(-1.0, 1.0, max(joints, 6))
+    rob = load_robot(urdf)
+    m, d = rob.model, rob.model.createData()
+    pin.framesForwardKinematics(m, d, rob.configuration(pin.SE3.Identity(), q0))
+    return urdf, q0, d.oMf[rob.ee_frame_id]

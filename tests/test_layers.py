@@ -19,21 +19,23 @@ SERVICES = ROOT / "services"
 # at or below the bus.
 BELOW: dict[str, set[str]] = {
     "messages": set(),
+    "native": set(),  # the compiled loops: Pinocchio's and coal's C++, nothing of ours
     "robot": {"messages"},
     "floating": {"messages", "robot"},
     # The planner plans around obstacles (the drift-minimising approach keeps the clearance).
     "planner": {"messages", "robot", "floating", "collision"},
-    "kinematics": {"messages", "robot", "floating", "planner"},
-    "collision": {"messages", "robot"},
+    "kinematics": {"messages", "robot", "floating", "planner", "native"},
+    "collision": {"messages", "robot", "native"},
     "recorder": {"messages", "robot"},
     "monitor": {"messages"},
     "viewer": {"messages", "robot", "recorder"},
     "foxglove_live": {"messages", "robot", "recorder"},
-    "simulate": {"messages", "robot", "floating", "planner", "kinematics", "collision", "recorder"},
+    "simulate": {"messages", "robot", "floating", "planner", "kinematics", "collision", "recorder",
+                 "native"},
     "bus": {"messages"},
     # Sweeps: many runs of the in-process pipeline (on Ray), each published on the bus.
     "sweep": {"messages", "robot", "floating", "planner", "kinematics", "collision", "recorder",
-              "simulate", "bus"},
+              "simulate", "bus", "native"},
     # The mission service, on top: its plots are simulate's, its presets the planner's limits,
     # its playback viewer (the dashboard's "play in the viewer") and the viewer's address the viewer's,
     # an uploaded robot's check the collision world's.
@@ -44,7 +46,8 @@ WIRING = {"service.py", "cli.py", "app.py", "follower.py"}
 TOP = {"client.py", "cli.py", "sweep_cli.py", "supervisor.py", "registry.py"}
 BOTTOM = {"geometry"}  # services/geometry.py: numpy only, below everything
 CORES = [
-    "services.geometry", "services.messages", "services.robot", "services.floating", "services.planner",
+    "services.geometry", "services.messages", "services.native", "services.robot",
+    "services.floating", "services.planner",
     "services.planner.plan", "services.kinematics", "services.kinematics.flight",
     "services.kinematics.gate", "services.collision", "services.collision.stream",
     "services.recorder", "services.recorder.archive", "services.recorder.catalog",

@@ -192,16 +192,7 @@ def test_unknown_robot_is_a_failed_mission(paper_spec):
 def test_random_robots_keep_the_invariants(tmp_path: Path, robot, dx, dz):
     """Any chain, a small Cartesian move (6+ joints) or a joint path: momentum zero, CoM
     fixed, and the reference tracked when the arm can do it."""
-    seed, n = robot
-    urdf = random_robot.write(tmp_path, seed, max(n, 6))
-    rng = np.random.default_rng(seed)
-    q0 = rng.uniform(-1.0, 1.0, max(n, 6))
-    from services.robot import load_robot
-
-    rob = load_robot(urdf)
-    m, d = rob.model, rob.model.createData()
-    pin.framesForwardKinematics(m, d, rob.configuration(pin.SE3.Identity(), q0))
-    p = d.oMf[rob.ee_frame_id]
+    urdf, q0, p = random_robot.posed(tmp_path, *robot)
     goal = (p.translation + [dx, 0.02, dz]).tolist()
     spec = MissionSpec.model_validate({
         "id": "random", "robot": str(urdf), "initial": {"joints": q0.tolist()},

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from services import native
 from services.floating import FreeFloating, magnus4, start_configuration
 from services.floating.dynamics import FreeFloatingDynamics
 from services.geometry import matrix_to_quaternion, matrix_to_rpy, rotation_angle
@@ -71,10 +72,15 @@ class _Stats:
 
 class Simulation:
     """Run with `for state in sim.states(): ...` (a consumer that stops early says why with
-    `stop`); then `sim.summary(collision)`. Everything comes from the plan."""
+    `stop`); then `sim.summary(collision)`. Everything comes from the plan.
+
+    The loop runs compiled (services.native.MissionLoop, the same steps in C++) unless `core`
+    is "python", FLYALONG_CORE=python is set, the extension is not built, or another
+    kinematics is given; the Python loop (`_run`) is the compiled one's oracle. `self.core`
+    says which runs."""
 
     def __init__(self, plan: Plan, robot: Robot | None = None,
-                 kinematics: FreeFloating | None = None) -> None:
+                 kinematics: FreeFloating | None = None, core: str = "auto") -> None:
         self.robot = robot if robot is not None else load_robot(plan.robot, plan.ee_frame)
         self.plan = plan
         self.reference = CompiledPlan(plan)
@@ -100,6 +106,12 @@ class Simulation:
             int(round((s.t0 + s.duration) * self.rate))
             for s in plan.segments if isinstance(s, PlannedCircle)
         }
+        if core not in ("auto", "native", "python"):
+            raise ValueError(f"core: 'auto', 'native' or 'python', not {core!r}")
+        if core == "native" and native.MissionLoop is None:
+            raise RuntimeError(native.missing())
+        compiled = core == "native" or (core == "auto" and kinematics is None and native.available())
+        self.core = "native" if compiled else "python"
 
     def _fail(self, reason: str, t: float, detail: str) -> None:
         self.failure = Failure(reason=reason, time=t, detail=detail)  # type: ignore[arg-type]
@@ -114,9 +126,95 @@ class Simulation:
     def states(self) -> Iterator[RobotState]:
         started = time.perf_counter()
         try:
-            yield from self._run()
+            yield from (self._run_native() if self.core == "native" else self._run())
         finally:
             self.wall_time = time.perf_counter() - started
+
+    def _native_config(self) -> dict:
+        c, r = self.control, self.robot
+        return {
+            "ee_frame_id": r.ee_frame_id, "rate": self.rate, "dt": self.dt,
+            "kp": c.gain_position, "ko": c.gain_orientation, "damping": c.damping,
+            "threshold": c.singular_threshold, "bound_pos": c.max_error_position,
+            "bound_rot": math.radians(c.max_error_rotation_deg),
+            "steps_total": self.steps_total, "decimation": self.decimation,
+            "lower": r.lower, "upper": r.upper, "rate_limit": r.rate_limit,
+            "effort_limit": r.effort_limit, "joints0": self.joints0,
+            "base0_rotation": self.base0.rotation, "base0_translation": self.base0.translation,
+            "circle_steps": sorted(self._circle_steps), "parts": self.reference.arrays(),
+        }
+
+    def _run_native(self) -> Iterator[RobotState]:
+        """_run's loop compiled: C++ runs the control steps up to each state; the states, the
+        failures' wording and the summary are built here, as _run builds them."""
+        try:
+            loop = native.MissionLoop(self.robot.model, self._native_config())
+        except RuntimeError as exc:  # the base block singular: a massless robot
+            raise np.linalg.LinAlgError(str(exc)) from exc
+        n = self.robot.n
+        ends = np.cumsum([1, 1, 3, 4, 6, n, n, 3, 4, 3, 4, 1, 1, 6, 3, 1, 1, n])
+        (_k, _t, bx, bq, tw, qq, dq, ex, eq, rx, rq, ep, er, mom, cm, sg, lim, tq) = \
+            [slice(int(a), int(b)) for a, b in zip(np.r_[0, ends[:-1]], ends, strict=True)]
+        segment_index, segments, mission_id = self.reference.segment_index, self.plan.segments, \
+            self.plan.mission_id
+        try:
+            while True:
+                try:
+                    code = loop.advance()
+                except RuntimeError as exc:
+                    raise np.linalg.LinAlgError(str(exc)) from exc
+                if code < 0:
+                    return
+                v = loop.state().tolist()
+                self.steps, self.t_reached = loop.steps, loop.t_reached
+                self.states_out += 1
+                if self.failure is None and (f := loop.failure())["code"]:
+                    self._native_failure(f, v[dq])
+                k, t = int(v[0]), v[1]
+                yield trusted(RobotState, dict(
+                    mission_id=mission_id, seq=k, t=t,
+                    base=trusted(Pose, {"position": v[bx], "quaternion": v[bq]}),
+                    base_twist=v[tw], q=v[qq], dq=v[dq],
+                    ee=trusted(Pose, {"position": v[ex], "quaternion": v[eq]}),
+                    ee_ref=trusted(Pose, {"position": v[rx], "quaternion": v[rq]}),
+                    err_pos=v[ep][0], err_rot=v[er][0], momentum=v[mom], com=v[cm],
+                    sigma_min=v[sg][0], rate_limited=v[lim][0] > 0.0,
+                    segment=segments[segment_index(t)].label, tau=v[tq],
+                ))
+                if code == 1:
+                    return
+        finally:
+            self._native_stats(loop)
+
+    def _native_failure(self, f: dict, dq: list[float]) -> None:
+        t, j = f["t"], f["joint"]
+        match f["code"]:
+            case 1:
+                self._fail("internal", t, "the state is no longer finite")
+            case 2 | 3:
+                sigma = None if math.isnan(f["sigma"]) else f["sigma"]
+                self._fail_tracking(t, f["e_pos"], f["e_rot"], sigma)
+            case 4:
+                self._fail_rate_limit(t, np.array(dq))
+            case 5:
+                self._fail("joint-limit", t, self._joint_limit_detail(j, f["value"]))
+            case 6:
+                self._fail_torque_limit(t, j, f["value"])
+            case code:
+                raise RuntimeError(f"the compiled loop reported an unknown failure {code}")
+
+    def _native_stats(self, loop: native.MissionLoop) -> None:
+        d = loop.stats()
+        st = self._stats
+        st.max_err_pos, st.max_err_rot = d["max_err_pos"], d["max_err_rot"]
+        st.min_sigma, st.rate_limited_steps = d["min_sigma"], d["rate_limited_steps"]
+        st.max_momentum, st.max_com_drift = d["max_momentum"], d["max_com_drift"]
+        if d["tau_started"]:
+            st.tau_peak, st.tau_peak_t = d["tau_peak"].copy(), d["tau_peak_t"].copy()
+        st.q_min, st.q_max = d["q_min"].copy(), d["q_max"].copy()
+        st.snapshots = {int(k): (pin.SE3(h), p.copy()) for k, (h, p) in d["snapshots"].items()}
+        self._last_base = pin.SE3(d["last_base"])
+        self.steps, self.t_reached = loop.steps, loop.t_reached
 
     def _run(self) -> Iterator[RobotState]:
         # The hot loop: everything per step is a handful of numpy/Pinocchio calls on small
@@ -235,9 +333,12 @@ class Simulation:
     def _fail_joint_limit(self, t: float, theta_next: np.ndarray) -> None:
         r = self.robot
         j = int(np.argmax((theta_next < r.lower) | (theta_next > r.upper)))
-        self._fail("joint-limit", t, f"{r.joint_names[j]} would leave "
-                   f"[{math.degrees(r.lower[j]):.1f}, {math.degrees(r.upper[j]):.1f}] deg "
-                   f"(at {math.degrees(theta_next[j]):.3f} deg)")
+        self._fail("joint-limit", t, self._joint_limit_detail(j, float(theta_next[j])))
+
+    def _joint_limit_detail(self, j: int, value: float) -> str:
+        r = self.robot
+        return (f"{r.joint_names[j]} would leave [{math.degrees(r.lower[j]):.1f}, "
+                f"{math.degrees(r.upper[j]):.1f}] deg (at {math.degrees(value):.3f} deg)")
 
     def _check(self, t: float, e_pos: float, e_rot: float, sigma: float | None) -> bool:
         c = self.control
@@ -245,14 +346,18 @@ class Simulation:
             self._fail("internal", t, "the state is no longer finite")
             return True
         if e_pos > c.max_error_position or e_rot > math.radians(c.max_error_rotation_deg):
-            what = (f"tracking error {e_pos * 1000:.2f} mm / {math.degrees(e_rot):.3f} deg over "
-                    f"the bound {c.max_error_position * 1000:.2f} mm / {c.max_error_rotation_deg} deg")
-            if sigma is not None and sigma < c.singular_threshold:
-                self._fail("singular", t, f"{what}, near a singularity (sigma_min {sigma:.2e})")
-            else:
-                self._fail("tracking", t, what)
+            self._fail_tracking(t, e_pos, e_rot, sigma)
             return True
         return False
+
+    def _fail_tracking(self, t: float, e_pos: float, e_rot: float, sigma: float | None) -> None:
+        c = self.control
+        what = (f"tracking error {e_pos * 1000:.2f} mm / {math.degrees(e_rot):.3f} deg over "
+                f"the bound {c.max_error_position * 1000:.2f} mm / {c.max_error_rotation_deg} deg")
+        if sigma is not None and sigma < c.singular_threshold:
+            self._fail("singular", t, f"{what}, near a singularity (sigma_min {sigma:.2e})")
+        else:
+            self._fail("tracking", t, what)
 
     def _state(self, k: int, t: float, x: pin.SE3, theta: np.ndarray, rates: np.ndarray,
                v0: np.ndarray, p_e: np.ndarray, r_e: np.ndarray, p_ref: np.ndarray,
@@ -296,10 +401,13 @@ class Simulation:
         np.maximum(st.tau_peak, mag, out=st.tau_peak)
         if (mag > self.robot.effort_limit).any() and self.failure is None:
             j = int(np.argmax(mag / self.robot.effort_limit))
-            r = self.robot
-            self._fail("torque-limit", t, f"{r.joint_names[j]} needs {tau[j]:+.3f} N m, over its "
-                       f"effort limit of {r.effort_limit[j]:g} N m")
+            self._fail_torque_limit(t, j, float(tau[j]))
         return tau
+
+    def _fail_torque_limit(self, t: float, j: int, tau: float) -> None:
+        r = self.robot
+        self._fail("torque-limit", t, f"{r.joint_names[j]} needs {tau:+.3f} N m, over its "
+                   f"effort limit of {r.effort_limit[j]:g} N m")
 
     def _fail_rate_limit(self, t: float, rates: np.ndarray) -> None:
         r = self.robot

@@ -56,6 +56,7 @@ class Part(Protocol):
 
     def target(self, t: float) -> Target: ...
     def rates(self, t: float) -> Rates: ...
+    def arrays(self) -> dict: ...  # what the compiled loop evaluates target() from (native/)
 
 
 class _Line:
@@ -76,6 +77,10 @@ class _Line:
     def rates(self, t: float) -> Rates:
         ds = quintic_in_time(t, self.duration)[1]
         return ds * self.dp, ds * self.w_world, None
+
+    def arrays(self) -> dict:
+        return {"kind": "line", "p0": self.p0, "r0": self.r0, "dp": self.dp, "w": self.w,
+                "turns": self.turns}
 
 
 class _Circle:
@@ -104,6 +109,12 @@ class _Circle:
         th, dth = self.angle(t)
         return dth * (math.cos(th) * self.e2 - math.sin(th) * self.e1), np.zeros(3), None
 
+    def arrays(self) -> dict:
+        s = self.seg
+        return {"kind": "circle", "c": self.c, "e1": self.e1, "e2": self.e2, "rot": self.rot,
+                "profile": s.profile, "angle": float(s.angle), "blend": float(s.blend),
+                "sign": float(s.sign)}
+
 
 class _Hold:
     def __init__(self, seg: PlannedHold) -> None:
@@ -117,6 +128,9 @@ class _Hold:
 
     def rates(self, t: float) -> Rates:
         return np.zeros(3), np.zeros(3), None if self.q is None else np.zeros_like(self.q)
+
+    def arrays(self) -> dict:
+        return {"kind": "hold", "p": self.p, "r": self.r, "q": self.q}
 
 
 class _Joints:
@@ -136,6 +150,9 @@ class _Joints:
     def rates(self, t: float) -> Rates:
         k, _, ds = self._piece(t)
         return np.zeros(3), np.zeros(3), ds * (self.w[k + 1] - self.w[k])
+
+    def arrays(self) -> dict:
+        return {"kind": "joints", "waypoints": self.w, "step": float(self.step)}
 
 
 # The part class of each planned segment type.
@@ -166,6 +183,12 @@ class CompiledPlan:
         self.parts: list[Part] = [PARTS[seg.type](seg) for seg in segments]
         self.duration = duration
         self._last = 0
+
+    def arrays(self) -> list[dict]:
+        """Every part as the compiled mission loop takes it (services.native): the same floats
+        target() computes from, with each segment's start and duration."""
+        return [{**part.arrays(), "t0": float(seg.t0), "duration": float(seg.duration)}
+                for seg, part in zip(self.segments, self.parts, strict=True)]
 
     def segment_index(self, t: float) -> int:
         return max(0, bisect.bisect_right(self.starts, t) - 1)

@@ -1,0 +1,53 @@
+"""Build the compiled core (native/) into services/native/, against this Python's `pin` wheel.
+
+Run by `make install` (after pip has installed the wheels); CMake rebuilds only what changed.
+
+    python native/build.py
+"""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+import sysconfig
+from pathlib import Path
+
+import cmeel  # the prefix where the pin, coal, eigenpy and cmeel-eigen wheels keep their C++ side
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+BUILD = ROOT / "build" / "native"
+DEST = ROOT / "services" / "native"
+
+
+def tool(name: str) -> str:
+    """CMake and Ninja from this environment's wheels (pyproject's `native` extra)."""
+    local = Path(sys.executable).parent / name
+    found = str(local) if local.exists() else shutil.which(name)
+    if found is None:
+        sys.exit(f"native/build.py: {name} not found (pip install -e '.[native]')")
+    return found
+
+
+def main() -> None:
+    if shutil.which("c++") is None and shutil.which("g++") is None:
+        sys.exit("native/build.py: no C++ compiler (Debian: apt-get install g++)")
+    prefix = Path(cmeel.__file__).resolve().parent.parent / "cmeel.prefix"
+    if not prefix.is_dir():
+        prefix = Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix"
+    cmake = tool("cmake")
+    subprocess.run([
+        cmake, "-S", str(HERE), "-B", str(BUILD), "-G", "Ninja",
+        f"-DCMAKE_MAKE_PROGRAM={tool('ninja')}",
+        f"-DCMAKE_PREFIX_PATH={prefix}",
+        f"-DPython3_EXECUTABLE={sys.executable}",
+        f"-DCMAKE_INSTALL_PREFIX={DEST}",
+        "-DCMAKE_BUILD_TYPE=Release", "-Wno-dev", "-Wno-deprecated",
+    ], check=True, stdout=subprocess.DEVNULL)
+    subprocess.run([cmake, "--build", str(BUILD)], check=True)
+    subprocess.run([cmake, "--install", str(BUILD)], check=True, stdout=subprocess.DEVNULL)
+
+
+if __name__ == "__main__":
+    main()

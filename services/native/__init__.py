@@ -1,0 +1,39 @@
+"""The compiled parts (native/*.cpp, built by `make install` through native/build.py).
+
+`MissionLoop` is the kinematics core's mission loop in C++ against Pinocchio's C++ API
+(services.kinematics.simulation runs it; its Python loop stays as the oracle). The extension
+shares Pinocchio's objects with its Python bindings: a `pin.Model` passed in is the C++ model
+itself (Boost.Python), so pinocchio is imported first.
+
+`available()` says whether the extension is built; `FLYALONG_CORE=python` makes every mission
+run the Python loop instead (to compare, or where the build is missing).
+"""
+
+from __future__ import annotations
+
+import os
+
+import pinocchio  # noqa: F401  (registers the converters the extension's arguments go through)
+
+try:
+    from ._native import MissionLoop
+except ImportError as exc:  # not built: `make install` builds it
+    MissionLoop = None  # type: ignore[assignment,misc]
+    _MISSING = f"the compiled core is not built ({exc}); run `make install`"
+else:
+    _MISSING = ""
+
+
+def available() -> bool:
+    """Whether the compiled core can be used (built, and not turned off by FLYALONG_CORE)."""
+    return MissionLoop is not None and os.environ.get("FLYALONG_CORE", "native") != "python"
+
+
+def missing() -> str:
+    """Why the compiled core is not used ('' when it is)."""
+    if os.environ.get("FLYALONG_CORE", "native") == "python":
+        return "FLYALONG_CORE=python"
+    return _MISSING
+
+
+__all__ = ["MissionLoop", "available", "missing"]
