@@ -1,11 +1,13 @@
 """Kinematics core speed on the paper mission, beside its baselines in the same run.
 
-Baselines: the reference evaluation (Pinocchio computeCentroidalMap + getFrameJacobian + one
-LAPACK solve, the arrays kept: the least one free-floating evaluation costs from Python; a
-control step needs two, so 1 / (2 × its time) bounds the steps per second), and the same loop
-on the plain-numpy SpaceDyn. The machine is shared and noisy: the ratios hold, the absolute
-figures drift. CPU time of this thread (time.thread_time) is used, the least of a few
-repeats, so that other processes on the 2 cores count less.
+The core is the compiled mission loop (services.native, native/mission_loop.cpp); beside it
+the same loop in Python (Simulation's oracle, `core="python"`). Baselines: the reference
+evaluation (Pinocchio computeCentroidalMap + getFrameJacobian + one LAPACK solve, the arrays
+kept: the least one free-floating evaluation costs from Python; a control step needs two, so
+1 / (2 × its time) bounds what a loop in Python could reach), and the Python loop on the
+plain-numpy SpaceDyn. The machine is shared and noisy: the ratios hold, the absolute figures
+drift. CPU time of this thread (time.thread_time) is used, the least of a few repeats, so that
+other processes on the 2 cores count less.
 
 Prints a table and writes bench/results/kinematics.json. Figures only: nothing here passes or
 fails on time.
@@ -46,9 +48,9 @@ def run(spec: MissionSpec, state_rate: float, backend: str, seconds: float | Non
         plan = plan.model_copy(update={"duration": seconds})
     best = float("inf")
     for _ in range(repeat):
-        kin = SpaceDyn(robot) if backend == "numpy" else FreeFloating(robot)
+        kin = SpaceDyn(robot) if backend == "numpy" else None
         sim = Simulation(plan.model_copy(update={"state_rate_hz": state_rate}), robot,
-                         kinematics=kin)
+                         kinematics=kin, core="native" if backend == "native" else "python")
         started = time.thread_time()
         states = sum(1 for _ in sim.states())
         best = min(best, time.thread_time() - started)
@@ -97,8 +99,10 @@ def main() -> None:
     spec = load_mission(PAPER)
     ref_before = reference_evaluation(spec)
     rows = [
-        run(spec, spec.state_rate_hz, "pinocchio", None, args.repeat),
-        run(spec, 1e-3, "pinocchio", None, args.repeat),
+        run(spec, spec.state_rate_hz, "native", None, args.repeat),
+        run(spec, 1e-3, "native", None, args.repeat),
+        run(spec, spec.state_rate_hz, "python", None, args.repeat),
+        run(spec, 1e-3, "python", None, args.repeat),
         run(spec, spec.state_rate_hz, "numpy", args.seconds_numpy),
     ]
     ref = min(ref_before, reference_evaluation(spec))  # before and after: the quieter one
@@ -111,8 +115,12 @@ def main() -> None:
         label = f"{r['state_rate_hz']:g} Hz" if r["state_rate_hz"] >= 1 else "none"
         print(f"{r['backend']:<10} {label:>10} {r['steps']:>8} {r['cpu_s']:>8.2f} "
               f"{r['steps_per_s']:>10,.0f} {r['us_per_step']:>9.1f}")
-    speedup = rows[0]["steps_per_s"] / rows[2]["steps_per_s"]
-    print(f"pinocchio core vs plain numpy (same loop, same equations): {speedup:.0f}x")
+    speedup = rows[2]["steps_per_s"] / rows[4]["steps_per_s"]
+    print(f"Python loop on Pinocchio vs plain numpy (same loop, same equations): {speedup:.0f}x")
+    compiled = {("states" if r["state_rate_hz"] >= 1 else "none"): r["steps_per_s"] /
+                rows[i + 2]["steps_per_s"] for i, r in enumerate(rows[:2])}
+    print(f"compiled loop vs the Python loop: {compiled['none']:.1f}x without output, "
+          f"{compiled['states']:.1f}x with {spec.state_rate_hz:g} Hz states")
     fraction = {("states" if r["state_rate_hz"] >= 1 else "none"): r["steps_per_s"] / bound
                 for r in rows[:2]}
     print(f"reference evaluation {ref * 1e6:.2f} us: two-evaluation bound {bound:,.0f} steps/s; "
@@ -132,6 +140,7 @@ def main() -> None:
     out.write_text(json.dumps({"runs": rows, "evaluation": evals, "speedup": speedup,
                                "reference_evaluation_us": ref * 1e6, "bound_steps_per_s": bound,
                                "fraction_of_bound": fraction, "sweep_1000_s": sweep,
+                               "compiled_vs_python": compiled,
                                "cores": cores,
                                "python": platform.python_version(),
                                "machine": platform.machine()}, indent=2))
