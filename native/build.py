@@ -43,7 +43,7 @@ def main() -> None:
         f"-DCMAKE_PREFIX_PATH={prefix}",
         f"-DPython3_EXECUTABLE={sys.executable}",
         f"-DCMAKE_INSTALL_PREFIX={DEST}",
-        "-DCMAKE_BUILD_TYPE=Release", "-Wno-dev", "-Wno-deprecated",
+        "-DCMAKE_BUILD_TYPE=Release", "-Wno-author", "-Wno-deprecated",
     ], check=True, stdout=subprocess.DEVNULL)
     subprocess.run([cmake, "--build", str(BUILD)], check=True)
     subprocess.run([cmake, "--install", str(BUILD)], check=True, stdout=subprocess.DEVNULL)
