@@ -16,7 +16,7 @@ import httpx
 
 from services.bus import Bus, BusConfig
 
-from .system import ROOT, free_port
+from .system import ROOT, free_port, stop_process
 
 
 class ApiProcess:
@@ -83,11 +83,5 @@ class ApiProcess:
         self.proc.wait(timeout=10)
 
     def stop(self) -> None:
-        if self.proc is None or self.proc.poll() is not None:
-            return
-        self.proc.send_signal(signal.SIGTERM)
-        try:
-            self.proc.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-            self.proc.wait()
+        if self.proc is not None:
+            stop_process(self.proc)

@@ -60,6 +60,18 @@ def short_paper(spec: MissionSpec, rate_hz: float = 500.0) -> MissionSpec:
     return MissionSpec.model_validate(data)
 
 
+def record_mission(spec: MissionSpec, path: Path) -> Path:
+    """`path`: the mission's recording as `flyalong simulate` writes it (in process)."""
+    from services.recorder import open_recording
+
+    rec = open_recording(path)
+    try:
+        run_mission(spec, observers=[rec])
+    finally:
+        rec.close()
+    return path
+
+
 @pytest.fixture(scope="session")
 def paper_run(paper_spec: MissionSpec) -> MissionResult:
     """The whole paper mission (85 s at 1 kHz, the slowest thing the fast tier does), flown

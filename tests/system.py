@@ -146,6 +146,19 @@ def kill_all_with(marker: str, timeout: float = 10.0) -> list[int]:
     return left
 
 
+def stop_process(proc: subprocess.Popen, sig: int = signal.SIGTERM, timeout: float = 15.0) -> None:
+    """Stop a process a test started: `sig` (it says goodbye), SIGKILL if it has not ended
+    within `timeout` seconds; reaped either way. Nothing if it had ended already."""
+    if proc.poll() is not None:
+        return
+    proc.send_signal(sig)
+    try:
+        proc.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+
+
 class Running:
     """A command running beside a test: its process, and its output as it comes (`out`)."""
 
@@ -163,13 +176,7 @@ class Running:
 
     def stop(self, timeout: float = 10.0) -> str:
         """Its whole output, once stopped (`stop_signal`, SIGKILL if that does not do)."""
-        if self.proc.poll() is None:
-            self.proc.send_signal(self.stop_signal)
-            try:
-                self.proc.wait(timeout=timeout)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
+        stop_process(self.proc, self.stop_signal, timeout)
         return self.out.join()
 
     def __enter__(self) -> Running:

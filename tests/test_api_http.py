@@ -4,6 +4,7 @@ publishes and answers with the events a planner and a kinematics would send."""
 
 from __future__ import annotations
 
+import functools
 import json
 import threading
 import time
@@ -13,7 +14,7 @@ import yaml
 
 from services.messages import CancelRequest, MissionSpec, decode, load_mission, mission_event
 
-from . import sse_client
+from . import sse_client, waits
 from .api_process import ApiProcess
 from .conftest import PAPER
 
@@ -58,16 +59,9 @@ def http(api, bus):
                           for m in c.get("/missions", params={"limit": 500}).json()["items"]))
 
 
-def until(check, timeout: float = 15.0, what: str = "condition"):
-    deadline = time.monotonic() + timeout
-    while True:
-        value = check()
-        if value:
-            return value
-        if time.monotonic() > deadline:
-            raise AssertionError(f"{what} not met within {timeout} s")
-        time.sleep(0.05)
-
+# The one wait (tests/waits.py), with this module's default timeout: a check that raises (the
+# API restarting, a page not there yet) is "not yet", and named if it is still the last word.
+until = functools.partial(waits.until, timeout=15.0, what="condition", poll=0.05)
 
 def say(bus, mission_id: str, kind: str, service: str = "kinematics/fake", **kw) -> None:
     bus.put(bus.keys.mission(mission_id, "events"), mission_event(mission_id, kind, service, **kw))

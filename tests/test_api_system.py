@@ -4,6 +4,7 @@ would. Nothing is mocked."""
 
 from __future__ import annotations
 
+import functools
 import os
 import signal
 import threading
@@ -15,7 +16,7 @@ import pytest
 from services.messages import CancelRequest, MissionEvent, MissionSummary, decode, load_mission
 from services.recorder.reading import read_all, verify
 
-from . import sse_client
+from . import sse_client, waits
 from .conftest import PAPER, short_paper
 from .system import System
 
@@ -54,16 +55,9 @@ def light(description: str) -> dict:
     return short(float("inf"), description=description, state_rate_hz=10.0)
 
 
-def until(check, timeout: float = 60.0, what: str = "condition"):
-    deadline = time.monotonic() + timeout
-    while True:
-        value = check()
-        if value:
-            return value
-        if time.monotonic() > deadline:
-            raise AssertionError(f"{what} not met within {timeout} s")
-        time.sleep(0.1)
-
+# The one wait (tests/waits.py), with this module's default timeout: a check that raises (the
+# API restarting, a page not there yet) is "not yet", and named if it is still the last word.
+until = functools.partial(waits.until, timeout=60.0, what="condition", poll=0.1)
 
 def follow(http, mission_id: str, timeout: float = 120.0) -> list[sse_client.Message]:
     code, messages = sse_client.collect(http, f"/missions/{mission_id}/events", timeout=timeout)

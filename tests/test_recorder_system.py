@@ -21,16 +21,15 @@ from services.bus import Bus, BusConfig, Liveliness
 from services.bus.assign import owner
 from services.client import wait_for_services
 from services.messages import TERMINAL, Keys, MissionSpec, MissionSummary, RobotState
-from services.recorder import csv_row, open_recording
+from services.recorder import csv_row
 from services.recorder.reading import read_all, verify
 from services.recorder.recover import recover
 from services.recorder.schemas import FOXGLOVE_CHANNELS, MODELS
-from services.simulate import run_mission
 
-from .conftest import short_paper
+from .conftest import record_mission, short_paper
 from .foxglove_decode import decode, without_stamps
 from .foxglove_node import load_in_foxglove
-from .system import ROOT, System, free_port
+from .system import ROOT, System, free_port, stop_process
 from .waits import drain, linked, until
 
 pytestmark = pytest.mark.system
@@ -149,13 +148,7 @@ class Recorder:
         return self.log.read_text()
 
     def stop(self) -> None:
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGTERM)
-            try:
-                self.proc.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
+        stop_process(self.proc, timeout=20)
         self.out.close()
 
 
@@ -194,11 +187,7 @@ def test_live_recording_holds_what_the_bus_carried_and_equals_simulate(system, t
 
     # `flyalong simulate`'s recording of the same mission: the same file but for wall clocks.
     sim_path = tmp_path / "sim.mcap"
-    rec = open_recording(sim_path)
-    try:
-        run_mission(spec, observers=[rec])
-    finally:
-        rec.close()
+    record_mission(spec, sim_path)
     live_all, live_info = read_all(path)
     sim_all, sim_info = read_all(sim_path)
     layout = {(c.topic, s.name, s.data) for c in live_info.channels.values()
@@ -395,13 +384,7 @@ def test_disk_full_is_a_warning_and_what_was_written_is_recoverable(system, tmp_
 @pytest.fixture(scope="module")
 def short_recording(tmp_path_factory, paper_spec) -> Path:
     spec = short_paper(paper_spec)
-    path = tmp_path_factory.mktemp("replay") / "short.mcap"
-    rec = open_recording(path)
-    try:
-        run_mission(spec, observers=[rec])
-    finally:
-        rec.close()
-    return path
+    return record_mission(spec, tmp_path_factory.mktemp("replay") / "short.mcap")
 
 
 def test_replay_yields_the_same_payloads_to_an_independent_subscriber(tmp_path, short_recording):

@@ -9,7 +9,6 @@ states whose base x encodes their time, so each update also says which state is 
 from __future__ import annotations
 
 import os
-import signal
 import statistics
 import subprocess
 import sys
@@ -27,7 +26,7 @@ from services.bus import Bus, BusConfig
 from services.client import wait_for_services
 from services.messages import MissionSpec, Pose, RobotState
 
-from .system import free_port
+from .system import free_port, stop_process
 from .waits import until
 
 pytestmark = [pytest.mark.system, pytest.mark.soak]  # half a minute of streaming
@@ -96,12 +95,7 @@ def viewer():
             wait_for_services(bus, ("viewer",), timeout=30)
             yield bus, proc, f"ws://127.0.0.1:{port}"
         finally:
-            proc.send_signal(signal.SIGTERM)
-            try:
-                proc.wait(timeout=15)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
+            stop_process(proc)
 
 
 def test_half_a_minute_at_1khz_keeps_the_render_rate_capped_and_memory_flat(viewer):

@@ -11,7 +11,6 @@ from __future__ import annotations
 import os
 import re
 import shutil
-import signal
 import subprocess
 import sys
 import time
@@ -21,11 +20,9 @@ import numpy as np
 import pytest
 
 from services.client import wait_for_services
-from services.recorder import open_recording
-from services.simulate import run_mission
 
-from .conftest import short_paper
-from .system import ROOT, System, free_port
+from .conftest import record_mission, short_paper
+from .system import ROOT, System, free_port, stop_process
 from .test_viewer_browser import (  # noqa: F401 - browser: a fixture
     VIEWPORT,
     browser,
@@ -101,12 +98,7 @@ def viewer(tmp_path_factory, paper_spec):
             assert line, "flyalong view ended before printing its URL"
         yield {"url": f"http://127.0.0.1:{port}", "recording": recording, "watched": watched}
     finally:
-        proc.send_signal(signal.SIGTERM)
-        try:
-            proc.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+        stop_process(proc)
 
 
 @pytest.fixture(scope="module")
@@ -248,13 +240,7 @@ def flown(tmp_path_factory, paper_spec) -> Path:
     data = spec.model_dump(exclude_none=True)
     data["id"], data["trajectory"][1]["duration"] = "flown", 40.0
     spec = type(spec).model_validate(data)
-    path = tmp_path_factory.mktemp("flown") / "flown.mcap"
-    rec = open_recording(path)
-    try:
-        run_mission(spec, observers=[rec])
-    finally:
-        rec.close()
-    return path
+    return record_mission(spec, tmp_path_factory.mktemp("flown") / "flown.mcap")
 
 
 def test_a_replay_into_a_live_system_shows_its_target_path_and_pace(browser, system, flown, tmp_path):  # noqa: F811
