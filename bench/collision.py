@@ -1,5 +1,6 @@
 """Collision checking speed beside the kinematics, in one run: states per second for the full
-pair set (core, and decode + check + encode as the service does per state), and the real
+pair set, the exhaustive check (every pair through coal) beside the compiled broad phase (core,
+and decode + check + encode as the service does per state), and the real
 collision service, as its own process on Zenoh, fed a 1 kHz state stream: does it keep up,
 with what latency and how much of one core.
 
@@ -29,7 +30,7 @@ sys.path.insert(0, str(ROOT))
 
 from services.bus import Bus, BusConfig  # noqa: E402
 from services.client import wait_for_services  # noqa: E402
-from services.collision import checker_for  # noqa: E402
+from services.collision import ClearanceChecker, checker_for  # noqa: E402
 from services.kinematics import Simulation  # noqa: E402
 from services.messages import (  # noqa: E402
     Clearance,
@@ -58,32 +59,61 @@ def kinematics(spec: MissionSpec, seconds: float) -> tuple[dict, list[RobotState
             "wall_s": wall, "steps_per_s": sim.steps / wall, "states_per_s": len(states) / wall}, states
 
 
+REPEATS = 3  # each figure the least CPU time of this many runs over the states
+
+
+def _timed(make, items) -> float:
+    """Least CPU time of this thread (docs/performance.md) of `fn(x)` over items, each run
+    with a fresh fn = make() (a checker's verdict keeps state)."""
+    best = float("inf")
+    for _ in range(REPEATS):
+        fn = make()
+        started = time.thread_time()
+        for x in items:
+            fn(x)
+        best = min(best, time.thread_time() - started)
+    return best
+
+
+def _service_step(c: ClearanceChecker):
+    """What the service does per state: decode, check, encode."""
+    return lambda p: c.check(decode(RobotState, p)).model_dump_json().encode()
+
+
 def core(spec: MissionSpec, states: list[RobotState]) -> dict:
+    """The exhaustive check (every pair through coal: the oracle) beside the compiled broad
+    phase (exact only where it can matter), on the same states in the same run, in turns."""
     robot = load_robot(spec.robot, spec.ee_frame)
-    checker = checker_for(spec, robot)
-    assert checker is not None
-    world = checker.world
-    qs = [checker.configuration(s) for s in states]
-    started = time.perf_counter()
-    for q in qs:
-        world.distances(q)
-    distances = time.perf_counter() - started
-    started = time.perf_counter()
-    for s in states:
-        checker.check(s)
-    check = time.perf_counter() - started
-    payloads = [s.model_dump_json().encode() for s in states]
-    checker = checker_for(spec, robot)
-    assert checker is not None
-    started = time.perf_counter()
-    for p in payloads:
-        checker.check(decode(RobotState, p)).model_dump_json().encode()
-    service = time.perf_counter() - started
     n = len(states)
-    return {"pairs": world.n_pairs, "states": n,
-            "distances_us": distances / n * 1e6, "distances_per_s": n / distances,
-            "check_us": check / n * 1e6, "check_per_s": n / check,
-            "per_state_service_us": service / n * 1e6, "service_per_s": n / service}
+    out: dict = {"states": n, "repeats": REPEATS}
+    payloads = [s.model_dump_json().encode() for s in states]
+
+    def checker(broad: bool) -> ClearanceChecker:
+        c = checker_for(spec, robot, broad=broad)
+        assert c is not None and (c.sweep is not None) == broad
+        return c
+
+    probe = checker(True)
+    for s in states:
+        probe.check(s)
+    assert probe.sweep is not None
+    qs = [probe.configuration(s) for s in states]
+    for label, broad in (("exhaustive", False), ("broad", True)):
+        if broad:
+            distances = _timed(lambda: checker(True).sweep.check, qs)  # type: ignore[union-attr]
+            exact = probe.sweep.exact / probe.sweep.checks
+        else:
+            distances = _timed(lambda: checker(False).world.distances, qs)
+            exact = probe.world.n_pairs
+        check = _timed(lambda b=broad: checker(b).check, states)
+        service = _timed(lambda b=broad: _service_step(checker(b)), payloads)
+        out["pairs"] = probe.world.n_pairs
+        out[label] = {"exact_pairs_per_state": exact,
+                      "distances_us": distances / n * 1e6, "distances_per_s": n / distances,
+                      "check_us": check / n * 1e6, "check_per_s": n / check,
+                      "per_state_service_us": service / n * 1e6, "service_per_s": n / service}
+    out["check_speedup"] = out["exhaustive"]["check_us"] / out["broad"]["check_us"]
+    return out
 
 
 def cpu_seconds(pid: int) -> float:
@@ -173,12 +203,16 @@ def main() -> None:
           f"Python {platform.python_version()}")
     print(f"  kinematics, a state every control step   {kin['states_per_s']:>9,.0f} states/s "
           f"({kin['steps_per_s']:,.0f} steps/s)")
-    print(f"  collision distances only                 {c['distances_per_s']:>9,.0f} states/s "
-          f"({c['distances_us']:.0f} us)")
-    print(f"  collision check -> Clearance             {c['check_per_s']:>9,.0f} states/s "
-          f"({c['check_us']:.0f} us)")
-    print(f"  decode + check + encode (service work)   {c['service_per_s']:>9,.0f} states/s "
-          f"({c['per_state_service_us']:.0f} us)   target: >= 1,000")
+    for label in ("exhaustive", "broad"):
+        r = c[label]
+        print(f"  {label}: {r['exact_pairs_per_state']:.1f} of {c['pairs']} pairs exact per state")
+        print(f"    distances only                         {r['distances_per_s']:>9,.0f} states/s "
+              f"({r['distances_us']:.1f} us)")
+        print(f"    check -> Clearance                     {r['check_per_s']:>9,.0f} states/s "
+              f"({r['check_us']:.1f} us)   target: >= 30,000")
+        print(f"    decode + check + encode (service work) {r['service_per_s']:>9,.0f} states/s "
+              f"({r['per_state_service_us']:.1f} us)")
+    print(f"  check -> Clearance: broad phase {c['check_speedup']:.2f}x the exhaustive check")
     for r in lv.values():
         rate = "flat out" if r["rate_hz"] is None else f"{r['rate_hz']:.0f} Hz"
         print(f"  collision service process, {rate:>8}: {r['received']}/{r['sent']} clearances, "

@@ -754,8 +754,11 @@ class MissionLoop {
 
 }  // namespace
 
+void export_collision();  // native/collision.cpp
+
 BOOST_PYTHON_MODULE(_native) {
   eigenpy::enableEigenPy();
+  export_collision();
   bp::class_<MissionLoop, boost::noncopyable>(
       "MissionLoop", "The kinematics core's mission loop (services.kinematics.native).",
       bp::init<const pinocchio::Model&, const bp::dict&>(bp::args("self", "model", "config")))

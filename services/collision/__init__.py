@@ -28,16 +28,17 @@ def nothing_to_check(robot: Robot) -> str:
     return f"robot {robot.name!r} has no pair of bodies to check"
 
 
-def checker_for(spec: MissionSpec, robot: Robot) -> ClearanceChecker | None:
+def checker_for(spec: MissionSpec, robot: Robot, broad: bool | None = None) -> ClearanceChecker | None:
     """The mission's checker; None if the robot has no pair to monitor (nothing_to_check says
-    why). Raises MissionCollisionError naming the field (`target.model: ...`)."""
+    why). Raises MissionCollisionError naming the field (`target.model: ...`). `broad`: as
+    ClearanceChecker's (None: the compiled broad phase wherever it is built)."""
     try:
         world = CollisionWorld(robot, spec.target)
     except CollisionSetupError as err:
         raise MissionCollisionError(str(err)) from None
     if world.n_pairs == 0:
         return None
-    return ClearanceChecker(world, spec.id, spec.safety_clearance)
+    return ClearanceChecker(world, spec.id, spec.safety_clearance, broad=broad)
 
 
 __all__ = [

@@ -62,11 +62,12 @@ class VerdictTracker:
         self.violation: Crossing | None = None
         self._prev: tuple[float, np.ndarray] | None = None
 
-    def update(self, t: float, d: np.ndarray) -> tuple[bool, bool]:
-        """Take one state's distances; (contact began now, margin first violated now)."""
+    def update(self, t: float, d: np.ndarray, nearest: int | None = None) -> tuple[bool, bool]:
+        """Take one state's distances (`nearest`: the pair of the least, first of equals, when
+        the caller has it already); (contact began now, margin first violated now)."""
         if self.first_t is None:
             self.first_t = t
-        k = int(np.argmin(d))
+        k = int(np.argmin(d)) if nearest is None else nearest
         m = float(d[k])
         if m < self.min_distance:
             self.min_distance, self.min_time, self.min_pair = m, t, k
@@ -82,6 +83,18 @@ class VerdictTracker:
         self.states += 1
         self._prev = (t, d)
         return new_contact, new_violation
+
+    def crossing_due(self, m: float) -> bool:
+        """Whether the next update, with minimum distance m, will look for a first crossing
+        (and read the previous state's distances of the pairs that crossed)."""
+        return self._prev is not None and (
+            (self.contact is None and m <= 0.0) or (self.violation is None and m < self.margin))
+
+    def refine_previous(self, d: np.ndarray) -> None:
+        """Replace the previous state's distances (a broad phase's bounds) by exact ones."""
+        if self._prev is None:
+            raise ValueError("refine_previous: no previous state")
+        self._prev = (self._prev[0], d)
 
     def pair(self, k: int) -> tuple[str, str]:
         return self.names[k]

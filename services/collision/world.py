@@ -11,11 +11,16 @@ minus the link pairs of the robot's exclusion file (exclusions.py). Shapes of on
 cannot change.
 
 Distances come from coal through Pinocchio (`updateGeometryPlacements` + `computeDistances`,
-one C++ call for all pairs): signed, negative = penetration depth, with witness points.
+one C++ call for all pairs): signed, negative = penetration depth, with witness points. GJK
+starts from the same guess at every call (coal's cached guess, which Pinocchio turns on, is
+turned off): a pair's distance is then a function of the pose alone, not of the poses it was
+computed at before, which is what lets the broad phase (sweep.py) skip pairs and still give
+the exhaustive check's very floats.
 """
 
 from __future__ import annotations
 
+import warnings
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
@@ -172,6 +177,7 @@ class CollisionWorld:
         self._model = model
         self._data = model.createData()
         self._gdata = pin.GeometryData(gm)
+        _cold_start(self._gdata)
         # Views of the C++ results: computeDistances writes into the same objects every call.
         self._results = list(self._gdata.distanceResults)
 
@@ -190,6 +196,18 @@ class CollisionWorld:
         shape a and on shape b."""
         r = self._results[k]
         return r.getNearestPoint1().tolist(), r.getNearestPoint2().tolist()
+
+
+def _cold_start(gdata: pin.GeometryData) -> None:
+    """GJK from its default guess for every pair. Pinocchio sets coal's (deprecated)
+    `enable_cached_gjk_guess` on every request, which starts each call from the previous
+    call's result: measured on the too-close mission, the same states checked in another
+    order gave distances up to 3.7e-6 m apart; with it off, the very same floats."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        for r in gdata.distanceRequests:
+            r.enable_cached_gjk_guess = False
+            r.gjk_initial_guess = coal.GJKInitialGuess.DefaultGuess
 
 
 def _first_body_frame(model: pin.Model) -> int:
