@@ -21,6 +21,7 @@ import subprocess
 import sys
 import threading
 import time
+import warnings
 from pathlib import Path
 
 import zenoh
@@ -88,9 +89,16 @@ def core(spec: MissionSpec, states: list[RobotState]) -> dict:
     out: dict = {"states": n, "repeats": REPEATS}
     payloads = [s.model_dump_json().encode() for s in states]
 
-    def checker(broad: bool) -> ClearanceChecker:
+    def checker(broad: bool, warm: bool = False) -> ClearanceChecker:
+        """`warm`: GJK warm-started as Pinocchio has it by default (main before the broad
+        phase; each distance then depends by µm on the pair's previous poses)."""
         c = checker_for(spec, robot, broad=broad)
         assert c is not None and (c.sweep is not None) == broad
+        if warm:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", DeprecationWarning)
+                for r in c.world._gdata.distanceRequests:
+                    r.enable_cached_gjk_guess = True
         return c
 
     probe = checker(True)
@@ -98,21 +106,25 @@ def core(spec: MissionSpec, states: list[RobotState]) -> dict:
         probe.check(s)
     assert probe.sweep is not None
     qs = [probe.configuration(s) for s in states]
-    for label, broad in (("exhaustive", False), ("broad", True)):
+    for label, broad, warm in (("exhaustive_warm", False, True), ("exhaustive", False, False),
+                               ("broad", True, False)):
         if broad:
             distances = _timed(lambda: checker(True).sweep.check, qs)  # type: ignore[union-attr]
             exact = probe.sweep.exact / probe.sweep.checks
         else:
-            distances = _timed(lambda: checker(False).world.distances, qs)
+            distances = _timed(lambda w=warm: checker(False, w).world.distances, qs)
             exact = probe.world.n_pairs
-        check = _timed(lambda b=broad: checker(b).check, states)
-        service = _timed(lambda b=broad: _service_step(checker(b)), payloads)
+        check = _timed(lambda b=broad, w=warm: checker(b, w).check, states)
+        service = _timed(lambda b=broad, w=warm: _service_step(checker(b, w)), payloads)
         out["pairs"] = probe.world.n_pairs
         out[label] = {"exact_pairs_per_state": exact,
                       "distances_us": distances / n * 1e6, "distances_per_s": n / distances,
                       "check_us": check / n * 1e6, "check_per_s": n / check,
                       "per_state_service_us": service / n * 1e6, "service_per_s": n / service}
+    # The check as the service runs it, where bench/run's table reads it: the broad phase.
+    out.update(out["broad"])
     out["check_speedup"] = out["exhaustive"]["check_us"] / out["broad"]["check_us"]
+    out["check_speedup_vs_warm"] = out["exhaustive_warm"]["check_us"] / out["broad"]["check_us"]
     return out
 
 
@@ -203,16 +215,20 @@ def main() -> None:
           f"Python {platform.python_version()}")
     print(f"  kinematics, a state every control step   {kin['states_per_s']:>9,.0f} states/s "
           f"({kin['steps_per_s']:,.0f} steps/s)")
-    for label in ("exhaustive", "broad"):
+    titles = {"exhaustive_warm": "exhaustive, GJK warm-started (as before the broad phase)",
+              "exhaustive": "exhaustive, warm start off (the oracle)",
+              "broad": "broad phase, warm start off (the check)"}
+    for label, title in titles.items():
         r = c[label]
-        print(f"  {label}: {r['exact_pairs_per_state']:.1f} of {c['pairs']} pairs exact per state")
+        print(f"  {title}: {r['exact_pairs_per_state']:.1f} of {c['pairs']} pairs exact per state")
         print(f"    distances only                         {r['distances_per_s']:>9,.0f} states/s "
               f"({r['distances_us']:.1f} us)")
         print(f"    check -> Clearance                     {r['check_per_s']:>9,.0f} states/s "
               f"({r['check_us']:.1f} us)   target: >= 30,000")
         print(f"    decode + check + encode (service work) {r['service_per_s']:>9,.0f} states/s "
               f"({r['per_state_service_us']:.1f} us)")
-    print(f"  check -> Clearance: broad phase {c['check_speedup']:.2f}x the exhaustive check")
+    print(f"  check -> Clearance: broad phase {c['check_speedup']:.2f}x the exhaustive check, "
+          f"{c['check_speedup_vs_warm']:.2f}x the warm-started one")
     for r in lv.values():
         rate = "flat out" if r["rate_hz"] is None else f"{r['rate_hz']:.0f} Hz"
         print(f"  collision service process, {rate:>8}: {r['received']}/{r['sent']} clearances, "
