@@ -1,12 +1,15 @@
 """The compiled parts (native/*.cpp, built by `make install` through native/build.py).
 
 `MissionLoop` is the kinematics core's mission loop in C++ against Pinocchio's C++ API
-(services.kinematics.simulation runs it; its Python loop stays as the oracle). The extension
+(services.kinematics.simulation runs it; its Python loop stays as the oracle); `PairSweep`
+the collision check's broad phase (services.collision.sweep; the exhaustive check is its
+oracle). The extension
 shares Pinocchio's objects with its Python bindings: a `pin.Model` passed in is the C++ model
 itself (Boost.Python), so pinocchio is imported first.
 
 `available()` says whether the extension is built; `FLYALONG_CORE=python` makes every mission
-run the Python loop instead (to compare, or where the build is missing).
+run the Python loop and the exhaustive check instead (to compare, or where the build is
+missing).
 """
 
 from __future__ import annotations
