@@ -1,7 +1,8 @@
 """The kinematics service: a Plan in (…/plan: everything it needs), RobotStates out (…/state)
-at the mission's rate and real-time factor, each waiting for its Clearance (the gate); at the
-end the collision verdict is asked for (a query on …/verdict), the outcome decided, and the
-MissionSummary (…/summary) and the terminal event published. A cancel (…/cancel) stops a
+at the mission's rate and real-time factor, each sent once the Clearance of the one before is
+in (the gate; the next state is computed meanwhile: flight.fly_ahead); at the end the collision
+verdict is asked for (a query on …/verdict), the outcome decided, and the MissionSummary
+(…/summary) and the terminal event published. A cancel (…/cancel) stops a
 flying mission within 0.5 s, a waiting one at once.
 
 Up to MAX_MISSIONS fly at once; more wait their turn, `queued`, up to MAX_QUEUED (then `busy`).
@@ -35,7 +36,7 @@ from services.messages import (
     failure_of,
 )
 
-from .flight import fly, outcome_event, running_event
+from .flight import fly_ahead, outcome_event, running_event
 from .gate import ClearanceGate
 from .mailbox import Mailbox, Mailboxes
 from .outcome import unchecked
@@ -200,9 +201,11 @@ class KinematicsService(Service):
             publish = self.bus.publisher(self.bus.keys.mission(mid, "state"), express=True)
             pace = Pacer(plan.realtime_factor, box.wake, self.stop)
             try:
-                contact = fly(sim, publish, gate, lambda: self.stopping(box), pace.wait_until)
+                # The next state is computed while the collision service checks the last one.
+                flown = fly_ahead(sim, publish, gate, lambda: self.stopping(box), pace.wait_until)
             finally:
                 publish.close()
+            sim, contact = flown.sim, flown.contact  # a replay to the contact, if it was found ahead
             collision = self.verdict(plan, sim, gate)
             summary = sim.summary(collision, contact)
             self.put(mid, "summary", summary)
