@@ -93,8 +93,13 @@ def conjugate(q: ArrayLike) -> np.ndarray:
 
 def rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """R(q) v for a unit quaternion q (x, y, z, w): v + 2u × (u × v + w v), u = (x, y, z)."""
-    u, w = q[:3], q[3]
-    return v + 2.0 * np.cross(u, np.cross(u, v) + w * v)
+    # On floats: one vector per call (a viewer's state), where np.cross costs ~10 µs a call.
+    x, y, z, w = (float(c) for c in q)
+    a, b, c = (float(e) for e in v)
+    # t = u × v + w v, then v + 2 u × t
+    t1, t2, t3 = y * c - z * b + w * a, z * a - x * c + w * b, x * b - y * a + w * c
+    return np.array((a + 2.0 * (y * t3 - z * t2), b + 2.0 * (z * t1 - x * t3),
+                     c + 2.0 * (x * t2 - y * t1)))
 
 
 def rpy_to_matrix(rpy: Sequence[float]) -> np.ndarray:

@@ -20,6 +20,7 @@ from pathlib import Path
 import msgspec
 import pytest
 import viser
+import viser._messages
 import websockets.sync.client
 import zstandard
 
@@ -43,6 +44,12 @@ class WireClient:
     def __init__(self, url: str) -> None:
         self.ws = websockets.sync.client.connect(
             url, subprotocols=[f"viser-v{viser.__version__}"], max_size=None, open_timeout=10)
+        # A browser's first camera pose: viser counts a client as connected from then on (and
+        # the viewer renders at its full rate only for connected clients).
+        camera = viser._messages.ViewerCameraMessage(
+            wxyz=(1.0, 0.0, 0.0, 0.0), position=(0.0, -4.0, 3.0), fov=1.0, near=0.01, far=100.0,
+            image_height=480, image_width=640, look_at=(0.0, 0.0, 0.0), up_direction=(0.0, 0.0, 1.0))
+        self.ws.send(msgspec.msgpack.encode(camera.as_serializable_dict()))
         self.zstd = zstandard.ZstdDecompressor()
         self.updates: list[tuple[float, float]] = []  # (wall time, base x) per base pose update
         self.messages = 0

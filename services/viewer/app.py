@@ -3,7 +3,9 @@
 Whatever the state rate, one render thread wakes at most `fps` times a second, takes the
 newest frame from the model and draws it only if it changed; the lines redraw at 5 Hz, the
 plots and texts at 2-4 Hz. States that arrive between two renders are kept (thinned) in the
-model's history and never queued for drawing, so no backlog can build up.
+model's history and never queued for drawing, so no backlog can build up. With no browser
+connected it renders twice a second (viser keeps the scene for the next to connect, and a
+connection wakes the loop at once): a viewer nobody watches costs the missions next to nothing.
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ from .recording import RecordingError, find_recordings, load_recording
 from .scene import SceneDriver
 
 DEFAULT_FPS = 30.0
+UNWATCHED_FPS = 2.0  # renders a second with no browser connected
 RECORDINGS_EVERY = 3.0  # s between looks for new recordings (the recorder writes them as missions run)
 # From above the carrier's -y side: the arm, the circle over the target's top face, the carrier
 # and the target in view, centred in the canvas left of the docked panels.
@@ -91,6 +94,8 @@ class ViewerApp:
         self.backlog = lambda: 0
         self.render_errors = 0
         self.stop_event = threading.Event()
+        self._watched = threading.Event()  # set when a browser connects: render now
+        self.server.on_client_connect(lambda _client: self._watched.set())
         self._last_key: tuple | None = None
         self._last_clearance: tuple | None = None
         self._version = -1
@@ -117,6 +122,7 @@ class ViewerApp:
 
     def close(self) -> None:
         self.stop_event.set()
+        self._watched.set()
         if self.thread.is_alive():
             self.thread.join(timeout=5)
         self.server.stop()
@@ -211,9 +217,10 @@ class ViewerApp:
     # ---- rendering
 
     def _loop(self) -> None:
-        period = 1.0 / self.fps
         next_at = time.monotonic()
         while not self.stop_event.is_set():
+            self._watched.clear()
+            period = 1.0 / (self.fps if self.server.get_clients() else min(self.fps, UNWATCHED_FPS))
             try:
                 self.render()
             except Exception as err:  # a drawing bug must not stop the viewer
@@ -226,7 +233,8 @@ class ViewerApp:
             delay = next_at - time.monotonic()
             if delay < 0:  # late (a slow frame): start afresh, never render a burst
                 next_at, delay = time.monotonic(), 0.0
-            self.stop_event.wait(delay)
+            if self._watched.wait(delay):  # a browser came (or the viewer stops): at once
+                next_at = time.monotonic()
 
     def render(self) -> None:
         f = self.model.frame()
