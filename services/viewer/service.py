@@ -1,13 +1,17 @@
 """The viewer service: every mission topic from the bus into the model; the viser app draws it.
 
-The Zenoh callback only enqueues (services.bus.Inbox); this thread decodes into the model;
-the app's render thread draws at its own capped rate.
+The mission messages wait in Zenoh's own ring channel (Rust side: no Python callback runs per
+message, and a viewer that falls behind loses the oldest, never holds a mission back); this
+thread drains it and decodes into the model; the app's render thread draws at its own capped
+rate.
 """
 
 from __future__ import annotations
 
 import threading
 import time
+
+import zenoh
 
 from services.bus import Bus, Inbox
 from services.bus.runner import Service, log
@@ -16,6 +20,7 @@ from .config import ViewerConfigError, load_viewer_config
 from .model import ViewerModel
 
 INBOX = 50_000  # messages waiting at most (a minute of 1 kHz states is 60 000)
+IDLE_WAIT = 0.005  # s between looks at an empty channel (the render loop draws at most 30/s)
 
 
 class ViewerService(Service):
@@ -32,14 +37,17 @@ class ViewerService(Service):
         except (PortInUse, ViewerConfigError) as err:
             log(self.name, f"error: {err}")
             raise SystemExit(1) from None
-        self.inbox = bus.subscribe(bus.keys.all_missions("**"), Inbox(INBOX))
+        self.subscriber = bus.session.declare_subscriber(bus.keys.all_missions("**"),
+                                                         zenoh.handlers.RingChannel(INBOX))
         # A replay's spec and plan, kept off the mission keys while a planner or a kinematics is
         # on the bus (docs/recording.md, Replay): the target and the planned path to draw.
+        self.inbox = Inbox()
         for topic in ("spec", "plan"):
             bus.subscribe(bus.keys.all_replays(topic), self.inbox)
         self.states = RateMeter()
         self.app.ingest_rate = self.states
-        self.app.backlog = self.inbox.queue.qsize
+        self.waiting = 0  # messages taken in the last drain: what had piled up
+        self.app.backlog = lambda: self.waiting
         log(self.name, f"viewer at {self.app.url}")
 
     def run(self) -> None:
@@ -47,16 +55,22 @@ class ViewerService(Service):
         keys = self.bus.keys
         try:
             while not self.stop.is_set():
-                item = self.inbox.get(timeout=0.2)
-                while item is not None:
-                    parsed = keys.parse_mission(item.key)
+                taken = 0
+                while (sample := self.subscriber.try_recv()) is not None:
+                    taken += 1
+                    parsed = keys.parse_mission(str(sample.key_expr))
                     if parsed is not None:
                         mission_id, topic = parsed
                         if topic == "state":
                             self.states.tick(time.monotonic())
-                        self.model.ingest(mission_id, topic, item.payload)
-                    elif (aside := keys.parse_replay(item.key)) is not None:
+                        self.model.ingest(mission_id, topic, sample.payload.to_bytes())
+                while (item := self.inbox.get(timeout=0)) is not None:
+                    aside = keys.parse_replay(item.key)
+                    if aside is not None:
                         self.model.ingest(*aside, item.payload, replay=True)
-                    item = self.inbox.get(timeout=0)
+                self.waiting = taken
+                if not taken:
+                    self.stop.wait(IDLE_WAIT)
         finally:
+            self.subscriber.undeclare()
             self.app.close()
