@@ -1,5 +1,7 @@
 """Bus figures, in one run: state-message latency between two processes on loopback (median,
-p99) and the paper mission's wall time distributed (flyalong up + submit) vs in process.
+p99) and the paper mission's wall time distributed (flyalong up + submit) vs in process, with
+the CPU seconds each process spent on it (where the distributed time goes: on 2 cores the
+services' CPU together bounds the wall time from below).
 
 Prints a table and writes bench/results/bus.json. Figures only, never pass/fail.
 
@@ -77,14 +79,27 @@ def latency(n: int, rate: float) -> dict:
             "max_ms": lat[-1]}
 
 
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a process so far (/proc/PID/stat), all its threads."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def mission_walls() -> dict:
     spec = load_mission(PAPER)
     spec = MissionSpec.model_validate({**spec.model_dump(exclude_none=True),
                                        "realtime_factor": float("inf")})
-    started = time.perf_counter()
-    local = run_mission(spec)
-    in_process = time.perf_counter() - started
-    walls = {}
+    def in_process_s() -> float:
+        nonlocal local
+        started = time.perf_counter()
+        local = run_mission(spec)
+        return time.perf_counter() - started
+
+    local = None
+    # In process before and after the distributed runs: the faster is the baseline (a load
+    # spike on this shared machine slows one of them, and the ratio would flatter the bus).
+    in_process_runs = [in_process_s()]
+    walls, cpu = {}, {}
     # The same work as in process (plan, kinematics, collision), then the whole system with the
     # recorder and the viewer competing for the same two cores.
     for label, only in (("same_services", ("planner", "kinematics", "monitor", "collision")),
@@ -92,17 +107,25 @@ def mission_walls() -> dict:
         system = System(only=only)
         system.start()
         try:
+            pids = {**system.pids(), "submitter": os.getpid()}
             with system.bus() as bus:
+                before = {name: cpu_seconds(pid) for name, pid in pids.items()}
                 started = time.perf_counter()
                 out = submit(bus, spec, on_state=lambda s: None)
                 walls[label] = time.perf_counter() - started
+                cpu[label] = {name: round(cpu_seconds(pid) - before[name], 2)
+                              for name, pid in pids.items()}
         finally:
             system.stop()
         assert out.event.kind == "completed" and local.summary.status == "completed"
-    return {"in_process_s": in_process, "distributed_s": walls["same_services"],
+    in_process_runs.append(in_process_s())
+    in_process = min(in_process_runs)
+    return {"in_process_s": in_process, "in_process_runs_s": in_process_runs,
+            "distributed_s": walls["same_services"],
             "ratio": walls["same_services"] / in_process, "all_services_s": walls["all_services"],
             "all_ratio": walls["all_services"] / in_process, "states_received": out.states,
-            "states_expected": local.summary.states}
+            "states_expected": local.summary.states, "cpu_s": cpu,
+            "load_average": os.getloadavg()}
 
 
 def main() -> None:
@@ -122,12 +145,17 @@ def main() -> None:
     print(f"  median {lat['median_ms']:.3f} ms   p99 {lat['p99_ms']:.3f} ms   max {lat['max_ms']:.3f} ms"
           "   (target: median < 1 ms)")
     print("paper mission wall time (real-time factor inf):")
-    print(f"  in process   {walls['in_process_s']:.2f} s")
-    print(f"  distributed  {walls['distributed_s']:.2f} s   = {walls['ratio']:.2f}x in process "
-          f"(target <= 1.5x): planner, kinematics, monitor, collision")
-    print(f"  distributed  {walls['all_services_s']:.2f} s   = {walls['all_ratio']:.2f}x in process: "
-          f"all services (+ recorder, viewer), {walls['states_received']}/{walls['states_expected']} "
+    print(f"  in process   {walls['in_process_s']:.2f} s   (the faster of "
+          + " and ".join(f"{x:.2f}" for x in walls["in_process_runs_s"]) + " s, before and after)")
+    print(f"  distributed  {walls['distributed_s']:.2f} s   = {walls['ratio']:.2f}x in process: "
+          "planner, kinematics, monitor, collision")
+    print(f"  distributed  {walls['all_services_s']:.2f} s   = {walls['all_ratio']:.2f}x in process "
+          f"(target <= 1.3x): every service, {walls['states_received']}/{walls['states_expected']} "
           "states received")
+    for label, spent in walls["cpu_s"].items():
+        print(f"  CPU s, {label}: " + ", ".join(f"{k} {v:.2f}" for k, v in spent.items())
+              + f" (total {sum(spent.values()):.1f})")
+    print("  load average at the end: " + " ".join(f"{x:.2f}" for x in walls["load_average"]))
     out = ROOT / "bench" / "results" / "bus.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps({"latency": lat, "mission": walls}, indent=2))
