@@ -116,9 +116,13 @@ def test_circle_target_is_the_numpy_formula(paper_run):
 
 
 def test_kept_zstd_context_writes_zstandards_bytes():
-    from services.recorder import recording
+    import mcap.writer
+
+    from services.recorder.mcap_writer import ZSTD_LEVEL
 
     rng = np.random.default_rng(3)
     for size in (10, 5000, 70000):
         data = rng.integers(0, 40, size=size, dtype=np.uint8).tobytes()
-        assert recording.mcap.writer.zstandard.compress(data) == zstandard.compress(data)
+        kept = mcap.writer.zstandard.compress(data)  # the recorder's, at its level
+        assert kept == zstandard.ZstdCompressor(level=ZSTD_LEVEL).compress(data)
+        assert zstandard.decompress(kept) == data

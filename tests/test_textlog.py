@@ -5,10 +5,14 @@ from __future__ import annotations
 import csv
 from pathlib import Path
 
+import numpy as np
 import pydantic_core
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from services.messages import Pose, RobotState
 from services.recorder import TextLog, csv_header, csv_row
+from services.recorder.textlog import csv_line, repr_floats
 
 
 def state(seq: int) -> RobotState:
@@ -92,6 +96,35 @@ def test_a_row_from_the_state_and_from_its_json_is_the_same_text():
     sparse = s.model_dump()
     del sparse["rate_limited"], sparse["segment"]
     assert csv_row(sparse)[-3:] == ["0", "", "3"]
+
+
+def test_a_line_is_the_row_joined():
+    s = state(3)
+    with_tau = s.model_copy(update={"tau": [0.25, float("inf")], "err_pos": 1.5e-5, "sigma_min": 1e-7})
+    for x in (s, with_tau):
+        for form in (x, pydantic_core.from_json(x.model_dump_json(), allow_inf_nan=True)):
+            assert csv_line(form) == ",".join(csv_row(form))
+
+
+EDGES = [0.0, -0.0, 1.0, -1.0, 1e-5, 1e-4, 9.999999999999999e-06, 9.99999999999e-5, 1e-6, 1e-9,
+         1e-10, 1e15, 1e16, 1.5e16, 1e22, 5e-324, 2.2250738585072014e-308, 1.7976931348623157e308,
+         0.1, 1 / 3, float("nan"), float("inf"), float("-inf"), 123456789012345678.0]
+
+
+def test_repr_floats_is_repr_at_every_exponent():
+    rng = np.random.default_rng(7)
+    values = EDGES + [-v for v in EDGES]
+    values += (rng.random(4000) * 10.0 ** rng.integers(-30, 30, 4000)).tolist()  # every decade
+    values += rng.integers(0, 2**64, 4000, dtype=np.uint64).view(np.float64).tolist()  # any bits
+    values += [d * 10.0**k for k in range(-12, 18) for d in (1.0, 2.5, 9.999999999999998)]
+    assert repr_floats(values) == ",".join(map(repr, values))
+    assert repr_floats([]) == ""
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.floats(allow_nan=True, allow_infinity=True), min_size=1, max_size=40))
+def test_repr_floats_is_repr(values):
+    assert repr_floats(values) == ",".join(map(repr, values))
 
 
 def test_the_column_table_in_the_docs_is_current():

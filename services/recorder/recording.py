@@ -15,15 +15,12 @@ A file cut short is made whole again by `services.recorder.recover`.
 from __future__ import annotations
 
 import os
-import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
 
-import mcap.writer
 import pydantic_core
-import zstandard
-from mcap.writer import CompressionType, Writer
+from mcap.writer import CompressionType
 from pydantic import BaseModel
 
 from services.messages import Keys, encode
@@ -38,31 +35,14 @@ from .foxglove_channels import (
     Metadata,
     Record,
 )
+from .mcap_writer import LeanWriter
 from .schemas import FOXGLOVE_CHANNELS, FOXGLOVE_ENCODING, MODELS, foxglove_schema, model_schema
-from .textlog import TextLog, csv_row
+from .textlog import TextLog, csv_line
 
 CHUNK_SIZE = 64 * 1024  # bytes: a chunk is lost whole if the process dies before it is written
 FLUSH_INTERVAL = 0.5  # s: half the one-second crash budget, the rest covers queueing
 PROFILE = ""  # no MCAP profile: JSON channels with JSON schemas need none
 LIBRARY = "flyalong-recorder"
-
-
-class _KeptZstd:
-    """mcap's writer compresses each chunk with `zstandard.compress(data)`, which makes a new
-    compression context every call: most of the time the compression takes (bench/recorder.py
-    measures it). One context per thread, kept, gives the very same bytes."""
-
-    def __init__(self) -> None:
-        self._local = threading.local()
-
-    def compress(self, data: bytes) -> bytes:
-        cctx = getattr(self._local, "cctx", None)
-        if cctx is None:
-            cctx = self._local.cctx = zstandard.ZstdCompressor(level=3)  # compress()'s default
-        return cctx.compress(data)
-
-
-mcap.writer.zstandard = _KeptZstd()  # type: ignore[assignment] # the writer's only use of it
 
 
 class RecordingError(RuntimeError):
@@ -132,7 +112,7 @@ class Recording:
         except OSError as err:
             raise RecordingError(self.path, err, "create") from err
         try:
-            self._writer = Writer(self._file, chunk_size=chunk_size,
+            self._writer = LeanWriter(self._file, chunk_size=chunk_size,
                                   compression=compression, enable_data_crcs=True)
             self._writer.start(profile=PROFILE, library=LIBRARY)
             self.channels = self._register()
@@ -198,7 +178,7 @@ class Recording:
                 if self.text_log is None:
                     self.text_log = TextLog(self.text_log_path, len(m["q"]),
                                             max_delay=self.flush_interval, clock=self.monotonic)
-                self.text_log.add_row(csv_row(m))
+                self.text_log.add_line(csv_line(m))
         except MALFORMED:
             pass  # a payload that is not the message it should be: kept, not drawn
 

@@ -16,6 +16,8 @@ from operator import attrgetter, itemgetter
 from pathlib import Path
 from typing import Any
 
+import pydantic_core
+
 from services.messages import RobotState
 
 
@@ -110,9 +112,8 @@ def csv_header(n: int) -> list[str]:
     return [name for c in COLUMNS for name in c.header(n)]
 
 
-def csv_row(s: RobotState | dict) -> list[str]:
-    """One state's row, from the RobotState or from its JSON payload already parsed (the
-    recorder's fast path: no model validation per state); the same strings either way."""
+def _values(s: RobotState | dict) -> tuple[list[float], list[str]]:
+    """A state's numbers (as floats, in column order) and its other columns (as written)."""
     numbers, others = _FROM_DICT if isinstance(s, dict) else _FROM_MODEL
     values: list = []
     joints = 0
@@ -126,9 +127,61 @@ def csv_row(s: RobotState | dict) -> list[str]:
             got = got if got or not joints else [_NAN] * joints
             joints = joints or len(got)
         values += got
-    row = list(map(repr, map(float, values)))
-    row += [write(read(s)) for read, write in others]
-    return row
+    return list(map(float, values)), [write(read(s)) for read, write in others]
+
+
+def csv_row(s: RobotState | dict) -> list[str]:
+    """One state's row, from the RobotState or from its JSON payload already parsed (the
+    recorder's fast path: no model validation per state); the same strings either way."""
+    numbers, others = _values(s)
+    return [*map(repr, numbers), *others]
+
+
+def csv_line(s: RobotState | dict) -> str:
+    """`",".join(csv_row(s))`, the numbers formatted by `repr_floats` (a sixth of the time)."""
+    numbers, others = _values(s)
+    return ",".join([repr_floats(numbers), *others])
+
+
+# repr() of a float is its shortest round-trip digits (David Gay's dtoa), ~0.5-0.9 us a
+# number here: most of the recorder's time per state. pydantic-core's JSON writer gives the
+# same shortest digits several times faster, in a format that differs from repr's in three
+# places only: a negative one-digit exponent (JSON "1e-9", repr "1e-09"); the numbers in
+# [1e-5, 1e-4), which JSON writes positionally ("0.000012"), repr as "1.2e-05"; and nan and
+# inf, spelt "NaN" and "Infinity". Those are rewritten (with str methods: a regex costs more
+# than repr here). tests/test_textlog.py checks it against repr on random floats of every
+# exponent.
+def _small_numbers(text: str) -> str:
+    """JSON's "0.0000dddd" (a number in [1e-5, 1e-4)) as repr writes it, "d.ddde-05"."""
+    out = []
+    start = 0
+    i = text.find("0.0000")
+    while i >= 0:
+        if text[i - 1] in "0123456789.":  # inside a number (1.00000002): not one of them
+            i = text.find("0.0000", i + 1)
+            continue
+        end = text.find(",", i)
+        if end < 0:
+            end = len(text) - 1  # the last number, before "]"
+        out.append(text[start:i])
+        out.append(f"{text[i + 6]}.{text[i + 7:end]}e-05" if end > i + 7 else f"{text[i + 6]}e-05")
+        start = end
+        i = text.find("0.0000", end)
+    out.append(text[start:])
+    return "".join(out)
+
+
+def repr_floats(values: list[float]) -> str:
+    """`",".join(map(repr, values))` for a list of floats, the same characters, faster."""
+    text = pydantic_core.to_json(values, inf_nan_mode="constants").decode()
+    if "e-" in text:  # "e-9," -> "e-09,": after each "e-", a digit then the number's end
+        parts = text.split("e-")
+        text = "e-".join([parts[0], *[("0" + p if p[1] in ",]" else p) for p in parts[1:]]])
+    if "0.0000" in text:
+        text = _small_numbers(text)
+    if "N" in text or "I" in text:
+        text = text.replace("NaN", "nan").replace("Infinity", "inf")
+    return text[1:-1]
 
 
 class TextLog:
@@ -153,12 +206,16 @@ class TextLog:
         self._oldest = 0.0  # clock time of the first buffered row
 
     def add(self, state: RobotState | dict) -> None:
-        self.add_row(csv_row(state))
+        self.add_line(csv_line(state))
 
     def add_row(self, row: list[str]) -> None:
+        self.add_line(",".join(row))
+
+    def add_line(self, line: str) -> None:
+        """One row, its columns already joined (csv_line)."""
         if not self.rows:
             self._oldest = self.clock()
-        self.rows.append(",".join(row))
+        self.rows.append(line)
         if len(self.rows) >= self.batch:
             self.flush()
         elif self.max_delay is not None and self.clock() - self._oldest >= self.max_delay:

@@ -1,0 +1,93 @@
+"""mcap's own Writer with a lean `add_message`, and the chunk compression the recorder uses.
+
+`mcap.writer.Writer.add_message` builds a `Message` record object and writes it field by
+field through `RecordBuilder` (a struct.pack and a BytesIO write per field, then a seek back
+for the length): ~25 us a message here, more than the rest of the recorder's work on it.
+`LeanWriter.add_message` writes the same record with one prebuilt struct and keeps the same
+statistics and message index as mcap's writer, into mcap's own chunk builder; everything
+else (schemas, channels, chunks, indexes, summary, footer) is mcap's code. The file is the
+same, byte for byte (tests/test_recorder_writer.py writes the same stream through both).
+
+It reaches into the Writer's private state (`_Writer__...`): pyproject.toml pins mcap to the
+minor versions this was checked against, and the byte-for-byte test fails if a new one
+lays its state out differently.
+"""
+
+from __future__ import annotations
+
+import struct
+import threading
+from typing import Any
+
+import mcap.writer
+import zstandard
+from mcap.records import MessageIndex
+from mcap.writer import Writer
+
+# zstd level for the chunks. bench/recorder.py measures the levels on a 1 kHz stream of states
+# and clearances (64 KiB chunks): level 1 compresses about twice as fast as the default 3 and,
+# on this JSON, as well or better (ratio ~4.0 against ~3.8); -1 and lower are faster still
+# but the file is nearly twice as large. Any level reads back the same.
+ZSTD_LEVEL = 1
+
+_MESSAGE_HEAD = struct.Struct("<BQHIQQ")  # opcode, record length, channel, sequence, log, publish
+_MESSAGE_OPCODE = 0x05
+_MESSAGE_FIXED = 2 + 4 + 8 + 8  # the record's fields before its data
+
+
+class KeptZstd:
+    """mcap's writer compresses each chunk with `zstandard.compress(data)`, which makes a new
+    compression context every call: most of the time the compression takes. One context per
+    thread, kept, at `ZSTD_LEVEL`."""
+
+    def __init__(self, level: int = ZSTD_LEVEL) -> None:
+        self.level = level
+        self._local = threading.local()
+
+    def compress(self, data: bytes) -> bytes:
+        cctx = getattr(self._local, "cctx", None)
+        if cctx is None:
+            cctx = self._local.cctx = zstandard.ZstdCompressor(level=self.level)
+        return cctx.compress(data)
+
+
+mcap.writer.zstandard = KeptZstd()  # type: ignore[assignment] # the writer's only use of it
+
+
+class LeanWriter(Writer):
+    """mcap.writer.Writer (chunked), `add_message` without a record object per message."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        if self._Writer__chunk_builder is None:  # type: ignore[attr-defined]
+            raise ValueError("LeanWriter writes chunked files only (use_chunking=True)")
+        self._chunk = self._Writer__chunk_builder  # type: ignore[attr-defined]
+        self._stats = self._Writer__statistics  # type: ignore[attr-defined]
+        self._chunk_size = self._Writer__chunk_size  # type: ignore[attr-defined]
+
+    def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int,
+                    sequence: int = 0) -> None:
+        # What Writer.add_message and ChunkBuilder.add_message do, in their order.
+        stats = self._stats
+        if stats.message_count == 0 or log_time < stats.message_start_time:
+            stats.message_start_time = log_time
+        if log_time > stats.message_end_time:
+            stats.message_end_time = log_time
+        stats.channel_message_counts[channel_id] += 1
+        stats.message_count += 1
+        chunk = self._chunk
+        if chunk.num_messages == 0 or log_time < chunk.message_start_time:
+            chunk.message_start_time = log_time
+        if log_time > chunk.message_end_time:
+            chunk.message_end_time = log_time
+        index = chunk.message_indices.get(channel_id)
+        if index is None:
+            index = chunk.message_indices[channel_id] = MessageIndex(channel_id=channel_id, records=[])
+        buffer = chunk.record_writer._buffer  # a new BytesIO after every chunk
+        index.records.append((log_time, buffer.tell()))
+        chunk.num_messages += 1
+        buffer.write(_MESSAGE_HEAD.pack(_MESSAGE_OPCODE, _MESSAGE_FIXED + len(data), channel_id,
+                                        sequence, log_time, publish_time))
+        buffer.write(data)
+        if buffer.tell() > self._chunk_size:
+            self._Writer__finalize_chunk()  # type: ignore[attr-defined]
