@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 from services.messages import Pose, RobotState
 from services.recorder import TextLog, csv_header, csv_row
-from services.recorder.textlog import csv_line, repr_floats
+from services.recorder.textlog import csv_line, csv_values, repr_float_rows, repr_floats
 
 
 def state(seq: int) -> RobotState:
@@ -119,12 +119,30 @@ def test_repr_floats_is_repr_at_every_exponent():
     values += [d * 10.0**k for k in range(-12, 18) for d in (1.0, 2.5, 9.999999999999998)]
     assert repr_floats(values) == ",".join(map(repr, values))
     assert repr_floats([]) == ""
+    rows = [values[i:i + n] for i, n in zip(range(0, 8000, 40), [1, 2, 39, 40] * 50, strict=True)]
+    assert repr_float_rows(rows) == [",".join(map(repr, r)) for r in rows]  # ends of rows too
+    assert repr_float_rows([]) == []
+
+
+def test_rows_added_as_values_or_as_lines_are_written_in_order(tmp_path: Path):
+    log = TextLog(tmp_path / "s.csv", joints=2, batch=4)
+    lines = []
+    for i in range(11):
+        s = state(i).model_copy(update={"err_pos": 1.5e-5 * i, "tau": [float("nan"), 2e-7]})
+        lines.append(",".join(csv_row(s)))
+        if i % 3:
+            log.add_values(*csv_values(s))
+        else:
+            log.add_row(csv_row(s))
+    log.flush()
+    assert (tmp_path / "s.csv").read_text().splitlines()[1:] == lines
 
 
 @settings(max_examples=300, deadline=None)
 @given(st.lists(st.floats(allow_nan=True, allow_infinity=True), min_size=1, max_size=40))
 def test_repr_floats_is_repr(values):
     assert repr_floats(values) == ",".join(map(repr, values))
+    assert repr_float_rows([values, values[::-1]]) == [repr_floats(values), repr_floats(values[::-1])]
 
 
 def test_the_column_table_in_the_docs_is_current():

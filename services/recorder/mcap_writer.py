@@ -4,8 +4,9 @@
 field through `RecordBuilder` (a struct.pack and a BytesIO write per field, then a seek back
 for the length): ~25 us a message here, more than the rest of the recorder's work on it.
 `LeanWriter.add_message` writes the same record with one prebuilt struct and keeps the same
-statistics and message index as mcap's writer, into mcap's own chunk builder; everything
-else (schemas, channels, chunks, indexes, summary, footer) is mcap's code. The file is the
+statistics and message index as mcap's writer, into mcap's own chunk builder, and each
+chunk's message indexes in one struct.pack each; everything else (schemas, channels, chunks,
+summary, footer) is mcap's code. The file is the
 same, byte for byte (tests/test_recorder_writer.py writes the same stream through both).
 
 It reaches into the Writer's private state (`_Writer__...`): pyproject.toml pins mcap to the
@@ -17,10 +18,13 @@ from __future__ import annotations
 
 import struct
 import threading
+from itertools import chain
 from typing import Any
 
 import mcap.writer
 import zstandard
+from mcap.data_stream import RecordBuilder
+from mcap.opcode import Opcode
 from mcap.records import MessageIndex
 from mcap.writer import Writer
 
@@ -54,6 +58,16 @@ class KeptZstd:
 mcap.writer.zstandard = KeptZstd()  # type: ignore[assignment] # the writer's only use of it
 
 
+class _LeanMessageIndex(MessageIndex):
+    """A chunk's index of one channel, written in one struct.pack (mcap's writes each entry's
+    two numbers through a call each)."""
+
+    def write(self, stream: RecordBuilder) -> None:
+        n = 2 * len(self.records)
+        stream.write(struct.pack(f"<BQHI{n}Q", Opcode.MESSAGE_INDEX, 2 + 4 + 8 * n, self.channel_id,
+                                 8 * n, *chain.from_iterable(self.records)))
+
+
 class LeanWriter(Writer):
     """mcap.writer.Writer (chunked), `add_message` without a record object per message."""
 
@@ -82,7 +96,7 @@ class LeanWriter(Writer):
             chunk.message_end_time = log_time
         index = chunk.message_indices.get(channel_id)
         if index is None:
-            index = chunk.message_indices[channel_id] = MessageIndex(channel_id=channel_id, records=[])
+            index = chunk.message_indices[channel_id] = _LeanMessageIndex(channel_id, [])
         buffer = chunk.record_writer._buffer  # a new BytesIO after every chunk
         index.records.append((log_time, buffer.tell()))
         chunk.num_messages += 1

@@ -37,7 +37,7 @@ from .foxglove_channels import (
 )
 from .mcap_writer import LeanWriter
 from .schemas import FOXGLOVE_CHANNELS, FOXGLOVE_ENCODING, MODELS, foxglove_schema, model_schema
-from .textlog import TextLog, csv_line
+from .textlog import TextLog, csv_values
 
 CHUNK_SIZE = 64 * 1024  # bytes: a chunk is lost whole if the process dies before it is written
 FLUSH_INTERVAL = 0.5  # s: half the one-second crash budget, the rest covers queueing
@@ -178,7 +178,7 @@ class Recording:
                 if self.text_log is None:
                     self.text_log = TextLog(self.text_log_path, len(m["q"]),
                                             max_delay=self.flush_interval, clock=self.monotonic)
-                self.text_log.add_line(csv_line(m))
+                self.text_log.add_values(*csv_values(m))
         except MALFORMED:
             pass  # a payload that is not the message it should be: kept, not drawn
 

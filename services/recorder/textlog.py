@@ -112,8 +112,9 @@ def csv_header(n: int) -> list[str]:
     return [name for c in COLUMNS for name in c.header(n)]
 
 
-def _values(s: RobotState | dict) -> tuple[list[float], list[str]]:
-    """A state's numbers (as floats, in column order) and its other columns (as written)."""
+def csv_values(s: RobotState | dict) -> tuple[list[float], list[str]]:
+    """A state's numbers (as floats, in column order) and its other columns (as written):
+    what `TextLog.add_values` takes."""
     numbers, others = _FROM_DICT if isinstance(s, dict) else _FROM_MODEL
     values: list = []
     joints = 0
@@ -133,13 +134,13 @@ def _values(s: RobotState | dict) -> tuple[list[float], list[str]]:
 def csv_row(s: RobotState | dict) -> list[str]:
     """One state's row, from the RobotState or from its JSON payload already parsed (the
     recorder's fast path: no model validation per state); the same strings either way."""
-    numbers, others = _values(s)
+    numbers, others = csv_values(s)
     return [*map(repr, numbers), *others]
 
 
 def csv_line(s: RobotState | dict) -> str:
-    """`",".join(csv_row(s))`, the numbers formatted by `repr_floats` (a sixth of the time)."""
-    numbers, others = _values(s)
+    """`",".join(csv_row(s))`, the numbers formatted by `repr_floats`."""
+    numbers, others = csv_values(s)
     return ",".join([repr_floats(numbers), *others])
 
 
@@ -161,8 +162,9 @@ def _small_numbers(text: str) -> str:
             i = text.find("0.0000", i + 1)
             continue
         end = text.find(",", i)
-        if end < 0:
-            end = len(text) - 1  # the last number, before "]"
+        close = text.find("]", i)
+        if end < 0 or 0 <= close < end:
+            end = close  # the last number of its list
         out.append(text[start:i])
         out.append(f"{text[i + 6]}.{text[i + 7:end]}e-05" if end > i + 7 else f"{text[i + 6]}e-05")
         start = end
@@ -171,9 +173,8 @@ def _small_numbers(text: str) -> str:
     return "".join(out)
 
 
-def repr_floats(values: list[float]) -> str:
-    """`",".join(map(repr, values))` for a list of floats, the same characters, faster."""
-    text = pydantic_core.to_json(values, inf_nan_mode="constants").decode()
+def _as_repr(text: str) -> str:
+    """pydantic-core's JSON of floats (lists of them, nested or not) in repr's spelling."""
     if "e-" in text:  # "e-9," -> "e-09,": after each "e-", a digit then the number's end
         parts = text.split("e-")
         text = "e-".join([parts[0], *[("0" + p if p[1] in ",]" else p) for p in parts[1:]]])
@@ -181,7 +182,21 @@ def repr_floats(values: list[float]) -> str:
         text = _small_numbers(text)
     if "N" in text or "I" in text:
         text = text.replace("NaN", "nan").replace("Infinity", "inf")
-    return text[1:-1]
+    return text
+
+
+def repr_floats(values: list[float]) -> str:
+    """`",".join(map(repr, values))` for a list of floats, the same characters, faster."""
+    return _as_repr(pydantic_core.to_json(values, inf_nan_mode="constants").decode())[1:-1]
+
+
+def repr_float_rows(rows: list[list[float]]) -> list[str]:
+    """`repr_floats` of each list (none empty), in one call: what is done once per call, and
+    pydantic-core's call itself, shared by the batch."""
+    if not rows:
+        return []
+    text = _as_repr(pydantic_core.to_json(rows, inf_nan_mode="constants").decode())
+    return text[2:-2].split("],[")
 
 
 class TextLog:
@@ -200,33 +215,59 @@ class TextLog:
         self.batch = batch
         self.max_delay = max_delay
         self.clock = clock
-        self.rows: list[str] = []
+        self.rows: list[str] = []  # joined rows, before the pending ones
+        self.pending: list[tuple[list[float], list[str]]] = []  # rows by add_values, unformatted
         self.written = 0
         self.recreated = 0
         self._oldest = 0.0  # clock time of the first buffered row
 
     def add(self, state: RobotState | dict) -> None:
-        self.add_line(csv_line(state))
+        self.add_values(*csv_values(state))
 
     def add_row(self, row: list[str]) -> None:
         self.add_line(",".join(row))
 
     def add_line(self, line: str) -> None:
-        """One row, its columns already joined (csv_line)."""
-        if not self.rows:
-            self._oldest = self.clock()
+        """One row, its columns already joined."""
+        self._format_pending()
+        self._added()
         self.rows.append(line)
-        if len(self.rows) >= self.batch:
+        self._maybe_flush()
+
+    def add_values(self, numbers: list[float], others: list[str]) -> None:
+        """One row as `csv_values` gives it: formatted with the batch (repr_float_rows)."""
+        self._added()
+        self.pending.append((numbers, others))
+        self._maybe_flush()
+
+    def buffered(self) -> int:
+        """Rows not yet written."""
+        return len(self.rows) + len(self.pending)
+
+    def _added(self) -> None:
+        if not self.buffered():
+            self._oldest = self.clock()
+
+    def _maybe_flush(self) -> None:
+        if self.buffered() >= self.batch:
             self.flush()
         elif self.max_delay is not None and self.clock() - self._oldest >= self.max_delay:
             self.flush()
 
+    def _format_pending(self) -> None:
+        if self.pending:
+            numbers = repr_float_rows([n for n, _ in self.pending])
+            self.rows += [",".join([text, *others])
+                          for text, (_, others) in zip(numbers, self.pending, strict=True)]
+            self.pending.clear()
+
     def flush_if_due(self, now: float | None = None) -> None:
         now = self.clock() if now is None else now
-        if self.rows and self.max_delay is not None and now - self._oldest >= self.max_delay:
+        if self.buffered() and self.max_delay is not None and now - self._oldest >= self.max_delay:
             self.flush()
 
     def flush(self) -> None:
+        self._format_pending()
         if not self.rows:
             return
         self.path.parent.mkdir(parents=True, exist_ok=True)
