@@ -1,8 +1,9 @@
 """The fast paths of the control loop and of the recorder give what the plain ones give:
 messages built without validation equal validated ones, the one-factorisation solve equals
 damped least squares where no damping applies, terms() equals evaluate(), the float
-Magnus step and circle target equal their numpy formulas bit for bit, and the kept zstd
-context writes the bytes of zstandard.compress."""
+Magnus step and circle target equal their numpy formulas bit for bit, the kept zstd
+context writes the bytes of zstandard at its level, and a clearance's `t` read from its head
+is the parsed one."""
 
 from __future__ import annotations
 
@@ -20,7 +21,7 @@ from pydantic import Field
 from services.collision import checker_for
 from services.floating import FreeFloating, magnus4
 from services.kinematics.control import SquareSolver, dls_solve
-from services.messages import Clearance, RobotState, trusted
+from services.messages import Clearance, PairDistance, RobotState, trusted
 from services.messages._geometry import Frozen
 from services.planner.reference import CompiledPlan
 
@@ -126,3 +127,32 @@ def test_kept_zstd_context_writes_zstandards_bytes():
         kept = mcap.writer.zstandard.compress(data)  # the recorder's, at its level
         assert kept == zstandard.ZstdCompressor(level=ZSTD_LEVEL).compress(data)
         assert zstandard.decompress(kept) == data
+
+
+def _partial_parse_t(payload: bytes) -> float | None:
+    """The plain path: a clearance's head parsed as JSON (partial), as the recorder did."""
+    import pydantic_core
+
+    head = pydantic_core.from_json(payload[:256], allow_partial=True)
+    return head["t"] if "min_distance" in head and isinstance(head.get("t"), float) else None
+
+
+@settings(max_examples=300, deadline=None)
+@given(t=st.floats(allow_nan=False, allow_infinity=False), seq=st.integers(0, 2**40),
+       mission=st.from_regex(r"[a-z0-9][a-z0-9-]{0,62}", fullmatch=True))
+def test_a_clearances_t_read_from_its_head_is_the_parsed_one(t, seq, mission):
+    from services.recorder.recording import _CLEARANCE_HEAD, _parse
+
+    pair = PairDistance(a="link1", b="box", distance=0.1, point_a=[0.0, 0.0, 0.0], point_b=[0.1, 0.0, 0.0])
+    c = Clearance(mission_id=mission, seq=seq, t=t, min_distance=0.1, closest=pair,
+                  in_collision=False, below_margin=False, closest_pairs=[pair] * 5)
+    payload = c.model_dump_json().encode()
+    assert _CLEARANCE_HEAD.match(payload) is not None  # the fast path is the one taken
+    assert _parse("clearance", payload) == {"t": _partial_parse_t(payload)}
+
+
+def test_a_clearance_head_the_regex_does_not_read_is_parsed():
+    from services.recorder.recording import _parse
+
+    assert _parse("clearance", b'{"seq":3,"mission_id":"m","t":1.5,"min_distance":0.2}') == {"t": 1.5}
+    assert _parse("clearance", b'{"mission_id":"m","seq":3,"t":"x","min_distance":0.2}')["t"] == "x"

@@ -48,7 +48,14 @@ from services.recorder import (
 from services.recorder.archive import Archive
 from services.recorder.catalog import listing, table
 from services.recorder.clock import LogClock, Outcome
-from services.recorder.foxglove import WORLD, FrameTree, ProbeTrace
+from services.recorder.foxglove import (
+    WORLD,
+    FrameTree,
+    ProbeTrace,
+    TransformsEncoder,
+    base_only_encoded,
+    base_only_transforms,
+)
 from services.recorder.foxglove_channels import Attachment, ChannelMessage, FoxgloveChannels, Metadata
 from services.recorder.reading import NotARecording, read_all, verify
 from services.recorder.recover import recover
@@ -310,6 +317,38 @@ def test_frame_tree_names_the_urdf_links(chaser):
         ("carrier", "link1"), ("link1", "link2"), ("link2", "link3"), ("link3", "link4"),
         ("link4", "link5"), ("link5", "end_detector")]
     assert [(p, c) for p, c, _ in tree.fixed] == [("end_detector", "probe")]
+
+
+def test_transforms_written_without_the_sdk_are_the_sdks_bytes(recorded, chaser):
+    """The /tf payloads are encoded by hand (foxglove.TransformsEncoder): the same bytes as
+    foxglove-sdk's FrameTransforms.encode(), for every state, for the base-only tree, and for
+    the values protobuf leaves out (zeros, -0.0, empty names) or must keep (nan)."""
+    from foxglove.messages import FrameTransform, FrameTransforms, Quaternion, Timestamp, Vector3
+
+    _, _, messages = recorded
+    tree = FrameTree(chaser, [("world", "target_bus", [1.0, 0.0, -0.0, 0.0, 0.0, 0.0, 1.0])])
+    states = [pydantic_core.from_json(p) for t, p in messages if t == "state"]
+    for i, s in enumerate(states):
+        ns = 1_700_000_000_000_000_000 + 1_000_003 * i
+        assert tree.encoded(s, ns) == tree.transforms(s, ns).encode()
+        assert base_only_encoded(s, ns) == base_only_transforms(s, ns).encode()
+    rng = np.random.default_rng(5)
+    specials = [0.0, -0.0, float("nan"), float("inf"), 5e-324, 1.0]
+    encoder = TransformsEncoder()
+    with pytest.raises(OverflowError):
+        encoder.encode(2**32 * 10**9, [])
+    with pytest.raises(OverflowError):
+        Timestamp(sec=2**32, nsec=0)
+    for ns in (0, 5, 1_000_000_000, 2**32 * 10**9 - 1):
+        frames = [(p, c, [float(rng.choice(specials)) if rng.random() < 0.4 else float(rng.normal())
+                          for _ in range(7)])
+                  for p, c in (("", ""), ("a", ""), ("", "b"), ("world", "x" * 200))] * 3
+        sec, nsec = divmod(ns, 1_000_000_000)
+        sdk = FrameTransforms(transforms=[
+            FrameTransform(timestamp=Timestamp(sec=sec, nsec=nsec), parent_frame_id=p, child_frame_id=c,
+                           translation=Vector3(x=v[0], y=v[1], z=v[2]),
+                           rotation=Quaternion(x=v[3], y=v[4], z=v[5], w=v[6])) for p, c, v in frames])
+        assert encoder.encode(ns, frames) == sdk.encode()
 
 
 def test_log_clock():

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import re
+import struct
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -70,6 +71,69 @@ def _pose(se3: pin.SE3) -> Pose:
     return Pose(position=Vector3(x=x, y=y, z=z), orientation=Quaternion(x=qx, y=qy, z=qz, w=qw))
 
 
+# foxglove.FrameTransforms in protobuf, written here: building the foxglove-sdk objects (a
+# FrameTransform, two vectors and a stamp per frame) was most of a /tf message's cost. The
+# bytes are the SDK's own (prost: fields in tag order, a scalar at its default -- 0, -0.0, ""
+# -- left out, a sub-message always written); tests/test_foxglove.py compares them.
+_XYZ = struct.Struct("<BdBdBd")
+_XYZW = struct.Struct("<BdBdBdBd")
+_VECTOR_TAGS = (0x09, 0x11, 0x19, 0x21)  # field 1..4, 64-bit
+
+
+def _varint(n: int) -> bytes:
+    out = bytearray()
+    while n > 0x7F:
+        out.append((n & 0x7F) | 0x80)
+        n >>= 7
+    out.append(n)
+    return bytes(out)
+
+
+def _field(tag: int, body: bytes) -> bytes:
+    return bytes([tag]) + _varint(len(body)) + body
+
+
+def _doubles(values: list[float] | tuple[float, ...]) -> bytes:
+    return b"".join(struct.pack("<Bd", tag, v) for tag, v in zip(_VECTOR_TAGS, values, strict=False) if v)
+
+
+def _stamp_field(ns: int) -> bytes:
+    sec, nsec = divmod(ns, 1_000_000_000)
+    if not 0 <= sec <= 0xFFFF_FFFF:
+        raise OverflowError(f"a foxglove Timestamp's sec is 32-bit: {sec}")  # as the SDK's
+    body = (b"\x08" + _varint(sec) if sec else b"") + (b"\x10" + _varint(nsec) if nsec else b"")
+    return _field(0x0A, body)
+
+
+class TransformsEncoder:
+    """foxglove.FrameTransforms(...).encode() of (parent, child, xyzquat) frames at one stamp."""
+
+    def __init__(self) -> None:
+        self._names: dict[tuple[str, str], bytes] = {}
+
+    def _pair(self, parent: str, child: str) -> bytes:
+        key = (parent, child)
+        names = self._names.get(key)
+        if names is None:
+            names = self._names[key] = ((_field(0x12, parent.encode()) if parent else b"")
+                                        + (_field(0x1A, child.encode()) if child else b""))
+        return names
+
+    def frame(self, stamp_field: bytes, parent: str, child: str, xyzquat: list[float]) -> bytes:
+        """One FrameTransform, as a field of FrameTransforms."""
+        x, y, z, qx, qy, qz, qw = xyzquat
+        translation = _XYZ.pack(0x09, x, 0x11, y, 0x19, z) if x and y and z else _doubles((x, y, z))
+        rotation = (_XYZW.pack(0x09, qx, 0x11, qy, 0x19, qz, 0x21, qw) if qx and qy and qz and qw
+                    else _doubles((qx, qy, qz, qw)))
+        body = b"".join((stamp_field, self._pair(parent, child), b"\x22", bytes([len(translation)]),
+                         translation, b"\x2a", bytes([len(rotation)]), rotation))
+        return b"\x0a" + _varint(len(body)) + body
+
+    def encode(self, ns: int, frames: list[tuple[str, str, list[float]]]) -> bytes:
+        ts = _stamp_field(ns)
+        return b"".join([self.frame(ts, p, c, xyzquat) for p, c, xyzquat in frames])
+
+
 @dataclass
 class _Moving:
     parent: str
@@ -111,9 +175,7 @@ class FrameTree:
             parent = self._parent_link(frames, i)
             rel = frames[parent].placement.inverse() * f.placement  # both relative to the joint
             self.fixed.append((frames[parent].name, f.name, pin.SE3ToXYZQUAT(rel).tolist()))
-        # The fixed transforms' vectors, made once: only their stamp changes from state to state.
-        self._fixed_parts = [(p, c, Vector3(x=x, y=y, z=z), Quaternion(x=qx, y=qy, z=qz, w=qw))
-                             for p, c, (x, y, z, qx, qy, qz, qw) in self.fixed]
+        self._encoder = TransformsEncoder()
 
     @staticmethod
     def _parent_link(frames: list, i: int) -> int:
@@ -123,36 +185,55 @@ class FrameTree:
             k = frames[k].parentFrame
         return k
 
-    def transforms(self, state: dict, ns: int) -> FrameTransforms:
-        """foxglove.FrameTransforms of one RobotState (parsed JSON) at log time `ns`."""
-        ts = stamp(ns)
+    def frames(self, state: dict) -> list[tuple[str, str, list[float]]]:
+        """(parent, child, xyzquat) of every frame of one RobotState (parsed JSON)."""
         base = state["base"]
         q = np.array([*base["position"], *base["quaternion"], *state["q"]], dtype=float)
         pin.forwardKinematics(self.model, self.data, q)
-        world_base = [*base["position"], *base["quaternion"]]
+        world_base = list(map(float, [*base["position"], *base["quaternion"]]))  # numbers only
         if self.base_offset is not None:
             world_base = pin.SE3ToXYZQUAT(pin.XYZQUATToSE3(np.array(world_base)) * self.base_offset).tolist()
-        out = [_transform(ts, WORLD, self.base, world_base)]
+        out = [(WORLD, self.base, world_base)]
         for mv in self.moving:
             rel = self.data.liMi[mv.joint]
             if mv.left is not None:
                 rel = mv.left * rel
             if mv.right is not None:
                 rel = rel * mv.right
-            out.append(_transform(ts, mv.parent, mv.child, pin.SE3ToXYZQUAT(rel).tolist()))
-        out.extend(FrameTransform(timestamp=ts, parent_frame_id=p, child_frame_id=c, translation=v,
-                                  rotation=r) for p, c, v, r in self._fixed_parts)
-        return FrameTransforms(transforms=out)
+            out.append((mv.parent, mv.child, pin.SE3ToXYZQUAT(rel).tolist()))
+        return out + self.fixed
+
+    def encoded(self, state: dict, ns: int) -> bytes:
+        """`transforms(state, ns).encode()`, written without the SDK's objects."""
+        return self._encoder.encode(ns, self.frames(state))
+
+    def transforms(self, state: dict, ns: int) -> FrameTransforms:
+        """foxglove.FrameTransforms of one RobotState (parsed JSON) at log time `ns` (the SDK's
+        objects: what `encoded` is checked against)."""
+        ts = stamp(ns)
+        return FrameTransforms(transforms=[_transform(ts, p, c, x) for p, c, x in self.frames(state)])
+
+
+def base_only_frames(state: dict) -> list[tuple[str, str, list[float]]]:
+    """The frames of `base_only_transforms`."""
+    b, e = state["base"], state["ee"]
+    return [(WORLD, "base", list(map(float, [*b["position"], *b["quaternion"]]))),
+            (WORLD, "probe", list(map(float, [*e["position"], *e["quaternion"]])))]
 
 
 def base_only_transforms(state: dict, ns: int) -> FrameTransforms:
     """The tree when the robot cannot be loaded (no spec seen, or a bad robot): the base and the
     probe, straight from the state."""
     ts = stamp(ns)
-    b, e = state["base"], state["ee"]
-    return FrameTransforms(transforms=[
-        _transform(ts, WORLD, "base", [*b["position"], *b["quaternion"]]),
-        _transform(ts, WORLD, "probe", [*e["position"], *e["quaternion"]])])
+    return FrameTransforms(transforms=[_transform(ts, p, c, x) for p, c, x in base_only_frames(state)])
+
+
+_BASE_ONLY = TransformsEncoder()
+
+
+def base_only_encoded(state: dict, ns: int) -> bytes:
+    """`base_only_transforms(state, ns).encode()`."""
+    return _BASE_ONLY.encode(ns, base_only_frames(state))
 
 
 _URDF_ROOT = re.compile(r"<link\s+name\s*=\s*\"([^\"]+)\"")

@@ -20,7 +20,7 @@ from .foxglove import (
     WORLD,
     FrameTree,
     ProbeTrace,
-    base_only_transforms,
+    base_only_encoded,
     planned_path,
     scene,
     urdf_fixed_joints,
@@ -32,6 +32,10 @@ from .foxglove import (
 # a second, and at 1 kHz the transforms would be the largest part of the file. The states
 # themselves are all recorded; a mission at <= 100 Hz (the paper's) gets a transform per state.
 FOXGLOVE_RATE_HZ = 100.0
+
+# The mission topics Foxglove records are derived from (`FoxgloveChannels.feed` yields nothing
+# for the others).
+FED_BY = frozenset({"state", "spec", "plan", "summary"})
 
 # What a payload that is not the message its key says raises while Foxglove extras are derived.
 MALFORMED = (KeyError, TypeError, ValueError, IndexError)
@@ -117,9 +121,9 @@ class FoxgloveChannels:
             self._untransformed = (m, log_ns, received_ns)
 
     def _transforms(self, m: dict, log_ns: int, received_ns: int) -> ChannelMessage:
-        tf = self.frames.transforms(m, log_ns) if self.frames else base_only_transforms(m, log_ns)
+        tf = self.frames.encoded(m, log_ns) if self.frames else base_only_encoded(m, log_ns)
         self._untransformed = None
-        return ChannelMessage("/tf", log_ns, tf.encode(), received_ns)
+        return ChannelMessage("/tf", log_ns, tf, received_ns)
 
     def _spec(self, m: dict, log_ns: int, received_ns: int) -> Iterator[Record]:
         """The robot (attachment, metadata), its meshes and the target's (/scene/models) and the

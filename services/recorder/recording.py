@@ -15,6 +15,7 @@ A file cut short is made whole again by `services.recorder.recover`.
 from __future__ import annotations
 
 import os
+import re
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -27,6 +28,7 @@ from services.messages import Keys, encode
 
 from .clock import LogClock, Outcome
 from .foxglove_channels import (
+    FED_BY,
     FOXGLOVE_RATE_HZ,
     MALFORMED,
     Attachment,
@@ -57,12 +59,22 @@ class RecordingError(RuntimeError):
         self.cause = cause
 
 
+# A Clearance as the collision service writes it begins with its mission id (a MissionId has
+# no quote or backslash), its seq and its `t`.
+_CLEARANCE_HEAD = re.compile(
+    rb'\{"mission_id":"[a-z0-9-]*","seq":[0-9]+,'
+    rb'"t":(-?(?:0|[1-9][0-9]*)(?:\.[0-9]+)?(?:[eE][-+]?[0-9]+)?),"min_distance":')
+
+
 def _parse(topic: str, payload: bytes) -> dict | None:
     """The payload as JSON, None if it is none (it is recorded all the same). A clearance is
-    only needed for its `t` (the third field): its head is parsed, not its pair list, which is
-    a fifth of the recorder's time per message at 1 kHz."""
+    only needed for its `t` (the third field): read from its head (a regex, a third of a
+    partial parse's time), else its head parsed, never its pair list."""
     try:
         if topic == "clearance":
+            match = _CLEARANCE_HEAD.match(payload)
+            if match is not None:  # a JSON number: float() reads it as from_json does
+                return {"t": float(match.group(1))}
             head = pydantic_core.from_json(payload[:256], allow_partial=True)
             # A complete `t` is followed by `min_distance` (a partial parse may cut a number).
             if isinstance(head, dict) and "min_distance" in head and isinstance(head.get("t"), float):
@@ -172,8 +184,9 @@ class Recording:
     def _derive(self, topic: str, m: dict, log_ns: int, received_ns: int) -> None:
         """What a parsed message adds: its Foxglove records, and a state's text-log row."""
         try:
-            for r in self.foxglove.feed(topic, m, log_ns, received_ns):
-                self._put(r)
+            if topic in FED_BY:  # a clearance (half the stream at 1 kHz) derives nothing
+                for r in self.foxglove.feed(topic, m, log_ns, received_ns):
+                    self._put(r)
             if topic == "state" and self.text_log_path is not None:
                 if self.text_log is None:
                     self.text_log = TextLog(self.text_log_path, len(m["q"]),
