@@ -86,29 +86,41 @@ def core(spec: MissionSpec, messages: list[tuple[str, bytes]], repeat: int,
 
 def choices(spec: MissionSpec, messages: list[tuple[str, bytes]], repeat: int) -> list[dict]:
     """One Recording (MCAP + Foxglove channels + CSV), as the recorder writes it, with each
-    compression and chunk size: msg/s and file size. The recorder's choice (zstd, 64 KiB
-    chunks: a chunk is what a killed process can lose) is the baseline."""
+    compression (zstd at a few levels, lz4, none) and chunk size: msg/s and file size. The
+    recorder's choice (zstd level ZSTD_LEVEL, 64 KiB chunks: a chunk is what a killed process
+    can lose) is the baseline, first."""
+    import mcap.writer
     from mcap.writer import CompressionType
 
+    from services.recorder.mcap_writer import ZSTD_LEVEL, KeptZstd
     from services.recorder.recording import Recording
 
+    kept = mcap.writer.zstandard
+    codecs = [("zstd", CompressionType.ZSTD, ZSTD_LEVEL)]
+    codecs += [("zstd", CompressionType.ZSTD, level) for level in (3, -1) if level != ZSTD_LEVEL]
+    codecs += [("lz4", CompressionType.LZ4, None), ("none", CompressionType.NONE, None)]
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        for compression in (CompressionType.ZSTD, CompressionType.LZ4, CompressionType.NONE):
-            for chunk in (64 * 1024, 256 * 1024, 1024 * 1024):
-                best, size = 0.0, 0
-                for i in range(repeat):
-                    path = Path(tmp) / f"{compression.name}-{chunk}-{i}.mcap"
-                    started = time.thread_time()
-                    rec = Recording(path, spec.id, text_log=path.with_suffix(".csv"),
-                                    chunk_size=chunk, compression=compression)
-                    for topic, payload in messages:
-                        rec.write(topic, payload)
-                    rec.close()
-                    best = max(best, len(messages) / (time.thread_time() - started))
-                    size = path.stat().st_size
-                rows.append({"compression": compression.name.lower(), "chunk_kib": chunk // 1024,
-                             "msgs_per_s": best, "mib": size / 2**20})
+        try:
+            for name, compression, level in codecs:
+                if level is not None:
+                    mcap.writer.zstandard = KeptZstd(level)
+                for chunk in (64 * 1024, 256 * 1024, 1024 * 1024):
+                    best, size = 0.0, 0
+                    for i in range(repeat):
+                        path = Path(tmp) / f"{name}{level}-{chunk}-{i}.mcap"
+                        started = time.thread_time()
+                        rec = Recording(path, spec.id, text_log=path.with_suffix(".csv"),
+                                        chunk_size=chunk, compression=compression)
+                        for topic, payload in messages:
+                            rec.write(topic, payload)
+                        rec.close()
+                        best = max(best, len(messages) / (time.thread_time() - started))
+                        size = path.stat().st_size
+                    rows.append({"compression": name, "level": level, "chunk_kib": chunk // 1024,
+                                 "msgs_per_s": best, "mib": size / 2**20})
+        finally:
+            mcap.writer.zstandard = kept
     return rows
 
 
@@ -197,9 +209,11 @@ def main() -> None:
           f"publisher sent {b['publisher_msgs_per_s']:,.0f} msgs/s, recorder kept "
           f"{b['recorded']} of {b['published']}")
     base = options[0]["msgs_per_s"]
-    print("one Recording, by compression and chunk size (CPU time; baseline zstd 64 KiB):")
+    print(f"one Recording, by compression and chunk size (CPU time; baseline the recorder's, "
+          f"zstd {options[0]['level']} 64 KiB):")
     for o in options:
-        print(f"  {o['compression']:<5} {o['chunk_kib']:>5} KiB {o['msgs_per_s']:>9,.0f} msgs/s "
+        codec = o["compression"] + (f" {o['level']}" if o["level"] is not None else "")
+        print(f"  {codec:<8} {o['chunk_kib']:>5} KiB {o['msgs_per_s']:>9,.0f} msgs/s "
               f"({o['msgs_per_s'] / base:.2f}x)  {o['mib']:.2f} MiB")
     out = ROOT / "bench" / "results" / "recorder.json"
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -21,7 +21,7 @@ from pydantic import Field
 from services.collision import checker_for
 from services.floating import FreeFloating, magnus4
 from services.kinematics.control import SquareSolver, dls_solve
-from services.messages import Clearance, PairDistance, RobotState, trusted
+from services.messages import Clearance, PairDistance, RobotState, encode, trusted
 from services.messages._geometry import Frozen
 from services.planner.reference import CompiledPlan
 
@@ -39,6 +39,8 @@ def test_states_and_clearances_built_unvalidated_equal_validated(paper_run, pape
             c = checker.check(s)
             assert Clearance.model_validate_json(c.model_dump_json()) == c
     assert all(type(s.rate_limited) is bool and type(s.sigma_min) is float for s in states)
+    for m in [*states, checker.check(states[0]), paper_run.plan, paper_spec, paper_run.summary]:
+        assert encode(m) == m.model_dump_json().encode()  # the serializer's bytes, not re-encoded
 
 
 def test_trusted_refuses_a_class_with_aliases():

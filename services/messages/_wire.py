@@ -54,7 +54,9 @@ class DecodeError(ValueError):
 
 
 def encode(message: BaseModel) -> bytes:
-    return message.model_dump_json().encode()
+    """`message.model_dump_json().encode()`: the serializer's bytes as they are (model_dump_json
+    decodes them to a str, which was then encoded back)."""
+    return message.__pydantic_serializer__.to_json(message)
 
 
 def decode(model: type[M], payload: bytes) -> M:
