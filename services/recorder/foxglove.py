@@ -14,6 +14,7 @@ import math
 import re
 import struct
 import xml.etree.ElementTree as ET
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -93,8 +94,16 @@ def _field(tag: int, body: bytes) -> bytes:
     return bytes([tag]) + _varint(len(body)) + body
 
 
-def _doubles(values: list[float] | tuple[float, ...]) -> bytes:
-    return b"".join(struct.pack("<Bd", tag, v) for tag, v in zip(_VECTOR_TAGS, values, strict=False) if v)
+_TAGGED = struct.Struct("<Bd")
+
+
+def _doubles(values: tuple[float, ...]) -> bytes:
+    """A Vector3's or Quaternion's fields, the zeros left out."""
+    out = b""
+    for tag, v in zip(_VECTOR_TAGS, values, strict=False):
+        if v:
+            out += _TAGGED.pack(tag, v)
+    return out
 
 
 def _stamp_field(ns: int) -> bytes:
@@ -119,19 +128,26 @@ class TransformsEncoder:
                                         + (_field(0x1A, child.encode()) if child else b""))
         return names
 
-    def frame(self, stamp_field: bytes, parent: str, child: str, xyzquat: list[float]) -> bytes:
-        """One FrameTransform, as a field of FrameTransforms."""
+    def rest(self, parent: str, child: str, xyzquat: list[float]) -> bytes:
+        """A FrameTransform's fields after its stamp: the names, translation and rotation."""
         x, y, z, qx, qy, qz, qw = xyzquat
         translation = _XYZ.pack(0x09, x, 0x11, y, 0x19, z) if x and y and z else _doubles((x, y, z))
         rotation = (_XYZW.pack(0x09, qx, 0x11, qy, 0x19, qz, 0x21, qw) if qx and qy and qz and qw
                     else _doubles((qx, qy, qz, qw)))
-        body = b"".join((stamp_field, self._pair(parent, child), b"\x22", bytes([len(translation)]),
-                         translation, b"\x2a", bytes([len(rotation)]), rotation))
-        return b"\x0a" + _varint(len(body)) + body
+        return b"".join((self._pair(parent, child), b"\x22", bytes([len(translation)]), translation,
+                         b"\x2a", bytes([len(rotation)]), rotation))
 
-    def encode(self, ns: int, frames: list[tuple[str, str, list[float]]]) -> bytes:
+    @staticmethod
+    def frame(stamp_field: bytes, rest: bytes) -> bytes:
+        """One FrameTransform, as a field of FrameTransforms."""
+        return b"\x0a" + _varint(len(stamp_field) + len(rest)) + stamp_field + rest
+
+    def encode(self, ns: int, frames: list[tuple[str, str, list[float]]],
+               rests: Sequence[bytes] = ()) -> bytes:
+        """The FrameTransforms of `frames`, then of the frames already encoded as `rests`."""
         ts = _stamp_field(ns)
-        return b"".join([self.frame(ts, p, c, xyzquat) for p, c, xyzquat in frames])
+        return b"".join([*[self.frame(ts, self.rest(*f)) for f in frames],
+                         *[self.frame(ts, r) for r in rests]])
 
 
 @dataclass
@@ -176,6 +192,7 @@ class FrameTree:
             rel = frames[parent].placement.inverse() * f.placement  # both relative to the joint
             self.fixed.append((frames[parent].name, f.name, pin.SE3ToXYZQUAT(rel).tolist()))
         self._encoder = TransformsEncoder()
+        self._fixed_rests = [self._encoder.rest(*f) for f in self.fixed]  # only their stamp changes
 
     @staticmethod
     def _parent_link(frames: list, i: int) -> int:
@@ -187,6 +204,9 @@ class FrameTree:
 
     def frames(self, state: dict) -> list[tuple[str, str, list[float]]]:
         """(parent, child, xyzquat) of every frame of one RobotState (parsed JSON)."""
+        return self._moving_frames(state) + self.fixed
+
+    def _moving_frames(self, state: dict) -> list[tuple[str, str, list[float]]]:
         base = state["base"]
         q = np.array([*base["position"], *base["quaternion"], *state["q"]], dtype=float)
         pin.forwardKinematics(self.model, self.data, q)
@@ -201,11 +221,11 @@ class FrameTree:
             if mv.right is not None:
                 rel = rel * mv.right
             out.append((mv.parent, mv.child, pin.SE3ToXYZQUAT(rel).tolist()))
-        return out + self.fixed
+        return out
 
     def encoded(self, state: dict, ns: int) -> bytes:
         """`transforms(state, ns).encode()`, written without the SDK's objects."""
-        return self._encoder.encode(ns, self.frames(state))
+        return self._encoder.encode(ns, self._moving_frames(state), self._fixed_rests)
 
     def transforms(self, state: dict, ns: int) -> FrameTransforms:
         """foxglove.FrameTransforms of one RobotState (parsed JSON) at log time `ns` (the SDK's

@@ -43,6 +43,9 @@ from .textlog import TextLog, csv_values
 
 CHUNK_SIZE = 64 * 1024  # bytes: a chunk is lost whole if the process dies before it is written
 FLUSH_INTERVAL = 0.5  # s: half the one-second crash budget, the rest covers queueing
+# Rows of the text log written together: each batch opens the file (the paper's append-mode
+# log) and costs ~1 ms here; what a crash can lose is bounded by `flush_interval` anyway.
+TEXT_LOG_BATCH = 1000
 PROFILE = ""  # no MCAP profile: JSON channels with JSON schemas need none
 LIBRARY = "flyalong-recorder"
 
@@ -189,7 +192,7 @@ class Recording:
                     self._put(r)
             if topic == "state" and self.text_log_path is not None:
                 if self.text_log is None:
-                    self.text_log = TextLog(self.text_log_path, len(m["q"]),
+                    self.text_log = TextLog(self.text_log_path, len(m["q"]), batch=TEXT_LOG_BATCH,
                                             max_delay=self.flush_interval, clock=self.monotonic)
                 self.text_log.add_values(*csv_values(m))
         except MALFORMED:

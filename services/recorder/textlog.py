@@ -8,7 +8,6 @@ are made from it.
 
 from __future__ import annotations
 
-import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -270,12 +269,12 @@ class TextLog:
         self._format_pending()
         if not self.rows:
             return
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        existed = self.path.exists()
-        if not existed and self.written:
-            self.recreated += 1
+        if not self.path.exists():  # (a stat: a mkdir each batch cost as much as its rows)
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            if self.written:
+                self.recreated += 1
         with open(self.path, "a", encoding="utf-8") as f:
-            if not existed or os.path.getsize(self.path) == 0:
+            if f.tell() == 0:  # a new file, or an emptied one: the header first
                 f.write(",".join(csv_header(self.joints)) + "\n")
             f.write("\n".join(self.rows) + "\n")
         self.written += len(self.rows)
