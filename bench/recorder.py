@@ -5,7 +5,8 @@ and a Clearance for each (so 2000 messages/s on the bus). The messages are real:
 paper mission's first seconds, each with its clearance from the collision checker.
 
 1. core: the recorder's core (services.recorder.archive.Archive: MCAP with its Foxglove
-   channels, and the CSV text log) fed the payloads as fast as it takes them, no bus;
+   channels, and the CSV text log) fed the payloads as fast as it takes them, no bus (CPU
+   time of this thread, the best of --repeat);
 2. bus: the recorder service as its own process (`flyalong service recorder`), the stream
    published as fast as this process can over Zenoh on loopback; the recorder's rate is the
    count over the span of its own receipt times (each message's MCAP publish time).
@@ -73,12 +74,11 @@ def core(spec: MissionSpec, messages: list[tuple[str, bytes]], repeat: int,
         for i in range(repeat):
             archive = Archive(Path(tmp) / str(i), foxglove_rate_hz=foxglove_rate_hz)
             keys = [(archive.keys.mission(spec.id, t), p) for t, p in messages]
-            started = time.perf_counter()
+            started = time.thread_time()  # CPU time of this thread, as the other benches
             for key, payload in keys:
                 archive.receive(key, payload)
             archive.close_all()
-            wall = time.perf_counter() - started
-            best = max(best, len(keys) / wall)
+            best = max(best, len(keys) / (time.thread_time() - started))
     states = sum(1 for t, _ in messages if t == "state")
     return {"messages": len(messages), "states": states, "msgs_per_s": best,
             "us_per_msg": 1e6 / best}
@@ -101,6 +101,10 @@ def choices(spec: MissionSpec, messages: list[tuple[str, bytes]], repeat: int) -
     codecs += [("lz4", CompressionType.LZ4, None), ("none", CompressionType.NONE, None)]
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
+        warm = Recording(Path(tmp) / "warm.mcap", spec.id)  # the first one loads the robot's files
+        for topic, payload in messages:
+            warm.write(topic, payload)
+        warm.close()
         try:
             for name, compression, level in codecs:
                 if level is not None:
