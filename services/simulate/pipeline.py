@@ -144,6 +144,7 @@ def simulate_to(spec: MissionSpec, out: Path, plots: bool = True,
     """Run a mission and write its results into `out`: states.csv (appended), the recording,
     plan.json, summary.json and the plots; `result.written` lists what was written."""
     from services.recorder import TextLog, open_recording
+    from services.recorder.recording import TEXT_LOG_BATCH  # the recorder's: ~1 ms a batch
 
     out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
@@ -153,7 +154,7 @@ def simulate_to(spec: MissionSpec, out: Path, plots: bool = True,
     def text_log(state: RobotState) -> None:
         nonlocal log
         if log is None:  # the robot's joint count comes with the first state
-            log = TextLog(out / "states.csv", len(state.q))
+            log = TextLog(out / "states.csv", len(state.q), batch=TEXT_LOG_BATCH)
         log.add(state)
 
     try:
