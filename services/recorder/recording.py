@@ -15,21 +15,20 @@ A file cut short is made whole again by `services.recorder.recover`.
 from __future__ import annotations
 
 import os
-import threading
+import re
 import time
 from collections.abc import Callable
 from pathlib import Path
 
-import mcap.writer
 import pydantic_core
-import zstandard
-from mcap.writer import CompressionType, Writer
+from mcap.writer import CompressionType
 from pydantic import BaseModel
 
 from services.messages import Keys, encode
 
 from .clock import LogClock, Outcome
 from .foxglove_channels import (
+    FED_BY,
     FOXGLOVE_RATE_HZ,
     MALFORMED,
     Attachment,
@@ -38,31 +37,17 @@ from .foxglove_channels import (
     Metadata,
     Record,
 )
+from .mcap_writer import LeanWriter
 from .schemas import FOXGLOVE_CHANNELS, FOXGLOVE_ENCODING, MODELS, foxglove_schema, model_schema
-from .textlog import TextLog, csv_row
+from .textlog import TextLog, csv_values
 
 CHUNK_SIZE = 64 * 1024  # bytes: a chunk is lost whole if the process dies before it is written
 FLUSH_INTERVAL = 0.5  # s: half the one-second crash budget, the rest covers queueing
+# Rows of the text log written together: each batch opens the file (the paper's append-mode
+# log) and costs ~1 ms here; what a crash can lose is bounded by `flush_interval` anyway.
+TEXT_LOG_BATCH = 1000
 PROFILE = ""  # no MCAP profile: JSON channels with JSON schemas need none
 LIBRARY = "flyalong-recorder"
-
-
-class _KeptZstd:
-    """mcap's writer compresses each chunk with `zstandard.compress(data)`, which makes a new
-    compression context every call: most of the time the compression takes (bench/recorder.py
-    measures it). One context per thread, kept, gives the very same bytes."""
-
-    def __init__(self) -> None:
-        self._local = threading.local()
-
-    def compress(self, data: bytes) -> bytes:
-        cctx = getattr(self._local, "cctx", None)
-        if cctx is None:
-            cctx = self._local.cctx = zstandard.ZstdCompressor(level=3)  # compress()'s default
-        return cctx.compress(data)
-
-
-mcap.writer.zstandard = _KeptZstd()  # type: ignore[assignment] # the writer's only use of it
 
 
 class RecordingError(RuntimeError):
@@ -77,12 +62,22 @@ class RecordingError(RuntimeError):
         self.cause = cause
 
 
+# A Clearance as the collision service writes it begins with its mission id (a MissionId has
+# no quote or backslash), its seq and its `t`.
+_CLEARANCE_HEAD = re.compile(
+    rb'\{"mission_id":"[a-z0-9-]*","seq":[0-9]+,'
+    rb'"t":(-?(?:0|[1-9][0-9]*)(?:\.[0-9]+)?(?:[eE][-+]?[0-9]+)?),"min_distance":')
+
+
 def _parse(topic: str, payload: bytes) -> dict | None:
     """The payload as JSON, None if it is none (it is recorded all the same). A clearance is
-    only needed for its `t` (the third field): its head is parsed, not its pair list, which is
-    a fifth of the recorder's time per message at 1 kHz."""
+    only needed for its `t` (the third field): read from its head (a regex, a third of a
+    partial parse's time), else its head parsed, never its pair list."""
     try:
         if topic == "clearance":
+            match = _CLEARANCE_HEAD.match(payload)
+            if match is not None:  # a JSON number: float() reads it as from_json does
+                return {"t": float(match.group(1))}
             head = pydantic_core.from_json(payload[:256], allow_partial=True)
             # A complete `t` is followed by `min_distance` (a partial parse may cut a number).
             if isinstance(head, dict) and "min_distance" in head and isinstance(head.get("t"), float):
@@ -132,7 +127,7 @@ class Recording:
         except OSError as err:
             raise RecordingError(self.path, err, "create") from err
         try:
-            self._writer = Writer(self._file, chunk_size=chunk_size,
+            self._writer = LeanWriter(self._file, chunk_size=chunk_size,
                                   compression=compression, enable_data_crcs=True)
             self._writer.start(profile=PROFILE, library=LIBRARY)
             self.channels = self._register()
@@ -192,13 +187,14 @@ class Recording:
     def _derive(self, topic: str, m: dict, log_ns: int, received_ns: int) -> None:
         """What a parsed message adds: its Foxglove records, and a state's text-log row."""
         try:
-            for r in self.foxglove.feed(topic, m, log_ns, received_ns):
-                self._put(r)
+            if topic in FED_BY:  # a clearance (half the stream at 1 kHz) derives nothing
+                for r in self.foxglove.feed(topic, m, log_ns, received_ns):
+                    self._put(r)
             if topic == "state" and self.text_log_path is not None:
                 if self.text_log is None:
-                    self.text_log = TextLog(self.text_log_path, len(m["q"]),
+                    self.text_log = TextLog(self.text_log_path, len(m["q"]), batch=TEXT_LOG_BATCH,
                                             max_delay=self.flush_interval, clock=self.monotonic)
-                self.text_log.add_row(csv_row(m))
+                self.text_log.add_values(*csv_values(m))
         except MALFORMED:
             pass  # a payload that is not the message it should be: kept, not drawn
 

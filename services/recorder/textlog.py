@@ -8,13 +8,14 @@ are made from it.
 
 from __future__ import annotations
 
-import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from operator import attrgetter, itemgetter
 from pathlib import Path
 from typing import Any
+
+import pydantic_core
 
 from services.messages import RobotState
 
@@ -110,9 +111,9 @@ def csv_header(n: int) -> list[str]:
     return [name for c in COLUMNS for name in c.header(n)]
 
 
-def csv_row(s: RobotState | dict) -> list[str]:
-    """One state's row, from the RobotState or from its JSON payload already parsed (the
-    recorder's fast path: no model validation per state); the same strings either way."""
+def csv_values(s: RobotState | dict) -> tuple[list[float], list[str]]:
+    """A state's numbers (as floats, in column order) and its other columns (as written):
+    what `TextLog.add_values` takes."""
     numbers, others = _FROM_DICT if isinstance(s, dict) else _FROM_MODEL
     values: list = []
     joints = 0
@@ -126,9 +127,75 @@ def csv_row(s: RobotState | dict) -> list[str]:
             got = got if got or not joints else [_NAN] * joints
             joints = joints or len(got)
         values += got
-    row = list(map(repr, map(float, values)))
-    row += [write(read(s)) for read, write in others]
-    return row
+    return list(map(float, values)), [write(read(s)) for read, write in others]
+
+
+def csv_row(s: RobotState | dict) -> list[str]:
+    """One state's row, from the RobotState or from its JSON payload already parsed (the
+    recorder's fast path: no model validation per state); the same strings either way."""
+    numbers, others = csv_values(s)
+    return [*map(repr, numbers), *others]
+
+
+def csv_line(s: RobotState | dict) -> str:
+    """`",".join(csv_row(s))`, the numbers formatted by `repr_floats`."""
+    numbers, others = csv_values(s)
+    return ",".join([repr_floats(numbers), *others])
+
+
+# repr() of a float is its shortest round-trip digits (David Gay's dtoa), ~0.5-0.9 us a
+# number here: most of the recorder's time per state. pydantic-core's JSON writer gives the
+# same shortest digits several times faster, in a format that differs from repr's in three
+# places only: a negative one-digit exponent (JSON "1e-9", repr "1e-09"); the numbers in
+# [1e-5, 1e-4), which JSON writes positionally ("0.000012"), repr as "1.2e-05"; and nan and
+# inf, spelt "NaN" and "Infinity". Those are rewritten (with str methods: a regex costs more
+# than repr here). tests/test_textlog.py checks it against repr on random floats of every
+# exponent.
+def _small_numbers(text: str) -> str:
+    """JSON's "0.0000dddd" (a number in [1e-5, 1e-4)) as repr writes it, "d.ddde-05"."""
+    out = []
+    start = 0
+    i = text.find("0.0000")
+    while i >= 0:
+        if text[i - 1] in "0123456789.":  # inside a number (1.00000002): not one of them
+            i = text.find("0.0000", i + 1)
+            continue
+        end = text.find(",", i)
+        close = text.find("]", i)
+        if end < 0 or 0 <= close < end:
+            end = close  # the last number of its list
+        out.append(text[start:i])
+        out.append(f"{text[i + 6]}.{text[i + 7:end]}e-05" if end > i + 7 else f"{text[i + 6]}e-05")
+        start = end
+        i = text.find("0.0000", end)
+    out.append(text[start:])
+    return "".join(out)
+
+
+def _as_repr(text: str) -> str:
+    """pydantic-core's JSON of floats (lists of them, nested or not) in repr's spelling."""
+    if "e-" in text:  # "e-9," -> "e-09,": after each "e-", a digit then the number's end
+        parts = text.split("e-")
+        text = "e-".join([parts[0], *[("0" + p if p[1] in ",]" else p) for p in parts[1:]]])
+    if "0.0000" in text:
+        text = _small_numbers(text)
+    if "N" in text or "I" in text:
+        text = text.replace("NaN", "nan").replace("Infinity", "inf")
+    return text
+
+
+def repr_floats(values: list[float]) -> str:
+    """`",".join(map(repr, values))` for a list of floats, the same characters, faster."""
+    return _as_repr(pydantic_core.to_json(values, inf_nan_mode="constants").decode())[1:-1]
+
+
+def repr_float_rows(rows: list[list[float]]) -> list[str]:
+    """`repr_floats` of each list (none empty), in one call: what is done once per call, and
+    pydantic-core's call itself, shared by the batch."""
+    if not rows:
+        return []
+    text = _as_repr(pydantic_core.to_json(rows, inf_nan_mode="constants").decode())
+    return text[2:-2].split("],[")
 
 
 class TextLog:
@@ -147,37 +214,67 @@ class TextLog:
         self.batch = batch
         self.max_delay = max_delay
         self.clock = clock
-        self.rows: list[str] = []
+        self.rows: list[str] = []  # joined rows, before the pending ones
+        self.pending: list[tuple[list[float], list[str]]] = []  # rows by add_values, unformatted
         self.written = 0
         self.recreated = 0
         self._oldest = 0.0  # clock time of the first buffered row
 
     def add(self, state: RobotState | dict) -> None:
-        self.add_row(csv_row(state))
+        self.add_values(*csv_values(state))
 
     def add_row(self, row: list[str]) -> None:
-        if not self.rows:
+        self.add_line(",".join(row))
+
+    def add_line(self, line: str) -> None:
+        """One row, its columns already joined."""
+        self._format_pending()
+        self._added()
+        self.rows.append(line)
+        self._maybe_flush()
+
+    def add_values(self, numbers: list[float], others: list[str]) -> None:
+        """One row as `csv_values` gives it: formatted with the batch (repr_float_rows)."""
+        self._added()
+        self.pending.append((numbers, others))
+        self._maybe_flush()
+
+    def buffered(self) -> int:
+        """Rows not yet written."""
+        return len(self.rows) + len(self.pending)
+
+    def _added(self) -> None:
+        if not self.buffered():
             self._oldest = self.clock()
-        self.rows.append(",".join(row))
-        if len(self.rows) >= self.batch:
+
+    def _maybe_flush(self) -> None:
+        if self.buffered() >= self.batch:
             self.flush()
         elif self.max_delay is not None and self.clock() - self._oldest >= self.max_delay:
             self.flush()
 
+    def _format_pending(self) -> None:
+        if self.pending:
+            numbers = repr_float_rows([n for n, _ in self.pending])
+            self.rows += [",".join([text, *others])
+                          for text, (_, others) in zip(numbers, self.pending, strict=True)]
+            self.pending.clear()
+
     def flush_if_due(self, now: float | None = None) -> None:
         now = self.clock() if now is None else now
-        if self.rows and self.max_delay is not None and now - self._oldest >= self.max_delay:
+        if self.buffered() and self.max_delay is not None and now - self._oldest >= self.max_delay:
             self.flush()
 
     def flush(self) -> None:
+        self._format_pending()
         if not self.rows:
             return
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        existed = self.path.exists()
-        if not existed and self.written:
-            self.recreated += 1
+        if not self.path.exists():  # (a stat: a mkdir each batch cost as much as its rows)
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            if self.written:
+                self.recreated += 1
         with open(self.path, "a", encoding="utf-8") as f:
-            if not existed or os.path.getsize(self.path) == 0:
+            if f.tell() == 0:  # a new file, or an emptied one: the header first
                 f.write(",".join(csv_header(self.joints)) + "\n")
             f.write("\n".join(self.rows) + "\n")
         self.written += len(self.rows)
