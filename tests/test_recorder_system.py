@@ -158,12 +158,12 @@ def test_up_runs_a_recorder(system):
 
 
 def test_live_recording_holds_what_the_bus_carried_and_equals_simulate(system, tmp_path, paper_spec):
-    spec, f = mission(tmp_path, short_paper(paper_spec), "rec-live", realtime_factor=float("inf"))
+    spec, _ = mission(tmp_path, short_paper(paper_spec), "rec-live", realtime_factor=float("inf"))
     with system.bus() as bus:
         inbox = witness(bus, spec.id)
-        r = system.run("submit", str(f))
-        assert r.returncode == 0, r.stdout + r.stderr
-        path = finished(recordings(system), spec.id)
+        # From the witness's own session (see test_kill_9_loses_at_most_the_last_second).
+        bus.put(bus.keys.mission(spec.id, "spec"), spec)
+        path = finished(recordings(system), spec.id, timeout=60)
         seen = drain(inbox)
     got = bus_messages(path)
     # Every message the independent subscriber saw is in the file, in order on its key.
@@ -237,13 +237,15 @@ def test_csv_deleted_mid_mission_comes_back_and_goes_on(system, tmp_path, paper_
 
 def test_kill_9_loses_at_most_the_last_second(system, tmp_path, paper_spec):
     rec = Recorder(system, tmp_path / "crash", tmp_path / "recorder.log")
-    spec, f = mission(tmp_path, short_paper(paper_spec), rec.own(system, "rec-crash"),
+    spec, _ = mission(tmp_path, short_paper(paper_spec), rec.own(system, "rec-crash"),
                       realtime_factor=1.0)
-    sub = None
     try:
         with system.bus() as bus:
             inbox = witness(bus, spec.id)
-            sub = system.launch("submit", str(f), stop_signal=signal.SIGKILL)
+            # The spec from the witness's own session, not a fresh `flyalong submit` process: a
+            # new peer's first put can go out before the witness's subscription has reached it
+            # (the recorder, which the submitter waits for, had it; the witness missed it).
+            bus.put(bus.keys.mission(spec.id, "spec"), spec)
             seen: list[tuple[float, str, bytes]] = []
             first_state = None
             deadline = time.monotonic() + 30
@@ -260,8 +262,6 @@ def test_kill_9_loses_at_most_the_last_second(system, tmp_path, paper_spec):
             assert rec.proc.wait(timeout=10) == -signal.SIGKILL
     finally:
         rec.stop()
-        if sub is not None:
-            sub.stop()
     [path] = files_of(tmp_path / "crash", spec.id)
     with pytest.raises(Exception):  # noqa: B017 - cut off: no footer, whatever the error
         verify(path)
@@ -287,13 +287,15 @@ def test_kill_9_loses_at_most_the_last_second(system, tmp_path, paper_spec):
 
 def test_sigterm_finishes_the_file_with_everything_received(system, tmp_path, paper_spec):
     rec = Recorder(system, tmp_path / "term", tmp_path / "recorder.log")
-    spec, f = mission(tmp_path, short_paper(paper_spec), rec.own(system, "rec-term"),
+    spec, _ = mission(tmp_path, short_paper(paper_spec), rec.own(system, "rec-term"),
                       realtime_factor=2.0)
-    sub = None
     try:
         with system.bus() as bus:
             inbox = witness(bus, spec.id)
-            sub = system.launch("submit", str(f), stop_signal=signal.SIGKILL)
+            # The spec from the witness's own session, not a fresh `flyalong submit` process: a
+            # new peer's first put can go out before the witness's subscription has reached it
+            # (the recorder, which the submitter waits for, had it; the witness missed it).
+            bus.put(bus.keys.mission(spec.id, "spec"), spec)
             seen = []
             deadline = time.monotonic() + 3.0
             while time.monotonic() < deadline or len(seen) < 50:
@@ -305,8 +307,6 @@ def test_sigterm_finishes_the_file_with_everything_received(system, tmp_path, pa
             assert rec.proc.wait(timeout=20) == 0, rec.text()
     finally:
         rec.stop()
-        if sub is not None:
-            sub.stop()
     [path] = files_of(tmp_path / "term", spec.id)
     assert verify(path) > 0  # finished: footer, summary, CRCs
     kept = {(m.topic, m.data) for m in bus_messages(path)}
