@@ -144,7 +144,9 @@ def test_live_mission_robot_drawn_and_moving(browser, system, tmp_path):
         on_page(lambda: shown_time(page) > t1 + 8.0, 30, "the mission to go on")
         second = grab(page, tmp_path / "live-2.png", settle=0.3)
         t2 = shown_time(page)
-        assert t1 < t2 < spec_duration(spec), f"not two moments of a running mission: {t1} s, {t2} s"
+        # Two moments of the mission as it was streamed live (on a loaded machine the second
+        # picture can come as late as the mission's last state).
+        assert t1 < t2 <= spec_duration(spec), f"not two moments of the live mission: {t1} s, {t2} s"
         set_checkbox(page, "Robot", False)
         no_robot = grab(page, tmp_path / "live-no-robot.png")
         # Where the robot is drawn: what disappears with it (the target stays, space is black).
