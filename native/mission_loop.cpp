@@ -213,7 +213,7 @@ class MissionLoop {
     if (model_.nq != 7 + n_) throw std::invalid_argument("mission loop: the arm's joints must be 1-DOF");
     fid_ = get<int>(cfg, "ee_frame_id");
     rate_ = get<double>(cfg, "rate");
-    dt_ = get<double>(cfg, "dt");
+    dt_ = 1.0 / rate_;  // the oracle's dt, the same float
     kp_ = get<double>(cfg, "kp");
     ko_ = get<double>(cfg, "ko");
     damping_ = get<double>(cfg, "damping");
@@ -301,6 +301,19 @@ class MissionLoop {
   // probe xyz, probe quat, reference xyz, reference quat, err_pos, err_rot, momentum (6),
   // CoM (3), σ_min, rate_limited, τ (n)].
   VectorXd state() const { return state_; }
+
+  // The fields of state(), in order, with their sizes: the one place the layout is written
+  // down (write_state follows it; Python slices the array by it).
+  bp::list state_layout() const {
+    bp::list out;
+    const std::pair<const char*, long> fields[] = {
+        {"seq", 1}, {"t", 1}, {"base_position", 3}, {"base_quaternion", 4}, {"base_twist", 6},
+        {"q", n_}, {"dq", n_}, {"ee_position", 3}, {"ee_quaternion", 4}, {"ref_position", 3},
+        {"ref_quaternion", 4}, {"err_pos", 1}, {"err_rot", 1}, {"momentum", 6}, {"com", 3},
+        {"sigma_min", 1}, {"rate_limited", 1}, {"tau", n_}};
+    for (const auto& f : fields) out.append(bp::make_tuple(f.first, f.second));
+    return out;
+  }
   long state_size() const { return 2 + 7 + 6 + 3 * n_ + 7 + 7 + 2 + 6 + 3 + 2; }
 
   bp::dict stats() const {
@@ -313,7 +326,6 @@ class MissionLoop {
     d["max_com_drift"] = max_com_drift_;
     d["tau_peak"] = VectorXd(tau_peak_);
     d["tau_peak_t"] = VectorXd(tau_peak_t_);
-    d["states_out"] = states_out_;
     d["q_min"] = VectorXd(q_min_);
     d["q_max"] = VectorXd(q_max_);
     d["tau_started"] = tau_started_;
@@ -554,7 +566,6 @@ class MissionLoop {
     max_com_drift_ = std::max(max_com_drift_, std::sqrt(d.dot(d)));
     q_min_ = q_min_.cwiseMin(theta_);
     q_max_ = q_max_.cwiseMax(theta_);
-    states_out_ += 1;
     double* o = state_.data();
     *o++ = static_cast<double>(k_);
     *o++ = c.t;
@@ -740,7 +751,7 @@ class MissionLoop {
 
   // Statistics (Simulation._Stats).
   double max_err_pos_ = 0, max_err_rot_ = 0, min_sigma_ = std::numeric_limits<double>::infinity();
-  long rate_limited_steps_ = 0, states_out_ = 0;
+  long rate_limited_steps_ = 0;
   double max_momentum_ = 0, max_com_drift_ = 0;
   VectorXd tau_peak_, tau_peak_t_, q_min_, q_max_;
   bool tau_started_ = false;
@@ -768,5 +779,5 @@ BOOST_PYTHON_MODULE(_native) {
       .def("failure", &MissionLoop::failure)
       .add_property("steps", &MissionLoop::steps)
       .add_property("t_reached", &MissionLoop::t_reached)
-      .add_property("state_size", &MissionLoop::state_size);
+      .def("state_layout", &MissionLoop::state_layout);
 }

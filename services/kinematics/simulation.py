@@ -133,7 +133,7 @@ class Simulation:
     def _native_config(self) -> dict:
         c, r = self.control, self.robot
         return {
-            "ee_frame_id": r.ee_frame_id, "rate": self.rate, "dt": self.dt,
+            "ee_frame_id": r.ee_frame_id, "rate": self.rate,
             "kp": c.gain_position, "ko": c.gain_orientation, "damping": c.damping,
             "threshold": c.singular_threshold, "bound_pos": c.max_error_position,
             "bound_rot": math.radians(c.max_error_rotation_deg),
@@ -151,10 +151,16 @@ class Simulation:
             loop = native.MissionLoop(self.robot.model, self._native_config())
         except RuntimeError as exc:  # the base block singular: a massless robot
             raise np.linalg.LinAlgError(str(exc)) from exc
-        n = self.robot.n
-        ends = np.cumsum([1, 1, 3, 4, 6, n, n, 3, 4, 3, 4, 1, 1, 6, 3, 1, 1, n])
-        (_k, _t, bx, bq, tw, qq, dq, ex, eq, rx, rq, ep, er, mom, cm, sg, lim, tq) = \
-            [slice(int(a), int(b)) for a, b in zip(np.r_[0, ends[:-1]], ends, strict=True)]
+        at, field = 0, {}
+        for name, size in loop.state_layout():  # the loop's own account of its state array
+            field[name], at = slice(at, at + size), at + size
+        bx, bq, tw, qq, dq = (field[f] for f in ("base_position", "base_quaternion",
+                                                 "base_twist", "q", "dq"))
+        ex, eq, rx, rq = (field[f] for f in ("ee_position", "ee_quaternion", "ref_position",
+                                             "ref_quaternion"))
+        ep, er, mom, cm, sg, lim, tq = (field[f] for f in ("err_pos", "err_rot", "momentum",
+                                                           "com", "sigma_min", "rate_limited",
+                                                           "tau"))
         segment_index, segments, mission_id = self.reference.segment_index, self.plan.segments, \
             self.plan.mission_id
         try:
@@ -170,7 +176,7 @@ class Simulation:
                 self.states_out += 1
                 if self.failure is None and (f := loop.failure())["code"]:
                     self._native_failure(f, v[dq])
-                k, t = int(v[0]), v[1]
+                k, t = int(v[field["seq"]][0]), v[field["t"]][0]
                 yield trusted(RobotState, dict(
                     mission_id=mission_id, seq=k, t=t,
                     base=trusted(Pose, {"position": v[bx], "quaternion": v[bq]}),
