@@ -87,7 +87,9 @@ def submit(bus: Bus, spec: MissionSpec, on_event: Callable[[MissionEvent], None]
         now = time.monotonic()
         if deadline is not None and now > deadline:
             raise TimeoutError(f"mission {spec.id} did not end within {timeout:g} s")
-        if not acknowledged and now - sent >= RESEND:
+        # Only with nothing left to read: the answer may be waiting, and a spec sent after the
+        # mission's end is a new submission (flown again).
+        if not acknowledged and now - sent >= RESEND and events.empty():
             bus.put(spec_key, spec)
             sent = now
         if not cancelled and terminal is None and cancel_when():

@@ -1,8 +1,9 @@
 """The bus -> database ingestion: every mission's events, summary and verdict (and specs that
 other clients publish) go into the database, numbered; the latest states go to the live
 streams. It also keeps the API's promises on the bus: a spec is published again until the
-planner answers it, a cancel request until the mission ends, and after a restart every mission
-the database says is not over is reconciled (what its recording holds is taken in first).
+planner answers it (judged once all that was heard is read, so never after the mission's end),
+a cancel request until the mission ends, and after a restart every mission the database says
+is not over is reconciled (what its recording holds is taken in first).
 
 Zenoh callbacks only enqueue (or store the latest state); all the work is on this thread.
 """
@@ -217,7 +218,10 @@ class Follower:
 
     def tick(self) -> None:
         now = time.monotonic()
-        if self.alive.get("planner"):  # nobody to hear it otherwise
+        # Only with nothing left to read: a spec's answer (or the mission's whole life, when
+        # this thread lags behind a burst) may wait in the inbox, and a spec sent again after
+        # the mission ended is a new submission to the planner: flown a second time.
+        if self.alive.get("planner") and self.inbox.empty():  # nobody to hear it otherwise
             due = [m for m in self.store.unacknowledged()
                    if m.status == "submitted" and now - self._sent.get(m.id, 0.0) >= RESEND]
             for m in due[:RESEND_BATCH]:

@@ -52,6 +52,10 @@ class Inbox:
                 pass
             self.queue.put_nowait(item)
 
+    def empty(self) -> bool:
+        """Nothing waits to be read (at this moment)."""
+        return self.queue.empty()
+
     def get(self, timeout: float | None = None):
         """The next item, or None after `timeout` seconds."""
         try:
