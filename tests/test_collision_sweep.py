@@ -11,6 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from services import native
 from services.collision import ClearanceChecker, CollisionWorld, checker_for, sweep
 from services.kinematics import Simulation
 from services.messages import MissionSpec, Pose, RobotState, load_mission
@@ -148,7 +149,7 @@ def test_the_broad_phase_refuses_a_warm_started_workspace(too_close) -> None:
     spec, robot, _ = too_close
     world = CollisionWorld(robot, spec.target)
     with pytest.raises(ValueError, match="warm-starts GJK"):
-        sweep.PairSweep(robot.model, world.geometry, pin.GeometryData(world.geometry), 0.05, 5)
+        native.PairSweep(robot.model, world.geometry, pin.GeometryData(world.geometry), 0.05, 5)
     broad = sweep.Sweep(world, 0.05, 5)
     with pytest.raises(ValueError, match="q has 3 values"):
         broad.check(np.zeros(3))

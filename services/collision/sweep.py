@@ -13,18 +13,13 @@ from services import native
 
 from .world import CollisionWorld
 
-try:
-    from services.native._native import PairSweep
-except ImportError:  # not built: services.native.missing() says why
-    PairSweep = None  # type: ignore[assignment,misc]
-
 # One of the nearest pairs: (pair index, signed distance, witness point on a, on b).
 Near = tuple[int, float, list[float], list[float]]
 
 
 def available() -> bool:
     """Whether the broad phase can run (the extension built, and not turned off)."""
-    return PairSweep is not None and native.available()
+    return native.available()
 
 
 class Sweep:
@@ -33,10 +28,10 @@ class Sweep:
     world."""
 
     def __init__(self, world: CollisionWorld, margin: float, closest: int) -> None:
-        if PairSweep is None:
+        if native.PairSweep is None:
             raise RuntimeError(f"collision broad phase: {native.missing() or 'not built'}")
-        self._native = PairSweep(world.robot.model, world.geometry, world._gdata, float(margin),
-                                 int(closest))
+        self._native = native.PairSweep(world.robot.model, world.geometry, world.workspace,
+                                        float(margin), int(closest))
         self.exact = 0  # pairs given an exact distance, over every check (the rest were bounded)
         self.checks = 0
 

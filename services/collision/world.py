@@ -185,6 +185,12 @@ class CollisionWorld:
     def n_pairs(self) -> int:
         return len(self.pairs)
 
+    @property
+    def workspace(self) -> pin.GeometryData:
+        """The placements and distance results every check computes into (the broad phase's
+        too: services.collision.sweep): one check at a time per world."""
+        return self._gdata
+
     def distances(self, q: np.ndarray) -> np.ndarray:
         """Signed distance of every monitored pair at configuration q (m; < 0 penetration)."""
         pin.updateGeometryPlacements(self._model, self._data, self.geometry, self._gdata, q)

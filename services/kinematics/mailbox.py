@@ -1,7 +1,7 @@
 """What reaches a flying mission from the bus, sorted per mission: the collision service's
-Clearances and verdict, and cancel requests. Pure: the service feeds it what its
-subscriptions deliver (from Zenoh's callback threads: put() only sorts and queues), the
-mission threads read it."""
+Clearances and verdict, cancel requests, and an end another service declared. Pure: the
+service feeds it what its subscriptions deliver (from Zenoh's callback threads: put() only
+sorts and queues), the mission threads read it."""
 
 from __future__ import annotations
 
@@ -17,6 +17,7 @@ from services.messages import (
     CollisionSummary,
     DecodeError,
     Keys,
+    MissionEvent,
     decode,
 )
 
@@ -33,6 +34,9 @@ class Mailbox:
         self.verdict: CollisionSummary | None = None
         self.wake = threading.Event()  # set by a cancel: pacing waits end at once
         self.cancel: CancelRequest | None = None
+        # The mission's outcome, declared by another service while it flew here (the monitor
+        # that took a liveliness lapse for a death): the flight stops and says nothing more.
+        self.ended: MissionEvent | None = None
 
     def next_clearance(self, timeout: float) -> Clearance | None:
         """The next Clearance, waiting at most `timeout` s (None: none came, or a bad one)."""
@@ -109,6 +113,15 @@ class Mailboxes:
             box.cancel = early
             box.wake.set()
         return box
+
+    def end(self, event: MissionEvent) -> bool:
+        """The mission ended elsewhere: its flight here (if any) stops; True if there was one."""
+        with self.lock:
+            box = self.open.get(event.mission_id)
+            if box is not None:
+                box.ended = event
+                box.wake.set()
+        return box is not None
 
     def forget_cancel(self, mission_id: str) -> None:
         with self.lock:

@@ -136,9 +136,19 @@ class KinematicsService(Service):
         if e is not None and e.kind in TERMINAL:
             self.plans.pop(mid, None)
             self.settling.discard(mid)
+            if e.service != self.me:  # ended elsewhere: one outcome, so none from here
+                self.drop_queued(mid)
+                if self.mail.end(e):
+                    log(self.name, f"{mid}: {e.service} ended it {e.kind} ({e.reason}) while it "
+                        "flew here: the flight stops, with no outcome of its own")
             with self.lock:
                 if mid not in self.flying:
                     self.attempts.pop(mid, None)
+
+    def drop_queued(self, mid: str) -> None:
+        for plan in [p for p in self.queue if p.mission_id == mid]:
+            self.queue.remove(plan)
+        self.announced.discard(mid)
 
     def receive(self, item: Received) -> None:
         parsed = self.bus.keys.parse_mission(item.key)
@@ -205,6 +215,8 @@ class KinematicsService(Service):
                 flown = fly_ahead(sim, publish, gate, lambda: self.stopping(box), pace.wait_until)
             finally:
                 publish.close()
+            if box.ended is not None:
+                return
             sim, contact = flown.sim, flown.contact  # a replay to the contact, if it was found ahead
             collision = self.verdict(plan, sim, gate)
             summary = sim.summary(collision, contact)
@@ -221,6 +233,8 @@ class KinematicsService(Service):
                 self.attempts.pop(mid, None)
 
     def stopping(self, box: Mailbox) -> tuple[str, str] | None:
+        if box.ended is not None:
+            return "service-lost", f"ended by {box.ended.service}"
         if box.cancel is not None:
             return "cancelled", _cancel_detail(box.cancel.requested_by, box.cancel.detail)
         if self.stop.is_set():

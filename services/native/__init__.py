@@ -3,9 +3,8 @@
 `MissionLoop` is the kinematics core's mission loop in C++ against Pinocchio's C++ API
 (services.kinematics.simulation runs it; its Python loop stays as the oracle); `PairSweep`
 the collision check's broad phase (services.collision.sweep; the exhaustive check is its
-oracle). The extension
-shares Pinocchio's objects with its Python bindings: a `pin.Model` passed in is the C++ model
-itself (Boost.Python), so pinocchio is imported first.
+oracle). The extension shares Pinocchio's objects with its Python bindings: a `pin.Model`
+passed in is the C++ model itself (Boost.Python), so pinocchio is imported first.
 
 `available()` says whether the extension is built; `FLYALONG_CORE=python` makes every mission
 run the Python loop and the exhaustive check instead (to compare, or where the build is
@@ -19,9 +18,9 @@ import os
 import pinocchio  # noqa: F401  (registers the converters the extension's arguments go through)
 
 try:
-    from ._native import MissionLoop
+    from ._native import MissionLoop, PairSweep
 except ImportError as exc:  # not built: `make install` builds it
-    MissionLoop = None  # type: ignore[assignment,misc]
+    MissionLoop = PairSweep = None  # type: ignore[assignment,misc]
     _MISSING = f"the compiled core is not built ({exc}); run `make install`"
 else:
     _MISSING = ""
@@ -29,7 +28,7 @@ else:
 
 def available() -> bool:
     """Whether the compiled core can be used (built, and not turned off by FLYALONG_CORE)."""
-    return MissionLoop is not None and os.environ.get("FLYALONG_CORE", "native") != "python"
+    return _MISSING == "" and os.environ.get("FLYALONG_CORE", "native") != "python"
 
 
 def missing() -> str:
@@ -39,4 +38,4 @@ def missing() -> str:
     return _MISSING
 
 
-__all__ = ["MissionLoop", "available", "missing"]
+__all__ = ["MissionLoop", "PairSweep", "available", "missing"]
