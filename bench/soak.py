@@ -1,5 +1,6 @@
 """Soak: `flyalong up` with N missions in flight at all times for a while: every mission must end
-(none lost), every service must stay the same process, and its memory must stay flat.
+(none lost), every service must stay the same process, and its memory must stay flat (at rest
+after a warm-up round against at rest at the end).
 
 Prints a table and writes bench/results/soak.json (or --json PATH). Figures, not pass/fail;
 the suite runs a short version (tests/test_soak.py) and checks its JSON.
@@ -20,6 +21,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from services.bus import Received  # noqa: E402
+from services.bus.runner import TRIM_INTERVAL  # noqa: E402
 from services.client import wait_for_services  # noqa: E402
 from services.messages import MissionEvent, MissionSpec, decode, load_mission  # noqa: E402
 from services.registry import NAMES  # noqa: E402
@@ -45,7 +47,16 @@ def rss_kib(pid: int) -> int:
     return 0
 
 
+# s after the last mission ended before a process's memory is taken as at rest: the recorder
+# finishes its files a moment after the ends, then every service trims its heap.
+IDLE = TRIM_INTERVAL + 1.5
+
+
 def soak(minutes: float, concurrent: int) -> dict:
+    """A warm-up round of `concurrent` missions, then `concurrent` in flight at all times for
+    `minutes`, then the drain. Memory is compared at rest: once after the warm-up round has
+    ended and once at the end (in flight a process holds whatever its queues hold at that
+    instant: the recorder's swings by a hundred megabytes with its backlog)."""
     system = System(prefix="soak")
     system.start()
     try:
@@ -58,29 +69,46 @@ def soak(minutes: float, concurrent: int) -> dict:
             timelines: dict[str, list[str]] = {}
             rss: dict[str, list[tuple[float, int]]] = {s: [] for s in pids}
             t0 = time.monotonic()
-            deadline = t0 + minutes * 60
             n = next_sample = 0
-            while time.monotonic() < deadline or len(ended) < len(started):
-                now = time.monotonic()
-                if now > deadline + 300:
-                    break  # what has not ended by now is lost
-                while now < deadline and len(started) - len(ended) < concurrent:
-                    spec = mission(n)
-                    bus.put(bus.keys.mission(spec.id, "spec"), spec)
-                    started[spec.id] = now
-                    n += 1
-                if now >= next_sample:
-                    for s, pid in pids.items():
-                        rss[s].append((now - t0, rss_kib(pid)))
-                    next_sample = now + 5.0
-                item = events.get(timeout=0.2)
-                if isinstance(item, Received):
-                    e = decode(MissionEvent, item.payload)
-                    timelines.setdefault(e.mission_id, []).append(
-                        f"{time.monotonic() - t0:7.2f} {e.kind} [{e.service}] {e.detail[:60]}")
-                    if e.terminal and e.mission_id in started and e.mission_id not in ended:
-                        ended[e.mission_id] = f"{e.kind}/{e.verdict}" + \
-                            (f" ({e.reason}: {e.detail})" if e.kind != "completed" else "")
+
+            def fly(until: float, refill: bool) -> None:
+                """Keep `concurrent` missions in flight until `until` (refill) or launch one
+                round; then follow them all to their ends (what has not ended 300 s after
+                `until` is lost)."""
+                nonlocal n, next_sample
+                launched = False
+                while not launched or time.monotonic() < until or len(ended) < len(started):
+                    now = time.monotonic()
+                    if now > until + 300:
+                        return
+                    while (not launched or refill and now < until) and \
+                            len(started) - len(ended) < concurrent:
+                        spec = mission(n)
+                        bus.put(bus.keys.mission(spec.id, "spec"), spec)
+                        started[spec.id] = now
+                        n += 1
+                    launched = True
+                    if now >= next_sample:
+                        for s, pid in pids.items():
+                            rss[s].append((now - t0, rss_kib(pid)))
+                        next_sample = now + 5.0
+                    item = events.get(timeout=0.2)
+                    if isinstance(item, Received):
+                        e = decode(MissionEvent, item.payload)
+                        timelines.setdefault(e.mission_id, []).append(
+                            f"{time.monotonic() - t0:7.2f} {e.kind} [{e.service}] {e.detail[:60]}")
+                        if e.terminal and e.mission_id in started and e.mission_id not in ended:
+                            ended[e.mission_id] = f"{e.kind}/{e.verdict}" + \
+                                (f" ({e.reason}: {e.detail})" if e.kind != "completed" else "")
+
+            def at_rest() -> dict[str, int]:
+                time.sleep(IDLE)
+                return {s: rss_kib(pid) for s, pid in pids.items()}
+
+            fly(time.monotonic(), refill=False)  # the warm-up round
+            rest_start = at_rest()
+            fly(time.monotonic() + minutes * 60, refill=True)
+            rest_end = at_rest()
             after = {s: sorted(i) for s, i in wait_for_services(bus, NAMES, timeout=10).items()}
         wall = time.monotonic() - t0
     finally:
@@ -89,19 +117,16 @@ def soak(minutes: float, concurrent: int) -> dict:
     outcomes: dict[str, int] = {}
     for v in ended.values():
         outcomes[v] = outcomes.get(v, 0) + 1
-    memory = {}
-    for s, samples in rss.items():
-        k = max(1, len(samples) // 4)  # the first and last quarters, past the warm-up
-        first = max(v for _, v in samples[k:2 * k] or samples[:k])
-        last = max(v for _, v in samples[-k:])
-        memory[s] = {"rss_start_kib": first, "rss_end_kib": last, "rss_max_kib": max(v for _, v in samples),
-                     "growth_kib": last - first}
+    memory = {s: {"rss_start_kib": rest_start[s], "rss_end_kib": rest_end[s],
+                  "rss_max_kib": max([v for _, v in samples] + [rest_end[s]]),
+                  "growth_kib": rest_end[s] - rest_start[s],
+                  "samples_kib": [v for _, v in samples]} for s, samples in rss.items()}
     return {"minutes": minutes, "concurrent": concurrent, "wall_s": round(wall, 1),
             "missions": len(started), "ended": len(ended), "lost": len(started) - len(ended),
             "outcomes": outcomes, "missions_per_minute": round(len(ended) / (wall / 60), 1),
             "restarted": restarted, "memory": memory,
             "not_completed": {m: timelines.get(m, []) for m, v in ended.items()
-                              if not v.startswith("completed")}, "machine": platform.node(),
+                              if v != "completed/safe"}, "machine": platform.node(),
             "cpus": __import__("os").cpu_count()}
 
 
@@ -115,9 +140,10 @@ def main() -> int:
     print(f"soak: {result['missions']} missions in {result['wall_s']} s, {result['concurrent']} at once: "
           f"{result['ended']} ended, {result['lost']} lost, {result['missions_per_minute']}/min; "
           f"outcomes {result['outcomes']}; restarted {result['restarted'] or 'none'}")
-    print(f"{'service':<12} {'RSS start':>10} {'RSS end':>10} {'growth':>10}  (KiB)")
+    print(f"{'service':<12} {'RSS at rest':>12} {'at the end':>11} {'growth':>10} {'max':>10}  (KiB)")
     for s, m in result["memory"].items():
-        print(f"{s:<12} {m['rss_start_kib']:>10} {m['rss_end_kib']:>10} {m['growth_kib']:>10}")
+        print(f"{s:<12} {m['rss_start_kib']:>12} {m['rss_end_kib']:>11} {m['growth_kib']:>10} "
+              f"{m['rss_max_kib']:>10}")
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(result, indent=2) + "\n")
     return 0

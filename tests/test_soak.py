@@ -1,5 +1,6 @@
-"""A short soak (bench/soak.py, run as a user runs it): 20 missions in flight for a minute
-through the whole system (plus draining), none lost, no service restarted, memory flat."""
+"""A short soak (bench/soak.py, run as a user runs it): a warm-up round of 20 missions, then 20
+in flight for a minute through the whole system (plus draining), none lost, no service
+restarted, memory flat: each process's at rest after the warm-up against at rest at the end."""
 
 from __future__ import annotations
 
@@ -25,5 +26,6 @@ def test_twenty_missions_at_a_time_none_lost_memory_flat(tmp_path):
     assert result["outcomes"] == {"completed/safe": result["ended"]}, result
     assert result["restarted"] == [], result
     for service, m in result["memory"].items():
-        # Flat: what grows after the warm-up is bounded (histories and caches are capped).
-        assert m["growth_kib"] < 64 * 1024, (service, m)
+        # Flat: what grows after the warm-up is bounded (histories and caches are capped); a few
+        # megabytes over ~80 missions, where 100 kB kept per mission would show.
+        assert m["growth_kib"] < 32 * 1024, (service, m)

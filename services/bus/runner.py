@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ctypes
 import signal
 import sys
 import threading
@@ -13,6 +14,24 @@ from services.messages import instance_name, mission_event
 
 from .config import BusConfig
 from .session import Bus
+
+TRIM_INTERVAL = 5.0  # s between two returns of the freed heap to the system
+
+
+def release_memory() -> None:
+    """Give the heap's free pages back to the system (glibc's malloc_trim; elsewhere nothing).
+    After a burst (twenty recordings open at once, the bus's buffers behind them) glibc keeps
+    what was freed, so a process's resident size shows its high-water mark, not what it holds:
+    trimmed, a leak shows as one, and the memory is the machine's again. A few ms at most."""
+    try:
+        ctypes.CDLL(None).malloc_trim(0)
+    except (AttributeError, OSError):
+        pass
+
+
+def _trim_memory(stop: threading.Event) -> None:
+    while not stop.wait(TRIM_INTERVAL):
+        release_memory()
 
 
 def log(service: str, text: str) -> None:
@@ -51,7 +70,8 @@ class Service:
 def run_service(factory: Callable[[Bus, threading.Event], Service],
                 config: BusConfig | None = None) -> int:
     """Open the bus, start the service, declare its token once it listens, run until
-    SIGTERM/SIGINT, then close everything."""
+    SIGTERM/SIGINT, then close everything. Meanwhile the freed heap goes back to the system
+    every TRIM_INTERVAL seconds."""
     stop = threading.Event()
 
     def on_signal(signum: int, _frame: object) -> None:
@@ -59,6 +79,7 @@ def run_service(factory: Callable[[Bus, threading.Event], Service],
 
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
+    threading.Thread(target=_trim_memory, args=(stop,), name="trim", daemon=True).start()
     with Bus(config) as bus:
         service = factory(bus, stop)
         bus.token(service.name, service.instance)

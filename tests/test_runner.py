@@ -1,0 +1,41 @@
+"""What every service process shares (services.bus.runner): its freed heap goes back to the
+system, so a resident size measured at rest (the soak's) is what the process holds."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from .conftest import ROOT
+
+pytestmark = pytest.mark.system  # a process of its own: its heap is what is measured
+
+# A burst of small objects (as a recorder's backlog is), freed; the resident size before the
+# trim, and after it.
+BURST = """
+import sys
+from services.bus.runner import release_memory
+
+def rss():
+    for line in open("/proc/self/status"):
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) // 1024
+
+burst = [bytes(3000) for _ in range(100_000)]
+survivors = burst[::100]  # a few live blocks spread over it: glibc keeps the pages between
+del burst
+kept = rss()
+release_memory()
+print(kept, rss())
+"""
+
+
+def test_the_freed_heap_goes_back_to_the_system():
+    r = subprocess.run([sys.executable, "-c", BURST], capture_output=True, text=True, cwd=ROOT,
+                       timeout=60)
+    assert r.returncode == 0, r.stderr
+    before, after = map(int, r.stdout.split())
+    # About 300 MB freed in 3 kB pieces: the trim hands back most of it.
+    assert before - after > 100, (before, after)
