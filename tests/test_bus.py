@@ -104,3 +104,44 @@ def test_a_query_is_answered_later_from_another_thread():
         nobody = VerdictQuery(mission_id="m", states=1, last_seq=1)
         assert b.ask("nobody/missions/m/verdict", nobody, 5.0) == []
         assert time.monotonic() - started < 2.0
+
+
+@pytest.mark.system
+def test_a_subscriber_that_stops_reading_holds_the_publisher_back_and_loses_nothing():
+    """Every stream is BLOCK: a subscriber that reads nothing for longer than Zenoh's default
+    5 s before it closes a blocked link (a recorder behind a burst) holds the publisher back;
+    when it reads again, every message is there and the publisher goes on."""
+    import threading
+
+    import zenoh
+
+    port = free_port()
+    seed = BusConfig(connect=(f"tcp/127.0.0.1:{port}",)).seed()
+    count, size = 2000, 10_000  # 20 MB: more than the socket buffers hold
+    with Bus(seed) as a, Bus(BusConfig(connect=(f"tcp/127.0.0.1:{port}",))) as b:
+        fifo = b.session.declare_subscriber(b.keys.mission("m", "state"), zenoh.handlers.FifoChannel(16))
+        probe = a.session.declare_publisher(a.keys.mission("m", "state"))
+        until(lambda: probe.matching_status.matching, 10, "a to see b's subscriber")
+        probe.undeclare()
+        sent = threading.Event()
+
+        def publish() -> None:
+            publisher = a.publisher(a.keys.mission("m", "state"))
+            for i in range(count):
+                publisher._pub.put(i.to_bytes(4, "big") + bytes(size))
+            publisher.close()
+            sent.set()
+
+        threading.Thread(target=publish, daemon=True).start()
+        assert not sent.wait(6.0), "the publisher was not held back"
+        got = []
+        deadline = time.monotonic() + 30
+        while len(got) < count and time.monotonic() < deadline:
+            sample = fifo.try_recv()
+            if sample is None:
+                time.sleep(0.001)
+                continue
+            got.append(int.from_bytes(sample.payload.to_bytes()[:4], "big"))
+        assert got == list(range(count))
+        assert sent.wait(10.0)
+        fifo.undeclare()

@@ -35,6 +35,10 @@ class BusConfigError(ValueError):
     pass
 
 
+HELD_BACK_KEY = "transport/link/tx/queue/congestion_control/block/wait_before_close"
+HELD_BACK_US = 120_000_000  # µs a blocked publication may wait before its link is closed
+
+
 @dataclass(frozen=True)
 class BusConfig:
     mode: Mode = "peer"
@@ -56,6 +60,11 @@ class BusConfig:
         c.insert_json5("scouting/multicast/enabled", "false")
         c.insert_json5("listen/endpoints", json.dumps(list(self.listen)))
         c.insert_json5("connect/endpoints", json.dumps(list(self.connect)))
+        # A publisher held back by a slow subscriber (every stream is BLOCK: nothing dropped)
+        # waits; Zenoh's default closes the link after 5 s of it, and a burst that kept the
+        # recorder's queue full that long cut the kinematics off the bus: its token gone,
+        # its missions failed `service-lost`, the plans sent meanwhile missed.
+        c.insert_json5(HELD_BACK_KEY, json.dumps(HELD_BACK_US))
         for key, value in self.extra.items():
             c.insert_json5(key, json.dumps(value))
         return c
