@@ -39,7 +39,9 @@ def test_a_mission_ended_elsewhere_stops_flying_and_a_queued_one_never_flies(sys
         next_item(events["waiting"], lambda i: decode(MissionEvent, i.payload).kind == "queued", 30,
                   "the second mission queued behind the first")
 
-        for m in ("flying", "waiting"):  # as the monitor says it when it thinks the holder died
+        # As the monitor says it when it thinks the holder died; the waiting one first: ended
+        # after the flight's end frees its slot, it could start before the kinematics hears.
+        for m in ("waiting", "flying"):
             bus.put(keys.mission(m, "events"),
                     mission_event(m, "failed", "monitor/test", reason="service-lost",
                                   detail="kinematics service lost (test)", verdict="unchecked"))

@@ -13,7 +13,7 @@ import time
 
 import pytest
 
-from services.supervisor import MAX_FAILURES, SERVICES
+from services.supervisor import GRACE, MAX_FAILURES, SERVICES
 from tests.system import ROOT, System, processes_with
 
 pytestmark = pytest.mark.system  # real `flyalong up` processes
@@ -37,10 +37,12 @@ def test_services_die_with_a_killed_supervisor():
         system.proc.kill()  # kill -9: no handler runs, no child is told anything by us
         system.proc.wait()
         killed = time.monotonic()
-        while processes_with(system.endpoint) and time.monotonic() - killed < 2.0:
+        # Each service is told (SIGTERM from the kernel) and shuts down as on Ctrl-C: files
+        # finished, sessions closed, within the grace `flyalong up` gives it on a normal stop.
+        while processes_with(system.endpoint) and time.monotonic() - killed < GRACE:
             time.sleep(0.05)
-        left = processes_with(system.endpoint)
-        assert not left, f"left running 2 s after kill -9 of flyalong up: {left}"
+        left = {name: pid for name, pid in pids.items() if pid in processes_with(system.endpoint)}
+        assert not left, f"left running {GRACE:g} s after kill -9 of flyalong up: {left}"
     finally:
         for pid in processes_with(system.endpoint):
             os.kill(pid, signal.SIGKILL)

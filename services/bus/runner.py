@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ctypes
+import os
 import signal
 import sys
 import threading
@@ -32,6 +33,17 @@ def release_memory() -> None:
 def _trim_memory(stop: threading.Event) -> None:
     while not stop.wait(TRIM_INTERVAL):
         release_memory()
+
+
+# s from SIGTERM to the process's end at the latest: a shutdown that hangs (a Zenoh session
+# closing while its peers vanish with it, as when `flyalong up` is killed) must not outlive
+# the grace `flyalong up` gives (services.supervisor.GRACE) or leave a process behind.
+EXIT_DEADLINE = 4.0
+
+
+def _exit_now(service: str) -> None:
+    log(service, f"did not stop within {EXIT_DEADLINE:g} s of the signal: exiting now")
+    os._exit(1)
 
 
 def log(service: str, text: str) -> None:
@@ -73,8 +85,13 @@ def run_service(factory: Callable[[Bus, threading.Event], Service],
     SIGTERM/SIGINT, then close everything. Meanwhile the freed heap goes back to the system
     every TRIM_INTERVAL seconds."""
     stop = threading.Event()
+    name = getattr(factory, "name", "service")
 
     def on_signal(signum: int, _frame: object) -> None:
+        if not stop.is_set():
+            deadline = threading.Timer(EXIT_DEADLINE, _exit_now, args=(name,))
+            deadline.daemon = True  # a shutdown in time exits without waiting for it
+            deadline.start()
         stop.set()
 
     signal.signal(signal.SIGTERM, on_signal)
