@@ -15,6 +15,7 @@ from services.bus.session import BusUnreachable
 from services.messages import MissionFileError, load_mission
 from services.recorder.recording import RecordingError
 from services.registry import SERVICES
+from services.signals import stop_on_signals
 
 
 def _simulate(args: argparse.Namespace) -> int:
@@ -108,7 +109,7 @@ def _submit(args: argparse.Namespace) -> int:
     interrupted = threading.Event()
     if threading.current_thread() is threading.main_thread():
         # Ctrl-C asks for the mission to be cancelled, then follows it to its end.
-        signal.signal(signal.SIGINT, lambda *_: interrupted.set())
+        stop_on_signals(interrupted, (signal.SIGINT,))
     with Bus() as bus:
         try:
             out = submit(bus, spec, on_event=lambda e: print(describe_event(e), flush=True),
@@ -157,7 +158,7 @@ def _watch(args: argparse.Namespace) -> int:
     from services.client import describe_item
 
     stop = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    stop_on_signals(stop, (signal.SIGTERM,))
     with Bus() as bus:
         key = bus.keys.one_mission(args.mission) if args.mission else bus.keys.all_missions("**")
         inbox = bus.subscribe(key)
@@ -198,7 +199,7 @@ def _up(args: argparse.Namespace) -> int:
               file=sys.stderr)
         return 2
     sup = Supervisor(load_config(), services=only)
-    signal.signal(signal.SIGTERM, lambda *_: sup.stop.set())
+    stop_on_signals(sup.stop, (signal.SIGTERM,))
     try:
         instances = sup.up()
     except RuntimeError as err:
@@ -248,7 +249,6 @@ def _submit_in_background(mission: str) -> None:
 
 
 def _router(args: argparse.Namespace) -> int:
-    import signal
     import threading
 
     from services.bus import Bus, load_config
@@ -258,8 +258,7 @@ def _router(args: argparse.Namespace) -> int:
         config = replace(config, listen=(args.listen,))
     config = replace(config, mode="router", connect=())
     stop = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    stop_on_signals(stop)
     with Bus(config):
         print(f"zenoh router listening on {', '.join(config.listen)}", flush=True)
         stop.wait()

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import ctypes
-import os
-import signal
 import sys
 import threading
 from collections.abc import Callable
@@ -12,6 +10,7 @@ from collections.abc import Callable
 from pydantic import BaseModel
 
 from services.messages import instance_name, mission_event
+from services.signals import stop_on_signals
 
 from .config import BusConfig
 from .session import Bus
@@ -39,11 +38,6 @@ def _trim_memory(stop: threading.Event) -> None:
 # closing while its peers vanish with it, as when `flyalong up` is killed) must not outlive
 # the grace `flyalong up` gives (services.supervisor.GRACE) or leave a process behind.
 EXIT_DEADLINE = 4.0
-
-
-def _exit_now(service: str) -> None:
-    log(service, f"did not stop within {EXIT_DEADLINE:g} s of the signal: exiting now")
-    os._exit(1)
 
 
 def log(service: str, text: str) -> None:
@@ -86,16 +80,8 @@ def run_service(factory: Callable[[Bus, threading.Event], Service],
     every TRIM_INTERVAL seconds."""
     stop = threading.Event()
     name = getattr(factory, "name", "service")
-
-    def on_signal(signum: int, _frame: object) -> None:
-        if not stop.is_set():
-            deadline = threading.Timer(EXIT_DEADLINE, _exit_now, args=(name,))
-            deadline.daemon = True  # a shutdown in time exits without waiting for it
-            deadline.start()
-        stop.set()
-
-    signal.signal(signal.SIGTERM, on_signal)
-    signal.signal(signal.SIGINT, on_signal)
+    stop_on_signals(stop, exit_after=EXIT_DEADLINE, on_overdue=lambda: log(
+        name, f"did not stop within {EXIT_DEADLINE:g} s of the signal: exiting now"))
     threading.Thread(target=_trim_memory, args=(stop,), name="trim", daemon=True).start()
     with Bus(config) as bus:
         service = factory(bus, stop)

@@ -11,6 +11,8 @@ import threading
 import time
 from pathlib import Path
 
+from services.signals import stop_on_signals
+
 
 def _error(text: str) -> int:
     print(f"flyalong: error: {text}", file=sys.stderr)
@@ -67,7 +69,7 @@ def _replay(args: argparse.Namespace) -> int:
     if only - set(TOPICS):
         return _error(f"replay: --topics: unknown {sorted(only - set(TOPICS))} (known: {', '.join(TOPICS)})")
     stop = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    stop_on_signals(stop, (signal.SIGTERM,))
     with Bus() as bus:
         skip = set(TOPICS) - only
         aside: set[str] = set()

@@ -119,7 +119,12 @@ def execute_runs(runs: list[SweepRun], options: Options, on_change: Change,
                 run = change(run.model_copy(update={"status": "running", "attempts": run.attempts + 1}))
                 ref = remote.remote(run.spec.model_dump_json(), out_dir, options.publish)
                 flying[ref] = (run, clock())
-            ready, _ = ray.wait(list(flying), num_returns=1, timeout=0.25)
+            # Waited no longer than the first deadline: a run ready when the wait returns
+            # then ended within its timeout, and one past its deadline is cut off, not taken
+            # as done because it happened to finish before the next look.
+            first_due = min(t0 for _run, t0 in flying.values()) + options.timeout
+            ray.wait(list(flying), num_returns=1, timeout=min(0.25, max(0.0, first_due - clock())))
+            ready, _ = ray.wait(list(flying), num_returns=len(flying), timeout=0)  # all done by now
             for ref in ready:
                 run, _t0 = flying.pop(ref)
                 try:

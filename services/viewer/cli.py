@@ -8,6 +8,8 @@ import sys
 import threading
 from pathlib import Path
 
+from services.signals import stop_on_signals
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     s = subparsers.add_parser("view", help="open an MCAP recording in the 3D viewer")
@@ -32,7 +34,7 @@ def _view(args: argparse.Namespace) -> int:
         print(f"flyalong: error: view: {path}: {err}", file=sys.stderr)
         return 2
     stop = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    stop_on_signals(stop, (signal.SIGTERM,))
     model = ViewerModel()
     try:
         app = ViewerApp(model, args.host or config.host, args.port if args.port is not None else config.port)
