@@ -52,6 +52,61 @@ def rss_kib(pid: int) -> int:
 IDLE = TRIM_INTERVAL + 1.5
 
 
+class Flights:
+    """The soak's missions on one bus: launched, followed by their events, and each
+    service's memory sampled every 5 s on the way."""
+
+    def __init__(self, bus, pids: dict[str, int], concurrent: int) -> None:
+        self.bus, self.pids, self.concurrent = bus, pids, concurrent
+        self.events = bus.subscribe(bus.keys.all_missions("events"))
+        self.started: dict[str, float] = {}
+        self.ended: dict[str, str] = {}
+        self.timelines: dict[str, list[str]] = {}
+        self.rss: dict[str, list[tuple[float, int]]] = {s: [] for s in pids}
+        self.t0 = time.monotonic()
+        self.launched = 0
+        self.next_sample = 0.0
+
+    def fly(self, until: float, refill: bool) -> None:
+        """Keep `concurrent` missions in flight until `until` (refill) or launch one round;
+        then follow them all to their ends (what has not ended 300 s after `until` is lost)."""
+        round_out = False
+        while not round_out or time.monotonic() < until or len(self.ended) < len(self.started):
+            now = time.monotonic()
+            if now > until + 300:
+                return
+            while (not round_out or refill and now < until) and self.in_flight() < self.concurrent:
+                self.launch(now)
+            round_out = True
+            if now >= self.next_sample:
+                for s, pid in self.pids.items():
+                    self.rss[s].append((now - self.t0, rss_kib(pid)))
+                self.next_sample = now + 5.0
+            item = self.events.get(timeout=0.2)
+            if isinstance(item, Received):
+                self.hear(decode(MissionEvent, item.payload))
+
+    def in_flight(self) -> int:
+        return len(self.started) - len(self.ended)
+
+    def launch(self, now: float) -> None:
+        spec = mission(self.launched)
+        self.bus.put(self.bus.keys.mission(spec.id, "spec"), spec)
+        self.started[spec.id] = now
+        self.launched += 1
+
+    def hear(self, e: MissionEvent) -> None:
+        self.timelines.setdefault(e.mission_id, []).append(
+            f"{time.monotonic() - self.t0:7.2f} {e.kind} [{e.service}] {e.detail[:60]}")
+        if e.terminal and e.mission_id in self.started and e.mission_id not in self.ended:
+            self.ended[e.mission_id] = f"{e.kind}/{e.verdict}" + \
+                (f" ({e.reason}: {e.detail})" if e.kind != "completed" else "")
+
+    def at_rest(self) -> dict[str, int]:
+        time.sleep(IDLE)
+        return {s: rss_kib(pid) for s, pid in self.pids.items()}
+
+
 def soak(minutes: float, concurrent: int) -> dict:
     """A warm-up round of `concurrent` missions, then `concurrent` in flight at all times for
     `minutes`, then the drain. Memory is compared at rest: once after the warm-up round has
@@ -63,56 +118,16 @@ def soak(minutes: float, concurrent: int) -> dict:
         with system.bus() as bus:
             seen = wait_for_services(bus, NAMES, timeout=60)
             pids = {s: int(i[0].rsplit("-", 1)[1]) for s, i in seen.items() if s in NAMES}
-            events = bus.subscribe(bus.keys.all_missions("events"))
-            started: dict[str, float] = {}
-            ended: dict[str, str] = {}
-            timelines: dict[str, list[str]] = {}
-            rss: dict[str, list[tuple[float, int]]] = {s: [] for s in pids}
-            t0 = time.monotonic()
-            n = next_sample = 0
-
-            def fly(until: float, refill: bool) -> None:
-                """Keep `concurrent` missions in flight until `until` (refill) or launch one
-                round; then follow them all to their ends (what has not ended 300 s after
-                `until` is lost)."""
-                nonlocal n, next_sample
-                launched = False
-                while not launched or time.monotonic() < until or len(ended) < len(started):
-                    now = time.monotonic()
-                    if now > until + 300:
-                        return
-                    while (not launched or refill and now < until) and \
-                            len(started) - len(ended) < concurrent:
-                        spec = mission(n)
-                        bus.put(bus.keys.mission(spec.id, "spec"), spec)
-                        started[spec.id] = now
-                        n += 1
-                    launched = True
-                    if now >= next_sample:
-                        for s, pid in pids.items():
-                            rss[s].append((now - t0, rss_kib(pid)))
-                        next_sample = now + 5.0
-                    item = events.get(timeout=0.2)
-                    if isinstance(item, Received):
-                        e = decode(MissionEvent, item.payload)
-                        timelines.setdefault(e.mission_id, []).append(
-                            f"{time.monotonic() - t0:7.2f} {e.kind} [{e.service}] {e.detail[:60]}")
-                        if e.terminal and e.mission_id in started and e.mission_id not in ended:
-                            ended[e.mission_id] = f"{e.kind}/{e.verdict}" + \
-                                (f" ({e.reason}: {e.detail})" if e.kind != "completed" else "")
-
-            def at_rest() -> dict[str, int]:
-                time.sleep(IDLE)
-                return {s: rss_kib(pid) for s, pid in pids.items()}
-
-            fly(time.monotonic(), refill=False)  # the warm-up round
-            rest_start = at_rest()
-            fly(time.monotonic() + minutes * 60, refill=True)
-            rest_end = at_rest()
+            flights = Flights(bus, pids, concurrent)
+            flights.fly(time.monotonic(), refill=False)  # the warm-up round
+            rest_start = flights.at_rest()
+            flights.fly(time.monotonic() + minutes * 60, refill=True)
+            rest_end = flights.at_rest()
             after = {s: sorted(i) for s, i in wait_for_services(bus, NAMES, timeout=10).items()}
-        wall = time.monotonic() - t0
+        wall = time.monotonic() - flights.t0
     finally:
         system.stop()
+    started, ended, timelines = flights.started, flights.ended, flights.timelines
     restarted = [s for s in pids if after.get(s) != sorted(seen[s])]
     outcomes: dict[str, int] = {}
     for v in ended.values():
@@ -120,7 +135,7 @@ def soak(minutes: float, concurrent: int) -> dict:
     memory = {s: {"rss_start_kib": rest_start[s], "rss_end_kib": rest_end[s],
                   "rss_max_kib": max([v for _, v in samples] + [rest_end[s]]),
                   "growth_kib": rest_end[s] - rest_start[s],
-                  "samples_kib": [v for _, v in samples]} for s, samples in rss.items()}
+                  "samples_kib": [v for _, v in samples]} for s, samples in flights.rss.items()}
     return {"minutes": minutes, "concurrent": concurrent, "wall_s": round(wall, 1),
             "missions": len(started), "ended": len(ended), "lost": len(started) - len(ended),
             "outcomes": outcomes, "missions_per_minute": round(len(ended) / (wall / 60), 1),

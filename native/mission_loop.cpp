@@ -28,6 +28,7 @@
 #include <map>
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace bp = boost::python;
@@ -303,18 +304,23 @@ class MissionLoop {
   VectorXd state() const { return state_; }
 
   // The fields of state(), in order, with their sizes: the one place the layout is written
-  // down (write_state follows it; Python slices the array by it).
+  // down (write_state follows it, state_size sums it; Python slices the array by it).
+  std::vector<std::pair<const char*, long>> fields() const {
+    return {{"seq", 1}, {"t", 1}, {"base_position", 3}, {"base_quaternion", 4}, {"base_twist", 6},
+            {"q", n_}, {"dq", n_}, {"ee_position", 3}, {"ee_quaternion", 4}, {"ref_position", 3},
+            {"ref_quaternion", 4}, {"err_pos", 1}, {"err_rot", 1}, {"momentum", 6}, {"com", 3},
+            {"sigma_min", 1}, {"rate_limited", 1}, {"tau", n_}};
+  }
   bp::list state_layout() const {
     bp::list out;
-    const std::pair<const char*, long> fields[] = {
-        {"seq", 1}, {"t", 1}, {"base_position", 3}, {"base_quaternion", 4}, {"base_twist", 6},
-        {"q", n_}, {"dq", n_}, {"ee_position", 3}, {"ee_quaternion", 4}, {"ref_position", 3},
-        {"ref_quaternion", 4}, {"err_pos", 1}, {"err_rot", 1}, {"momentum", 6}, {"com", 3},
-        {"sigma_min", 1}, {"rate_limited", 1}, {"tau", n_}};
-    for (const auto& f : fields) out.append(bp::make_tuple(f.first, f.second));
+    for (const auto& f : fields()) out.append(bp::make_tuple(f.first, f.second));
     return out;
   }
-  long state_size() const { return 2 + 7 + 6 + 3 * n_ + 7 + 7 + 2 + 6 + 3 + 2; }
+  long state_size() const {
+    long size = 0;
+    for (const auto& f : fields()) size += f.second;
+    return size;
+  }
 
   bp::dict stats() const {
     bp::dict d;

@@ -128,7 +128,7 @@ def test_a_subscriber_that_stops_reading_holds_the_publisher_back_and_loses_noth
         def publish() -> None:
             publisher = a.publisher(a.keys.mission("m", "state"))
             for i in range(count):
-                publisher._pub.put(i.to_bytes(4, "big") + bytes(size))
+                publisher(i.to_bytes(4, "big") + bytes(size))
             publisher.close()
             sent.set()
 

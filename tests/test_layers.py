@@ -44,9 +44,11 @@ BELOW: dict[str, set[str]] = {
 # app.py: the viewer's viser wiring; follower.py: the API's bus -> database side.
 WIRING = {"service.py", "cli.py", "app.py", "follower.py"}
 TOP = {"client.py", "cli.py", "sweep_cli.py", "supervisor.py", "registry.py"}
-BOTTOM = {"geometry"}  # services/geometry.py: numpy only, below everything
+# Below everything: services/geometry.py (numpy only) and services/signals.py (the standard
+# library only: stop signals for every process, the services' runner and the CLIs).
+BOTTOM = {"geometry", "signals"}
 CORES = [
-    "services.geometry", "services.messages", "services.native", "services.robot",
+    "services.geometry", "services.signals", "services.messages", "services.native", "services.robot",
     "services.floating", "services.planner",
     "services.planner.plan", "services.kinematics", "services.kinematics.flight",
     "services.kinematics.gate", "services.collision", "services.collision.stream",

@@ -72,8 +72,8 @@ class Publisher:
     def __init__(self, pub: zenoh.Publisher) -> None:
         self._pub = pub
 
-    def __call__(self, message: BaseModel) -> None:
-        self._pub.put(encode(message))
+    def __call__(self, message: BaseModel | bytes) -> None:
+        self._pub.put(message if isinstance(message, bytes) else encode(message))
 
     def close(self) -> None:
         self._pub.undeclare()
