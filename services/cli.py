@@ -27,7 +27,8 @@ def _simulate(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("runs") / spec.id
     bar = None
     if not args.quiet:
-        bar = tqdm(total=0.0, unit="s", unit_scale=False, desc=spec.id, dynamic_ncols=True,
+        # disable=None: no bar where stderr is no terminal (a log would get every redraw)
+        bar = tqdm(total=0.0, unit="s", unit_scale=False, desc=spec.id, dynamic_ncols=True, disable=None,
                    bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.1f} s sim "
                               "[{elapsed}<{remaining}]")
 
@@ -272,7 +273,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("mission", help="mission file (YAML or JSON)")
     s.add_argument("--out", help="output folder (default runs/<mission id>)")
     s.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
-    s.add_argument("--quiet", action="store_true", help="no progress bar")
+    s.add_argument("--quiet", action="store_true", help="no progress bar (none without a terminal)")
     s.set_defaults(func=_simulate)
 
     s = sub.add_parser("sweep", help="a parameter sweep of a mission, each run a Ray task (docs/sweeps.md)")
@@ -286,7 +287,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--workers", type=int, help="CPUs of the local Ray instance (default: all)")
     s.add_argument("--no-bus", action="store_true", help="do not publish the runs on the bus")
     s.add_argument("--require-pass", action="store_true", help="exit 4 unless every run passed")
-    s.add_argument("--quiet", action="store_true", help="no progress bar")
+    s.add_argument("--quiet", action="store_true", help="no progress bar (none without a terminal)")
     s.set_defaults(func=_sweep)
 
     s = sub.add_parser("service", help=f"run one service ({', '.join(SERVICES)})")

@@ -110,7 +110,8 @@ def _carry_out(args, book, sweep_id: str, runs: list[SweepRun], only, out_dir) -
     where = ensure_ray(args.workers)
     print(f"sweep {sweep_id}: {len(runs)} runs on Ray ({where}); recordings and report in {out_dir}",
           flush=True)
-    bar = None if args.quiet else tqdm(total=len(runs), unit="run", desc=sweep_id, dynamic_ncols=True)
+    bar = None if args.quiet else tqdm(total=len(runs), unit="run", desc=sweep_id, dynamic_ncols=True,
+                                       disable=None)  # none where stderr is no terminal
     passed = 0
 
     def on_change(run: SweepRun) -> None:

@@ -38,6 +38,41 @@ def short_mission(tmp_path: Path, **top) -> Path:
     return p
 
 
+def on_a_terminal(*args: str) -> bytes:
+    """What `flyalong` writes to stderr when that is a terminal (a pty of 120 columns)."""
+    import fcntl
+    import pty
+    import struct
+    import termios
+
+    main, sub = pty.openpty()
+    fcntl.ioctl(sub, termios.TIOCSWINSZ, struct.pack("HHHH", 40, 120, 0, 0))
+    p = subprocess.Popen([*FLYALONG, *args], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=sub,
+                         env={**os.environ, "PYTHONPATH": str(ROOT)})
+    os.close(sub)
+    out = b""
+    while True:
+        try:
+            chunk = os.read(main, 65536)
+        except OSError:  # the other end closed: the process has ended
+            break
+        if not chunk:
+            break
+        out += chunk
+    os.close(main)
+    assert p.wait(timeout=300) == 0
+    return out
+
+
+def test_the_progress_bar_is_for_a_terminal_only(tmp_path: Path):
+    mission = str(short_mission(tmp_path))
+    shown = on_a_terminal("simulate", mission, "--out", str(tmp_path / "a"), "--no-plots")
+    assert b"cli-short: 100%|" in shown and b"24.5/24.5 s sim" in shown
+    # Into a file or a pipe (a CI log): no bar, whose every redraw would land in the log.
+    r = run("simulate", mission, "--out", str(tmp_path / "b"), "--no-plots")
+    assert r.returncode == 0 and "s sim" not in r.stderr and "%|" not in r.stderr, r.stderr
+
+
 def test_simulate_writes_results(tmp_path: Path):
     out = tmp_path / "out"
     r = run("simulate", str(short_mission(tmp_path)), "--out", str(out))
