@@ -16,6 +16,7 @@ from pathlib import Path
 import zenoh
 
 from services.bus import Bus, Inbox, Liveliness
+from services.bus.pace import IdlePace
 from services.bus.runner import Service, log
 from services.bus.share import Held, Share
 
@@ -47,6 +48,7 @@ class RecorderService(Service):
         # congestion control BLOCK) rather than lose anything.
         self.subscriber = bus.session.declare_subscriber(bus.keys.all_missions("**"),
                                                          zenoh.handlers.FifoChannel(INBOX))
+        self.pace = IdlePace(busy_wait=0.002, idle_wait=0.02)
         self.replies = Inbox()  # the spec and plan of missions whose start we missed
         self.asked: set[str] = set()
         self.members = Inbox()
@@ -85,8 +87,9 @@ class RecorderService(Service):
             if sample is None:
                 if now - idle_since >= wait:
                     return
-                time.sleep(0.002)
+                time.sleep(self.pace.wait())
                 continue
+            self.pace.heard()
             key = str(sample.key_expr)
             try:
                 self.sort(key, sample.payload.to_bytes(), time.time_ns())

@@ -14,13 +14,16 @@ import time
 import zenoh
 
 from services.bus import Bus, Inbox
+from services.bus.pace import IdlePace
 from services.bus.runner import Service, log
 
 from .config import ViewerConfigError, load_viewer_config
 from .model import ViewerModel
 
 INBOX = 50_000  # messages waiting at most (a minute of 1 kHz states is 60 000)
-IDLE_WAIT = 0.005  # s between looks at an empty channel (the render loop draws at most 30/s)
+# s between looks at an empty channel: while states come (the render loop draws at most 30/s),
+# and once quiet (the first state after a pause shows within a frame or two)
+BUSY_WAIT, IDLE_WAIT = 0.005, 0.03
 
 
 class ViewerService(Service):
@@ -44,6 +47,7 @@ class ViewerService(Service):
         self.inbox = Inbox()
         for topic in ("spec", "plan"):
             bus.subscribe(bus.keys.all_replays(topic), self.inbox)
+        self.pace = IdlePace(busy_wait=BUSY_WAIT, idle_wait=IDLE_WAIT)
         self.states = RateMeter()
         self.app.ingest_rate = self.states
         self.waiting = 0  # messages taken in the last drain: what had piled up
@@ -69,8 +73,10 @@ class ViewerService(Service):
                     if aside is not None:
                         self.model.ingest(*aside, item.payload, replay=True)
                 self.waiting = taken
-                if not taken:
-                    self.stop.wait(IDLE_WAIT)
+                if taken:
+                    self.pace.heard()
+                else:
+                    self.stop.wait(self.pace.wait())
         finally:
             self.subscriber.undeclare()
             self.app.close()
