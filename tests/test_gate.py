@@ -107,3 +107,18 @@ def test_bad_payloads_and_other_missions_are_ignored():
     deliver(mail, "cancel", encode(CancelRequest(mission_id="other", wall_time=0.0)))  # wrong key
     mail.put(object())
     assert box.cancel is None and box.verdict is None and box.clearances.empty()
+
+
+def test_a_collision_service_gone_while_waited_for_opens_the_gate_at_once():
+    """The step wait bounds a service that is there and silent; one whose token goes (killed)
+    opens the gate within a slice, not at the end of the wait."""
+    mail = Mailboxes(KEYS)
+    box = mail.open_for("m")
+    alive = [True]
+    logged: list[str] = []
+    gate = ClearanceGate(box, lambda: alive[0], logged.append, first_wait=30.0, step_wait=30.0)
+    threading.Timer(0.2, lambda: alive.__setitem__(0, False)).start()
+    started = time.monotonic()
+    assert gate(state(0)) is None and not gate.active
+    assert 0.15 < time.monotonic() - started < 1.0
+    assert logged == ["m: flying on without waiting for the collision check: the collision service is gone"]

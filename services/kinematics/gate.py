@@ -17,7 +17,11 @@ from services.messages import Clearance, RobotState
 from .mailbox import Mailbox
 
 FIRST_WAIT = 5.0  # s for the first Clearance (the collision world is built when the spec comes)
-STEP_WAIT = 1.0  # s for each later one
+# s for each later one. A collision service that is gone (its token) or that said it cannot
+# check opens the gate within a SLICE, so this bounds only a service that is there and silent;
+# at 1 s a burst (twenty missions, the recorder's backlog holding every publisher back) made
+# missions `unchecked` whose Clearances were merely late.
+STEP_WAIT = 3.0
 SLICE = 0.05  # s: a cancel is noticed within this while waiting
 
 
@@ -39,14 +43,14 @@ class ClearanceGate:
         box = self.box
         contact: Clearance | None = None
         while True:
-            if self.active and (box.verdict is not None or not self.checking()):
-                self._open("the collision service " + ("cannot check this mission"
-                           if box.verdict is not None else "is gone"))
+            if self.active and (why := self._why_not()):
+                self._open(why)
             timeout = (self.step_wait if self._waited else self.first_wait) if self.active else 0.0
             c = self._next(timeout)
             if c is None:
                 if self.active and not box.wake.is_set():
-                    self._open(f"no Clearance for the state t={state.t:.3f} s within {timeout:g} s")
+                    self._open(self._why_not() or
+                               f"no Clearance for the state t={state.t:.3f} s within {timeout:g} s")
                 return contact
             if c.in_collision and contact is None:
                 contact = c
@@ -55,14 +59,22 @@ class ClearanceGate:
                 self.acknowledged += 1
                 return contact or c
 
+    def _why_not(self) -> str | None:
+        """Why no Clearance will come (None: one may)."""
+        if self.box.verdict is not None:
+            return "the collision service cannot check this mission"
+        return None if self.checking() else "the collision service is gone"
+
     def _next(self, timeout: float) -> Clearance | None:
         """The next Clearance within `timeout`, in short waits so that a cancel (the mailbox's
-        wake) ends the wait at once."""
+        wake), a collision service gone or an early verdict ends the wait at once."""
         waited = 0.0
         while True:
             c = self.box.next_clearance(min(SLICE, timeout - waited) if timeout > waited else 0.0)
             if c is not None or waited >= timeout or self.box.wake.is_set():
                 return c
+            if self.active and self._why_not():
+                return None
             waited += SLICE
 
     def _open(self, why: str) -> None:
