@@ -119,8 +119,9 @@ class System:
 
     def _stop(self) -> list[int]:
         """Stop `flyalong up` (SIGINT, SIGKILL after a grace period), then kill whatever still
-        runs on this system's marker (its services run in sessions of their own: a killed `up`
-        leaves them running); returns the pids that had to be killed that way."""
+        runs on this system's marker (its services run in sessions of their own: those of a
+        killed `up` stop by themselves, but may still be stopping); returns the pids that had
+        to be killed that way."""
         if self.proc is not None and self.proc.poll() is None:
             self.proc.send_signal(signal.SIGINT)
             try:

@@ -35,8 +35,12 @@ def test_a_system_that_cannot_start_fails_the_start_and_leaves_nothing_running()
 
 
 def test_up_killed_half_way_through_its_start_leaves_nothing_running():
-    """`flyalong up` SIGKILLed (as the OOM killer would) once its services run: they run in
-    sessions of their own and outlive it; the failed start must stop them."""
+    """`flyalong up` SIGKILLed (as the OOM killer would) once its services run: the start
+    fails, and nothing of it is left running. The services run in sessions of their own; each
+    asks the kernel for SIGTERM when `up` dies and stops (one killed before it asked sees it has
+    another parent and stops too); what might still run when the start has failed is killed
+    by the test's harness, which says so. Which of the two ends a given service is a race
+    (how far its start had come), so only the end is asserted: none left."""
     s = System()
     killed: list[int] = []
 
@@ -54,12 +58,11 @@ def test_up_killed_half_way_through_its_start_leaves_nothing_running():
     killer.start()
     try:
         try:
-            with pytest.raises(RuntimeError, match="did not come up") as err:
+            with pytest.raises(RuntimeError, match="did not come up"):
                 s.start()
         finally:
             killer.join(timeout=90)
         assert len(killed) >= 2  # services were running when up died ...
-        assert "killed what it left running" in str(err.value)
         assert processes_with(s.marker) == []  # ... and none is now
     finally:
         kill_all_with(s.marker)
