@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ctypes
+import functools
 import sys
 import threading
 from collections.abc import Callable
@@ -23,10 +24,18 @@ def release_memory() -> None:
     After a burst (twenty recordings open at once, the bus's buffers behind them) glibc keeps
     what was freed, so a process's resident size shows its high-water mark, not what it holds:
     trimmed, a leak shows as one, and the memory is the machine's again. A few ms at most."""
+    trim = _malloc_trim()
+    if trim is not None:
+        trim(0)
+
+
+@functools.cache
+def _malloc_trim() -> Callable[[int], int] | None:
+    """glibc's malloc_trim, looked up once (None where there is none)."""
     try:
-        ctypes.CDLL(None).malloc_trim(0)
+        return ctypes.CDLL(None).malloc_trim
     except (AttributeError, OSError):
-        pass
+        return None
 
 
 def _trim_memory(stop: threading.Event) -> None:

@@ -22,7 +22,7 @@ FIRST_WAIT = 5.0  # s for the first Clearance (the collision world is built when
 # at 1 s a burst (twenty missions, the recorder's backlog holding every publisher back) made
 # missions `unchecked` whose Clearances were merely late.
 STEP_WAIT = 3.0
-SLICE = 0.05  # s: a cancel is noticed within this while waiting
+SLICE = 0.05  # s: a cancel, a collision service gone or an early verdict is noticed within this
 
 
 class ClearanceGate:
