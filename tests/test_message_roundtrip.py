@@ -216,7 +216,9 @@ def test_the_strategies_reach_the_corners_they_claim():
         find(field(MissionSpec, "state_rate_hz"), lambda x: not math.isfinite(x), settings=quick)
     forms: set[str] = set()
 
-    @settings(database=None, max_examples=100, deadline=None)
+    # Derandomized: whether 100 draws reach every form is then the same in every run (a random
+    # run once drew no quaternion at all)
+    @settings(database=None, max_examples=100, deadline=None, derandomize=True)
     @given(pose_inputs())
     def orientations(pose: PoseInput) -> None:
         forms.update(k for k in ("rpy", "rpy_deg", "quaternion", "rotation") if getattr(pose, k))
