@@ -344,11 +344,18 @@ def test_unwritable_directory_is_a_warning_and_the_recorder_goes_on(system, tmp_
         assert files_of(recordings(system), mission_id) == []
 
 
+# The short mission's recording is ~2.1 MB and its CSV ~1 MB. Its first chunk, the robot's
+# meshes (/scene/models), is ~240 KB: at 256 KB whether it fitted beside the CSV's first rows
+# was a race, and when it did not, nothing at all was left to recover. 1 MB holds it whole and
+# fills a third of the way through the states.
+SMALL_DISK = "1m"
+
+
 @pytest.fixture
 def small_disk(tmp_path):
     where = tmp_path / "small"
     where.mkdir()
-    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=256k", "tmpfs", str(where)],
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={SMALL_DISK}", "tmpfs", str(where)],
                        capture_output=True, text=True)
     if r.returncode != 0:
         pytest.skip(f"cannot mount a small tmpfs here: {r.stderr.strip()}")
@@ -379,6 +386,16 @@ def test_disk_full_is_a_warning_and_what_was_written_is_recoverable(system, tmp_
     r = system.run("recover", str(path), "-o", str(tmp_path / "saved.mcap"))
     assert r.returncode == 0, r.stderr
     assert verify(tmp_path / "saved.mcap") > 0
+    # What was written before the disk filled is there whole: the spec, the meshes, and the
+    # first states in order (every sequence number from 0, time rising), not the mission's end.
+    messages, _ = read_all(tmp_path / "saved.mcap")
+    topics = {m.topic for m in messages}
+    assert Keys().mission(spec.id, "spec") in topics and "/scene/models" in topics
+    states = [m for m in messages if m.topic == Keys().mission(spec.id, "state")]
+    assert states and [m.sequence for m in states] == list(range(len(states)))
+    t = [RobotState.model_validate_json(m.data).t for m in states]
+    assert t == sorted(t) and len(set(t)) == len(t)
+    assert Keys().mission(spec.id, "summary") not in topics
 
 
 @pytest.fixture(scope="module")
