@@ -10,7 +10,11 @@ import socket
 import subprocess
 import sys
 import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
+
+import pytest
 
 from services.bus import Bus, BusConfig
 from services.registry import NAMES as SERVICES
@@ -24,6 +28,21 @@ def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
+
+
+@contextmanager
+def small_disk_at(where: Path, size: str) -> Iterator[Path]:
+    """`where`, a tmpfs of `size` (`mount`'s units: 256k, 1m) while the block runs: a disk that
+    fills up. Skips the test where mounting is not allowed (not root, no CAP_SYS_ADMIN)."""
+    where.mkdir(parents=True, exist_ok=True)
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(where)],
+                       capture_output=True, text=True)
+    if r.returncode != 0:
+        pytest.skip(f"cannot mount a {size} tmpfs here: {r.stderr.strip()}")
+    try:
+        yield where
+    finally:
+        subprocess.run(["umount", "-l", str(where)], check=False)
 
 
 def processes_with(marker: str) -> list[int]:

@@ -10,7 +10,6 @@ import math
 import os
 import shutil
 import struct
-import subprocess
 import threading
 import time
 from pathlib import Path
@@ -65,6 +64,7 @@ from services.simulate import run_mission
 
 from .conftest import short_paper
 from .foxglove_decode import decode, foxglove_messages
+from .system import small_disk_at
 
 SceneUpdate = FOXGLOVE_CHANNELS["/scene/probe_trace"]
 
@@ -702,17 +702,9 @@ def test_a_late_spec_joins_its_run_and_a_new_run_gets_a_new_file(tmp_path, paper
 
 @pytest.fixture
 def small_disk(tmp_path):
-    """A 256 KiB file system (tmpfs): a disk that fills up. Needs the right to mount."""
-    where = tmp_path / "small"
-    where.mkdir()
-    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=256k", "tmpfs", str(where)],
-                       capture_output=True, text=True)
-    if r.returncode != 0:
-        pytest.skip(f"cannot mount a small tmpfs here: {r.stderr.strip()}")
-    try:
+    """A 256 KiB disk: synthetic states without meshes fill it partway."""
+    with small_disk_at(tmp_path / "small", "256k") as where:
         yield where
-    finally:
-        subprocess.run(["umount", "-l", str(where)], check=False)
 
 
 @pytest.mark.system  # mounts a small tmpfs (`mount`, a process)

@@ -29,7 +29,7 @@ from services.recorder.schemas import FOXGLOVE_CHANNELS, MODELS
 from .conftest import record_mission, short_paper
 from .foxglove_decode import decode, without_stamps
 from .foxglove_node import load_in_foxglove
-from .system import ROOT, System, free_port, stop_process
+from .system import ROOT, System, free_port, small_disk_at, stop_process
 from .waits import drain, linked, until
 
 pytestmark = pytest.mark.system
@@ -353,16 +353,8 @@ SMALL_DISK = "1m"
 
 @pytest.fixture
 def small_disk(tmp_path):
-    where = tmp_path / "small"
-    where.mkdir()
-    r = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={SMALL_DISK}", "tmpfs", str(where)],
-                       capture_output=True, text=True)
-    if r.returncode != 0:
-        pytest.skip(f"cannot mount a small tmpfs here: {r.stderr.strip()}")
-    try:
+    with small_disk_at(tmp_path / "small", SMALL_DISK) as where:
         yield where
-    finally:
-        subprocess.run(["umount", "-l", str(where)], check=False)
 
 
 def test_disk_full_is_a_warning_and_what_was_written_is_recoverable(system, tmp_path, paper_spec,
