@@ -772,10 +772,12 @@ class MissionLoop {
 }  // namespace
 
 void export_collision();  // native/collision.cpp
+void export_text();  // native/text.cpp
 
 BOOST_PYTHON_MODULE(_native) {
   eigenpy::enableEigenPy();
   export_collision();
+  export_text();
   bp::class_<MissionLoop, boost::noncopyable>(
       "MissionLoop", "The kinematics core's mission loop (services.kinematics.native).",
       bp::init<const pinocchio::Model&, const bp::dict&>(bp::args("self", "model", "config")))

@@ -26,7 +26,7 @@ BELOW: dict[str, set[str]] = {
     "planner": {"messages", "robot", "floating", "collision"},
     "kinematics": {"messages", "robot", "floating", "planner", "native"},
     "collision": {"messages", "robot", "native"},
-    "recorder": {"messages", "robot"},
+    "recorder": {"messages", "robot", "native"},  # native: the text log's float formatting
     "monitor": {"messages"},
     "viewer": {"messages", "robot", "recorder"},
     "foxglove_live": {"messages", "robot", "recorder"},
@@ -70,6 +70,8 @@ def imported_packages(path: Path) -> set[str]:
         elif isinstance(node, ast.ImportFrom):
             if node.level:
                 names = [f"services.{package}"] if node.level == 1 and package else []
+            elif node.module == "services":  # from services import native
+                names = [f"services.{a.name}" for a in node.names]
             else:
                 names = [node.module or ""]
         else:

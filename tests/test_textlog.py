@@ -7,12 +7,20 @@ from pathlib import Path
 
 import numpy as np
 import pydantic_core
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from services import native
 from services.messages import Pose, RobotState
 from services.recorder import TextLog, csv_header, csv_row
-from services.recorder.textlog import csv_line, csv_values, repr_float_rows, repr_floats
+from services.recorder.textlog import (
+    csv_line,
+    csv_values,
+    json_float_rows,
+    repr_float_rows,
+    repr_floats,
+)
 
 
 def state(seq: int) -> RobotState:
@@ -106,6 +114,8 @@ def test_a_line_is_the_row_joined():
             assert csv_line(form) == ",".join(csv_row(form))
 
 
+# The compiled formatter and its oracle, each against repr itself.
+FORMATTERS = [f for f in (native.repr_float_rows, json_float_rows) if f is not None]
 EDGES = [0.0, -0.0, 1.0, -1.0, 1e-5, 1e-4, 9.999999999999999e-06, 9.99999999999e-5, 1e-6, 1e-9,
          1e-10, 1e15, 1e16, 1.5e16, 1e22, 5e-324, 2.2250738585072014e-308, 1.7976931348623157e308,
          0.1, 1 / 3, float("nan"), float("inf"), float("-inf"), 123456789012345678.0]
@@ -120,8 +130,18 @@ def test_repr_floats_is_repr_at_every_exponent():
     assert repr_floats(values) == ",".join(map(repr, values))
     assert repr_floats([]) == ""
     rows = [values[i:i + n] for i, n in zip(range(0, 8000, 40), [1, 2, 39, 40] * 50, strict=True)]
-    assert repr_float_rows(rows) == [",".join(map(repr, r)) for r in rows]  # ends of rows too
-    assert repr_float_rows([]) == []
+    for formatter in FORMATTERS:
+        assert formatter(rows) == [",".join(map(repr, r)) for r in rows], formatter  # row ends too
+        assert formatter([]) == [] and formatter([[], [1.0], []]) == ["", "1.0", ""]
+
+
+def test_the_compiled_formatter_is_the_one_used_and_says_what_it_takes():
+    assert native.repr_float_rows is not None, native.missing()  # built by `make install`
+    assert repr_float_rows([[0.5]]) == native.repr_float_rows([[0.5]])
+    with pytest.raises(TypeError, match="real number"):
+        native.repr_float_rows([[1.0, "x"]])
+    with pytest.raises(TypeError, match="a row is a sequence of floats"):
+        native.repr_float_rows([1.0])
 
 
 def test_rows_added_as_values_or_as_lines_are_written_in_order(tmp_path: Path):
@@ -142,7 +162,8 @@ def test_rows_added_as_values_or_as_lines_are_written_in_order(tmp_path: Path):
 @given(st.lists(st.floats(allow_nan=True, allow_infinity=True), min_size=1, max_size=40))
 def test_repr_floats_is_repr(values):
     assert repr_floats(values) == ",".join(map(repr, values))
-    assert repr_float_rows([values, values[::-1]]) == [repr_floats(values), repr_floats(values[::-1])]
+    for formatter in FORMATTERS:
+        assert formatter([values, values[::-1]]) == [repr_floats(values), repr_floats(values[::-1])]
 
 
 def test_the_column_table_in_the_docs_is_current():

@@ -3,8 +3,10 @@
 `MissionLoop` is the kinematics core's mission loop in C++ against Pinocchio's C++ API
 (services.kinematics.simulation runs it; its Python loop stays as the oracle); `PairSweep`
 the collision check's broad phase (services.collision.sweep; the exhaustive check is its
-oracle). The extension shares Pinocchio's objects with its Python bindings: a `pin.Model`
-passed in is the C++ model itself (Boost.Python), so pinocchio is imported first.
+oracle); `repr_float_rows` the text log's float formatting (services.recorder.textlog; its
+pydantic-core path is the oracle). The extension shares Pinocchio's objects with its Python
+bindings: a `pin.Model` passed in is the C++ model itself (Boost.Python), so pinocchio is
+imported first.
 
 `available()` says whether the extension is built; `FLYALONG_CORE=python` makes every mission
 run the Python loop and the exhaustive check instead (to compare, or where the build is
@@ -18,9 +20,9 @@ import os
 import pinocchio  # noqa: F401  (registers the converters the extension's arguments go through)
 
 try:
-    from ._native import MissionLoop, PairSweep
+    from ._native import MissionLoop, PairSweep, repr_float_rows
 except ImportError as exc:  # not built: `make install` builds it
-    MissionLoop = PairSweep = None  # type: ignore[assignment,misc]
+    MissionLoop = PairSweep = repr_float_rows = None  # type: ignore[assignment,misc]
     _MISSING = f"the compiled core is not built ({exc}); run `make install`"
 else:
     _MISSING = ""
@@ -38,4 +40,4 @@ def missing() -> str:
     return _MISSING
 
 
-__all__ = ["MissionLoop", "PairSweep", "available", "missing"]
+__all__ = ["MissionLoop", "PairSweep", "available", "missing", "repr_float_rows"]

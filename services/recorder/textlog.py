@@ -17,6 +17,7 @@ from typing import Any
 
 import pydantic_core
 
+from services import native
 from services.messages import RobotState
 
 
@@ -144,12 +145,14 @@ def csv_line(s: RobotState | dict) -> str:
 
 
 # repr() of a float is its shortest round-trip digits (David Gay's dtoa), ~0.5-0.9 us a
-# number here: most of the recorder's time per state. pydantic-core's JSON writer gives the
-# same shortest digits several times faster, in a format that differs from repr's in three
+# number here: most of the recorder's time per state. The compiled formatter
+# (services.native.repr_float_rows, native/text.cpp: std::to_chars and repr's layout) writes a
+# row of 39 in ~1.5 us; where it is not built (or FLYALONG_CORE=python), pydantic-core's JSON
+# writer, which gives the same shortest digits in a format that differs from repr's in three
 # places only: a negative one-digit exponent (JSON "1e-9", repr "1e-09"); the numbers in
 # [1e-5, 1e-4), which JSON writes positionally ("0.000012"), repr as "1.2e-05"; and nan and
 # inf, spelt "NaN" and "Infinity". Those are rewritten (with str methods: a regex costs more
-# than repr here). tests/test_textlog.py checks it against repr on random floats of every
+# than repr here). tests/test_textlog.py checks both against repr on random floats of every
 # exponent.
 def _small_numbers(text: str) -> str:
     """JSON's "0.0000dddd" (a number in [1e-5, 1e-4)) as repr writes it, "d.ddde-05"."""
@@ -184,18 +187,26 @@ def _as_repr(text: str) -> str:
     return text
 
 
-def repr_floats(values: list[float]) -> str:
-    """`",".join(map(repr, values))` for a list of floats, the same characters, faster."""
-    return _as_repr(pydantic_core.to_json(values, inf_nan_mode="constants").decode())[1:-1]
-
-
-def repr_float_rows(rows: list[list[float]]) -> list[str]:
-    """`repr_floats` of each list (none empty), in one call: what is done once per call, and
-    pydantic-core's call itself, shared by the batch."""
+def json_float_rows(rows: list[list[float]]) -> list[str]:
+    """`repr_float_rows` through pydantic-core's JSON (the compiled one's oracle): what is done
+    once per call, and pydantic-core's call itself, shared by the batch."""
     if not rows:
         return []
     text = _as_repr(pydantic_core.to_json(rows, inf_nan_mode="constants").decode())
-    return text[2:-2].split("],[")
+    return text[2:-2].split("],[")  # (an empty row: "[]", so "" between its neighbours)
+
+
+def repr_float_rows(rows: list[list[float]]) -> list[str]:
+    """`[",".join(map(repr, row)) for row in rows]` for rows of floats, the same characters,
+    several times faster."""
+    if native.repr_float_rows is not None and native.available():
+        return native.repr_float_rows(rows)
+    return json_float_rows(rows)
+
+
+def repr_floats(values: list[float]) -> str:
+    """`",".join(map(repr, values))` for a list of floats."""
+    return repr_float_rows([values])[0]
 
 
 class TextLog:
