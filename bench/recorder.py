@@ -38,7 +38,7 @@ from services.messages import ENCODING, MissionSpec, encode, load_mission, missi
 from services.planner import plan_mission
 from services.recorder.archive import Archive
 from services.recorder.reading import read_all, verify
-from services.recorder.recording import FOXGLOVE_RATE_HZ
+from services.recorder.recording import CHUNK_SIZE, FOXGLOVE_RATE_HZ
 from services.simulate.pipeline import clearance_checker
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -87,8 +87,7 @@ def core(spec: MissionSpec, messages: list[tuple[str, bytes]], repeat: int,
 def choices(spec: MissionSpec, messages: list[tuple[str, bytes]], repeat: int) -> list[dict]:
     """One Recording (MCAP + Foxglove channels + CSV), as the recorder writes it, with each
     compression (zstd at a few levels, lz4, none) and chunk size: msg/s and file size. The
-    recorder's choice (zstd level ZSTD_LEVEL, 64 KiB chunks: a chunk is what a killed process
-    can lose) is the baseline, first."""
+    recorder's choice (zstd level ZSTD_LEVEL, CHUNK_SIZE chunks) is the baseline, first."""
     import mcap.writer
     from mcap.writer import CompressionType
 
@@ -109,7 +108,8 @@ def choices(spec: MissionSpec, messages: list[tuple[str, bytes]], repeat: int) -
             for name, compression, level in codecs:
                 if level is not None:
                     mcap.writer.zstandard = KeptZstd(level)
-                for chunk in (64 * 1024, 256 * 1024, 1024 * 1024):
+                sizes = [64 * 1024, 256 * 1024, 1024 * 1024]
+                for chunk in [CHUNK_SIZE, *(c for c in sizes if c != CHUNK_SIZE)]:
                     best, size = 0.0, 0
                     for i in range(repeat):
                         path = Path(tmp) / f"{name}{level}-{chunk}-{i}.mcap"
@@ -214,7 +214,7 @@ def main() -> None:
           f"{b['recorded']} of {b['published']}")
     base = options[0]["msgs_per_s"]
     print(f"one Recording, by compression and chunk size (CPU time; baseline the recorder's, "
-          f"zstd {options[0]['level']} 64 KiB):")
+          f"zstd {options[0]['level']} {options[0]['chunk_kib']} KiB):")
     for o in options:
         codec = o["compression"] + (f" {o['level']}" if o["level"] is not None else "")
         print(f"  {codec:<8} {o['chunk_kib']:>5} KiB {o['msgs_per_s']:>9,.0f} msgs/s "

@@ -6,7 +6,7 @@ Layout (docs/recording.md): one channel per mission key, topic = the full key
 message class name with its JSON schema; then the Foxglove channels derived from them
 (services.recorder.foxglove_channels).
 
-Crash safety: small chunks, and a flush (the chunk in progress is closed and written, the file
+Crash safety: a flush (the chunk in progress is closed and written, the file
 buffer handed to the OS) at least every `flush_interval` seconds, so a killed process loses at
 most that much; `close()` writes the summary section (indexes, statistics) and the footer.
 A file cut short is made whole again by `services.recorder.recover`.
@@ -41,7 +41,11 @@ from .mcap_writer import LeanWriter
 from .schemas import FOXGLOVE_CHANNELS, FOXGLOVE_ENCODING, MODELS, foxglove_schema, model_schema
 from .textlog import TextLog, csv_values
 
-CHUNK_SIZE = 64 * 1024  # bytes: a chunk is lost whole if the process dies before it is written
+# bytes: mcap's own default. What a killed recorder loses is bounded by the flush below (it
+# closes the chunk in progress), not by this: at 100 Hz states a chunk never fills within a
+# flush; at 1 kHz one fills in ~0.4 s. bench/recorder.py: ~10 % faster than 64 KiB on the
+# 1 kHz stream (fewer chunks, indexes and compressor calls) and ~15 % smaller.
+CHUNK_SIZE = 1024 * 1024
 FLUSH_INTERVAL = 0.5  # s: half the one-second crash budget, the rest covers queueing
 # Rows of the text log written together: each batch opens the file (the paper's append-mode
 # log) and costs ~1 ms here; what a crash can lose is bounded by `flush_interval` anyway.
