@@ -14,7 +14,9 @@
 #include <charconv>
 #include <cmath>
 #include <cstdlib>
+#include <limits>
 #include <string>
+#include <vector>
 
 namespace bp = boost::python;
 
@@ -56,9 +58,10 @@ void append_repr(std::string& out, double x) {
     }
     out += 'e';
     out += exp < 0 ? '-' : '+';
-    const int a = std::abs(exp);
-    if (a < 10) out += '0';
-    out += std::to_string(a);
+    const int a = std::abs(exp);  // two digits at least, three at most (|exp| <= 324)
+    if (a >= 100) out += static_cast<char>('0' + a / 100);
+    out += static_cast<char>('0' + a / 10 % 10);
+    out += static_cast<char>('0' + a % 10);
   } else if (decpt <= 0) {
     out += "0.";
     out.append(static_cast<size_t>(-decpt), '0');
@@ -121,10 +124,163 @@ bp::object repr_float_rows(const bp::object& rows) {
   return bp::object(bp::handle<>(result));
 }
 
+// A text-log row straight from a parsed state (a dict of the JSON payload), by the plan
+// services.recorder.textlog makes from its COLUMNS: the same characters as csv_line. Anything
+// the plan does not expect (a missing field, a number as a string, a float flag, ...) gives
+// None, and the Python path reads that state, with the error it raises.
+class CsvRow {
+ public:
+  enum Kind { kOne = 0, kMany = 1, kPerJoint = 2, kFlag = 3, kText = 4 };
+
+  // plan: (key, subkey or None, kind, default or None) per column, in the row's order.
+  explicit CsvRow(const bp::object& plan) {
+    const Py_ssize_t n = bp::len(plan);
+    for (Py_ssize_t i = 0; i < n; ++i) {
+      const bp::object c = plan[i];
+      Column col{bp::object(c[0]), bp::object(c[1]), bp::extract<int>(c[2]), bp::object(c[3])};
+      if (!PyUnicode_Check(col.key.ptr()) || (!col.sub.is_none() && !PyUnicode_Check(col.sub.ptr())) ||
+          col.kind < kOne || col.kind > kText) {
+        PyErr_SetString(PyExc_ValueError, "CsvRow: a column is (key, subkey or None, kind 0-4, default)");
+        bp::throw_error_already_set();
+      }
+      columns_.push_back(col);
+    }
+  }
+
+  bp::object row(const bp::object& state) const {
+    PyObject* s = state.ptr();
+    if (!PyDict_Check(s)) return bp::object();
+    std::string out;
+    out.reserve(1024);
+    Py_ssize_t joints = 0;
+    bool first = true;
+    for (const Column& c : columns_) {
+      PyObject* v = value(s, c);
+      if (v == nullptr) return bp::object();
+      if (!first) out += ',';
+      first = false;
+      if (c.kind == kOne) {
+        double x;
+        if (!number(v, x)) return bp::object();
+        append_repr(out, x);
+      } else if (c.kind == kMany || c.kind == kPerJoint) {
+        // Left out, empty or null (no torques), once the joints are known: nan for each.
+        if (c.kind == kPerJoint && joints > 0 && PyObject_IsTrue(v) == 0) {
+          for (Py_ssize_t j = 0; j < joints; ++j) out += j ? ",nan" : "nan";
+          continue;
+        }
+        PyErr_Clear();  // (IsTrue's, if it failed: then v is no list either)
+        if (!PyList_Check(v) && !PyTuple_Check(v)) return bp::object();
+        const Py_ssize_t n = PySequence_Fast_GET_SIZE(v);
+        if (c.kind == kPerJoint && joints == 0) joints = n;
+        if (n == 0) return bp::object();  // an empty column: the Python path's row
+        PyObject** items = PySequence_Fast_ITEMS(v);
+        for (Py_ssize_t j = 0; j < n; ++j) {
+          double x;
+          if (!number(items[j], x)) return bp::object();
+          if (j) out += ',';
+          append_repr(out, x);
+        }
+      } else if (!text(v, c.kind, out)) {
+        return bp::object();
+      }
+    }
+    PyObject* line = PyUnicode_FromStringAndSize(out.data(), static_cast<Py_ssize_t>(out.size()));
+    if (line == nullptr) bp::throw_error_already_set();
+    return bp::object(bp::handle<>(line));
+  }
+
+ private:
+  struct Column {
+    bp::object key, sub;
+    int kind;
+    bp::object fallback;  // the value of a top-level field left out (None: required)
+  };
+
+  // Borrowed; nullptr (no error set) where the field is not there.
+  static PyObject* value(PyObject* s, const Column& c) {
+    PyObject* v = PyDict_GetItemWithError(s, c.key.ptr());
+    if (v == nullptr) {
+      PyErr_Clear();
+      return c.sub.is_none() && !c.fallback.is_none() ? c.fallback.ptr() : nullptr;
+    }
+    if (c.sub.is_none()) return v;
+    if (!PyDict_Check(v)) return nullptr;
+    PyObject* inner = PyDict_GetItemWithError(v, c.sub.ptr());
+    if (inner == nullptr) PyErr_Clear();
+    return inner;
+  }
+
+  // float(v) for a float, an int (a bool too, as float() takes it) or the wire's spelling of
+  // nan and the infinities (messages carry them as the strings "NaN", "Infinity",
+  // "-Infinity"); false for anything else.
+  static bool number(PyObject* v, double& x) {
+    if (PyFloat_Check(v)) {
+      x = PyFloat_AS_DOUBLE(v);
+      return true;
+    }
+    if (PyUnicode_Check(v)) {
+      if (PyUnicode_CompareWithASCIIString(v, "NaN") == 0) {
+        x = std::numeric_limits<double>::quiet_NaN();
+      } else if (PyUnicode_CompareWithASCIIString(v, "Infinity") == 0) {
+        x = std::numeric_limits<double>::infinity();
+      } else if (PyUnicode_CompareWithASCIIString(v, "-Infinity") == 0) {
+        x = -std::numeric_limits<double>::infinity();
+      } else {
+        return false;
+      }
+      return true;
+    }
+    if (PyLong_Check(v)) {
+      x = PyLong_AsDouble(v);
+      if (x == -1.0 && PyErr_Occurred()) {
+        PyErr_Clear();
+        return false;
+      }
+      return true;
+    }
+    return false;
+  }
+
+  // A flag as str(int(v)) (a bool or an int), a text as str(v) (a str or an int, not a bool).
+  static bool text(PyObject* v, int kind, std::string& out) {
+    if (kind == kFlag && PyBool_Check(v)) {
+      out += v == Py_True ? '1' : '0';
+      return true;
+    }
+    if (PyLong_Check(v) && (kind == kFlag || !PyBool_Check(v))) {
+      int overflow = 0;
+      const long long i = PyLong_AsLongLongAndOverflow(v, &overflow);
+      if (overflow || (i == -1 && PyErr_Occurred())) {
+        PyErr_Clear();
+        return false;
+      }
+      out += std::to_string(i);
+      return true;
+    }
+    if (kind == kText && PyUnicode_Check(v)) {
+      Py_ssize_t size = 0;
+      const char* utf8 = PyUnicode_AsUTF8AndSize(v, &size);
+      if (utf8 == nullptr) {
+        PyErr_Clear();
+        return false;
+      }
+      out.append(utf8, static_cast<size_t>(size));
+      return true;
+    }
+    return false;
+  }
+
+  std::vector<Column> columns_;
+};
+
 }  // namespace
 
 // Registered from the one BOOST_PYTHON_MODULE (native/mission_loop.cpp).
 void export_text() {
   bp::def("repr_float_rows", &repr_float_rows, bp::args("rows"),
           "[','.join(map(repr, row)) for row in rows], for rows of floats.");
+  bp::class_<CsvRow>("CsvRow", "A text-log row from a parsed state (services.recorder.textlog).",
+                     bp::init<bp::object>(bp::args("self", "plan")))
+      .def("row", &CsvRow::row, bp::args("self", "state"));
 }

@@ -13,8 +13,9 @@ from hypothesis import strategies as st
 
 from services import native
 from services.messages import Pose, RobotState
-from services.recorder import TextLog, csv_header, csv_row
+from services.recorder import TextLog, csv_header, csv_row, textlog
 from services.recorder.textlog import (
+    compiled_line,
     csv_line,
     csv_values,
     json_float_rows,
@@ -211,3 +212,58 @@ def test_without_max_delay_only_full_batches_are_written(tmp_path: Path):
     assert not p.exists()
     log.add(state(2))
     assert len(rows(p)) == 4
+
+
+# --- the compiled row reader (services.native.CsvRow) against the Python path ------------------
+
+def payload(s: RobotState) -> dict:
+    return pydantic_core.from_json(s.model_dump_json(), allow_inf_nan=True)
+
+
+def python_line(s: dict) -> str:
+    numbers, others = csv_values(s)
+    return ",".join([json_float_rows([numbers])[0], *others])
+
+
+def compiled(s: dict) -> str | None:
+    return native.CsvRow(textlog._PLAN).row(s)
+
+
+def test_the_compiled_row_is_the_python_row_and_is_the_one_used():
+    assert native.CsvRow is not None, native.missing()  # built by `make install`
+    # used unless FLYALONG_CORE=python says otherwise
+    assert (compiled_line(payload(state(3))) is not None) == native.available()
+    with_tau = state(4).model_copy(update={"tau": [0.25, float("nan")], "err_pos": 1.5e-5,
+                                           "sigma_min": -0.0, "segment": "après, virgule",
+                                           "rate_limited": True, "t": 1e16})
+    for s in (payload(state(3)), payload(with_tau)):
+        assert compiled(s) == python_line(s) == ",".join(csv_row(s))
+        without = {k: v for k, v in s.items() if k not in ("tau", "rate_limited", "segment")}
+        assert compiled(without) == python_line(without)  # the defaults: nan, 0, ""
+        tail = ["nan", "nan", repr(s["sigma_min"]), "0", "", str(s["seq"])]
+        assert compiled(without).split(",")[-6:] == tail
+    assert compiled_line(state(3)) is None  # a model: the Python path reads its attributes
+
+
+ODD = st.one_of(st.floats(allow_nan=True), st.integers(-2**70, 2**70), st.booleans(), st.none(),
+                st.text(max_size=3), st.just("1.5"), st.lists(st.floats(), max_size=3),
+                st.dictionaries(st.just("position"), st.lists(st.floats(), max_size=4)))
+
+
+@settings(max_examples=400, deadline=None)
+@given(st.data())
+def test_an_odd_payload_reads_as_the_python_path_reads_it_or_is_left_to_it(data):
+    """Every field of a state replaced by something odd, or left out: the compiled reader gives
+    the Python path's very row, or None (and then the Python path reads it, or raises)."""
+    s = payload(state(2))
+    for key in data.draw(st.lists(st.sampled_from(sorted(s)), max_size=4, unique=True)):
+        if data.draw(st.booleans()):
+            del s[key]
+        else:
+            s[key] = data.draw(ODD)
+    try:
+        expected = python_line(s)
+    except (KeyError, TypeError, ValueError, OverflowError):
+        expected = None
+    got = compiled(s)
+    assert got is None or got == expected

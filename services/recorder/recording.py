@@ -39,7 +39,7 @@ from .foxglove_channels import (
 )
 from .mcap_writer import LeanWriter
 from .schemas import FOXGLOVE_CHANNELS, FOXGLOVE_ENCODING, MODELS, foxglove_schema, model_schema
-from .textlog import TextLog, csv_values
+from .textlog import TextLog
 
 # bytes: mcap's own default. What a killed recorder loses is bounded by the flush below (it
 # closes the chunk in progress), not by this: at 100 Hz states a chunk never fills within a
@@ -198,7 +198,7 @@ class Recording:
                 if self.text_log is None:
                     self.text_log = TextLog(self.text_log_path, len(m["q"]), batch=TEXT_LOG_BATCH,
                                             max_delay=self.flush_interval, clock=self.monotonic)
-                self.text_log.add_values(*csv_values(m))
+                self.text_log.add(m)
         except MALFORMED:
             pass  # a payload that is not the message it should be: kept, not drawn
 

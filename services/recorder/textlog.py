@@ -138,8 +138,45 @@ def csv_row(s: RobotState | dict) -> list[str]:
     return [*map(repr, numbers), *others]
 
 
+def _compiled_plan() -> list[tuple[str, str | None, int, Any]] | None:
+    """COLUMNS as services.native.CsvRow reads them: (key, subkey, kind, default) each, kind
+    0 a number, 1 several, 2 one per joint, 3 a flag, 4 a text; None if a column is written
+    some other way (then only the Python path writes rows)."""
+    kinds = {_flag: 3, str: 4}
+    plan = []
+    for c in COLUMNS:
+        *outer, last = c.field.split(".")
+        key, sub = (outer[0], last) if outer else (last, None)
+        if c.write is None:
+            kind = 2 if c.per_joint else 1 if c.many else 0
+        elif c.write in kinds:
+            kind = kinds[c.write]
+        else:
+            return None
+        plan.append((key, sub, kind, c.default))
+    return plan
+
+
+# Decided once (FLYALONG_CORE=python at start turns it off): reading the environment at every
+# row cost a quarter of the compiled row's time.
+_PLAN = _compiled_plan()
+_COMPILED = native.CsvRow(_PLAN) if native.available() and _PLAN is not None else None
+
+
+def compiled_line(s: RobotState | dict) -> str | None:
+    """`csv_line(s)` of a parsed payload by the compiled reader (~2.5x faster than the Python
+    path), or None: where it is not built, for a RobotState, or for a payload it does not read
+    (then `csv_values` reads it, or says why not)."""
+    if _COMPILED is None or type(s) is not dict:
+        return None
+    return _COMPILED.row(s)
+
+
 def csv_line(s: RobotState | dict) -> str:
     """`",".join(csv_row(s))`, the numbers formatted by `repr_floats`."""
+    line = compiled_line(s)
+    if line is not None:
+        return line
     numbers, others = csv_values(s)
     return ",".join([repr_floats(numbers), *others])
 
@@ -199,9 +236,10 @@ def json_float_rows(rows: list[list[float]]) -> list[str]:
 def repr_float_rows(rows: list[list[float]]) -> list[str]:
     """`[",".join(map(repr, row)) for row in rows]` for rows of floats, the same characters,
     several times faster."""
-    if native.repr_float_rows is not None and native.available():
-        return native.repr_float_rows(rows)
-    return json_float_rows(rows)
+    return _FORMAT_ROWS(rows)
+
+
+_FORMAT_ROWS = native.repr_float_rows if native.available() else json_float_rows
 
 
 def repr_floats(values: list[float]) -> str:
@@ -232,7 +270,11 @@ class TextLog:
         self._oldest = 0.0  # clock time of the first buffered row
 
     def add(self, state: RobotState | dict) -> None:
-        self.add_values(*csv_values(state))
+        line = compiled_line(state)
+        if line is None:
+            self.add_values(*csv_values(state))
+        else:
+            self.add_line(line)
 
     def add_row(self, row: list[str]) -> None:
         self.add_line(",".join(row))
