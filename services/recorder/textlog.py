@@ -280,11 +280,17 @@ class TextLog:
         self.add_line(",".join(row))
 
     def add_line(self, line: str) -> None:
-        """One row, its columns already joined."""
-        self._format_pending()
-        self._added()
-        self.rows.append(line)
-        self._maybe_flush()
+        """One row, its columns already joined. (The recorder's path for every state: what
+        `_added` and `_maybe_flush` do, inline.)"""
+        if self.pending:
+            self._format_pending()
+        rows = self.rows
+        if not rows:
+            self._oldest = self.clock()
+        rows.append(line)
+        if len(rows) >= self.batch or (self.max_delay is not None
+                                       and self.clock() - self._oldest >= self.max_delay):
+            self.flush()
 
     def add_values(self, numbers: list[float], others: list[str]) -> None:
         """One row as `csv_values` gives it: formatted with the batch (repr_float_rows)."""
