@@ -174,7 +174,7 @@ class Recording:
         try:
             self._add(topic, log_ns, payload, received_ns)
             self.messages += 1
-            if message is not None:
+            if message is not None and topic in FED_BY:  # not a clearance: half the 1 kHz stream
                 self._derive(topic, message, log_ns, received_ns)
             if self.monotonic() - self._last_flush >= self.flush_interval:
                 self.flush()
@@ -185,15 +185,13 @@ class Recording:
         cid = self.channels[channel]
         seq = self._seq.get(cid, 0)
         self._seq[cid] = seq + 1
-        self._writer.add_message(cid, log_time=log_ns, data=data, publish_time=publish_ns,
-                                 sequence=seq)
+        self._writer.add_message(cid, log_ns, data, publish_ns, seq)  # (positional: the hot path)
 
     def _derive(self, topic: str, m: dict, log_ns: int, received_ns: int) -> None:
-        """What a parsed message adds: its Foxglove records, and a state's text-log row."""
+        """What a parsed message of FED_BY adds: its Foxglove records, and a state's text-log row."""
         try:
-            if topic in FED_BY:  # a clearance (half the stream at 1 kHz) derives nothing
-                for r in self.foxglove.feed(topic, m, log_ns, received_ns):
-                    self._put(r)
+            for r in self.foxglove.feed(topic, m, log_ns, received_ns):
+                self._put(r)
             if topic == "state" and self.text_log_path is not None:
                 if self.text_log is None:
                     self.text_log = TextLog(self.text_log_path, len(m["q"]), batch=TEXT_LOG_BATCH,
