@@ -6,7 +6,9 @@ paper mission's first seconds, each with its clearance from the collision checke
 
 1. core: the recorder's core (services.recorder.archive.Archive: MCAP with its Foxglove
    channels, and the CSV text log) fed the payloads as fast as it takes them, no bus (CPU
-   time of this thread, the best of --repeat);
+   time of this thread, the best of --repeat): the sustained rate over the stream of states
+   and clearances (as the bus figure below), and apart from it what a mission costs once (its
+   open: the robot's meshes and frame tree; its close: summary, footer, fsync);
 2. bus: the recorder service as its own process (`flyalong service recorder`), the stream
    published as fast as this process can over Zenoh on loopback; the recorder's rate is the
    count over the span of its own receipt times (each message's MCAP publish time).
@@ -69,19 +71,35 @@ def stream(seconds: float) -> tuple[MissionSpec, list[tuple[str, bytes]]]:
 
 def core(spec: MissionSpec, messages: list[tuple[str, bytes]], repeat: int,
          foxglove_rate_hz: float | None = FOXGLOVE_RATE_HZ) -> dict:
-    best = 0.0
+    """The Archive fed every message as fast as it takes them (CPU time of this thread, the best
+    of `repeat`), in three parts: the mission's head (spec, plan, first event: the robot's
+    meshes and frame tree, the planned path), the stream of states and clearances (the
+    sustained rate, `msgs_per_s`), and the close (summary, footer, fsync)."""
+    head = next(i for i, (t, _) in enumerate(messages) if t in ("state", "clearance"))
+    best = {"open": float("inf"), "stream": float("inf"), "close": float("inf"),
+            "whole": float("inf")}
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(repeat):
             archive = Archive(Path(tmp) / str(i), foxglove_rate_hz=foxglove_rate_hz)
             keys = [(archive.keys.mission(spec.id, t), p) for t, p in messages]
-            started = time.thread_time()  # CPU time of this thread, as the other benches
-            for key, payload in keys:
+            t0 = time.thread_time()  # CPU time of this thread, as the other benches
+            for key, payload in keys[:head]:
                 archive.receive(key, payload)
+            t1 = time.thread_time()
+            for key, payload in keys[head:]:
+                archive.receive(key, payload)
+            t2 = time.thread_time()
             archive.close_all()
-            best = max(best, len(keys) / (time.thread_time() - started))
+            t3 = time.thread_time()
+            for part, took in (("open", t1 - t0), ("stream", t2 - t1), ("close", t3 - t2),
+                               ("whole", t3 - t0)):
+                best[part] = min(best[part], took)
+    stream = len(messages) - head
     states = sum(1 for t, _ in messages if t == "state")
-    return {"messages": len(messages), "states": states, "msgs_per_s": best,
-            "us_per_msg": 1e6 / best}
+    return {"messages": len(messages), "states": states, "stream_messages": stream,
+            "msgs_per_s": stream / best["stream"], "us_per_msg": 1e6 * best["stream"] / stream,
+            "open_ms": 1e3 * best["open"], "close_ms": 1e3 * best["close"],
+            "whole_msgs_per_s": len(messages) / best["whole"]}
 
 
 def choices(spec: MissionSpec, messages: list[tuple[str, bytes]], repeat: int) -> list[dict]:
@@ -205,11 +223,15 @@ def main() -> None:
     print(f"1 kHz mission: {STATE_RATE:.0f} states/s ({mission_rate:.0f} messages/s with clearances); "
           f"target >= {TARGET}x the state stream = {TARGET * STATE_RATE:,.0f} messages/s")
     print(f"{'path':<22} {'messages':>9} {'msgs/s':>10} {'x states':>9} {'x mission':>10}")
-    for name, rate, n in ((f"core (tf {FOXGLOVE_RATE_HZ:g} Hz)", c["msgs_per_s"], c["messages"]),
-                          ("core (tf every state)", every["msgs_per_s"], every["messages"]),
+    for name, rate, n in ((f"core (tf {FOXGLOVE_RATE_HZ:g} Hz)", c["msgs_per_s"], c["stream_messages"]),
+                          ("core, with open+close", c["whole_msgs_per_s"], c["messages"]),
+                          ("core (tf every state)", every["msgs_per_s"], every["stream_messages"]),
                           (f"bus (tf {FOXGLOVE_RATE_HZ:g} Hz)", b["recorder_msgs_per_s"], b["recorded"])):
         print(f"{name:<22} {n:>9} {rate:>10,.0f} {rate / STATE_RATE:>8.1f}x {rate / mission_rate:>9.1f}x")
-    print(f"core: {c['us_per_msg']:.1f} us per message (MCAP + Foxglove channels + CSV); bus: "
+    print(f"core: {c['us_per_msg']:.1f} us per message of the stream (MCAP + Foxglove channels "
+          f"+ CSV); once per mission: open {c['open_ms']:.1f} ms (the robot's meshes and frame "
+          f"tree, the planned path), close {c['close_ms']:.1f} ms (summary, footer, fsync)")
+    print("bus: "
           f"publisher sent {b['publisher_msgs_per_s']:,.0f} msgs/s, recorder kept "
           f"{b['recorded']} of {b['published']}")
     base = options[0]["msgs_per_s"]
