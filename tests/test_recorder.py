@@ -351,6 +351,43 @@ def test_transforms_written_without_the_sdk_are_the_sdks_bytes(recorded, chaser)
         assert encoder.encode(ns, frames) == sdk.encode()
 
 
+def test_the_compiled_tf_is_the_python_trees_bytes(recorded, chaser):
+    """FrameTree's compiled /tf (native FrameTf) against its Python path: every state of a
+    mission, random configurations, a base at zeros, -0.0 and nan, the stamp's ends."""
+    from services import native
+
+    assert native.FrameTf is not None, native.missing()  # built by `make install`
+    _, _, messages = recorded
+    tree = FrameTree(chaser, [("world", "target_bus", [1.0, 0.0, -0.0, 0.0, 0.0, 0.0, 1.0])])
+    assert (tree._native is not None) == native.available()  # used unless FLYALONG_CORE=python
+    compiled = native.FrameTf(chaser.model, [(mv.joint, mv.left, mv.right,
+                                              tree._encoder._pair(mv.parent, mv.child))
+                                             for mv in tree.moving],
+                              tree._encoder._pair("world", tree.base), tree._fixed_rests)
+
+    def both(s: dict, ns: int) -> tuple[bytes, bytes]:
+        q = np.array([*s["base"]["position"], *s["base"]["quaternion"], *s["q"]], dtype=float)
+        return compiled.encode(q, q[:7], ns), tree.python_encoded(s, ns)
+
+    states = [pydantic_core.from_json(p) for t, p in messages if t == "state"]
+    for i, s in enumerate(states):
+        a, b = both(s, 1_700_000_000_000_000_000 + 1_000_003 * i)
+        assert a == b, i
+    rng = np.random.default_rng(11)
+    specials = [0.0, -0.0, float("nan"), 1.0]
+    for ns in (0, 5, 1_000_000_000, 2**32 * 10**9 - 1, *rng.integers(0, 2**32 * 10**9, 200).tolist()):
+        q = pin.randomConfiguration(chaser.model)
+        base = [float(rng.choice(specials)) if rng.random() < 0.3 else v for v in q[:7]]
+        s = {"base": {"position": base[:3], "quaternion": base[3:]}, "q": q[7:].tolist()}
+        a, b = both(s, int(ns))
+        assert a == b, (ns, base)
+    q = np.array([0.0] * 7 + [0.0] * (chaser.model.nq - 7))
+    with pytest.raises(OverflowError, match="32-bit"):
+        compiled.encode(q, q[:7], 2**32 * 10**9)
+    with pytest.raises(ValueError, match="nq"):
+        compiled.encode(q[:-1], q[:7], 0)
+
+
 def test_log_clock():
     c = LogClock()
     assert c("spec", {}, 1_000) == 1_000

@@ -4,7 +4,8 @@
 (services.kinematics.simulation runs it; its Python loop stays as the oracle); `PairSweep`
 the collision check's broad phase (services.collision.sweep; the exhaustive check is its
 oracle); `repr_float_rows` and `CsvRow` the text log's rows (services.recorder.textlog; its
-Python path is the oracle). The extension shares Pinocchio's objects with its Python
+Python path is the oracle); `FrameTf` a recording's /tf (services.recorder.foxglove.FrameTree;
+its Python path is the oracle). The extension shares Pinocchio's objects with its Python
 bindings: a `pin.Model` passed in is the C++ model itself (Boost.Python), so pinocchio is
 imported first.
 
@@ -20,9 +21,9 @@ import os
 import pinocchio  # noqa: F401  (registers the converters the extension's arguments go through)
 
 try:
-    from ._native import CsvRow, MissionLoop, PairSweep, repr_float_rows
+    from ._native import CsvRow, FrameTf, MissionLoop, PairSweep, repr_float_rows
 except ImportError as exc:  # not built: `make install` builds it
-    CsvRow = MissionLoop = PairSweep = repr_float_rows = None  # type: ignore[assignment,misc]
+    CsvRow = FrameTf = MissionLoop = PairSweep = repr_float_rows = None  # type: ignore[assignment,misc]
     _MISSING = f"the compiled core is not built ({exc}); run `make install`"
 else:
     _MISSING = ""
@@ -40,4 +41,4 @@ def missing() -> str:
     return _MISSING
 
 
-__all__ = ["CsvRow", "MissionLoop", "PairSweep", "available", "missing", "repr_float_rows"]
+__all__ = ["CsvRow", "FrameTf", "MissionLoop", "PairSweep", "available", "missing", "repr_float_rows"]

@@ -40,6 +40,7 @@ from foxglove.messages import (
     Vector3,
 )
 
+from services import native
 from services.robot import Robot
 
 WORLD = "world"
@@ -193,6 +194,14 @@ class FrameTree:
             self.fixed.append((frames[parent].name, f.name, pin.SE3ToXYZQUAT(rel).tolist()))
         self._encoder = TransformsEncoder()
         self._fixed_rests = [self._encoder.rest(*f) for f in self.fixed]  # only their stamp changes
+        # The compiled /tf (native/frames.cpp: the same floats and bytes, ~7x faster); this
+        # class's Python path is its oracle. A base link off its joint's frame stays in Python.
+        self._native = None
+        if native.FrameTf is not None and native.available() and self.base_offset is None:
+            self._native = native.FrameTf(
+                m, [(mv.joint, mv.left, mv.right, self._encoder._pair(mv.parent, mv.child))
+                    for mv in self.moving],
+                self._encoder._pair(WORLD, self.base), self._fixed_rests)
 
     @staticmethod
     def _parent_link(frames: list, i: int) -> int:
@@ -225,6 +234,14 @@ class FrameTree:
 
     def encoded(self, state: dict, ns: int) -> bytes:
         """`transforms(state, ns).encode()`, written without the SDK's objects."""
+        if self._native is None:
+            return self.python_encoded(state, ns)
+        base = state["base"]
+        q = np.array([*base["position"], *base["quaternion"], *state["q"]], dtype=float)
+        return self._native.encode(q, q[:7], ns)
+
+    def python_encoded(self, state: dict, ns: int) -> bytes:
+        """`encoded` by this class's Python path (the compiled one's oracle)."""
         return self._encoder.encode(ns, self._moving_frames(state), self._fixed_rests)
 
     def transforms(self, state: dict, ns: int) -> FrameTransforms:
