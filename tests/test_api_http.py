@@ -196,6 +196,45 @@ def test_status_timeline_summary_and_sse_follow_the_bus(http, bus):
     assert http.get(f"/missions/{mid}/summary").status_code == 404  # no kinematics sent one
 
 
+def test_a_mission_flown_again_on_the_bus_is_followed_as_its_new_run(http, bus):
+    """`flyalong submit` (or `make up`) of an id that has ended flies it again: the API shows
+    that run, not the last one's outcome, and its event stream goes on numbering."""
+    mid = "again"
+    spec = MissionSpec.model_validate(paper(mid, description="first"))
+    bus.put(bus.keys.mission(mid, "spec"), spec)
+    until(lambda: status(http, mid) == "submitted")
+    say(bus, mid, "accepted", "planner/fake")
+    say(bus, mid, "running", sim_time=0.0)
+    say(bus, mid, "completed", sim_time=85.0, verdict="safe")
+    until(lambda: status(http, mid) == "completed")
+    first = http.get(f"/missions/{mid}").json()
+    assert (first["origin"], first["verdict"], len(first["events"])) == ("bus", "safe", 3)
+
+    bus.put(bus.keys.mission(mid, "spec"), spec.model_copy(update={"description": "second"}))
+    until(lambda: status(http, mid) == "submitted")
+    again = http.get(f"/missions/{mid}").json()
+    assert again["description"] == "second" and again["created"] > first["created"]
+    assert (again["verdict"], again["events"], again["ended"], again["sim_time"]) == (None, [], None, None)
+    say(bus, mid, "accepted", "planner/fake")
+    say(bus, mid, "running", sim_time=0.0)
+    until(lambda: status(http, mid) == "running")
+    say(bus, mid, "failed", reason="internal", detail="the second run")
+    until(lambda: status(http, mid) == "failed")
+    m = http.get(f"/missions/{mid}").json()
+    assert [e["seq"] for e in m["events"]] == [4, 5, 6] and m["detail"] == "the second run"
+    code, later = sse_client.collect(http, f"/missions/{mid}/events", last_event_id=3)
+    assert code == 200 and [(x.id, x.json()["kind"]) for x in later] == [
+        ("4", "accepted"), ("5", "running"), ("6", "failed")]
+    # The same spec while the mission is not over is no new run.
+    bus.put(bus.keys.mission("held", "spec"), MissionSpec.model_validate(paper("held")))
+    until(lambda: status(http, "held") == "submitted")
+    say(bus, "held", "running", sim_time=0.0)
+    until(lambda: status(http, "held") == "running")
+    bus.put(bus.keys.mission("held", "spec"), MissionSpec.model_validate(paper("held")))
+    time.sleep(0.5)
+    assert status(http, "held") == "running"
+
+
 def test_a_spec_goes_out_again_until_the_planner_answers(http, bus):
     specs = bus.subscribe(bus.keys.mission("unheard", "spec"))
     time.sleep(0.2)

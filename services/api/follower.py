@@ -178,11 +178,28 @@ class Follower:
                     self.hub.notify(mission_id)
             elif topic == "spec":
                 spec = decode(MissionSpec, item.payload)
+                before = self.store.get(mission_id)
                 if spec.id == mission_id and self.store.record_spec(spec):
-                    self.log(f"{mission_id}: submitted on the bus by another client; recorded")
+                    if before is None:
+                        self.log(f"{mission_id}: submitted on the bus by another client; recorded")
+                    else:  # it had ended: what was kept of that run goes with it
+                        self.log(f"{mission_id}: submitted on the bus again after it ended "
+                                 f"({before.status}); followed as a new run")
+                        self.forget_run(mission_id)
                     self.hub.notify(mission_id)
         except DecodeError:
             return  # the planner reports bad specs; bad events are nobody's outcome
+
+    def forget_run(self, mission_id: str) -> None:
+        """What this follower keeps of a mission's run (its held events, live series, a search
+        for its files), when the mission starts over."""
+        self._held.pop(mission_id, None)
+        self._artifacts_due.pop(mission_id, None)
+        self._sent.pop(mission_id, None)
+        self._cancel_sent.pop(mission_id, None)
+        self._suspects.pop(mission_id, None)
+        self.states.forget(mission_id)
+        self.clearances.forget(mission_id)
 
     def awaits_summary(self, e: MissionEvent) -> bool:
         """A terminal event of a mission that flew, whose summary has not come yet."""

@@ -171,12 +171,31 @@ class Store:
 
     def record_spec(self, spec: MissionSpec, origin: str = "bus") -> bool:
         """A spec seen on the bus (published by someone else): remembered as a mission of
-        origin "bus" (or "sweep": a run of a sweep). False if the id is known already."""
+        origin "bus" (or "sweep": a run of a sweep). False if the id is known already and
+        its mission not over.
+
+        A spec for a mission that has ended is that mission flown again (the planner takes
+        it as a new submission, the recorder writes a new file): the row starts over as the
+        new run, its events, summary, verdict and artifact rows of the run before dropped
+        (that run's recording stays among the recordings). Its events go on numbering from
+        the last one, so a follower of its event stream misses none of the new run's."""
         t = now()
         try:
             with self.writing() as s:
-                if s.get(Mission, spec.id) is not None:
-                    return False
+                m = s.get(Mission, spec.id, with_for_update=True)
+                if m is not None:
+                    if m.status not in lifecycle.TERMINAL:
+                        return False
+                    s.execute(delete(Event).where(Event.mission_id == spec.id))
+                    s.execute(delete(Artifact).where(Artifact.mission_id == spec.id))
+                    m.created = m.updated = t
+                    m.origin, m.status, m.reason, m.detail, m.verdict = origin, "submitted", None, "", None
+                    m.robot, m.description = spec.robot, spec.description
+                    m.spec, m.spec_hash = spec_document(spec), spec_hash(spec)
+                    m.holder = m.sim_time = m.cancel_requested = m.started = m.ended = None
+                    m.summary = m.collision = None
+                    m.acknowledged = False
+                    return True
                 s.add(Mission(id=spec.id, created=t, updated=t, origin=origin, status="submitted",
                               detail="", robot=spec.robot, description=spec.description,
                               spec=spec_document(spec), spec_hash=spec_hash(spec), last_seq=0,

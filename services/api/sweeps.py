@@ -23,7 +23,6 @@ from services.sweep import expand, new_sweep_id
 from services.sweep.executor import Options, execute_runs
 from services.sweep.report import build, write
 
-from .lifecycle import TERMINAL
 from .models import Sweep as SweepRow
 from .models import SweepRun as RunRow
 from .store import Store, decode_cursor, encode_cursor, now
@@ -116,10 +115,7 @@ class SweepBook:
                 setattr(row, name, getattr(run, name))
             row.summary = _json(run.summary) if run.summary is not None else None
             row.updated = now()
-        if run.status == "running":
-            m = self.store.get(run.mission_id)
-            if m is not None and m.status in TERMINAL:  # run again (--rerun-failed): a new flight
-                self.store.delete(run.mission_id)
+        if run.status == "running":  # (run again, --rerun-failed: the ended row starts over)
             self.store.record_spec(run.spec, origin="sweep")
         for e in events:
             self.store.record_event(e)
