@@ -178,14 +178,14 @@ class Follower:
                     self.hub.notify(mission_id)
             elif topic == "spec":
                 spec = decode(MissionSpec, item.payload)
-                before = self.store.get(mission_id)
-                if spec.id == mission_id and self.store.record_spec(spec):
-                    if before is None:
-                        self.log(f"{mission_id}: submitted on the bus by another client; recorded")
-                    else:  # it had ended: what was kept of that run goes with it
-                        self.log(f"{mission_id}: submitted on the bus again after it ended "
-                                 f"({before.status}); followed as a new run")
-                        self.forget_run(mission_id)
+                recorded = self.store.record_spec(spec) if spec.id == mission_id else None
+                if recorded == "new":
+                    self.log(f"{mission_id}: submitted on the bus by another client; recorded")
+                elif recorded is not None:  # it had ended: what was kept of that run goes with it
+                    self.log(f"{mission_id}: submitted on the bus again after it ended "
+                             f"({recorded}); followed as a new run")
+                    self.forget_run(mission_id)
+                if recorded is not None:
                     self.hub.notify(mission_id)
         except DecodeError:
             return  # the planner reports bad specs; bad events are nobody's outcome

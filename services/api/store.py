@@ -169,10 +169,10 @@ class Store:
             s.add(m)
         return Admission(m, True)
 
-    def record_spec(self, spec: MissionSpec, origin: str = "bus") -> bool:
+    def record_spec(self, spec: MissionSpec, origin: str = "bus") -> str | None:
         """A spec seen on the bus (published by someone else): remembered as a mission of
-        origin "bus" (or "sweep": a run of a sweep). False if the id is known already and
-        its mission not over.
+        origin "bus" (or "sweep": a run of a sweep); "new", or the status of the run it
+        replaced (below). None if the id is known already and its mission not over.
 
         A spec for a mission that has ended is that mission flown again (the planner takes
         it as a new submission, the recorder writes a new file): the row starts over as the
@@ -185,7 +185,8 @@ class Store:
                 m = s.get(Mission, spec.id, with_for_update=True)
                 if m is not None:
                     if m.status not in lifecycle.TERMINAL:
-                        return False
+                        return None
+                    ended = m.status
                     s.execute(delete(Event).where(Event.mission_id == spec.id))
                     s.execute(delete(Artifact).where(Artifact.mission_id == spec.id))
                     m.created = m.updated = t
@@ -195,14 +196,14 @@ class Store:
                     m.holder = m.sim_time = m.cancel_requested = m.started = m.ended = None
                     m.summary = m.collision = None
                     m.acknowledged = False
-                    return True
+                    return ended
                 s.add(Mission(id=spec.id, created=t, updated=t, origin=origin, status="submitted",
                               detail="", robot=spec.robot, description=spec.description,
                               spec=spec_document(spec), spec_hash=spec_hash(spec), last_seq=0,
                               acknowledged=False))
-            return True
+            return "new"
         except IntegrityError:  # a POST of the same id won the race
-            return False
+            return None
 
     def get(self, mission_id: str) -> Mission | None:
         with self.reading() as s:
