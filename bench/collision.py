@@ -38,6 +38,7 @@ from services.messages import (  # noqa: E402
     MissionSpec,
     RobotState,
     decode,  # noqa: E402
+    lines,
     load_mission,
 )
 from services.planner import build_plan  # noqa: E402
@@ -161,14 +162,15 @@ def _stream(bus: Bus, pid: int, spec: MissionSpec, states: list[RobotState], lab
     sent: dict[int, float] = {}
     got: dict[int, float] = {}
     done = threading.Event()
-    inbox = bus.subscribe(bus.keys.mission(mid, "clearance"))
+    inbox = bus.subscribe(bus.keys.gate(mid, "clearance"))  # the check's answers, as the kinematics gets them
 
     def reader() -> None:  # the subscription's queue, read on a thread of its own
         while len(got) < len(payloads):
             item = inbox.get(timeout=10)
             if item is None:
                 break
-            got[decode(Clearance, item.payload).seq] = time.perf_counter()
+            for line in lines(item.payload):
+                got[decode(Clearance, line).seq] = time.perf_counter()
         done.set()
 
     threading.Thread(target=reader, daemon=True).start()
@@ -176,7 +178,7 @@ def _stream(bus: Bus, pid: int, spec: MissionSpec, states: list[RobotState], lab
             MissionSpec.model_validate({**spec.model_dump(exclude_none=True), "id": mid}))
     time.sleep(0.5)  # the service builds the mission's collision world
     # A raw publisher: the payloads go out as encoded above, no encoding in the timed loop.
-    publish = bus.session.declare_publisher(bus.keys.mission(mid, "state"),
+    publish = bus.session.declare_publisher(bus.keys.gate(mid, "state"),
                                             encoding=zenoh.Encoding("application/json"),
                                             congestion_control=zenoh.CongestionControl.BLOCK)
     cpu0, start = cpu_seconds(pid), time.perf_counter()

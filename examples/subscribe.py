@@ -4,7 +4,8 @@
 
 It connects as a Zenoh peer to the port `flyalong up` listens on (7447 on this machine; set
 FLYALONG_ZENOH_CONNECT=tcp/host:port for another), subscribes to every mission's events and
-states, and prints them. Payloads are JSON; their schemas are in docs/schemas/.
+states, and prints them. Payloads are JSON; their schemas are in docs/schemas/. A state payload
+holds one or more states (a block of the stream), one JSON document per line.
 """
 
 import argparse
@@ -43,14 +44,19 @@ with zenoh.open(conf) as session:
         except queue.Empty:
             continue
         topic = key_expr.rsplit("/", 1)[-1]
-        msg = json.loads(payload)
-        if topic == "state":
-            states += 1
-            p = msg["ee"]["position"]
-            print(f"state {msg['mission_id']} t={msg['t']:.2f} probe=({p[0]:.3f}, {p[1]:.3f}, "
-                  f"{p[2]:.3f}) base_q={msg['base']['quaternion']}", flush=True)
+        if topic == "state":  # one or more states, one JSON document per line
+            for line in payload.split(b"\n"):
+                msg = json.loads(line)
+                states += 1
+                p = msg["ee"]["position"]
+                print(f"state {msg['mission_id']} t={msg['t']:.2f} probe=({p[0]:.3f}, {p[1]:.3f}, "
+                      f"{p[2]:.3f}) base_q={msg['base']['quaternion']}", flush=True)
+                if args.count and states >= args.count:
+                    break
             if args.count and states >= args.count:
                 break
-        elif topic == "events":
+            continue
+        msg = json.loads(payload)
+        if topic == "events":
             print(f"event {msg['mission_id']} {msg['kind']} {msg.get('reason') or ''} "
                   f"{msg.get('detail', '')}", flush=True)

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 
 from services.bus import Bus, Liveliness, Received
 from services.messages import (
+    STREAMED,
     CancelRequest,
     Clearance,
     CollisionSummary,
@@ -21,6 +22,7 @@ from services.messages import (
     acknowledges,
     decode,
     instance_name,
+    lines,
 )
 
 REQUIRED = ("planner", "kinematics")
@@ -111,10 +113,13 @@ def submit(bus: Bus, spec: MissionSpec, on_event: Callable[[MissionEvent], None]
                     terminal, terminal_at = e, time.monotonic()
             elif parsed[1] == "summary":
                 summary = decode(MissionSummary, item.payload)
-            elif parsed[1] == "state":
-                states += 1
-                if on_state is not None:
-                    on_state(decode(RobotState, item.payload))
+            elif parsed[1] == "state":  # a block of the stream: one state a line
+                if on_state is None:
+                    states += item.payload.count(b"\n") + 1
+                else:
+                    for line in lines(item.payload):
+                        states += 1
+                        on_state(decode(RobotState, line))
         except DecodeError:
             continue
     assert terminal is not None
@@ -165,6 +170,9 @@ def describe_item(bus: Bus, item: Received) -> str | None:
     if parsed is None:
         return None
     mission_id, topic = parsed
+    if topic in STREAMED and b"\n" in item.payload:  # a block: a line for each message
+        described = [describe_item(bus, Received(item.key, line)) for line in lines(item.payload)]
+        return "\n".join(d for d in described if d is not None) or None
     try:
         if topic == "events":
             return describe_event(decode(MissionEvent, item.payload))

@@ -16,12 +16,29 @@ from pathlib import Path
 
 import pytest
 
-from services.bus import Bus, BusConfig
+from services.bus import Bus, BusConfig, Received
+from services.messages import STREAMED, lines
 from services.registry import NAMES as SERVICES
 
 from .waits import Lines, until
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+def one_per_message(items: list) -> list[Received]:
+    """The bus's items with each block of a stream (a `state` or `clearance` payload: one or
+    more messages, a line each) taken apart into one item a message, as a recording holds
+    them. Items that are not Received are dropped."""
+    out: list[Received] = []
+    for item in items:
+        if not isinstance(item, Received):
+            continue
+        topic = item.key.rsplit("/", 1)[-1]
+        if topic in STREAMED and "/missions/" in item.key:
+            out += [Received(item.key, line) for line in lines(item.payload)]
+        else:
+            out.append(item)
+    return out
 
 
 def free_port() -> int:

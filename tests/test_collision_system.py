@@ -17,6 +17,7 @@ from services.messages import (
     MissionSpec,
     RobotState,
     decode,
+    lines,
     load_mission,
 )
 from services.simulate import run_mission
@@ -63,12 +64,13 @@ def test_hit_carrier_through_the_bus(system, tmp_path):
         verdicts = bus.subscribe(bus.keys.mission(spec.id, "verdict"))
         events = bus.subscribe(bus.keys.mission(spec.id, "events"))
         linked(bus, ["collision", "planner", "kinematics"])
-        # A garbled state first: the service must shrug it off and go on.
-        bus.put(bus.keys.mission(spec.id, "state"), b'{"mission_id": "hit-carrier", "seq": "x"')
+        # A garbled state to check first: the service must shrug it off and go on.
+        bus.put(bus.keys.gate(spec.id, "state"), b'{"mission_id": "hit-carrier", "seq": "x"')
         r = s.run("submit", str(write(tmp_path, spec)), "--rtf", "inf")
         verdict_item = verdicts.get(timeout=20)
-        received = [decode(Clearance, i.payload) for i in drain(clearances)]
-        flown = [decode(RobotState, i.payload) for i in drain(states, 0.2)[1:]]  # not the garbled one
+        # blocks of the stream, a message a line
+        received = [decode(Clearance, m) for i in drain(clearances) for m in lines(i.payload)]
+        flown = [decode(RobotState, m) for i in drain(states, 0.2) for m in lines(i.payload)]
         seen_events = [decode(MissionEvent, i.payload) for i in drain(events, 0.2)]
     # The submitter is told the mission is not flyable, with the same lines as simulate ...
     assert r.returncode == 1, r.stdout + r.stderr
@@ -90,7 +92,7 @@ def test_hit_carrier_through_the_bus(system, tmp_path):
     assert verdict_item is not None
     assert decode(CollisionSummary, verdict_item.payload) == local.collision
     log = s.read_output()  # the services' stderr goes to `flyalong up`'s
-    assert "collide/missions/hit-carrier/state: ignored (1 so far): not valid JSON" in log
+    assert "collide/gate/hit-carrier/state: ignored (1 so far): not valid JSON" in log
 
 
 def test_a_target_that_does_not_load_fails_the_mission_by_name(system, tmp_path):

@@ -17,7 +17,7 @@ from services.messages import MissionEvent, MissionSpec, MissionSummary, decode
 from services.recorder.catalog import listing
 
 from .conftest import short_paper
-from .system import System
+from .system import System, one_per_message
 
 pytestmark = pytest.mark.system
 
@@ -60,9 +60,9 @@ def fly_and_kill(system: System, tmp_path: Path, paper_spec, mission_id: str, vi
         seen = 0
         deadline = time.monotonic() + 60
         while seen < after_states and time.monotonic() < deadline:
-            if states.get(timeout=0.5) is not None:
-                seen += 1
-        assert seen == after_states, "the mission did not fly"
+            if (item := states.get(timeout=0.5)) is not None:
+                seen += len(one_per_message([item]))
+        assert seen >= after_states, "the mission did not fly"
         os.kill(pid, signal.SIGKILL)
         terminal = summary = None
         deadline = time.monotonic() + 60

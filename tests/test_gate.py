@@ -7,6 +7,7 @@ import threading
 import time
 
 from services.bus import Received
+from services.kinematics.flight import Checked
 from services.kinematics.gate import ClearanceGate
 from services.kinematics.mailbox import CANCEL_MEMORY, Mailboxes
 from services.messages import (
@@ -38,7 +39,32 @@ def clearance(seq: int, contact: bool = False) -> bytes:
 
 
 def deliver(mail: Mailboxes, topic: str, payload: bytes, mission: str = "m") -> None:
-    mail.put(Received(KEYS.mission(mission, topic), payload))
+    key = KEYS.gate(mission, topic) if topic == "clearance" else KEYS.mission(mission, topic)
+    mail.put(Received(key, payload))
+
+
+def last(checked: Checked) -> Clearance | None:
+    """What the one-state gate said: the contact, else the state's Clearance (None: none)."""
+    return checked.contact or (checked.clearances[-1] if checked.clearances else None)
+
+
+def test_a_block_goes_to_the_check_as_one_message_and_waits_for_its_clearances():
+    mail = Mailboxes(KEYS)
+    sent: list[bytes] = []
+    gate = ClearanceGate(mail.open_for("m"), lambda: True, first_wait=5.0, to_check=sent.append)
+    block = [state(n) for n in range(3)]
+    gate.send(block)
+    assert sent == [b"\n".join(encode(s) for s in block)] and gate.sent == sent[0].split(b"\n")
+    threading.Timer(0.1, deliver, (mail, "clearance", b"\n".join([clearance(0), clearance(1)]))).start()
+    threading.Timer(0.2, deliver, (mail, "clearance", clearance(2))).start()
+    got = gate.result(block)
+    assert [c.seq for c in got.clearances] == [0, 1, 2] and got.contact is None
+    assert got.lines == [clearance(0), clearance(1), clearance(2)] and gate.acknowledged == 3
+    # A contact ends the block's Clearances there: the check sends none after it.
+    gate.send(block := [state(n) for n in range(3, 6)])
+    deliver(mail, "clearance", b"\n".join([clearance(3), clearance(4, contact=True)]))
+    got = gate.result(block)
+    assert got.contact is not None and got.contact.seq == 4 and len(got.lines) == 2
 
 
 def test_each_state_waits_for_its_clearance():
@@ -48,10 +74,10 @@ def test_each_state_waits_for_its_clearance():
     later = threading.Timer(0.2, deliver, (mail, "clearance", clearance(0)))
     later.start()
     started = time.monotonic()
-    got = gate(state(0))
+    got = last(gate.result([state(0)]))
     assert got is not None and got.seq == 0 and time.monotonic() - started >= 0.15
     deliver(mail, "clearance", clearance(10, contact=True))
-    assert gate(state(10)).in_collision and gate.acknowledged == 2 and gate.active
+    assert last(gate.result([state(10)])).in_collision and gate.acknowledged == 2 and gate.active
 
 
 def test_a_silent_collision_service_opens_the_gate_and_later_contacts_still_count():
@@ -59,22 +85,22 @@ def test_a_silent_collision_service_opens_the_gate_and_later_contacts_still_coun
     box = mail.open_for("m")
     logged: list[str] = []
     gate = ClearanceGate(box, lambda: True, logged.append, first_wait=0.1, step_wait=0.1)
-    assert gate(state(0)) is None and not gate.active and "no Clearance" in logged[0]
-    assert gate(state(1)) is None  # open: no wait at all
+    assert last(gate.result([state(0)])) is None and not gate.active and "no Clearance" in logged[0]
+    assert last(gate.result([state(1)])) is None  # open: no wait at all
     deliver(mail, "clearance", clearance(1, contact=True))  # late, but a contact is a contact
-    assert gate(state(2)).in_collision
+    assert last(gate.result([state(2)])).in_collision
 
 
 def test_no_collision_service_or_an_early_verdict_means_no_wait():
     mail = Mailboxes(KEYS)
     gate = ClearanceGate(mail.open_for("m"), lambda: False, first_wait=30.0)
-    assert not gate.active and gate(state(0)) is None
+    assert not gate.active and last(gate.result([state(0)])) is None
     box = mail.open_for("m")
     gate = ClearanceGate(box, lambda: True, first_wait=30.0)
     deliver(mail, "verdict", encode(CollisionSummary(verdict="unchecked", safety_clearance=0.05,
                                                      detail="no pairs")))
     started = time.monotonic()
-    assert gate(state(0)) is None and not gate.active and time.monotonic() - started < 1.0
+    assert last(gate.result([state(0)])) is None and not gate.active and time.monotonic() - started < 1.0
     assert box.verdict is not None and box.verdict.detail == "no pairs"
 
 
@@ -85,7 +111,7 @@ def test_a_cancel_wakes_a_waiting_gate_and_is_kept_for_a_mission_not_flying_yet(
     request = CancelRequest(mission_id="m", requested_by="test", wall_time=0.0)
     threading.Timer(0.2, deliver, (mail, "cancel", encode(request))).start()
     started = time.monotonic()
-    assert gate(state(0)) is None and time.monotonic() - started < 5.0
+    assert last(gate.result([state(0)])) is None and time.monotonic() - started < 5.0
     assert box.cancel == request and gate.active  # woken, not given up on the check
     # Before its plan: remembered, and handed to its mailbox when it opens.
     now = [0.0]
@@ -119,6 +145,6 @@ def test_a_collision_service_gone_while_waited_for_opens_the_gate_at_once():
     gate = ClearanceGate(box, lambda: alive[0], logged.append, first_wait=30.0, step_wait=30.0)
     threading.Timer(0.2, lambda: alive.__setitem__(0, False)).start()
     started = time.monotonic()
-    assert gate(state(0)) is None and not gate.active
+    assert last(gate.result([state(0)])) is None and not gate.active
     assert 0.15 < time.monotonic() - started < 1.0
     assert logged == ["m: flying on without waiting for the collision check: the collision service is gone"]

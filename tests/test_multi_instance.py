@@ -16,7 +16,7 @@ import pytest
 
 from services.bus import Liveliness, Received
 from services.bus.assign import owner
-from services.messages import MissionEvent, MissionSpec, decode, encode
+from services.messages import STREAMED, MissionEvent, MissionSpec, decode, encode, lines
 from services.simulate import run_mission
 
 from .conftest import short_paper
@@ -109,7 +109,7 @@ class Heard:
             if parsed is None:
                 continue
             mid, topic = parsed
-            self.counts[mid][topic] += 1
+            self.counts[mid][topic] += len(lines(item.payload)) if topic in STREAMED else 1
             if topic == "events":
                 e = decode(MissionEvent, item.payload)
                 self.events[mid].append(e)

@@ -29,7 +29,7 @@ from services.recorder.schemas import FOXGLOVE_CHANNELS, MODELS
 from .conftest import record_mission, short_paper
 from .foxglove_decode import decode, without_stamps
 from .foxglove_node import load_in_foxglove
-from .system import ROOT, System, free_port, small_disk_at, stop_process
+from .system import ROOT, System, free_port, one_per_message, small_disk_at, stop_process
 from .waits import drain, linked, until
 
 pytestmark = pytest.mark.system
@@ -164,7 +164,7 @@ def test_live_recording_holds_what_the_bus_carried_and_equals_simulate(system, t
         # From the witness's own session (see test_kill_9_loses_at_most_the_last_second).
         bus.put(bus.keys.mission(spec.id, "spec"), spec)
         path = finished(recordings(system), spec.id, timeout=60)
-        seen = drain(inbox)
+        seen = one_per_message(drain(inbox))
     got = bus_messages(path)
     # Every message the independent subscriber saw is in the file, in order on its key.
     recorded = by_key((m.topic, m.data) for m in got)
@@ -252,7 +252,7 @@ def test_kill_9_loses_at_most_the_last_second(system, tmp_path, paper_spec):
             while time.monotonic() < deadline:
                 item = inbox.get(timeout=0.1)
                 if item is not None:
-                    seen.append((time.time(), item.key, item.payload))
+                    seen += [(time.time(), m.key, m.payload) for m in one_per_message([item])]
                     if first_state is None and item.key.endswith("/state"):
                         first_state = time.monotonic()
                 if first_state is not None and time.monotonic() - first_state > 3.5:
@@ -301,7 +301,7 @@ def test_sigterm_finishes_the_file_with_everything_received(system, tmp_path, pa
             while time.monotonic() < deadline or len(seen) < 50:
                 item = inbox.get(timeout=0.1)
                 if item is not None:
-                    seen.append((time.time(), item.key, item.payload))
+                    seen += [(time.time(), m.key, m.payload) for m in one_per_message([item])]
             stopped_at = time.time()
             rec.proc.send_signal(signal.SIGTERM)
             assert rec.proc.wait(timeout=20) == 0, rec.text()

@@ -14,12 +14,12 @@ import yaml
 
 from services.bus import Liveliness
 from services.client import wait_for_services
-from services.messages import MissionEvent, MissionSpec, RobotState, decode
+from services.messages import MissionEvent, MissionSpec, RobotState, decode, lines
 from services.registry import NAMES as SERVICES
 from services.simulate import run_mission
 
 from .conftest import PAPER, short_paper
-from .system import System
+from .system import System, one_per_message
 from .waits import drain, linked, next_item
 
 pytestmark = pytest.mark.system
@@ -61,7 +61,7 @@ def test_distributed_stream_equals_simulate_sample_for_sample(system, tmp_path, 
         r = system.run("submit", str(mission_file(tmp_path, spec)))
         assert r.returncode == 0, r.stdout + r.stderr
         assert "paper-circle completed" in r.stdout
-        received = [item.payload for item in drain(inbox, quiet=2.0)]
+        received = [item.payload for item in one_per_message(drain(inbox, quiet=2.0))]
     assert len(received) == len(local) == 8501
     for payload, state in zip(received, local, strict=True):
         assert payload == state.model_dump_json().encode()
@@ -147,7 +147,8 @@ def test_killed_kinematics_fails_its_mission_and_a_restarted_one_works(system, t
             next_item(events, lambda i: decode(MissionEvent, i.payload).kind == "running", 20,
                       "the mission to run")
             # Mid-flight: a second into the mission (real time), states coming.
-            next_item(states, lambda i: json.loads(i.payload)["t"] >= 1.0, 20, "a state at t >= 1 s")
+            next_item(states, lambda i: json.loads(lines(i.payload)[-1])["t"] >= 1.0, 20,
+                      "a state at t >= 1 s")
             victim = system.pids()["kinematics"]
             os.kill(victim, signal.SIGKILL)
             killed_at = time.monotonic()

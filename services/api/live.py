@@ -21,10 +21,14 @@ class LatestStates:
     _recent: deque = field(default_factory=lambda: deque(maxlen=4096))
 
     def offer(self, mission_id: str, payload: bytes) -> None:
-        n = self.latest.get(mission_id, (0, b""))[0] + 1
-        self.latest[mission_id] = (n, payload)
-        self.total += 1
-        self._recent.append(time.monotonic())
+        """A payload of the stream: one or more messages, one per line (the newest last)."""
+        count = payload.count(b"\n") + 1
+        latest = payload.rsplit(b"\n", 1)[-1] if count > 1 else payload
+        n = self.latest.get(mission_id, (0, b""))[0] + count
+        self.latest[mission_id] = (n, latest)
+        self.total += count
+        now = time.monotonic()
+        self._recent.extend([now] * min(count, self._recent.maxlen or count))
 
     def get(self, mission_id: str) -> tuple[int, bytes] | None:
         return self.latest.get(mission_id)

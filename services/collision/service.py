@@ -1,6 +1,8 @@
-"""The collision service: MissionSpec (…/spec) and RobotStates (…/state) in; a Clearance per
-state (…/clearance), and the CollisionSummary (…/verdict) when the kinematics asks for it at
-the end of the flight (a query on …/verdict) or another service ended the mission.
+"""The collision service: MissionSpec (…/spec) in, and the blocks of RobotStates the kinematics is
+about to publish (gate/<id>/state); their Clearances back (gate/<id>/clearance, one payload a
+block, ending at the first state in contact), and the CollisionSummary (…/verdict) when the
+kinematics asks for it at the end of the flight (a query on …/verdict) or another service
+ended the mission. The kinematics publishes the states that cleared and these Clearances.
 
 One thread does the work; the Zenoh callbacks only queue (services.bus.Inbox). A state is
 ~0.1 ms of work here (bench/collision.py): one core keeps up with a 1 kHz stream.
@@ -24,6 +26,7 @@ from services.bus.runner import Service, log
 from services.bus.share import Held, Share
 from services.messages import (
     TERMINAL,
+    Clearance,
     CollisionSummary,
     DecodeError,
     MissionEvent,
@@ -32,6 +35,7 @@ from services.messages import (
     VerdictQuery,
     decode,
     encode,
+    lines,
 )
 
 from .stream import MissionWatch
@@ -45,8 +49,8 @@ class CollisionService(Service):
     def __init__(self, bus: Bus, stop: threading.Event, instance: str | None = None) -> None:
         super().__init__(bus, stop, instance)
         self.inbox = bus.subscribe(bus.keys.all_missions("spec"))
-        for topic in ("state", "events"):
-            bus.subscribe(bus.keys.all_missions(topic), self.inbox)
+        bus.subscribe(bus.keys.all_missions("events"), self.inbox)
+        bus.subscribe(bus.keys.all_gates("state"), self.inbox)
         self.queries = Inbox()
         bus.queryable(bus.keys.all_missions("verdict"), self.queries)
         self.watches: OrderedDict[str, MissionWatch] = OrderedDict()
@@ -82,7 +86,7 @@ class CollisionService(Service):
     def sort(self, item: Received) -> None:
         """Into this instance's work if the mission is its own (claims and ends are followed
         whoever's the mission is)."""
-        parsed = self.bus.keys.parse_mission(item.key)
+        parsed = self.parse(item.key)
         if parsed is None:
             return
         mid, topic = parsed
@@ -105,8 +109,12 @@ class CollisionService(Service):
         if early is not None:
             self.put(mid, "verdict", early)
 
+    def parse(self, key: str) -> tuple[str, str] | None:
+        """(mission, topic): "state" is a block to check (the gate's key: the only states here)."""
+        return self.bus.keys.parse_mission(key) or self.bus.keys.parse_gate(key)
+
     def receive(self, item: Received) -> None:
-        parsed = self.bus.keys.parse_mission(item.key)
+        parsed = self.parse(item.key)
         if parsed is None:
             return
         mid, topic = parsed
@@ -116,13 +124,12 @@ class CollisionService(Service):
         elif mid in self.finished:
             return  # late messages of a mission whose verdict is out
         elif topic == "state":
-            state = self.decoded(RobotState, item)
-            if state is not None:
+            block = [s for line in lines(item.payload)
+                     if (s := self.decoded(RobotState, item, line)) is not None]
+            if block:
                 watch = self.watch(mid, now)
-                clearance = watch.on_state(state, now)
-                if clearance is not None:
-                    self.publisher(mid)(clearance)
-                elif watch.spec is None and not watch.spec_requested:
+                self.clear(mid, watch.on_states(block, now))
+                if watch.spec is None and not watch.spec_requested:
                     # States of a mission whose spec we never saw (this service restarted
                     # mid-mission): ask the planner for it, and check from then on.
                     watch.spec_requested = True
@@ -155,8 +162,7 @@ class CollisionService(Service):
         if early is not None:
             log(self.name, f"{mid}: unchecked: {early.detail}")
             self.put(mid, "verdict", early)
-        for clearance in results:
-            self.publisher(mid)(clearance)
+        self.clear(mid, results)
 
     def on_query(self, query: zenoh.Query) -> None:
         parsed = self.bus.keys.parse_mission(str(query.key_expr))
@@ -184,16 +190,21 @@ class CollisionService(Service):
             self.watches[mid] = MissionWatch(mid, now)
         return self.watches[mid]
 
+    def clear(self, mid: str, clearances: list[Clearance]) -> None:
+        """A block's Clearances to the kinematics, in one message (nothing: not checked yet)."""
+        if clearances:
+            self.publisher(mid)(b"\n".join(encode(c) for c in clearances))
+
     def publisher(self, mid: str) -> Publisher:
         pub = self.publishers.get(mid)
         if pub is None:
-            pub = self.publishers[mid] = self.bus.publisher(self.bus.keys.mission(mid, "clearance"),
+            pub = self.publishers[mid] = self.bus.publisher(self.bus.keys.gate(mid, "clearance"),
                                                             express=True)
         return pub
 
-    def decoded(self, model, item: Received):
+    def decoded(self, model, item: Received, payload: bytes | None = None):
         try:
-            return decode(model, item.payload)
+            return decode(model, item.payload if payload is None else payload)
         except DecodeError as err:
             self.bad_payloads += 1
             if self.bad_payloads <= 10 or self.bad_payloads % 1000 == 0:

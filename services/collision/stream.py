@@ -69,7 +69,19 @@ class MissionWatch:
             if self.checker is None:
                 early = self.verdict()
         waiting, self.pending = list(self.pending), deque(maxlen=MAX_PENDING)
-        return early, [c for s in waiting if (c := self.on_state(s, now)) is not None]
+        return early, self.on_states(waiting, now)
+
+    def on_states(self, states: list[RobotState], now: float) -> list[Clearance]:
+        """The Clearances of a block of states, up to the first in contact: the flight ends
+        there, and the states after it in the block are not the mission's (never published)."""
+        out: list[Clearance] = []
+        for s in states:
+            c = self.on_state(s, now)
+            if c is not None:
+                out.append(c)
+                if c.in_collision:
+                    break
+        return out
 
     def on_state(self, state: RobotState, now: float) -> Clearance | None:
         self.last_activity = now

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import pydantic_core
 
-from services.messages import TERMINAL, parse_mission_key
+from services.messages import STREAMED, TERMINAL, lines, parse_mission_key
 from services.recorder.clock import LogClock
 from services.recorder.foxglove_channels import MALFORMED, ChannelMessage, FoxgloveChannels
 
@@ -52,6 +52,8 @@ class LiveMissions:
         if parsed is None:
             return []
         mission_id, topic = parsed
+        if topic in STREAMED and b"\n" in payload:  # a block: a message a state for Foxglove
+            return [o for line in lines(payload) for o in self.receive(key, line, received_ns)]
         mission = self.missions.get(mission_id)
         if mission is None or (mission.ended and topic == "spec"):
             mission = self._new(mission_id)

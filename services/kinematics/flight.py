@@ -1,23 +1,28 @@
-"""Flying one mission: the simulation's states go out one by one, each through the collision
-check's gate, and the flight stops at the first state found in contact or when asked to stop
-(a cancel). The same loop runs in `flyalong simulate` (the gate is the checker, in process) and
-in the kinematics service (the gate waits for the collision service's Clearance of the state).
+"""Flying one mission: the simulation's states go out through the collision check's gate, and
+the flight stops at the first state found in contact or when asked to stop (a cancel). `fly`
+is the loop of `flyalong simulate` (the gate is the checker, in process, a state at a time);
+`fly_blocks` is the kinematics service's, over the bus.
 
 Stopping at the first state in contact, not later, is what makes the two agree: once bodies
 touch, the free-floating model no longer holds and every later state would be fiction.
 
-Over the bus the Clearance of a state takes a round trip (~0.5-1 ms on a loaded machine, as long
-as computing the next state): `fly_ahead` computes the next state while the last one is being
-checked, and sends it only once that Clearance is in. Nothing goes out past a contact, and the
-outcome is the one `fly` gives: when a contact comes for the state before the one computed
-ahead, the simulation is flown again from its start to the contact (deterministic: the same
-floats), so that its summary ends exactly there.
+Over the bus a check is a round trip, and each message costs every listener a wake-up, a
+callback and a decode: a state a message would cost the whole system ~2 ms of CPU a state
+(docs/performance.md). So `fly_blocks` sends states to the check in blocks (up to BLOCK, at
+most SPAN of wall time apart when paced), computes the next block while one is being checked,
+and publishes a block only once its Clearances are in: up to the first state in contact, and
+nothing after it. The outcome is the one `fly` gives: when the contact is at a state before the
+last one computed, the simulation is flown again from its start to the contact (deterministic:
+the same floats), so that its summary ends exactly there. Within the safety margin the flight
+goes a state at a time, computing nothing ahead (no replay where a contact may be next).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Protocol
 
 from services.messages import Clearance, MissionEvent, MissionSummary, Plan, RobotState, mission_event
 
@@ -25,6 +30,8 @@ from .simulation import Simulation
 
 # (reason, detail) when the flight must stop now: ("cancelled", "by ..."), ("service-lost", ...)
 StopRequest = Callable[[], tuple[str, str] | None]
+BLOCK = 64  # states a block, at most: ~3 ms of the check's work, ~20 KB on the bus
+SPAN = 0.05  # s of wall time a paced block spans (about what a live view lags by)
 
 
 def fly(sim: Simulation, out: Callable[[RobotState], None],
@@ -59,68 +66,102 @@ class Flown:
     contact: Clearance | None  # the first Clearance in contact, if the flight stopped at one
 
 
-def fly_ahead(sim: Simulation, out: Callable[[RobotState], None],
-              gate: Callable[[RobotState], Clearance | None],
-              stopping: StopRequest = lambda: None,
-              pace: Callable[[float], None] = lambda _t: None,
-              careful: Callable[[Clearance], bool] = lambda c: c.below_margin) -> Flown:
-    """`fly`, with the next state computed while the gate checks the last one sent. After a
-    Clearance that is `careful` (default: within the safety margin, where a contact may be
-    next) the flight waits for each state's Clearance before computing on, as `fly` does, so a
-    contact there costs no replay. A stop asked for while a state was computed ahead ends the
-    flight at that state (sent and checked first), as if it had been asked a state later."""
+@dataclass
+class Checked:
+    """What the check said of a block: its Clearances in order, ending at the first in contact
+    (a late one of an earlier block counts too), and their lines as they came (published as
+    they are). Fewer Clearances than states: the gate is open (no check, or not all of it)."""
+
+    clearances: list[Clearance]
+    contact: Clearance | None
+    lines: list[bytes] = field(default_factory=list)
+
+
+class Checks(Protocol):
+    """The collision check of one flight, a block at a time: `send` hands it a block (it may
+    work on it while the next is computed), `result` waits for what it found. At most one
+    block is out at a time."""
+
+    def send(self, block: list[RobotState]) -> None: ...
+
+    def result(self, block: list[RobotState]) -> Checked: ...
+
+
+def fly_blocks(sim: Simulation, out: Callable[[list[RobotState], Checked], None], checks: Checks,
+               stopping: StopRequest = lambda: None,
+               pace: Callable[[float], None] = lambda _t: None,
+               careful: Callable[[Clearance], bool] = lambda c: c.below_margin,
+               size: int = BLOCK, span: float = math.inf) -> Flown:
+    """Fly `sim` to its end in checked blocks. `out(states, checked)` publishes the states that
+    cleared (then their Clearances); `pace(t)` waits until the state at simulated time t is due
+    (a block goes out when its last state is); a block ends at `size` states, or at its first
+    state `span` simulated seconds or more after its first (SPAN × the real-time factor).
+    After a Clearance that is `careful` (default: within the safety margin) blocks are of one
+    state, sent only once the one before is cleared. A stop asked for while a block was
+    computed ahead ends the flight at that block's end (checked and published first), as if
+    it had been asked a block later."""
     states = sim.states()
-    pending: RobotState | None = None  # sent; its Clearance not taken yet
-    lockstep = False  # the last Clearance was careful: wait for each before computing on
-    try:
-        for state in states:  # computed while `pending` was being checked
-            if pending is not None:
-                c = gate(pending)
-                if c is not None and c.in_collision:
-                    return Flown(replay_to(sim, pending.seq), c)  # `state` never goes out
-                pending = None
-                lockstep = c is not None and careful(c)
-                if (stop := stopping()) is not None:
-                    return _end_at(sim, state, out, gate, pace, stop)
-            pace(state.t)
-            out(state)
-            if lockstep:
-                c = gate(state)
-                if c is not None and c.in_collision:
-                    sim.stop()
-                    return Flown(sim, c)
-                lockstep = c is not None and careful(c)
-            else:
-                pending = state
-            if (stop := stopping()) is not None:  # asked before the next state is computed
-                if pending is not None:
-                    return _end_at(sim, pending, None, gate, pace, stop)
-                sim.stop(*stop)
-                return Flown(sim, None)
-        if pending is not None:  # the last state: the simulation has ended at it
-            c = gate(pending)
-            if c is not None and c.in_collision:
+    done = [-1, -1]  # seq of the last state computed, of the last published
+    lockstep = [False]
+
+    def take(n: int) -> list[RobotState]:
+        block: list[RobotState] = []
+        for s in states:
+            block.append(s)
+            if len(block) >= n or s.t - block[0].t >= span:
+                break
+        if block:
+            done[0] = block[-1].seq
+        return block
+
+    def settle(block: list[RobotState]) -> Flown | None:
+        """Take the block's check, publish what cleared; the end of the flight at a contact."""
+        checked = checks.result(block)
+        contact = checked.contact
+        cleared = block if contact is None else [s for s in block if s.seq <= contact.seq]
+        if cleared:
+            pace(cleared[-1].t)
+            done[1] = cleared[-1].seq
+        if cleared or checked.lines:
+            out(cleared, checked)
+        if contact is not None:
+            if done[1] == done[0] or done[1] < 0:
                 sim.stop()
-                return Flown(sim, c)
+                return Flown(sim, contact)
+            return Flown(replay_to(sim, done[1]), contact)
+        lockstep[0] = any(careful(c) for c in checked.clearances)
+        return None
+
+    def stop_at_end(ahead: list[RobotState], stop: tuple[str, str]) -> Flown:
+        if ahead:
+            checks.send(ahead)
+            if (ended := settle(ahead)) is not None:
+                return ended
+        sim.stop(*stop)
         return Flown(sim, None)
+
+    pending: list[RobotState] = []  # sent to the check; its result not taken yet
+    try:
+        while True:
+            if pending and lockstep[0]:  # nothing is computed before this one is cleared
+                if (ended := settle(pending)) is not None:
+                    return ended
+                pending = []
+                if (stop := stopping()) is not None:
+                    return stop_at_end([], stop)
+            block = take(1 if lockstep[0] else size)  # while `pending` is being checked
+            if pending:
+                if (ended := settle(pending)) is not None:
+                    return ended
+                pending = []
+                if (stop := stopping()) is not None:
+                    return stop_at_end(block, stop)
+            if not block:  # the simulation has ended (its plan done, or failed)
+                return Flown(sim, None)
+            checks.send(block)
+            pending = block
     finally:
         states.close()
-
-
-def _end_at(sim: Simulation, state: RobotState, out: Callable[[RobotState], None] | None,
-            gate: Callable[[RobotState], Clearance | None], pace: Callable[[float], None],
-            stop: tuple[str, str]) -> Flown:
-    """End the flight at `state`, the last computed: sent now (unless `out` is None: it went
-    already), then checked; a contact there ends it as a contact does."""
-    if out is not None:
-        pace(state.t)
-        out(state)
-    c = gate(state)
-    if c is not None and c.in_collision:
-        sim.stop()
-        return Flown(sim, c)
-    sim.stop(*stop)
-    return Flown(sim, None)
 
 
 def replay_to(sim: Simulation, seq: int) -> Simulation:

@@ -1,6 +1,9 @@
-"""The kinematics' side of the collision check on the bus: each state waits for its Clearance
-before the next is computed, so a mission stops at the first state found in contact, exactly
-as `flyalong simulate` does (services.kinematics.flight).
+"""The kinematics' side of the collision check on the bus. A block of states goes to the
+collision service on the gate's own key (`gate/<id>/state`) before any of it is published; its
+Clearances come back on `gate/<id>/clearance`, ending at the first state in contact, and only
+the states up to there are then published on the mission's keys (services.kinematics.flight).
+So a mission stops at the first state found in contact, exactly as `flyalong simulate` does,
+and no listener sees a state that was never cleared.
 
 The wait is bounded: a collision service that is not there, that has said it cannot check
 this mission (an early verdict), or that does not answer within the timeout opens the gate
@@ -12,8 +15,9 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from services.messages import Clearance, RobotState
+from services.messages import Clearance, RobotState, encode
 
+from .flight import Checked
 from .mailbox import Mailbox
 
 FIRST_WAIT = 5.0  # s for the first Clearance (the collision world is built when the spec comes)
@@ -26,38 +30,54 @@ SLICE = 0.05  # s: a cancel, a collision service gone or an early verdict is not
 
 
 class ClearanceGate:
+    """services.kinematics.flight.Checks over the bus: `send` puts a block of states to the
+    check (`to_check`, the gate's state key), `result` waits for their Clearances. The lines
+    of the block last sent are kept (`sent`): they are the bytes the flight publishes."""
+
     def __init__(self, box: Mailbox, checking: Callable[[], bool],
                  log: Callable[[str], None] = lambda _text: None,
-                 first_wait: float = FIRST_WAIT, step_wait: float = STEP_WAIT) -> None:
+                 first_wait: float = FIRST_WAIT, step_wait: float = STEP_WAIT,
+                 to_check: Callable[[bytes], None] = lambda _payload: None) -> None:
         self.box = box
         self.checking = checking  # is a collision service alive?
         self.log = log
         self.first_wait, self.step_wait = first_wait, step_wait
+        self.to_check = to_check
         self.active = checking()
         self.acknowledged = 0  # states whose Clearance came back
+        self.sent: list[bytes] = []
         self._waited = False
 
-    def __call__(self, state: RobotState) -> Clearance | None:
-        """The Clearance of `state` (a late contact of an earlier state counts as well), or
-        None once the gate is open and nothing in contact came."""
+    def send(self, block: list[RobotState]) -> None:
+        self.sent = [encode(s) for s in block]
+        self.to_check(b"\n".join(self.sent))
+
+    def result(self, block: list[RobotState]) -> Checked:
+        """The Clearances of `block` (a late contact of an earlier state counts as well), up to
+        the first in contact; once the gate is open, only what has come by now."""
         box = self.box
-        contact: Clearance | None = None
+        last = block[-1]
+        got: list[Clearance] = []
+        raw: list[bytes] = []
         while True:
             if self.active and (why := self._why_not()):
                 self._open(why)
             timeout = (self.step_wait if self._waited else self.first_wait) if self.active else 0.0
-            c = self._next(timeout)
-            if c is None:
+            taken = self._next(timeout)
+            if taken is None:
                 if self.active and not box.wake.is_set():
                     self._open(self._why_not() or
-                               f"no Clearance for the state t={state.t:.3f} s within {timeout:g} s")
-                return contact
-            if c.in_collision and contact is None:
-                contact = c
-            if c.seq >= state.seq:
-                self._waited = True
-                self.acknowledged += 1
-                return contact or c
+                               f"no Clearance for the state t={last.t:.3f} s within {timeout:g} s")
+                return Checked(got, None, raw)
+            c, line = taken
+            got.append(c)
+            raw.append(line)
+            self._waited = True
+            self.acknowledged += 1
+            if c.in_collision:
+                return Checked(got, c, raw)  # nothing past a contact is checked
+            if c.seq >= last.seq:
+                return Checked(got, None, raw)
 
     def _why_not(self) -> str | None:
         """Why no Clearance will come (None: one may)."""
@@ -65,7 +85,7 @@ class ClearanceGate:
             return "the collision service cannot check this mission"
         return None if self.checking() else "the collision service is gone"
 
-    def _next(self, timeout: float) -> Clearance | None:
+    def _next(self, timeout: float) -> tuple[Clearance, bytes] | None:
         """The next Clearance within `timeout`, in short waits so that a cancel (the mailbox's
         wake), a collision service gone or an early verdict ends the wait at once."""
         waited = 0.0

@@ -1,7 +1,7 @@
 """What reaches a flying mission from the bus, sorted per mission: the collision service's
-Clearances and verdict, cancel requests, and an end another service declared. Pure: the
-service feeds it what its subscriptions deliver (from Zenoh's callback threads: put() only
-sorts and queues), the mission threads read it."""
+Clearances (on the gate's key, a block's in one payload) and verdict, cancel requests, and an
+end another service declared. Pure: the service feeds it what its subscriptions deliver (from
+Zenoh's callback threads: put() only sorts and queues), the mission threads read it."""
 
 from __future__ import annotations
 
@@ -19,6 +19,7 @@ from services.messages import (
     Keys,
     MissionEvent,
     decode,
+    lines,
 )
 
 CANCEL_MEMORY = 60.0  # s a cancel waits for its mission's plan (then it is forgotten)
@@ -38,15 +39,16 @@ class Mailbox:
         # that took a liveliness lapse for a death): the flight stops and says nothing more.
         self.ended: MissionEvent | None = None
 
-    def next_clearance(self, timeout: float) -> Clearance | None:
-        """The next Clearance, waiting at most `timeout` s (None: none came, or a bad one)."""
+    def next_clearance(self, timeout: float) -> tuple[Clearance, bytes] | None:
+        """The next Clearance and its line, waiting at most `timeout` s (None: none came, or a
+        bad one)."""
         try:
-            payload = self.clearances.get(timeout=timeout) if timeout > 0 else \
+            line = self.clearances.get(timeout=timeout) if timeout > 0 else \
                 self.clearances.get_nowait()
         except queue.Empty:
             return None
         try:
-            return decode(Clearance, payload)
+            return decode(Clearance, line), line
         except DecodeError:
             return None
 
@@ -66,16 +68,22 @@ class Mailboxes:
         key, payload = getattr(item, "key", None), getattr(item, "payload", None)
         if not isinstance(key, str) or not isinstance(payload, bytes):
             return
+        gate = self.keys.parse_gate(key)
+        if gate is not None:
+            if gate[1] == "clearance":
+                with self.lock:
+                    box = self.open.get(gate[0])
+                if box is not None:
+                    for line in lines(payload):
+                        box.clearances.put(line)
+            return
         parsed = self.keys.parse_mission(key)
         if parsed is None:
             return
         mid, topic = parsed
         with self.lock:
             box = self.open.get(mid)
-            if topic == "clearance":
-                if box is not None:
-                    box.clearances.put(payload)
-            elif topic == "verdict":
+            if topic == "verdict":
                 if box is not None:
                     try:
                         box.verdict = decode(CollisionSummary, payload)

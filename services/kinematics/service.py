@@ -1,6 +1,7 @@
 """The kinematics service: a Plan in (…/plan: everything it needs), RobotStates out (…/state)
-at the mission's rate and real-time factor, each sent once the Clearance of the one before is
-in (the gate; the next state is computed meanwhile: flight.fly_ahead); at the end the collision
+at the mission's rate and real-time factor, in blocks, each published once the collision
+service has cleared it (the gate: flight.fly_blocks, gate.ClearanceGate), with its Clearances
+(…/clearance); the next block is computed meanwhile. At the end the collision
 verdict is asked for (a query on …/verdict), the outcome decided, and the MissionSummary
 (…/summary) and the terminal event published. A cancel (…/cancel) stops a
 flying mission within 0.5 s, a waiting one at once.
@@ -36,7 +37,7 @@ from services.messages import (
     failure_of,
 )
 
-from .flight import fly_ahead, outcome_event, running_event
+from .flight import SPAN, Checked, fly_blocks, outcome_event, running_event
 from .gate import ClearanceGate
 from .mailbox import Mailbox, Mailboxes
 from .outcome import unchecked
@@ -56,8 +57,9 @@ class KinematicsService(Service):
         super().__init__(bus, stop, instance)
         keys = bus.keys
         self.mail = Mailboxes(keys)
-        for topic in ("clearance", "verdict", "cancel"):
+        for topic in ("verdict", "cancel"):
             bus.subscribe(keys.all_missions(topic), self.mail)  # type: ignore[arg-type]
+        bus.subscribe(keys.all_gates("clearance"), self.mail)  # type: ignore[arg-type]
         self.inbox = bus.subscribe(keys.all_missions("plan"))
         bus.subscribe(keys.all_missions("events"), self.inbox)  # claims, and missions' ends
         bus.watch_services(self.inbox, service="collision")
@@ -207,14 +209,29 @@ class KinematicsService(Service):
             sim = Simulation(plan)
             self.bus.put(self.bus.keys.mission(mid, "events"),
                          running_event(plan, self.me, self.attempts.get(mid, 1)))
-            gate = ClearanceGate(box, lambda: bool(self.collision), lambda t: log(self.name, t))
-            publish = self.bus.publisher(self.bus.keys.mission(mid, "state"), express=True)
+            keys = self.bus.keys
+            to_check = self.bus.publisher(keys.gate(mid, "state"), express=True)
+            states = self.bus.publisher(keys.mission(mid, "state"), express=True)
+            clearances = self.bus.publisher(keys.mission(mid, "clearance"), express=True)
+            gate = ClearanceGate(box, lambda: bool(self.collision), lambda t: log(self.name, t),
+                                 to_check=to_check)
+
+            def out(cleared: list, checked: Checked) -> None:
+                # The bytes the check saw, then the collision service's lines as they came: a
+                # listener gets each block's states before their Clearances.
+                if cleared:
+                    states(b"\n".join(gate.sent[:len(cleared)]))
+                if checked.lines:
+                    clearances(b"\n".join(checked.lines))
+
             pace = Pacer(plan.realtime_factor, box.wake, self.stop)
             try:
-                # The next state is computed while the collision service checks the last one.
-                flown = fly_ahead(sim, publish, gate, lambda: self.stopping(box), pace.wait_until)
+                # The next block is computed while the collision service checks the last one.
+                flown = fly_blocks(sim, out, gate, lambda: self.stopping(box), pace.wait_until,
+                                   span=SPAN * plan.realtime_factor)
             finally:
-                publish.close()
+                for pub in (to_check, states, clearances):
+                    pub.close()
             if box.ended is not None:
                 return
             sim, contact = flown.sim, flown.contact  # a replay to the contact, if it was found ahead

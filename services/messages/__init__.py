@@ -69,6 +69,7 @@ from ._trusted import trusted
 from ._wire import (
     CHUNK,
     ENCODING,
+    STREAMED,
     TOPIC_MODELS,
     TOPICS,
     DecodeError,
@@ -76,6 +77,7 @@ from ._wire import (
     decode,
     encode,
     instance_name,
+    lines,
     parse_mission_key,
 )
 
@@ -96,9 +98,11 @@ __all__ = [
     "InitialState", "JointRange", "JointsSegment", "Keys", "LineSegment", "MESSAGES",
     "MissionError", "MissionEvent", "MissionFileError", "MissionSpec", "MissionSummary",
     "PairDistance", "Plan", "PlannedCircle", "PlannedHold", "PlannedJoints", "PlannedLine",
-    "PlannedSegment", "Pose", "PoseInput", "RobotState", "StartState", "Status", "TERMINAL", "acknowledges",
+    "PlannedSegment", "Pose", "PoseInput", "RobotState", "STREAMED", "StartState", "Status", "TERMINAL",
+    "acknowledges",
     "TOPICS", "TOPIC_MODELS", "TargetSpec", "TorquePeak", "Verdict", "VerdictQuery", "decode",
-    "encode", "failure_of", "flat_json_schema", "format_validation_error", "instance_name", "json_schema",
+    "encode", "failure_of", "lines",
+    "flat_json_schema", "format_validation_error", "instance_name", "json_schema",
     "load_mission", "matrix_to_quaternion", "merge_overrides", "mission_event", "parse_mission",
     "parse_mission_key", "read_document",
     "rpy_to_matrix",

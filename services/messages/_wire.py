@@ -4,14 +4,16 @@ The same bytes travel on Zenoh, sit in MCAP recordings and are served over REST.
 
     <prefix>/missions/<mission_id>/spec        MissionSpec (published once)
     <prefix>/missions/<mission_id>/plan        Plan (self-contained: all the kinematics needs)
-    <prefix>/missions/<mission_id>/state       RobotState stream
-    <prefix>/missions/<mission_id>/clearance   Clearance stream
+    <prefix>/missions/<mission_id>/state       RobotState stream (one or more a payload, a line each)
+    <prefix>/missions/<mission_id>/clearance   Clearance stream (likewise)
     <prefix>/missions/<mission_id>/verdict     CollisionSummary (the collision check's finding)
     <prefix>/missions/<mission_id>/summary     MissionSummary (the outcome, at the end)
     <prefix>/missions/<mission_id>/events      MissionEvent from any service
     <prefix>/missions/<mission_id>/cancel      CancelRequest (from anyone)
     <prefix>/services/<service>/<instance>     liveliness token of each running service
     <prefix>/replays/<mission_id>/<topic>      a replay's spec and plan, for viewers only
+    <prefix>/gate/<mission_id>/state           states to be checked (kinematics -> collision)
+    <prefix>/gate/<mission_id>/clearance       their Clearances (collision -> kinematics)
 """
 
 from __future__ import annotations
@@ -47,6 +49,15 @@ TOPIC_MODELS: dict[str, type[BaseModel]] = {
     "cancel": CancelRequest,
 }
 TOPICS = tuple(TOPIC_MODELS)
+# Topics whose payload is one or more messages, one per line (a block of the stream: JSON from
+# the serializer has no raw newline in it), so that a fast mission is not one bus message per
+# state for every listener. A recording still holds one message per state.
+STREAMED = frozenset({"state", "clearance"})
+
+
+def lines(payload: bytes) -> list[bytes]:
+    """The messages of a STREAMED topic's payload (one for a payload without a newline)."""
+    return payload.split(b"\n")
 
 
 class DecodeError(ValueError):
@@ -131,6 +142,27 @@ class Keys:
         if not key.startswith(head):
             return None
         return parse_mission_key(f"{self.prefix}/missions/{key[len(head):]}", self.prefix)
+
+    def gate(self, mission_id: str, topic: str) -> str:
+        """The collision check's own keys (docs/keyspace.md, The gate): the states a mission is
+        about to send go to the check on `gate/<id>/state`, their Clearances come back on
+        `gate/<id>/clearance`, before either is published on the mission's keys. Outside
+        `missions/`, so that nobody else sees a state that may never fly."""
+        if topic not in STREAMED:
+            raise ValueError(f"gate topics are {sorted(STREAMED)}, not {topic!r}")
+        return self.mission(mission_id, topic).replace(f"{self.prefix}/missions/",
+                                                      f"{self.prefix}/gate/", 1)
+
+    def all_gates(self, topic: str) -> str:
+        return f"{self.prefix}/gate/*/{topic}"
+
+    def parse_gate(self, key: str) -> tuple[str, str] | None:
+        """(mission_id, topic) of a gate key under this prefix, None if it is not one."""
+        head = f"{self.prefix}/gate/"
+        if not key.startswith(head):
+            return None
+        parsed = parse_mission_key(f"{self.prefix}/missions/{key[len(head):]}", self.prefix)
+        return parsed if parsed is not None and parsed[1] in STREAMED else None
 
     def service(self, service: str, instance: str) -> str:
         return f"{self.prefix}/services/{service}/{instance}"

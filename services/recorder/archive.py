@@ -23,7 +23,7 @@ from pathlib import Path
 
 import pydantic_core
 
-from services.messages import TERMINAL, Keys
+from services.messages import STREAMED, TERMINAL, Keys, lines
 
 from .recording import FOXGLOVE_RATE_HZ, Recording, RecordingError
 
@@ -103,6 +103,8 @@ class Archive:
         if parsed is None:
             return []
         mission_id, topic = parsed
+        if topic in STREAMED and b"\n" in payload:  # a block: a message a state in the file
+            return [p for line in lines(payload) for p in self.receive(key, line, received_ns)]
         now = self.clock()
         problems: list[Problem] = []
         entry = self.open.get(mission_id)

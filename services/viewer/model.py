@@ -17,7 +17,7 @@ import numpy as np
 from pydantic import BaseModel
 
 from services.geometry import quaternion_angle, relative_rpy
-from services.messages import TOPIC_MODELS, DecodeError, decode
+from services.messages import STREAMED, TOPIC_MODELS, DecodeError, decode, lines
 
 from .history import thin
 from .mission import (
@@ -157,6 +157,10 @@ class ViewerModel:
         model = TOPIC_MODELS.get(topic)
         if model is None:
             return  # a topic the viewer does not draw
+        if topic in STREAMED and b"\n" in payload:  # a block of the stream: each in turn
+            for line in lines(payload):
+                self.ingest(mission_id, topic, line, view_id, source, replay)
+            return
         with self.lock:
             v = self.view(view_id or mission_id, mission_id, source)
             if topic == "spec" and v.outcome is not None and source == "live":

@@ -65,9 +65,12 @@ class ViewerService(Service):
                     parsed = keys.parse_mission(str(sample.key_expr))
                     if parsed is not None:
                         mission_id, topic = parsed
+                        payload = sample.payload.to_bytes()
                         if topic == "state":
-                            self.states.tick(time.monotonic())
-                        self.model.ingest(mission_id, topic, sample.payload.to_bytes())
+                            now = time.monotonic()
+                            for _ in range(payload.count(b"\n") + 1):  # a block: its states
+                                self.states.tick(now)
+                        self.model.ingest(mission_id, topic, payload)
                 while (item := self.inbox.get(timeout=0)) is not None:
                     aside = keys.parse_replay(item.key)
                     if aside is not None:
