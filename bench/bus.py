@@ -1,5 +1,6 @@
 """Bus figures, in one run: state-message latency between two processes on loopback (median,
-p99) and the paper mission's wall time distributed (flyalong up + submit) vs in process, with
+p99) and the paper mission's wall time distributed (flyalong up + submit; the faster of two
+flights on one system) vs in process (the faster of two), with
 the CPU seconds each process spent on it (where the distributed time goes: on 2 cores the
 services' CPU together bounds the wall time from below).
 
@@ -24,7 +25,7 @@ sys.path.insert(0, str(ROOT))
 
 from services.bus import Bus, BusConfig  # noqa: E402
 from services.client import submit  # noqa: E402
-from services.messages import MissionSpec, RobotState, load_mission  # noqa: E402
+from services.messages import MissionSpec, RobotState, lines, load_mission  # noqa: E402
 from services.simulate import run_mission  # noqa: E402
 from tests.system import System, free_port  # noqa: E402
 
@@ -85,6 +86,25 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
+def _flight(bus: Bus, spec: MissionSpec, pids: dict[str, int]):
+    """One mission through the running system: (wall s, CPU s per process, states heard, the
+    submitter's outcome)."""
+    # Counted as they come, not decoded: the submitter does what `flyalong submit` does (it
+    # does not take the states at all).
+    counted: list[int] = []
+    sub = bus.session.declare_subscriber(
+        bus.keys.mission(spec.id, "state"),
+        lambda s, into=counted: into.append(len(lines(s.payload.to_bytes()))))
+    before = {name: cpu_seconds(pid) for name, pid in pids.items()}
+    started = time.perf_counter()
+    out = submit(bus, spec)
+    wall = time.perf_counter() - started
+    time.sleep(0.2)  # the last block, on another key than the terminal event
+    sub.undeclare()
+    cpu = {name: round(cpu_seconds(pid) - before[name], 2) for name, pid in pids.items()}
+    return wall, cpu, sum(counted), out
+
+
 def mission_walls() -> dict:
     spec = load_mission(PAPER)
     spec = MissionSpec.model_validate({**spec.model_dump(exclude_none=True),
@@ -99,7 +119,7 @@ def mission_walls() -> dict:
     # In process before and after the distributed runs: the faster is the baseline (a load
     # spike on this shared machine slows one of them, and the ratio would flatter the bus).
     in_process_runs = [in_process_s()]
-    walls, cpu = {}, {}
+    walls, cpu, runs_s = {}, {}, {}
     # The same work as in process (plan, kinematics, collision), then the whole system with the
     # recorder and the viewer competing for the same two cores.
     for label, only in (("same_services", ("planner", "kinematics", "monitor", "collision")),
@@ -109,12 +129,12 @@ def mission_walls() -> dict:
         try:
             pids = {**system.pids(), "submitter": os.getpid()}
             with system.bus() as bus:
-                before = {name: cpu_seconds(pid) for name, pid in pids.items()}
-                started = time.perf_counter()
-                out = submit(bus, spec, on_state=lambda s: None)
-                walls[label] = time.perf_counter() - started
-                cpu[label] = {name: round(cpu_seconds(pid) - before[name], 2)
-                              for name, pid in pids.items()}
+                # Twice on the same system, the faster kept, as the in-process baseline is
+                # (the first flight also builds each service's robot and collision world).
+                runs = [_flight(bus, spec.model_copy(update={"id": f"{spec.id}-{n}"}), pids)
+                        for n in (1, 2)]
+            runs_s[label] = [round(r[0], 3) for r in runs]
+            walls[label], cpu[label], states, out = min(runs, key=lambda r: r[0])
         finally:
             system.stop()
         assert out.event.kind == "completed" and local.summary.status == "completed"
@@ -123,8 +143,8 @@ def mission_walls() -> dict:
     return {"in_process_s": in_process, "in_process_runs_s": in_process_runs,
             "distributed_s": walls["same_services"],
             "ratio": walls["same_services"] / in_process, "all_services_s": walls["all_services"],
-            "all_ratio": walls["all_services"] / in_process, "states_received": out.states,
-            "states_expected": local.summary.states, "cpu_s": cpu,
+            "all_ratio": walls["all_services"] / in_process, "states_received": states,
+            "states_expected": local.summary.states, "cpu_s": cpu, "distributed_runs_s": runs_s,
             "load_average": os.getloadavg()}
 
 
@@ -147,11 +167,13 @@ def main() -> None:
     print("paper mission wall time (real-time factor inf):")
     print(f"  in process   {walls['in_process_s']:.2f} s   (the faster of "
           + " and ".join(f"{x:.2f}" for x in walls["in_process_runs_s"]) + " s, before and after)")
+    runs = walls["distributed_runs_s"]
     print(f"  distributed  {walls['distributed_s']:.2f} s   = {walls['ratio']:.2f}x in process: "
-          "planner, kinematics, monitor, collision")
+          "planner, kinematics, monitor, collision (the faster of "
+          + " and ".join(f"{x:.2f}" for x in runs["same_services"]) + " s)")
     print(f"  distributed  {walls['all_services_s']:.2f} s   = {walls['all_ratio']:.2f}x in process "
           f"(target <= 1.3x): every service, {walls['states_received']}/{walls['states_expected']} "
-          "states received")
+          "states received (the faster of " + " and ".join(f"{x:.2f}" for x in runs["all_services"]) + " s)")
     for label, spent in walls["cpu_s"].items():
         print(f"  CPU s, {label}: " + ", ".join(f"{k} {v:.2f}" for k, v in spent.items())
               + f" (total {sum(spent.values()):.1f})")
