@@ -155,7 +155,7 @@ def _watch(args: argparse.Namespace) -> int:
     import signal
     import threading
 
-    from services.bus import Bus
+    from services.bus import Bus, Received
     from services.client import describe_item
 
     stop = threading.Event()
@@ -176,6 +176,7 @@ def _watch(args: argparse.Namespace) -> int:
                     if now - last_state.get(item.key, 0.0) < 1.0 / args.rate:
                         continue
                     last_state[item.key] = now
+                    item = Received(item.key, item.payload.rsplit(b"\n", 1)[-1])  # a block's newest
                 line = describe_item(bus, item)
                 if line:
                     print(line, flush=True)

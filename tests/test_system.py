@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 import signal
@@ -133,6 +134,11 @@ def test_watch_prints_the_stream(system, tmp_path, paper_spec):
     assert watch.proc.returncode == 0, out
     assert "watched accepted" in out and "watched completed" in out
     assert "watched state t=" in out and "watched summary completed" in out
+    # Thinned to --rate a second: of a kept block (up to 64 states) only its newest is shown.
+    shown = [float(line.split("t=")[1].split()[0]) for line in out.splitlines()
+             if line.startswith("watched state t=")]
+    gaps = [b - a for a, b in itertools.pairwise(shown)]
+    assert shown == sorted(shown) and all(g > 1.5 / spec.state_rate_hz for g in gaps), shown
 
 
 def test_killed_kinematics_fails_its_mission_and_a_restarted_one_works(system, tmp_path, paper_spec):
