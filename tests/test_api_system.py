@@ -206,9 +206,14 @@ def test_twenty_concurrent_posts(system, http):
     results: dict[int, httpx.Response] = {}
     key = f"burst-{time.time_ns()}"
 
+    def burst(description: str) -> dict:
+        # ~2.5 s each: the kinematics' four slots stay busy while the burst comes, so missions
+        # wait (flat out, a mission is over before the next post).
+        return short(10.0, description=description, state_rate_hz=10.0)
+
     def post(i: int) -> None:
         with httpx.Client(base_url=system.api_url, timeout=60) as c:
-            results[i] = c.post("/missions", json=light(f"{key}-{i}"),
+            results[i] = c.post("/missions", json=burst(f"{key}-{i}"),
                                 headers={"Idempotency-Key": f"{key}-{i}"})
 
     threads = [threading.Thread(target=post, args=(i,)) for i in range(20)]
@@ -224,7 +229,7 @@ def test_twenty_concurrent_posts(system, http):
     for i in refused:
         while results[i].status_code == 429:
             time.sleep(int(results[i].headers["retry-after"]))
-            results[i] = http.post("/missions", json=light(f"{key}-{i}"),
+            results[i] = http.post("/missions", json=burst(f"{key}-{i}"),
                                    headers={"Idempotency-Key": f"{key}-{i}"})
         assert results[i].status_code == 202
     ids = {r.json()["id"] for r in results.values()}

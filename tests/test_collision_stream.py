@@ -115,22 +115,3 @@ def test_a_bad_robot_is_left_to_the_planner_to_report(mission):
     early, _ = w.on_spec(MissionSpec.model_validate({**spec.model_dump(exclude_none=True),
                                                      "robot": "hubble"}), 0.0)
     assert early is None and w.error is not None and "unknown robot 'hubble'" in w.error
-
-
-def test_blocks_are_checked_to_the_first_contact_and_nothing_after_it_counts(mission):
-    """The kinematics sends the next block before the last one's answer: states past the
-    first contact reach the check but were never flown, and neither get a Clearance nor count
-    in the verdict, which is the one of the states up to the contact."""
-    spec, states = mission
-    w = MissionWatch(spec.id, now=0.0)
-    w.on_spec(spec, 0.0)
-    blocks = [states[i:i + 16] for i in range(0, len(states), 16)]
-    got = [w.on_states(b, 1.0) for b in blocks]
-    flat = [c for answer in got for c in answer]
-    first = next(i for i, c in enumerate(flat) if c.in_collision)
-    assert first == len(flat) - 1  # the answers end at the contact ...
-    assert got[-1] == [] and flat[-1].seq == states[first].seq  # ... later blocks get none
-    local = checker_for(spec, load_robot(spec.robot))
-    for s in states[:first + 1]:
-        local.check(s)
-    assert w.checked == first + 1 and w.verdict() == local.summary()

@@ -3,12 +3,13 @@ first state the gate finds in contact, or when asked, and the summary ends at th
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import pytest
 
 from services.kinematics import Simulation, fly, unchecked
-from services.kinematics.flight import BLOCK, DEPTH, Checked, fly_blocks
+from services.kinematics.flight import BLOCK, Checked, fly_blocks
 from services.messages import Clearance, PairDistance, RobotState
 from services.planner import build_plan
 
@@ -72,16 +73,12 @@ class Checks:
     def __init__(self, gate, order: list[tuple[str, int]]) -> None:
         self.gate, self.order = gate, order
         self.blocks: list[int] = []
-        self.out: list[list[RobotState]] = []  # sent, not answered yet
 
     def send(self, block: list[RobotState]) -> None:
         self.order.append(("sent", block[0].seq))  # a block goes to the check as one message
         self.blocks.append(len(block))
-        self.out.append(block)
-        assert len(self.out) <= DEPTH
 
     def result(self, block: list[RobotState]) -> Checked:
-        assert self.out.pop(0) is block  # in the order sent
         got: list[Clearance] = []
         for s in block:
             self.order.append(("checked", s.seq))
@@ -121,12 +118,16 @@ def lockstep_and_blocks(plan, chaser, contact_at: float, careful_from: float = m
 
 
 def _checked_before_out(order: list[tuple[str, int]]) -> None:
-    """Every state published was checked first, in order (and at most DEPTH blocks were in the
-    check at once: Checks.send)."""
-    out = [seq for what, seq in order if what == "out"]
-    assert out == sorted(out)
-    for seq in out:
-        assert order.index(("checked", seq)) < order.index(("out", seq))
+    """Every state published was checked first; no block went to the check before the one
+    before it was cleared (nothing is sent past a contact)."""
+    for what, seq in order:
+        if what == "out":
+            assert order.index(("checked", seq)) < order.index(("out", seq))
+    at = [i for i, (what, _) in enumerate(order) if what == "sent"]
+    for i, j in itertools.pairwise(at):  # the block before a send was checked whole by then
+        assert any(what == "checked" for what, _ in order[i:j])
+        assert all(what != "checked" or order.index(("checked", seq)) < j for what, seq in order[i:j])
+        assert order[j - 1][0] == "out"
 
 
 @pytest.mark.parametrize("careful_from", [math.inf, 1.0])

@@ -8,7 +8,7 @@ import time
 
 from services.bus import Received
 from services.kinematics.flight import Checked
-from services.kinematics.gate import ClearanceGate, plain
+from services.kinematics.gate import ClearanceGate
 from services.kinematics.mailbox import CANCEL_MEMORY, Mailboxes
 from services.messages import (
     CancelRequest,
@@ -18,7 +18,6 @@ from services.messages import (
     PairDistance,
     Pose,
     RobotState,
-    decode,
     encode,
 )
 
@@ -55,13 +54,12 @@ def test_a_block_goes_to_the_check_as_one_message_and_waits_for_its_clearances()
     gate = ClearanceGate(mail.open_for("m"), lambda: True, first_wait=5.0, to_check=sent.append)
     block = [state(n) for n in range(3)]
     gate.send(block)
-    assert sent == [b"\n".join(encode(s) for s in block)]
+    assert sent == [b"\n".join(encode(s) for s in block)] and gate.sent == sent[0].split(b"\n")
     threading.Timer(0.1, deliver, (mail, "clearance", b"\n".join([clearance(0), clearance(1)]))).start()
     threading.Timer(0.2, deliver, (mail, "clearance", clearance(2))).start()
     got = gate.result(block)
-    assert [c.seq for c in got.clearances] == [2] and got.contact is None  # the plain ones read, not decoded
+    assert [c.seq for c in got.clearances] == [0, 1, 2] and got.contact is None
     assert got.lines == [clearance(0), clearance(1), clearance(2)] and gate.acknowledged == 3
-    assert got.sent == sent[0].split(b"\n")  # the block's states as the check got them
     # A contact ends the block's Clearances there: the check sends none after it.
     gate.send(block := [state(n) for n in range(3, 6)])
     deliver(mail, "clearance", b"\n".join([clearance(3), clearance(4, contact=True)]))
@@ -150,21 +148,3 @@ def test_a_collision_service_gone_while_waited_for_opens_the_gate_at_once():
     assert last(gate.result([state(0)])) is None and not gate.active
     assert 0.15 < time.monotonic() - started < 1.0
     assert logged == ["m: flying on without waiting for the collision check: the collision service is gone"]
-
-
-def test_only_plain_clearances_are_read_without_decoding():
-    """A Clearance in contact or within the margin is always decoded (it changes the flight),
-    whatever its place in the block; so is anything not in the serializer's compact form."""
-    assert plain(clearance(0)) and not plain(clearance(0, contact=True))
-    margin = encode(decode(Clearance, clearance(0)).model_copy(update={"below_margin": True}))
-    spaced = clearance(0).replace(b'"in_collision":false', b'"in_collision": false')
-    twice = clearance(0)[:-1] + b',"in_collision":true}'
-    assert not any(plain(x) for x in (margin, spaced, twice, b"", b"{}"))
-    mail = Mailboxes(KEYS)
-    gate = ClearanceGate(mail.open_for("m"), lambda: True, first_wait=5.0)
-    block = [state(n) for n in range(4)]
-    deliver(mail, "clearance", b"\n".join([clearance(0), margin.replace(b'"seq":0', b'"seq":1'),
-                                           b"not json", clearance(2), clearance(3)]))
-    got = gate.result(block)
-    assert [c.seq for c in got.clearances] == [1, 3] and got.clearances[0].below_margin
-    assert len(got.lines) == 4 and b"not json" not in got.lines  # the bad line: not published

@@ -42,7 +42,6 @@ class MissionWatch:
         self.ended_at: float | None = None
         self.asked: tuple[int, float] | None = None  # (states flown, deadline) of a verdict query
         self.spec_requested = False  # asked the bus for a spec we missed
-        self.contact: int | None = None  # seq of the first state found in contact
         self._load = robot_loader
 
     @property
@@ -74,18 +73,14 @@ class MissionWatch:
 
     def on_states(self, states: list[RobotState], now: float) -> list[Clearance]:
         """The Clearances of a block of states, up to the first in contact: the flight ends
-        there, and the states after it (in this block or the next, sent before the contact
-        was known) are not the mission's: never published, never counted."""
+        there, and the states after it in the block are not the mission's (never published)."""
         out: list[Clearance] = []
         for s in states:
-            if self.contact is not None:
-                self.last_activity = now
-                break  # computed ahead of the check, never flown
             c = self.on_state(s, now)
             if c is not None:
                 out.append(c)
                 if c.in_collision:
-                    self.contact = c.seq
+                    break
         return out
 
     def on_state(self, state: RobotState, now: float) -> Clearance | None:

@@ -20,7 +20,6 @@ goes a state at a time, computing nothing ahead (no replay where a contact may b
 from __future__ import annotations
 
 import math
-from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Protocol
@@ -31,8 +30,7 @@ from .simulation import Simulation
 
 # (reason, detail) when the flight must stop now: ("cancelled", "by ..."), ("service-lost", ...)
 StopRequest = Callable[[], tuple[str, str] | None]
-BLOCK = 64  # states a block, at most: ~3 ms of the check's work, ~100 KB on the bus
-DEPTH = 2  # blocks in the check at once: it never waits for the next
+BLOCK = 64  # states a block, at most: ~3 ms of the check's work, ~20 KB on the bus
 SPAN = 0.05  # s of wall time a paced block spans (about what a live view lags by)
 
 
@@ -77,14 +75,12 @@ class Checked:
     clearances: list[Clearance]
     contact: Clearance | None
     lines: list[bytes] = field(default_factory=list)
-    sent: list[bytes] = field(default_factory=list)  # the block's states as sent to the check
 
 
 class Checks(Protocol):
-    """The collision check of one flight, a block at a time: `send` hands it a block (it
-    works on it while the next is computed), `result` waits for what it found, block by block
-    in the order sent. States sent after one found in contact are not the flight's: the check
-    ignores them."""
+    """The collision check of one flight, a block at a time: `send` hands it a block (it may
+    work on it while the next is computed), `result` waits for what it found. At most one
+    block is out at a time."""
 
     def send(self, block: list[RobotState]) -> None: ...
 
@@ -95,16 +91,15 @@ def fly_blocks(sim: Simulation, out: Callable[[list[RobotState], Checked], None]
                stopping: StopRequest = lambda: None,
                pace: Callable[[float], None] = lambda _t: None,
                careful: Callable[[Clearance], bool] = lambda c: c.below_margin,
-               size: int = BLOCK, span: float = math.inf, depth: int = DEPTH) -> Flown:
+               size: int = BLOCK, span: float = math.inf) -> Flown:
     """Fly `sim` to its end in checked blocks. `out(states, checked)` publishes the states that
     cleared (then their Clearances); `pace(t)` waits until the state at simulated time t is due
     (a block goes out when its last state is); a block ends at `size` states, or at its first
     state `span` simulated seconds or more after its first (SPAN × the real-time factor).
-    Up to `depth` blocks are in the check at once (the check has the next block to work on
-    while the kinematics computes and publishes). After a Clearance that is `careful`
-    (default: within the safety margin) blocks are of one state, each sent only once the one
-    before is cleared. A stop ends the flight at the last state computed: every block sent is
-    checked and published first."""
+    After a Clearance that is `careful` (default: within the safety margin) blocks are of one
+    state, sent only once the one before is cleared. A stop asked for while a block was
+    computed ahead ends the flight at that block's end (checked and published first), as if
+    it had been asked a block later."""
     states = sim.states()
     done = [-1, -1]  # seq of the last state computed, of the last published
     lockstep = [False]
@@ -137,26 +132,34 @@ def fly_blocks(sim: Simulation, out: Callable[[list[RobotState], Checked], None]
         lockstep[0] = any(careful(c) for c in checked.clearances)
         return None
 
-    pending: deque[list[RobotState]] = deque()  # sent to the check; results not taken yet
+    def stop_at_end(ahead: list[RobotState], stop: tuple[str, str]) -> Flown:
+        if ahead:
+            checks.send(ahead)
+            if (ended := settle(ahead)) is not None:
+                return ended
+        sim.stop(*stop)
+        return Flown(sim, None)
+
+    pending: list[RobotState] = []  # sent to the check; its result not taken yet
     try:
         while True:
-            block = take(1 if lockstep[0] else size)  # while the blocks pending are checked
-            if block:
-                checks.send(block)
-                pending.append(block)
-            # Keep `depth` - 1 blocks in the check while the next is computed; none ahead once
-            # a Clearance was careful (a contact may be next: nothing is computed past it).
-            while pending and (not block or lockstep[0] or len(pending) >= depth):
-                if (ended := settle(pending.popleft())) is not None:
+            if pending and lockstep[0]:  # nothing is computed before this one is cleared
+                if (ended := settle(pending)) is not None:
                     return ended
+                pending = []
+                if (stop := stopping()) is not None:
+                    return stop_at_end([], stop)
+            block = take(1 if lockstep[0] else size)  # while `pending` is being checked
+            if pending:
+                if (ended := settle(pending)) is not None:
+                    return ended
+                pending = []
+                if (stop := stopping()) is not None:
+                    return stop_at_end(block, stop)
             if not block:  # the simulation has ended (its plan done, or failed)
                 return Flown(sim, None)
-            if (stop := stopping()) is not None:  # ends at the last state computed: all sent
-                while pending:
-                    if (ended := settle(pending.popleft())) is not None:
-                        return ended
-                sim.stop(*stop)
-                return Flown(sim, None)
+            checks.send(block)
+            pending = block
     finally:
         states.close()
 

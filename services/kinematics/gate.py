@@ -13,10 +13,9 @@ for the rest of the flight. The states it did not see are then counted against t
 
 from __future__ import annotations
 
-from collections import deque
 from collections.abc import Callable
 
-from services.messages import Clearance, DecodeError, RobotState, decode, encode
+from services.messages import Clearance, RobotState, encode
 
 from .flight import Checked
 from .mailbox import Mailbox
@@ -28,22 +27,12 @@ FIRST_WAIT = 5.0  # s for the first Clearance (the collision world is built when
 # missions `unchecked` whose Clearances were merely late.
 STEP_WAIT = 3.0
 SLICE = 0.05  # s: a cancel, a collision service gone or an early verdict is noticed within this
-# How the serializer writes a Clearance neither in contact nor within the margin (compact JSON:
-# a quote inside a string is escaped, so these bytes are the fields themselves).
-_CLEAR = (b'"in_collision":false', b'"below_margin":false')
-
-
-def plain(line: bytes) -> bool:
-    """A Clearance line that says, once each, neither in contact nor within the margin: read
-    without decoding (~0.4 µs, not ~9: most of a mission's). Anything else is decoded."""
-    return all(line.count(flag) == 1 for flag in _CLEAR) and line.count(b'"in_collision"') == 1 \
-        and line.count(b'"below_margin"') == 1
 
 
 class ClearanceGate:
     """services.kinematics.flight.Checks over the bus: `send` puts a block of states to the
-    check (`to_check`, the gate's state key), `result` waits for their Clearances; with them
-    come the block's lines as sent (`Checked.sent`): the bytes the flight publishes."""
+    check (`to_check`, the gate's state key), `result` waits for their Clearances. The lines
+    of the block last sent are kept (`sent`): they are the bytes the flight publishes."""
 
     def __init__(self, box: Mailbox, checking: Callable[[], bool],
                  log: Callable[[str], None] = lambda _text: None,
@@ -56,24 +45,16 @@ class ClearanceGate:
         self.to_check = to_check
         self.active = checking()
         self.acknowledged = 0  # states whose Clearance came back
-        self.sent: deque[list[bytes]] = deque()  # the lines of each block sent, results not taken
+        self.sent: list[bytes] = []
         self._waited = False
 
     def send(self, block: list[RobotState]) -> None:
-        sent = [encode(s) for s in block]
-        self.sent.append(sent)
-        self.to_check(b"\n".join(sent))
+        self.sent = [encode(s) for s in block]
+        self.to_check(b"\n".join(self.sent))
 
     def result(self, block: list[RobotState]) -> Checked:
         """The Clearances of `block` (a late contact of an earlier state counts as well), up to
-        the first in contact; once the gate is open, only what has come by now. Decoded (in
-        `clearances`): those in contact or within the margin, and the block's last; the others
-        only need to be there (their lines are published as they are)."""
-        checked = self._result(block)
-        checked.sent = self.sent.popleft() if self.sent else []
-        return checked
-
-    def _result(self, block: list[RobotState]) -> Checked:
+        the first in contact; once the gate is open, only what has come by now."""
         box = self.box
         last = block[-1]
         got: list[Clearance] = []
@@ -82,23 +63,16 @@ class ClearanceGate:
             if self.active and (why := self._why_not()):
                 self._open(why)
             timeout = (self.step_wait if self._waited else self.first_wait) if self.active else 0.0
-            line = self._next(timeout)
-            if line is None:
+            taken = self._next(timeout)
+            if taken is None:
                 if self.active and not box.wake.is_set():
                     self._open(self._why_not() or
                                f"no Clearance for the state t={last.t:.3f} s within {timeout:g} s")
                 return Checked(got, None, raw)
-            self._waited = True
-            if plain(line) and len(raw) + 1 < len(block):
-                raw.append(line)
-                self.acknowledged += 1
-                continue
-            try:
-                c = decode(Clearance, line)
-            except DecodeError:
-                continue  # not a Clearance: not counted, not published
+            c, line = taken
             got.append(c)
             raw.append(line)
+            self._waited = True
             self.acknowledged += 1
             if c.in_collision:
                 return Checked(got, c, raw)  # nothing past a contact is checked
@@ -111,7 +85,7 @@ class ClearanceGate:
             return "the collision service cannot check this mission"
         return None if self.checking() else "the collision service is gone"
 
-    def _next(self, timeout: float) -> bytes | None:
+    def _next(self, timeout: float) -> tuple[Clearance, bytes] | None:
         """The next Clearance within `timeout`, in short waits so that a cancel (the mailbox's
         wake), a collision service gone or an early verdict ends the wait at once."""
         waited = 0.0

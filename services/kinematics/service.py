@@ -220,7 +220,7 @@ class KinematicsService(Service):
                 # The bytes the check saw, then the collision service's lines as they came: a
                 # listener gets each block's states before their Clearances.
                 if cleared:
-                    states(b"\n".join(checked.sent[:len(cleared)]))
+                    states(b"\n".join(gate.sent[:len(cleared)]))
                 if checked.lines:
                     clearances(b"\n".join(checked.lines))
 

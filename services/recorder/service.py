@@ -25,7 +25,10 @@ from .catalog import recordings_dir
 
 SETTLE = 0.3  # s without a message before the recorder stops taking them
 SHUTDOWN_DRAIN = 3.0  # s at most (the supervisor waits 5 before SIGKILL)
-INBOX = 20_000  # messages waiting (~30 MB at most): beyond, publishers are held back (BLOCK), not dropped
+# Payloads waiting: beyond, publishers are held back (BLOCK), not dropped. Sized when a payload
+# was one state (~30 MB); a block of the stream is up to 64 (~100 KB): a bound in bytes is due
+# (docs/performance.md, Blocks through the gate).
+INBOX = 20_000
 
 
 class RecorderService(Service):
