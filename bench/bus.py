@@ -27,7 +27,7 @@ from services.bus import Bus, BusConfig  # noqa: E402
 from services.client import submit  # noqa: E402
 from services.messages import MissionSpec, RobotState, lines, load_mission  # noqa: E402
 from services.simulate import run_mission  # noqa: E402
-from tests.system import System, free_port  # noqa: E402
+from tests.system import System, cpu_seconds, free_port  # noqa: E402
 
 PAPER = ROOT / "models" / "missions" / "paper-circle.yaml"
 
@@ -78,12 +78,6 @@ def latency(n: int, rate: float) -> dict:
     return {"messages": n, "received": len(lat), "rate_hz": rate,
             "median_ms": statistics.median(lat), "p99_ms": lat[int(0.99 * (len(lat) - 1))],
             "max_ms": lat[-1]}
-
-
-def cpu_seconds(pid: int) -> float:
-    """User + system CPU time of a process so far (/proc/PID/stat), all its threads."""
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def _flight(bus: Bus, spec: MissionSpec, pids: dict[str, int]):

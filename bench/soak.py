@@ -25,7 +25,7 @@ from services.bus.runner import TRIM_INTERVAL  # noqa: E402
 from services.client import wait_for_services  # noqa: E402
 from services.messages import MissionEvent, MissionSpec, decode, load_mission  # noqa: E402
 from services.registry import NAMES  # noqa: E402
-from tests.system import System  # noqa: E402
+from tests.system import System, cpu_seconds  # noqa: E402
 
 PAPER = ROOT / "models" / "missions" / "paper-circle.yaml"
 
@@ -50,6 +50,8 @@ def rss_kib(pid: int) -> int:
 # s after the last mission ended before a process's memory is taken as at rest: the recorder
 # finishes its files a moment after the ends, then every service trims its heap.
 IDLE = TRIM_INTERVAL + 1.5
+QUIET_CPU = 0.1  # CPU s in a second below which a process is idle (polling its channels)
+QUIET_WAIT = 120.0  # s at most for every process to go idle
 
 
 class Flights:
@@ -103,6 +105,14 @@ class Flights:
                 (f" ({e.reason}: {e.detail})" if e.kind != "completed" else "")
 
     def at_rest(self) -> dict[str, int]:
+        """Each process's memory once every one is idle (the recorder and the viewer may still
+        be taking in a backlog when the last mission ends: held, not leaked) and has trimmed."""
+        deadline = time.monotonic() + QUIET_WAIT
+        while time.monotonic() < deadline:
+            before = {s: cpu_seconds(pid) for s, pid in self.pids.items()}
+            time.sleep(1.0)
+            if all(cpu_seconds(pid) - before[s] < QUIET_CPU for s, pid in self.pids.items()):
+                break
         time.sleep(IDLE)
         return {s: rss_kib(pid) for s, pid in self.pids.items()}
 

@@ -16,6 +16,7 @@ from hypothesis import strategies as st
 from services.bus import Received
 from services.kinematics.mailbox import Mailboxes
 from services.messages import (
+    STREAMED,
     TOPIC_MODELS,
     DecodeError,
     Keys,
@@ -24,6 +25,7 @@ from services.messages import (
     MissionSpec,
     VerdictQuery,
     decode,
+    lines,
 )
 from services.planner import plan_mission
 from services.planner.service import decode_spec
@@ -117,7 +119,9 @@ def test_the_recorder_records_anything_and_finishes(tmp_path_factory, messages):
         assert a.receive(f"fuzz/missions/m/{topic}", payload) == []
     now[0] = 1e6
     assert a.tick() == [] and not a.open
-    assert sum(r.messages for r in a.finished) == len(messages)  # every one kept, bad or not
+    # Every one kept, bad or not: a state or clearance payload is one message a line.
+    assert sum(r.messages for r in a.finished) == sum(
+        len(lines(p)) if t in STREAMED else 1 for t, p in messages)
 
 
 @SETTINGS
