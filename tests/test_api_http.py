@@ -12,7 +12,16 @@ import time
 import pytest
 import yaml
 
-from services.messages import CancelRequest, MissionSpec, decode, load_mission, mission_event
+from services.api.follower import LOST_GRACE
+from services.client import wait_for_services
+from services.messages import (
+    CancelRequest,
+    MissionEvent,
+    MissionSpec,
+    decode,
+    load_mission,
+    mission_event,
+)
 
 from . import sse_client, waits
 from .api_process import ApiProcess
@@ -363,3 +372,35 @@ def test_restart_follows_live_missions_and_fails_orphans(api, http, bus):
         until(lambda: status(again, "survivor") == "completed")
         _, after = sse_client.collect(again, "/missions/survivor/events", last_event_id=int(before[0].id))
         assert [m.json()["kind"] for m in before + after] == ["running", "completed"]
+
+
+def test_a_mission_flown_again_after_a_restart_is_its_next_run(api, http, bus):
+    """`make up` stopped mid-flight, then `make up` again: the database still has the mission
+    running on a kinematics that is gone when the spec comes again. That run ends lost in the
+    database only; nothing on the bus stops the new flight of the same id."""
+    assert http.post("/missions", json=paper("reflown")).status_code == 202
+    say(bus, "reflown", "running", "kinematics/stopped", sim_time=3.0)
+    until(lambda: status(http, "reflown") == "running")
+    heard = bus.subscribe(bus.keys.mission("reflown", "events"))
+    before = set(wait_for_services(bus, ("api",))["api"])
+    api.kill()
+    api.start()
+    # As `flyalong up --submit` does: the spec goes out once the (new) API is on the bus.
+    until(lambda: set(wait_for_services(bus, ("api",), timeout=1.0)["api"]) - before)
+    bus.put(bus.keys.mission("reflown", "spec"), MissionSpec.model_validate(paper("reflown")))
+    with api.client() as again:
+        until(lambda: status(again, "reflown") == "submitted")
+        say(bus, "reflown", "accepted", "planner/fake")
+        say(bus, "reflown", "running", sim_time=0.0)
+        until(lambda: status(again, "reflown") == "running")
+        time.sleep(LOST_GRACE + 2.0)  # past the grace a lost holder has after a restart
+        assert status(again, "reflown") == "running"
+        said = []
+        while (item := heard.get(timeout=0.05)) is not None:
+            said.append(decode(MissionEvent, item.payload))
+        assert [(e.kind, e.service) for e in said] == [("accepted", "planner/fake"),
+                                                      ("running", "kinematics/fake")]
+        say(bus, "reflown", "completed", sim_time=85.0, verdict="safe")
+        until(lambda: status(again, "reflown") == "completed")
+        _, events = sse_client.collect(again, "/missions/reflown/events", limit=3)
+        assert [m.json()["kind"] for m in events] == ["accepted", "running", "completed"]

@@ -31,6 +31,7 @@ from services.messages import (
 
 from . import artifacts, lifecycle
 from .live import EventHub, LatestStates
+from .models import Mission
 from .store import Store
 
 RESEND = 2.0  # s without an answer before a spec or a cancel request goes out again
@@ -178,7 +179,10 @@ class Follower:
                     self.hub.notify(mission_id)
             elif topic == "spec":
                 spec = decode(MissionSpec, item.payload)
-                recorded = self.store.record_spec(spec) if spec.id == mission_id else None
+                if spec.id != mission_id:
+                    return
+                self.end_orphan(mission_id)
+                recorded = self.store.record_spec(spec)
                 if recorded == "new":
                     self.log(f"{mission_id}: submitted on the bus by another client; recorded")
                 elif recorded is not None:  # it had ended: what was kept of that run goes with it
@@ -303,22 +307,45 @@ class Follower:
             if action != "lost" and m.cancel_requested is not None:
                 self.publish_cancel(m.id, "cancel requested through the API (sent again after a restart)")
 
-    def judge(self, mission_id: str) -> None:
-        """A mission whose holder was not seen after a restart: lost, unless it showed up."""
+    def orphaned(self, mission_id: str) -> Mission | None:
+        """The mission, if the database says it is under way with a holder no longer running."""
         m = self.store.get(mission_id)
         if m is None or m.status not in lifecycle.ACTIVE:
-            return
+            return None
         alive = {f"{s}/{i}" for s, group in self.alive.items() for i in group}
         progress = lifecycle.Progress(m.status, m.holder, m.reason, m.detail, m.verdict, m.sim_time)
-        if lifecycle.reconcile(progress, m.acknowledged, alive) != "lost":
-            if m.cancel_requested is not None:
+        return m if lifecycle.reconcile(progress, m.acknowledged, alive) == "lost" else None
+
+    @staticmethod
+    def lost_detail(m: Mission) -> str:
+        return (f"{m.holder} is no longer running: the mission was {m.status} when the API last "
+                "heard of it (the API restarted)")
+
+    def judge(self, mission_id: str) -> None:
+        """A mission whose holder was not seen after a restart: lost, unless it showed up."""
+        m = self.orphaned(mission_id)
+        if m is None:
+            m = self.store.get(mission_id)
+            if m is not None and m.status in lifecycle.ACTIVE and m.cancel_requested is not None:
                 self.publish_cancel(m.id, "cancel requested through the API (sent again after a restart)")
             return
         self.counters.lost += 1
         self.log(f"{m.id}: {m.holder} is gone since the API last heard of the mission")
-        self.end(m.id, "failed", "service-lost",
-                 f"{m.holder} is no longer running: the mission was {m.status} when the API last "
-                 "heard of it (the API restarted)", m.sim_time)
+        self.end(m.id, "failed", "service-lost", self.lost_detail(m), m.sim_time)
+
+    def end_orphan(self, mission_id: str) -> None:
+        """A spec heard for a mission whose holder is gone (`make up` again after a stop in
+        flight): that run is over, lost, and the spec starts the next. The end is stored, not
+        published: on the bus it would name the same id as the new run and stop its flight."""
+        m = self.orphaned(mission_id)
+        if m is None:
+            return
+        self._suspects.pop(mission_id, None)
+        self.counters.lost += 1
+        self.log(f"{m.id}: flown again while the database still had it {m.status} on {m.holder}, "
+                 "which is gone: that run ends lost")
+        self.ingest(mission_event(m.id, "failed", self.me, reason="service-lost",
+                                  detail=self.lost_detail(m), sim_time=m.sim_time, verdict="unchecked"))
 
     def backfill(self, mission_id: str, created) -> None:
         """Take in what the mission's recording holds (events missed while the API was down)."""
