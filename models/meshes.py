@@ -82,6 +82,13 @@ class Parts:
         return scene.export(file_type="glb", include_normals=True)
 
 
+def _snapped(a: np.ndarray) -> np.ndarray:
+    """Zero what is zero up to rounding: a cos(pi/2) or a cross product's 1e-17 comes out of
+    another numpy build or CPU as exact 0 (or the other way), and float32 keeps such values, so
+    the files would not be byte-for-byte the same from one machine to the next."""
+    return np.where(np.abs(a) < 1e-9, 0.0, a)
+
+
 def _merged(meshes: list[trimesh.Trimesh], finish: str) -> trimesh.Trimesh:
     # Concatenated by hand: the normals must survive exactly as shaded in Parts.add.
     offsets = np.cumsum([0] + [len(m.vertices) for m in meshes[:-1]])
@@ -89,9 +96,9 @@ def _merged(meshes: list[trimesh.Trimesh], finish: str) -> trimesh.Trimesh:
     material = PBRMaterial(name=finish, baseColorFactor=[*f.color, 1.0],
                            metallicFactor=f.metallic, roughnessFactor=f.roughness)
     return trimesh.Trimesh(
-        vertices=np.vstack([m.vertices for m in meshes]),
+        vertices=_snapped(np.vstack([m.vertices for m in meshes])),
         faces=np.vstack([m.faces + o for m, o in zip(meshes, offsets, strict=True)]),
-        vertex_normals=np.vstack([m.vertex_normals for m in meshes]),
+        vertex_normals=_snapped(np.vstack([m.vertex_normals for m in meshes])),
         visual=TextureVisuals(material=material),
         process=False,
     )

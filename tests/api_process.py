@@ -7,7 +7,6 @@ import os
 import signal
 import subprocess
 import sys
-import tempfile
 import threading
 import time
 from pathlib import Path
@@ -16,7 +15,7 @@ import httpx
 
 from services.bus import Bus, BusConfig
 
-from .system import ROOT, free_port, stop_process
+from .system import ROOT, free_port, scratch, stop_process
 
 
 class ApiProcess:
@@ -24,7 +23,7 @@ class ApiProcess:
         self.port = free_port()
         self.bus_port = free_port()
         self.prefix = f"api-test-{self.port}"
-        self.data = Path(tempfile.mkdtemp(prefix="flyalong-api-"))
+        self.data = Path(scratch("flyalong-api-", self))
         self.recordings = self.data / "recordings"
         self.token = token
         self.env = {**os.environ, "PYTHONPATH": str(ROOT), "FLYALONG_PREFIX": self.prefix,

@@ -5,11 +5,13 @@ from __future__ import annotations
 
 import os
 import secrets
+import shutil
 import signal
 import socket
 import subprocess
 import sys
 import tempfile
+import weakref
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -84,6 +86,15 @@ def processes_with(marker: str) -> list[int]:
     return out
 
 
+def scratch(prefix: str, owner: object) -> str:
+    """A temporary folder that goes when `owner` does (or at exit): hundreds of systems and
+    API processes in a run, each with its recordings (the soak's ~0.6 GB), must not fill the
+    disk of the machine that runs the suite."""
+    path = tempfile.mkdtemp(prefix=prefix)
+    weakref.finalize(owner, shutil.rmtree, path, ignore_errors=True)
+    return path
+
+
 class System:
     """`flyalong up` on its own seed port and prefix."""
 
@@ -93,7 +104,7 @@ class System:
         self.endpoint = f"tcp/127.0.0.1:{self.port}"
         self.viewer_port = free_port()  # the viewer's web port, its own like the bus port
         self.api_port = free_port()
-        self.data = tempfile.mkdtemp(prefix="flyalong-data-")  # the API's database
+        self.data = scratch("flyalong-data-", self)  # the API's database
         # In the environment of every process of this system (inherited): how to find them all.
         self.marker = f"flyalong-test-{secrets.token_hex(8)}"
         self.env = {**os.environ, "FLYALONG_ZENOH_CONNECT": self.endpoint,
@@ -102,7 +113,7 @@ class System:
                     "FLYALONG_VIEWER_PORT": str(self.viewer_port),
                     "FLYALONG_API_PORT": str(self.api_port), "FLYALONG_DATA": self.data,
                     # The recorder that `up` starts writes here, not into the checkout.
-                    "FLYALONG_RECORDINGS": tempfile.mkdtemp(prefix="flyalong-rec-"), **env}
+                    "FLYALONG_RECORDINGS": scratch("flyalong-rec-", self), **env}
         self.recordings = Path(self.env["FLYALONG_RECORDINGS"])
         self.api_url = f"http://127.0.0.1:{self.api_port}"
         self.config = BusConfig(connect=(self.endpoint,), prefix=prefix)

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import os
 import signal
-import tempfile
 import time
 from collections import Counter, defaultdict
 from pathlib import Path
@@ -20,7 +19,7 @@ from services.messages import STREAMED, MissionEvent, MissionSpec, decode, encod
 from services.simulate import run_mission
 
 from .conftest import short_paper
-from .system import Running, System
+from .system import Running, System, scratch
 from .waits import linked, until
 
 pytestmark = pytest.mark.system
@@ -39,7 +38,7 @@ class Multi:
         for name in EXTRA:
             env = dict(self.system.env)
             if name == "recorder":  # each recorder its own directory: a file per mission in all
-                env["FLYALONG_RECORDINGS"] = tempfile.mkdtemp(prefix="flyalong-rec2-")
+                env["FLYALONG_RECORDINGS"] = scratch("flyalong-rec2-", self)
                 self.recordings.append(Path(env["FLYALONG_RECORDINGS"]))
             self.extra.append((name, Running(self.system.cli("service", name), env)))
 
