@@ -14,6 +14,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from services.bus import Received
+from services.kinematics.gate import ClearanceGate
 from services.kinematics.mailbox import Mailboxes
 from services.messages import (
     STREAMED,
@@ -23,6 +24,7 @@ from services.messages import (
     MissionError,
     MissionFileError,
     MissionSpec,
+    RobotState,
     VerdictQuery,
     decode,
     lines,
@@ -38,6 +40,10 @@ from .conftest import short_paper
 SETTINGS = settings(max_examples=60, deadline=None,
                     suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 KEYS = Keys("fuzz")
+# A state to gate (the fuzzed Clearances are for it)
+STATE = RobotState(mission_id="m", seq=0, t=0.0, base={"position": [0, 0, 0]}, base_twist=[0.0] * 6,
+                   q=[0.0], dq=[0.0], ee={"position": [0, 0, 0]}, ee_ref={"position": [0, 0, 0]},
+                   err_pos=0.0, err_rot=0.0, momentum=[0.0] * 6, com=[0, 0, 0], sigma_min=1.0)
 TOPICS = list(TOPIC_MODELS)
 
 json_values = st.recursive(
@@ -97,7 +103,10 @@ def test_the_kinematics_mailboxes_take_anything(payload, topic, mission):
     mail = Mailboxes(KEYS)
     box = mail.open_for("m")
     mail.put(Received(f"fuzz/missions/{mission}/{topic}", payload))
-    box.next_clearance(0.0)  # a bad Clearance is dropped, not raised
+    mail.put(Received(f"fuzz/gate/{mission}/clearance", payload))
+    gate = ClearanceGate(box, lambda: False)  # open: takes what came, waits for nothing
+    checked = gate.result([STATE])  # a bad Clearance is dropped, not raised
+    assert all(c.mission_id for c in checked.clearances)
 
 
 @SETTINGS

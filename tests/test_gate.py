@@ -8,7 +8,7 @@ import time
 
 from services.bus import Received
 from services.kinematics.flight import Checked
-from services.kinematics.gate import ClearanceGate
+from services.kinematics.gate import ClearanceGate, plain
 from services.kinematics.mailbox import CANCEL_MEMORY, Mailboxes
 from services.messages import (
     CancelRequest,
@@ -18,6 +18,7 @@ from services.messages import (
     PairDistance,
     Pose,
     RobotState,
+    decode,
     encode,
 )
 
@@ -45,7 +46,7 @@ def deliver(mail: Mailboxes, topic: str, payload: bytes, mission: str = "m") -> 
 
 def last(checked: Checked) -> Clearance | None:
     """What the one-state gate said: the contact, else the state's Clearance (None: none)."""
-    return checked.contact or (checked.clearances[-1] if checked.clearances else None)
+    return checked.contact or (decode(Clearance, checked.lines[-1]) if checked.lines else None)
 
 
 def test_a_block_goes_to_the_check_as_one_message_and_waits_for_its_clearances():
@@ -58,7 +59,7 @@ def test_a_block_goes_to_the_check_as_one_message_and_waits_for_its_clearances()
     threading.Timer(0.1, deliver, (mail, "clearance", b"\n".join([clearance(0), clearance(1)]))).start()
     threading.Timer(0.2, deliver, (mail, "clearance", clearance(2))).start()
     got = gate.result(block)
-    assert [c.seq for c in got.clearances] == [0, 1, 2] and got.contact is None
+    assert got.clearances == [] and got.contact is None  # plain ones: read, not decoded
     assert got.lines == [clearance(0), clearance(1), clearance(2)] and gate.acknowledged == 3
     # A contact ends the block's Clearances there: the check sends none after it.
     gate.send(block := [state(n) for n in range(3, 6)])
@@ -148,3 +149,25 @@ def test_a_collision_service_gone_while_waited_for_opens_the_gate_at_once():
     assert last(gate.result([state(0)])) is None and not gate.active
     assert 0.15 < time.monotonic() - started < 1.0
     assert logged == ["m: flying on without waiting for the collision check: the collision service is gone"]
+
+
+def test_only_plain_clearances_are_read_without_decoding():
+    """A Clearance in contact or within the margin is always decoded (it changes the flight),
+    whatever its place in the block; so is anything not in the serializer's compact form. A
+    plain one's seq is read from its bytes: a line missing from a block is waited for, never
+    counted as another state's."""
+    assert plain(clearance(7)) == 7 and plain(clearance(0, contact=True)) is None
+    margin = encode(decode(Clearance, clearance(1)).model_copy(update={"below_margin": True}))
+    spaced = clearance(0).replace(b'"in_collision":false', b'"in_collision": false')
+    twice = clearance(0)[:-1] + b',"in_collision":true}'
+    odd_seq = clearance(0).replace(b'"seq":0', b'"seq":-1')
+    assert not any(plain(x) is not None for x in (margin, spaced, twice, odd_seq, b"", b"{}"))
+    mail = Mailboxes(KEYS)
+    gate = ClearanceGate(mail.open_for("m"), lambda: True, first_wait=5.0, step_wait=0.3)
+    block = [state(n) for n in range(4)]
+    deliver(mail, "clearance", b"\n".join([clearance(0), margin, b"not json", clearance(2)]))
+    started = time.monotonic()
+    got = gate.result(block)  # the block's last (seq 3) never came: waited for, then the gate opens
+    assert time.monotonic() - started >= 0.25 and not gate.active
+    assert [c.seq for c in got.clearances] == [1] and got.clearances[0].below_margin
+    assert got.lines == [clearance(0), margin, clearance(2)] and gate.acknowledged == 3

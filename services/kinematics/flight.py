@@ -68,9 +68,10 @@ class Flown:
 
 @dataclass
 class Checked:
-    """What the check said of a block: its Clearances in order, ending at the first in contact
-    (a late one of an earlier block counts too), and their lines as they came (published as
-    they are). Fewer Clearances than states: the gate is open (no check, or not all of it)."""
+    """What the check said of a block: its Clearances' lines as they came (published as they
+    are), ending at the first in contact (a late one of an earlier block counts too); decoded,
+    those that change the flight (in contact or within the margin: a plain one need not be).
+    Fewer lines than states: the gate is open (no check, or not all of it)."""
 
     clearances: list[Clearance]
     contact: Clearance | None

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from services.messages import Clearance, RobotState, encode
+from services.messages import Clearance, DecodeError, RobotState, decode, encode
 
 from .flight import Checked
 from .mailbox import Mailbox
@@ -27,6 +27,23 @@ FIRST_WAIT = 5.0  # s for the first Clearance (the collision world is built when
 # missions `unchecked` whose Clearances were merely late.
 STEP_WAIT = 3.0
 SLICE = 0.05  # s: a cancel, a collision service gone or an early verdict is noticed within this
+# How the serializer writes a Clearance neither in contact nor within the margin (compact JSON,
+# its fields in their declared order; a quote inside a string is escaped, so these bytes are
+# the fields themselves).
+_CLEAR = (b'"in_collision":false', b'"below_margin":false')
+_SEQ = b'"seq":'
+
+
+def plain(line: bytes) -> int | None:
+    """The seq of a Clearance line that says, once each, neither in contact nor within the
+    margin: read without decoding (~0.5 us, not ~9: nearly all of a mission's). None for
+    anything else, which is decoded."""
+    if any(line.count(flag) != 1 for flag in _CLEAR) or line.count(b'"in_collision"') != 1 \
+            or line.count(b'"below_margin"') != 1 or line.count(_SEQ) != 1:
+        return None
+    start = line.index(_SEQ) + len(_SEQ)
+    digits = line[start:line.find(b",", start)]
+    return int(digits) if digits.isdigit() else None
 
 
 class ClearanceGate:
@@ -54,7 +71,9 @@ class ClearanceGate:
 
     def result(self, block: list[RobotState]) -> Checked:
         """The Clearances of `block` (a late contact of an earlier state counts as well), up to
-        the first in contact; once the gate is open, only what has come by now."""
+        the first in contact; once the gate is open, only what has come by now. Decoded (in
+        `clearances`): those in contact or within the margin; a plain one (`plain`) only needs
+        to be there, and its line is published as it is."""
         box = self.box
         last = block[-1]
         got: list[Clearance] = []
@@ -63,20 +82,28 @@ class ClearanceGate:
             if self.active and (why := self._why_not()):
                 self._open(why)
             timeout = (self.step_wait if self._waited else self.first_wait) if self.active else 0.0
-            taken = self._next(timeout)
-            if taken is None:
+            line = self._next(timeout)
+            if line is None:
                 if self.active and not box.wake.is_set():
                     self._open(self._why_not() or
                                f"no Clearance for the state t={last.t:.3f} s within {timeout:g} s")
                 return Checked(got, None, raw)
-            c, line = taken
-            got.append(c)
-            raw.append(line)
             self._waited = True
+            seq = plain(line)
+            if seq is None:
+                try:
+                    c = decode(Clearance, line)
+                except DecodeError:
+                    continue  # not a Clearance: not counted, not published
+                got.append(c)
+                seq = c.seq
+                if c.in_collision:
+                    raw.append(line)
+                    self.acknowledged += 1
+                    return Checked(got, c, raw)  # nothing past a contact is checked
+            raw.append(line)
             self.acknowledged += 1
-            if c.in_collision:
-                return Checked(got, c, raw)  # nothing past a contact is checked
-            if c.seq >= last.seq:
+            if seq >= last.seq:
                 return Checked(got, None, raw)
 
     def _why_not(self) -> str | None:
@@ -85,7 +112,7 @@ class ClearanceGate:
             return "the collision service cannot check this mission"
         return None if self.checking() else "the collision service is gone"
 
-    def _next(self, timeout: float) -> tuple[Clearance, bytes] | None:
+    def _next(self, timeout: float) -> bytes | None:
         """The next Clearance within `timeout`, in short waits so that a cancel (the mailbox's
         wake), a collision service gone or an early verdict ends the wait at once."""
         waited = 0.0

@@ -13,7 +13,6 @@ from collections.abc import Callable
 
 from services.messages import (
     CancelRequest,
-    Clearance,
     CollisionSummary,
     DecodeError,
     Keys,
@@ -31,7 +30,7 @@ class Mailbox:
 
     def __init__(self, mission_id: str) -> None:
         self.mission_id = mission_id
-        self.clearances: queue.Queue[bytes] = queue.Queue()
+        self.clearances: queue.Queue[bytes] = queue.Queue()  # lines, as they came
         self.verdict: CollisionSummary | None = None
         self.wake = threading.Event()  # set by a cancel: pacing waits end at once
         self.cancel: CancelRequest | None = None
@@ -39,17 +38,11 @@ class Mailbox:
         # that took a liveliness lapse for a death): the flight stops and says nothing more.
         self.ended: MissionEvent | None = None
 
-    def next_clearance(self, timeout: float) -> tuple[Clearance, bytes] | None:
-        """The next Clearance and its line, waiting at most `timeout` s (None: none came, or a
-        bad one)."""
+    def next_clearance(self, timeout: float) -> bytes | None:
+        """The next Clearance's line, waiting at most `timeout` s (None: none came)."""
         try:
-            line = self.clearances.get(timeout=timeout) if timeout > 0 else \
-                self.clearances.get_nowait()
+            return self.clearances.get(timeout=timeout) if timeout > 0 else self.clearances.get_nowait()
         except queue.Empty:
-            return None
-        try:
-            return decode(Clearance, line), line
-        except DecodeError:
             return None
 
 
