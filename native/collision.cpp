@@ -36,6 +36,8 @@
 #include <utility>
 #include <vector>
 
+#include "nogil.hpp"
+
 namespace bp = boost::python;
 
 namespace {
@@ -149,26 +151,29 @@ class PairSweep {
   // nearest first (ties by pair index), and how many pairs got an exact distance.
   bp::tuple check(const bp::object& q) {
     read_configuration(q);
-    pinocchio::updateGeometryPlacements(model_, data_, geometry_, gdata_, q_);
-    bounds();
     const std::size_t n = bound_.size();
-    for (std::size_t k = 0; k < n; ++k) order_[k] = k;
-    std::sort(order_.begin(), order_.end(), [this](std::size_t i, std::size_t j) {
-      return bound_[i] < bound_[j] || (bound_[i] == bound_[j] && i < j);
-    });
     VectorXd d(static_cast<Eigen::Index>(n));
-    for (std::size_t k = 0; k < n; ++k) d[static_cast<Eigen::Index>(k)] = bound_[k];
-    best_.clear();  // the nearest exact ones so far, (distance, pair) ascending
     long exact = 0;
-    for (const std::size_t k : order_) {
-      if (best_.size() == closest_ && bound_[k] > std::max(floor_, best_.back().first) + SLACK) break;
-      const double v = pinocchio::computeDistance(geometry_, gdata_, k).min_distance;
-      d[static_cast<Eigen::Index>(k)] = v;
-      ++exact;
-      const std::pair<double, std::size_t> e(v, k);
-      if (best_.size() < closest_ || e < best_.back()) {
-        if (best_.size() == closest_) best_.pop_back();
-        best_.insert(std::upper_bound(best_.begin(), best_.end(), e), e);
+    {
+      const NoGil unlocked;  // pure C++ from here to the results
+      pinocchio::updateGeometryPlacements(model_, data_, geometry_, gdata_, q_);
+      bounds();
+      for (std::size_t k = 0; k < n; ++k) order_[k] = k;
+      std::sort(order_.begin(), order_.end(), [this](std::size_t i, std::size_t j) {
+        return bound_[i] < bound_[j] || (bound_[i] == bound_[j] && i < j);
+      });
+      for (std::size_t k = 0; k < n; ++k) d[static_cast<Eigen::Index>(k)] = bound_[k];
+      best_.clear();  // the nearest exact ones so far, (distance, pair) ascending
+      for (const std::size_t k : order_) {
+        if (best_.size() == closest_ && bound_[k] > std::max(floor_, best_.back().first) + SLACK) break;
+        const double v = pinocchio::computeDistance(geometry_, gdata_, k).min_distance;
+        d[static_cast<Eigen::Index>(k)] = v;
+        ++exact;
+        const std::pair<double, std::size_t> e(v, k);
+        if (best_.size() < closest_ || e < best_.back()) {
+          if (best_.size() == closest_) best_.pop_back();
+          best_.insert(std::upper_bound(best_.begin(), best_.end(), e), e);
+        }
       }
     }
     bp::list nearest;

@@ -31,6 +31,8 @@
 #include <utility>
 #include <vector>
 
+#include "nogil.hpp"
+
 namespace bp = boost::python;
 using Eigen::Matrix3d;
 using Eigen::MatrixXd;
@@ -265,6 +267,7 @@ class MissionLoop {
   // finished at the next call, as the oracle's generator finishes it after its `yield`: a
   // consumer that stops there leaves the loop where the state was.
   int advance() {
+    const NoGil unlocked;  // pure C++ to the next state
     if (done_) return -1;
     if (pending_) {
       pending_ = false;

@@ -82,6 +82,12 @@ class Service:
         raise NotImplementedError
 
 
+# s a thread may hold the GIL while another waits for it (Python's default: 5 ms). A Zenoh
+# callback handing over a message waits that long behind a busy worker thread: on the gate's
+# round trip, twice per block.
+SWITCH_INTERVAL = 0.0005
+
+
 def run_service(factory: Callable[[Bus, threading.Event], Service],
                 config: BusConfig | None = None) -> int:
     """Open the bus, start the service, declare its token once it listens, run until
@@ -89,6 +95,7 @@ def run_service(factory: Callable[[Bus, threading.Event], Service],
     every TRIM_INTERVAL seconds."""
     stop = threading.Event()
     name = getattr(factory, "name", "service")
+    sys.setswitchinterval(SWITCH_INTERVAL)
     stop_on_signals(stop, exit_after=EXIT_DEADLINE, on_overdue=lambda: log(
         name, f"did not stop within {EXIT_DEADLINE:g} s of the signal: exiting now"))
     threading.Thread(target=_trim_memory, args=(stop,), name="trim", daemon=True).start()
