@@ -9,7 +9,6 @@ from dataclasses import dataclass
 
 from services.bus import Bus, Liveliness, Received
 from services.messages import (
-    STREAMED,
     CancelRequest,
     Clearance,
     CollisionSummary,
@@ -23,6 +22,7 @@ from services.messages import (
     decode,
     instance_name,
     lines,
+    messages_of,
 )
 
 REQUIRED = ("planner", "kinematics")
@@ -170,43 +170,46 @@ def describe_item(bus: Bus, item: Received) -> str | None:
     if parsed is None:
         return None
     mission_id, topic = parsed
-    if topic in STREAMED and b"\n" in item.payload:  # a block: a line for each message
-        described = [describe_item(bus, Received(item.key, line)) for line in lines(item.payload)]
-        return "\n".join(d for d in described if d is not None) or None
+    described = [d for message in messages_of(topic, item.payload)  # a block: a line a message
+                 if (d := _describe(mission_id, topic, message)) is not None]
+    return "\n".join(described) or None
+
+
+def _describe(mission_id: str, topic: str, payload: bytes) -> str | None:
     try:
         if topic == "events":
-            return describe_event(decode(MissionEvent, item.payload))
+            return describe_event(decode(MissionEvent, payload))
         if topic == "state":
-            s = decode(RobotState, item.payload)
+            s = decode(RobotState, payload)
             p, b = s.ee.position, s.base.position
             return (f"{mission_id} state t={s.t:8.3f} probe=({p[0]:+.4f},{p[1]:+.4f},{p[2]:+.4f}) "
                     f"err={s.err_pos * 1e3:.3g}mm base=({b[0]:+.4f},{b[1]:+.4f},{b[2]:+.4f}) "
                     f"[{s.segment}]")
         if topic == "clearance":
-            c = decode(Clearance, item.payload)
+            c = decode(Clearance, payload)
             flag = " IN CONTACT" if c.in_collision else " below margin" if c.below_margin else ""
             return (f"{mission_id} clearance t={c.t:8.3f} {c.min_distance * 1e3:7.1f} mm "
                     f"{c.closest.a} / {c.closest.b}{flag}")
         if topic == "summary":
-            s = decode(MissionSummary, item.payload)
+            s = decode(MissionSummary, payload)
             return (f"{mission_id} summary {s.status} verdict={s.verdict} duration={s.duration:.3f}s "
                     f"base turned {s.base_rotation_deg:.3f} deg")
         if topic == "verdict":
             from services.simulate import describe_verdict
 
-            return f"{mission_id} {describe_verdict(decode(CollisionSummary, item.payload))}"
+            return f"{mission_id} {describe_verdict(decode(CollisionSummary, payload))}"
         if topic == "plan":
-            plan = decode(Plan, item.payload)
+            plan = decode(Plan, payload)
             return (f"{mission_id} plan {plan.duration:.3f} s, "
                     f"{', '.join(s.label for s in plan.segments)}; robot {plan.robot}")
         if topic == "spec":
-            spec = decode(MissionSpec, item.payload)
+            spec = decode(MissionSpec, payload)
             return (f"{mission_id} spec robot {spec.robot}, {len(spec.trajectory)} segments, "
                     f"real-time factor {spec.realtime_factor:g}")
         if topic == "cancel":
-            c = decode(CancelRequest, item.payload)
+            c = decode(CancelRequest, payload)
             return f"{mission_id} cancel requested by {c.requested_by or '?'}" + \
                 (f": {c.detail}" if c.detail else "")
-        return f"{mission_id} {topic} ({len(item.payload)} bytes)"
+        return f"{mission_id} {topic} ({len(payload)} bytes)"
     except DecodeError as err:
         return f"{mission_id} {topic}: {err}"

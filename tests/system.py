@@ -19,7 +19,7 @@ from pathlib import Path
 import pytest
 
 from services.bus import Bus, BusConfig, Received
-from services.messages import STREAMED, lines
+from services.messages import messages_of
 from services.registry import NAMES as SERVICES
 
 from .waits import Lines, until
@@ -35,9 +35,8 @@ def one_per_message(items: list) -> list[Received]:
     for item in items:
         if not isinstance(item, Received):
             continue
-        topic = item.key.rsplit("/", 1)[-1]
-        if topic in STREAMED and "/missions/" in item.key:
-            out += [Received(item.key, line) for line in lines(item.payload)]
+        if "/missions/" in item.key:
+            out += [Received(item.key, m) for m in messages_of(item.key.rsplit("/", 1)[-1], item.payload)]
         else:
             out.append(item)
     return out

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import pydantic_core
 
-from services.messages import STREAMED, TERMINAL, lines, parse_mission_key
+from services.messages import TERMINAL, messages_of, parse_mission_key
 from services.recorder.clock import LogClock
 from services.recorder.foxglove_channels import MALFORMED, ChannelMessage, FoxgloveChannels
 
@@ -52,8 +52,11 @@ class LiveMissions:
         if parsed is None:
             return []
         mission_id, topic = parsed
-        if topic in STREAMED and b"\n" in payload:  # a block: a message a state for Foxglove
-            return [o for line in lines(payload) for o in self.receive(key, line, received_ns)]
+        return [o for message in messages_of(topic, payload)  # a block: a message a state
+                for o in self._receive(key, mission_id, topic, message, received_ns)]
+
+    def _receive(self, key: str, mission_id: str, topic: str, payload: bytes,
+                 received_ns: int) -> list[Out]:
         mission = self.missions.get(mission_id)
         if mission is None or (mission.ended and topic == "spec"):
             mission = self._new(mission_id)

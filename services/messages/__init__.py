@@ -78,6 +78,7 @@ from ._wire import (
     encode,
     instance_name,
     lines,
+    messages_of,
     parse_mission_key,
 )
 
@@ -101,7 +102,7 @@ __all__ = [
     "PlannedSegment", "Pose", "PoseInput", "RobotState", "STREAMED", "StartState", "Status", "TERMINAL",
     "acknowledges",
     "TOPICS", "TOPIC_MODELS", "TargetSpec", "TorquePeak", "Verdict", "VerdictQuery", "decode",
-    "encode", "failure_of", "lines",
+    "encode", "failure_of", "lines", "messages_of",
     "flat_json_schema", "format_validation_error", "instance_name", "json_schema",
     "load_mission", "matrix_to_quaternion", "merge_overrides", "mission_event", "parse_mission",
     "parse_mission_key", "read_document",

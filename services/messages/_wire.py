@@ -60,6 +60,12 @@ def lines(payload: bytes) -> list[bytes]:
     return payload.split(b"\n")
 
 
+def messages_of(topic: str, payload: bytes) -> list[bytes]:
+    """The messages one payload on `topic` carries: a STREAMED topic's lines (a block of the
+    stream), else the payload itself (one message, whatever it holds)."""
+    return payload.split(b"\n") if topic in STREAMED else [payload]
+
+
 class DecodeError(ValueError):
     """A payload that is not a valid message; the text names the bad fields."""
 

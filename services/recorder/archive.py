@@ -23,7 +23,7 @@ from pathlib import Path
 
 import pydantic_core
 
-from services.messages import STREAMED, TERMINAL, Keys, lines
+from services.messages import TERMINAL, Keys, messages_of
 
 from .recording import FOXGLOVE_RATE_HZ, Recording, RecordingError
 
@@ -103,8 +103,11 @@ class Archive:
         if parsed is None:
             return []
         mission_id, topic = parsed
-        if topic in STREAMED and b"\n" in payload:  # a block: a message a state in the file
-            return [p for line in lines(payload) for p in self.receive(key, line, received_ns)]
+        return [p for message in messages_of(topic, payload)  # a block: a message a state
+                for p in self._receive(mission_id, topic, message, received_ns)]
+
+    def _receive(self, mission_id: str, topic: str, payload: bytes,
+                 received_ns: int | None) -> list[Problem]:
         now = self.clock()
         problems: list[Problem] = []
         entry = self.open.get(mission_id)

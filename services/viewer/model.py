@@ -17,7 +17,7 @@ import numpy as np
 from pydantic import BaseModel
 
 from services.geometry import quaternion_angle, relative_rpy
-from services.messages import STREAMED, TOPIC_MODELS, DecodeError, decode, lines
+from services.messages import TOPIC_MODELS, DecodeError, decode, messages_of
 
 from .history import thin
 from .mission import (
@@ -157,10 +157,11 @@ class ViewerModel:
         model = TOPIC_MODELS.get(topic)
         if model is None:
             return  # a topic the viewer does not draw
-        if topic in STREAMED and b"\n" in payload:  # a block of the stream: each in turn
-            for line in lines(payload):
-                self.ingest(mission_id, topic, line, view_id, source, replay)
-            return
+        for message in messages_of(topic, payload):  # a block of the stream: each in turn
+            self._ingest(mission_id, topic, model, message, view_id, source, replay)
+
+    def _ingest(self, mission_id: str, topic: str, model: type[BaseModel], payload: bytes,
+                view_id: str | None, source: str, replay: bool) -> None:
         with self.lock:
             v = self.view(view_id or mission_id, mission_id, source)
             if topic == "spec" and v.outcome is not None and source == "live":
