@@ -119,7 +119,9 @@ class System:
         self.proc: subprocess.Popen | None = None
         self.out: Lines | None = None  # what `flyalong up` prints, as it comes
 
-    def cli(self, *args: str) -> list[str]:
+    @staticmethod
+    def cli(*args: str) -> list[str]:
+        """`flyalong <args>` as an argv (no system needed: System.cli(...))."""
         return [sys.executable, "-m", "services.cli", *args]
 
     def start(self, timeout: float = 60.0) -> None:

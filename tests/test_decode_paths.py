@@ -17,7 +17,6 @@ from services.bus import Received
 from services.kinematics.gate import ClearanceGate
 from services.kinematics.mailbox import Mailboxes
 from services.messages import (
-    STREAMED,
     TOPIC_MODELS,
     DecodeError,
     Keys,
@@ -27,7 +26,7 @@ from services.messages import (
     RobotState,
     VerdictQuery,
     decode,
-    lines,
+    messages_of,
 )
 from services.planner import plan_mission
 from services.planner.service import decode_spec
@@ -130,7 +129,7 @@ def test_the_recorder_records_anything_and_finishes(tmp_path_factory, messages):
     assert a.tick() == [] and not a.open
     # Every one kept, bad or not: a state or clearance payload is one message a line.
     assert sum(r.messages for r in a.finished) == sum(
-        len(lines(p)) if t in STREAMED else 1 for t, p in messages)
+        len(messages_of(t, p)) for t, p in messages)
 
 
 @SETTINGS

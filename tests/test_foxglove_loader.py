@@ -31,7 +31,7 @@ def simulated(tmp_path_factory, paper_spec):
     folder = tmp_path_factory.mktemp("sim")
     mission = folder / "mission.yaml"
     mission.write_text(yaml.safe_dump(spec.model_dump(mode="json", exclude_none=True)))
-    r = subprocess.run(System().cli("simulate", str(mission), "--out", str(folder / "out"),
+    r = subprocess.run(System.cli("simulate", str(mission), "--out", str(folder / "out"),
                                     "--no-plots", "--quiet"),
                        cwd=ROOT, capture_output=True, text=True, timeout=900)
     assert r.returncode == 0, r.stdout + r.stderr

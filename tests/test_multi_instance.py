@@ -15,7 +15,7 @@ import pytest
 
 from services.bus import Liveliness, Received
 from services.bus.assign import owner
-from services.messages import STREAMED, MissionEvent, MissionSpec, decode, encode, lines
+from services.messages import MissionEvent, MissionSpec, decode, encode, messages_of
 from services.simulate import run_mission
 
 from .conftest import short_paper
@@ -108,7 +108,7 @@ class Heard:
             if parsed is None:
                 continue
             mid, topic = parsed
-            self.counts[mid][topic] += len(lines(item.payload)) if topic in STREAMED else 1
+            self.counts[mid][topic] += len(messages_of(topic, item.payload))
             if topic == "events":
                 e = decode(MissionEvent, item.payload)
                 self.events[mid].append(e)

@@ -402,7 +402,7 @@ def test_replay_yields_the_same_payloads_to_an_independent_subscriber(tmp_path, 
     recorded = bus_messages(short_recording)
     with Bus(BusConfig(connect=(endpoint,)).seed()) as bus:
         inbox = bus.subscribe(bus.keys.all_missions("**"))
-        r = subprocess.run(System().cli("replay", str(short_recording), "--speed", "inf"), env=env,
+        r = subprocess.run(System.cli("replay", str(short_recording), "--speed", "inf"), env=env,
                            cwd=ROOT, capture_output=True, text=True, timeout=60)
         assert r.returncode == 0, r.stderr
         got = drain(inbox)
@@ -410,7 +410,7 @@ def test_replay_yields_the_same_payloads_to_an_independent_subscriber(tmp_path, 
         assert len(got) == len(recorded)
         # At a pace: its log timeline / speed; as another mission id. Timed as they arrive.
         span = (recorded[-1].log_time - recorded[0].log_time) / 1e9
-        proc = subprocess.Popen(System().cli("replay", str(short_recording), "--speed", "10", "--id",
+        proc = subprocess.Popen(System.cli("replay", str(short_recording), "--speed", "10", "--id",
                                              "again"), env=env, cwd=ROOT, stdout=subprocess.PIPE,
                                 stderr=subprocess.PIPE, text=True)
         got = []

@@ -291,7 +291,7 @@ class Follower:
                 self.handle(item)
             elif item is not None:
                 deferred.append(item)
-        alive = {f"{s}/{i}" for s, group in self.alive.items() for i in group}
+        alive = self.live_holders()
         for m in unfinished:
             self.backfill(m.id, m.created)
         for item in deferred:  # heard while settling: after what the recordings held
@@ -307,14 +307,15 @@ class Follower:
             if action != "lost" and m.cancel_requested is not None:
                 self.publish_cancel(m.id, "cancel requested through the API (sent again after a restart)")
 
-    def orphaned(self, mission_id: str) -> Mission | None:
-        """The mission, if the database says it is under way with a holder no longer running."""
-        m = self.store.get(mission_id)
-        if m is None or m.status not in lifecycle.ACTIVE:
-            return None
-        alive = {f"{s}/{i}" for s, group in self.alive.items() for i in group}
+    def live_holders(self) -> set[str]:
+        """The "service/instance" of every instance whose token the API sees."""
+        return {f"{s}/{i}" for s, group in self.alive.items() for i in group}
+
+    def holder_gone(self, m: Mission) -> bool:
+        """The database says the mission is under way, with a holder no longer running."""
         progress = lifecycle.Progress(m.status, m.holder, m.reason, m.detail, m.verdict, m.sim_time)
-        return m if lifecycle.reconcile(progress, m.acknowledged, alive) == "lost" else None
+        return m.status in lifecycle.ACTIVE and \
+            lifecycle.reconcile(progress, m.acknowledged, self.live_holders()) == "lost"
 
     @staticmethod
     def lost_detail(m: Mission) -> str:
@@ -323,10 +324,11 @@ class Follower:
 
     def judge(self, mission_id: str) -> None:
         """A mission whose holder was not seen after a restart: lost, unless it showed up."""
-        m = self.orphaned(mission_id)
-        if m is None:
-            m = self.store.get(mission_id)
-            if m is not None and m.status in lifecycle.ACTIVE and m.cancel_requested is not None:
+        m = self.store.get(mission_id)
+        if m is None or m.status not in lifecycle.ACTIVE:
+            return
+        if not self.holder_gone(m):
+            if m.cancel_requested is not None:
                 self.publish_cancel(m.id, "cancel requested through the API (sent again after a restart)")
             return
         self.counters.lost += 1
@@ -337,8 +339,8 @@ class Follower:
         """A spec heard for a mission whose holder is gone (`make up` again after a stop in
         flight): that run is over, lost, and the spec starts the next. The end is stored, not
         published: on the bus it would name the same id as the new run and stop its flight."""
-        m = self.orphaned(mission_id)
-        if m is None:
+        m = self.store.get(mission_id)
+        if m is None or not self.holder_gone(m):
             return
         self._suspects.pop(mission_id, None)
         self.counters.lost += 1

@@ -63,7 +63,7 @@ def lines(payload: bytes) -> list[bytes]:
 def messages_of(topic: str, payload: bytes) -> list[bytes]:
     """The messages one payload on `topic` carries: a STREAMED topic's lines (a block of the
     stream), else the payload itself (one message, whatever it holds)."""
-    return payload.split(b"\n") if topic in STREAMED else [payload]
+    return lines(payload) if topic in STREAMED else [payload]
 
 
 class DecodeError(ValueError):
