@@ -777,12 +777,14 @@ class MissionLoop {
 void export_collision();  // native/collision.cpp
 void export_text();  // native/text.cpp
 void export_frames();  // native/frames.cpp
+void export_stream_rows();  // native/stream_rows.cpp
 
 BOOST_PYTHON_MODULE(_native) {
   eigenpy::enableEigenPy();
   export_collision();
   export_text();
   export_frames();
+  export_stream_rows();
   bp::class_<MissionLoop, boost::noncopyable>(
       "MissionLoop", "The kinematics core's mission loop (services.kinematics.native).",
       bp::init<const pinocchio::Model&, const bp::dict&>(bp::args("self", "model", "config")))

@@ -102,6 +102,16 @@ def rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
                      c + 2.0 * (x * t2 - y * t1)))
 
 
+def rotate_rows(qs: np.ndarray, v: ArrayLike) -> np.ndarray:
+    """`rotate(q, v)` for each row q of `qs` (k, 4): the same operations in the same order, so
+    the same floats, a block of states at once."""
+    x, y, z, w = qs[:, 0], qs[:, 1], qs[:, 2], qs[:, 3]
+    a, b, c = (float(e) for e in v)
+    t1, t2, t3 = y * c - z * b + w * a, z * a - x * c + w * b, x * b - y * a + w * c
+    return np.column_stack((a + 2.0 * (y * t3 - z * t2), b + 2.0 * (z * t1 - x * t3),
+                            c + 2.0 * (x * t2 - y * t1)))
+
+
 def rpy_to_matrix(rpy: Sequence[float]) -> np.ndarray:
     """R = Rz(yaw) Ry(pitch) Rx(roll) of one (roll, pitch, yaw), radians."""
     r, p, y = rpy

@@ -102,6 +102,13 @@ def test_rotate_is_the_matrix_times_the_vector(q, v):
     assert np.allclose(g.rotate(q, v), g.quaternion_to_matrix(q) @ v, atol=1e-12)
 
 
+@given(batches, vectors)
+def test_rotate_rows_is_rotate_of_each_row_bit_for_bit(qs, v):
+    got = g.rotate_rows(qs, v)
+    assert got.shape == (len(qs), 3)
+    assert got.tobytes() == np.array([g.rotate(q, v) for q in qs]).tobytes()
+
+
 # ---- quaternion <-> matrix
 
 

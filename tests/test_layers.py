@@ -28,7 +28,7 @@ BELOW: dict[str, set[str]] = {
     "collision": {"messages", "robot", "native"},
     "recorder": {"messages", "robot", "native"},  # native: the text log's float formatting
     "monitor": {"messages"},
-    "viewer": {"messages", "robot", "recorder"},
+    "viewer": {"messages", "robot", "recorder", "native"},  # native: a block of the stream read
     "foxglove_live": {"messages", "robot", "recorder"},
     "simulate": {"messages", "robot", "floating", "planner", "kinematics", "collision", "recorder",
                  "native"},

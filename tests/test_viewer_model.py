@@ -11,6 +11,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 from mcap.writer import Writer
 
 from services.geometry import quaternion_angle
@@ -99,6 +101,23 @@ def test_history_stays_bounded_and_covers_the_whole_stream():
     assert rows[-1, 1] > 99_999 - 2 * gaps[0]  # up to the end
     assert h.at(50.0)[0] <= 50.0 < h.at(50.0)[0] + gaps[0] * 1e-3 + 1e-9
     assert h.at(1e9)[1] == 99_999  # past the end: the newest sample, kept or not
+
+
+@given(st.sampled_from([4, 6, 8, 16]), st.lists(st.integers(0, 40), max_size=30))
+def test_history_extend_is_append_of_each_row(capacity, sizes):
+    one, block = History(columns=2, capacity=capacity), History(columns=2, capacity=capacity)
+    i = 0
+    for size in sizes:
+        rows = np.array([[i + j, -(i + j)] for j in range(size)], float).reshape(-1, 2)
+        for row in rows:
+            one.append(row)
+        block.extend(rows)
+        i += size
+        assert (block.count, block.stride, block.offered) == (one.count, one.stride, one.offered)
+        assert block.view().tobytes() == one.view().tobytes()
+        assert (block.last is None) == (one.last is None)
+        if one.last is not None:
+            assert block.last.tobytes() == one.last.tobytes()
 
 
 def test_thin_keeps_ends():

@@ -5,9 +5,10 @@
 the collision check's broad phase (services.collision.sweep; the exhaustive check is its
 oracle); `repr_float_rows` and `CsvRow` the text log's rows (services.recorder.textlog; its
 Python path is the oracle); `FrameTf` a recording's /tf (services.recorder.foxglove.FrameTree;
-its Python path is the oracle). The extension shares Pinocchio's objects with its Python
-bindings: a `pin.Model` passed in is the C++ model itself (Boost.Python), so pinocchio is
-imported first.
+its Python path is the oracle); `state_rows` and `clearance_rows` the viewer's numbers of a
+block of the stream (services.viewer.rows; pydantic's decode is the oracle). The extension
+shares Pinocchio's objects with its Python bindings: a `pin.Model` passed in is the C++ model
+itself (Boost.Python), so pinocchio is imported first.
 
 `available()` says whether the extension is built; `FLYALONG_CORE=python` makes every mission
 run the Python loop and the exhaustive check instead (to compare, or where the build is
@@ -21,9 +22,18 @@ import os
 import pinocchio  # noqa: F401  (registers the converters the extension's arguments go through)
 
 try:
-    from ._native import CsvRow, FrameTf, MissionLoop, PairSweep, repr_float_rows
+    from ._native import (
+        CsvRow,
+        FrameTf,
+        MissionLoop,
+        PairSweep,
+        clearance_rows,
+        repr_float_rows,
+        state_rows,
+    )
 except ImportError as exc:  # not built: `make install` builds it
     CsvRow = FrameTf = MissionLoop = PairSweep = repr_float_rows = None  # type: ignore[assignment,misc]
+    state_rows = clearance_rows = None  # type: ignore[assignment]
     _MISSING = f"the compiled core is not built ({exc}); run `make install`"
 else:
     _MISSING = ""
@@ -41,4 +51,5 @@ def missing() -> str:
     return _MISSING
 
 
-__all__ = ["CsvRow", "FrameTf", "MissionLoop", "PairSweep", "available", "missing", "repr_float_rows"]
+__all__ = ["CsvRow", "FrameTf", "MissionLoop", "PairSweep", "available", "clearance_rows", "missing",
+           "repr_float_rows", "state_rows"]

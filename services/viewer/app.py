@@ -51,9 +51,10 @@ class RateMeter:
         self.times: deque[float] = deque(maxlen=cap)
         self.total = 0
 
-    def tick(self, now: float) -> None:
-        self.times.append(now)
-        self.total += 1
+    def tick(self, now: float, n: int = 1) -> None:
+        """`n` events at `now`."""
+        self.times.extend((now,) * min(n, self.times.maxlen or n))
+        self.total += n
 
     def rate(self, now: float) -> float:
         while self.times and self.times[0] < now - 1.0:

@@ -40,6 +40,36 @@ class History:
                 self.count += 1
         self.offered += 1
 
+    def extend(self, rows: np.ndarray) -> None:
+        """Offer each of `rows` in turn (what `append` of each does), a block at once: the kept
+        ones are every `stride`-th, copied in one slice between two halvings."""
+        k = len(rows)
+        if k == 0:
+            return
+        self.last = np.array(rows[-1], dtype=float)
+        i = 0  # rows[i] is the next one offered
+        while i < k:
+            skip = -self.offered % self.stride  # to the next offered index the stride keeps
+            if i + skip >= k:
+                self.offered += k - i
+                return
+            i += skip
+            self.offered += skip
+            if self.count == self.capacity:
+                self.rows[: self.capacity // 2] = self.rows[0 : self.capacity : 2]
+                self.count = self.capacity // 2
+                self.stride *= 2
+                if self.offered % self.stride:
+                    i += 1
+                    self.offered += 1
+                    continue
+            kept = rows[i:k:self.stride][: self.capacity - self.count]
+            self.rows[self.count : self.count + len(kept)] = kept
+            self.count += len(kept)
+            step = (len(kept) - 1) * self.stride + 1
+            i += step
+            self.offered += step
+
     def view(self) -> np.ndarray:
         """The rows held (a view: copy it to keep it past the next append)."""
         return self.rows[: self.count]

@@ -147,6 +147,7 @@ class MissionView:
         self.states: History | None = None
         self.clearances = History(CLEARANCE_COLUMNS, capacity)
         self.pairs: list[tuple[str, str]] = []
+        self._pair_numbers: dict[tuple[str, str], int] = {}  # index of each in `pairs`
         self.problems: OrderedDict[str, Problem] = OrderedDict()
         self.states_received = 0
         self.states_rejected = 0
@@ -237,16 +238,54 @@ class MissionView:
         if self.source == "live" and self.status == "streaming":
             self.status = "running"
 
+    def on_state_rows(self, rows: np.ndarray, wall: float | None = None) -> bool:
+        """A block of states at once (services.viewer.rows: on_state's rows, read without a
+        pydantic model each), taken only if on_state would take every one of them: the robot
+        known and of the rows' joints, every value finite, the time never going back. Else
+        False and nothing changed: the caller gives the block to on_state line by line, which
+        says what is wrong. (Its states arrived together: the pace meter takes the first.)"""
+        if self.robot is None or rows.shape[1] != Q + self.robot.joints or not np.isfinite(rows).all():
+            return False
+        if self.states is not None and self.states.columns != rows.shape[1]:
+            return False
+        t = rows[:, T]
+        last = self.states.last if self.states is not None else None
+        if (last is not None and t[0] < last[T]) or bool((t[1:] < t[:-1]).any()):
+            return False
+        self.states_received += len(rows)
+        if self.states is None:
+            self.states = History(rows.shape[1], self.capacity)
+        self.states.extend(rows)
+        if wall is not None:
+            self.pace.add(wall, float(t[0]))
+        if self.source == "live" and self.status == "streaming":
+            self.status = "running"
+        return True
+
+    def on_clearance_rows(self, rows: np.ndarray, pairs: list[tuple[str, str]]) -> bool:
+        """A block of clearances at once (services.viewer.rows), their closest pairs named in
+        `pairs`: taken only if on_clearance would take every one (the time never going back);
+        else False and nothing changed."""
+        t = rows[:, C_T]
+        last = self.clearances.last
+        if (last is not None and t[0] < last[C_T]) or bool((t[1:] < t[:-1]).any()):
+            return False
+        rows[:, C_PAIR] = [self._pair_index(p) for p in pairs]
+        self.clearances.extend(rows)
+        return True
+
+    def _pair_index(self, pair: tuple[str, str]) -> int:
+        """The pair's number in `pairs` (a new one numbered; -1 once MAX_PAIR_NAMES are)."""
+        index = self._pair_numbers.get(pair)
+        if index is None:
+            if len(self.pairs) >= MAX_PAIR_NAMES:
+                return -1
+            self.pairs.append(pair)
+            index = self._pair_numbers[pair] = len(self.pairs) - 1
+        return index
+
     def on_clearance(self, c: Clearance) -> None:
-        pair = (c.closest.a, c.closest.b)
-        try:
-            index = self.pairs.index(pair)
-        except ValueError:
-            if len(self.pairs) < MAX_PAIR_NAMES:
-                self.pairs.append(pair)
-                index = len(self.pairs) - 1
-            else:
-                index = -1
+        index = self._pair_index((c.closest.a, c.closest.b))
         row = np.empty(CLEARANCE_COLUMNS)
         row[C_T], row[C_DIST], row[C_HIT], row[C_BELOW] = c.t, c.min_distance, c.in_collision, \
             c.below_margin

@@ -17,8 +17,9 @@ import numpy as np
 from pydantic import BaseModel
 
 from services.geometry import quaternion_angle, relative_rpy
-from services.messages import TOPIC_MODELS, DecodeError, decode, messages_of
+from services.messages import STREAMED, TOPIC_MODELS, DecodeError, decode, messages_of
 
+from . import rows as stream_rows
 from .history import thin
 from .mission import (
     BASE_COM,
@@ -157,8 +158,31 @@ class ViewerModel:
         model = TOPIC_MODELS.get(topic)
         if model is None:
             return  # a topic the viewer does not draw
+        if topic in STREAMED and self._ingest_block(mission_id, topic, payload, view_id, source):
+            return
         for message in messages_of(topic, payload):  # a block of the stream: each in turn
             self._ingest(mission_id, topic, model, message, view_id, source, replay)
+
+    def _ingest_block(self, mission_id: str, topic: str, payload: bytes, view_id: str | None,
+                      source: str) -> bool:
+        """A block of states or clearances taken at once, read by the compiled reader
+        (services.viewer.rows) when every line of it is a valid message the mission takes;
+        False when nothing was taken (then each line goes through pydantic, the oracle)."""
+        with self.lock:
+            v = self.view(view_id or mission_id, mission_id, source)
+            was = (v.status, len(v.problems), v.robot)
+            if topic == "state":
+                if v.robot is None:
+                    return False
+                states = stream_rows.state_rows(payload, mission_id, v.robot.base_lever)
+                if states is None or not v.on_state_rows(states, self.clock()):
+                    return False
+            else:
+                got = stream_rows.clearance_rows(payload, mission_id)
+                if got is None or not v.on_clearance_rows(*got):
+                    return False
+            self._added(v, was)
+            return True
 
     def _ingest(self, mission_id: str, topic: str, model: type[BaseModel], payload: bytes,
                 view_id: str | None, source: str, replay: bool) -> None:
@@ -202,6 +226,11 @@ class ViewerModel:
             v.summary = message  # type: ignore[assignment]
         elif topic == "verdict":
             v.verdict = message  # type: ignore[assignment]
+        self._added(v, was)
+
+    def _added(self, v: MissionView, was: tuple) -> None:
+        """After a message (or a block) of `v`: the version bumped if what the GUI lists
+        changed (`was`: status, problems, robot before), and a new live mission shown."""
         if (v.status, len(v.problems), v.robot) != was:
             self.version += 1
         if v.source == "live" and v.streaming and v.view_id != self.selected:

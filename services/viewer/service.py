@@ -66,10 +66,8 @@ class ViewerService(Service):
                     if parsed is not None:
                         mission_id, topic = parsed
                         payload = sample.payload.to_bytes()
-                        if topic == "state":
-                            now = time.monotonic()
-                            for _ in range(payload.count(b"\n") + 1):  # a block: its states
-                                self.states.tick(now)
+                        if topic == "state":  # a block: its states
+                            self.states.tick(time.monotonic(), payload.count(b"\n") + 1)
                         self.model.ingest(mission_id, topic, payload)
                 while (item := self.inbox.get(timeout=0)) is not None:
                     aside = keys.parse_replay(item.key)
