@@ -778,6 +778,7 @@ void export_collision();  // native/collision.cpp
 void export_text();  // native/text.cpp
 void export_frames();  // native/frames.cpp
 void export_stream_rows();  // native/stream_rows.cpp
+void export_clearance_line();  // native/clearance_line.cpp
 
 BOOST_PYTHON_MODULE(_native) {
   eigenpy::enableEigenPy();
@@ -785,6 +786,7 @@ BOOST_PYTHON_MODULE(_native) {
   export_text();
   export_frames();
   export_stream_rows();
+  export_clearance_line();
   bp::class_<MissionLoop, boost::noncopyable>(
       "MissionLoop", "The kinematics core's mission loop (services.kinematics.native).",
       bp::init<const pinocchio::Model&, const bp::dict&>(bp::args("self", "model", "config")))

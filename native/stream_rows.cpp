@@ -1,17 +1,17 @@
 // Rows of numbers straight from a block of the stream (RobotState or Clearance lines, as the
-// serializer writes them), for the viewer: the fields it draws, without a pydantic model per
-// line.
+// serializer writes them), for the viewer and the collision service: the fields they use,
+// without a pydantic model per line.
 //
 // A line is read only when it is laid out exactly as pydantic's serializer writes a valid
 // message: the model's fields in the model's order, every one present, no whitespace, numbers
 // as JSON numbers (an integer literal in a float field as the integer, so "-0" reads as 0.0,
 // as pydantic-core's parser gives it), every number finite, the Vec3 and Quat lengths, a unit
 // quaternion by the same sum as services.messages._geometry._unit_quaternion, plain ASCII
-// strings (no escape), and `mission_id` the expected one. Anything else, whether pydantic would
-// take it or not, declines the whole block (None), and the viewer's Python path (pydantic, the
-// oracle) reads it line by line and says what is wrong. So a block read here is one pydantic
-// accepts, with the same values: tests/test_viewer_stream_rows.py checks it on real missions
-// and on lines changed at random.
+// strings (no escape), and `mission_id` the expected one (and a MissionId). Anything else,
+// whether pydantic would take it or not, declines the whole block (None), and the caller's
+// Python path (pydantic, the oracle) reads it line by line and says what is wrong. So a block
+// read here is one pydantic accepts, with the same values: tests/test_native_stream_rows.py
+// checks it on real missions and on lines changed at random.
 #include <Python.h>
 
 #include <boost/python.hpp>
@@ -168,6 +168,16 @@ bool each_line(const std::string& block, Read read) {
   }
 }
 
+// MissionId's pattern, ^[a-z0-9][a-z0-9-]{0,62}$: a key may name a mission no message may
+// carry (the key's chunk has no length limit).
+bool mission_id_ok(const std::string& id) {
+  if (id.empty() || id.size() > 63 || id[0] == '-') return false;
+  for (const char c : id) {
+    if (!((c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '-')) return false;
+  }
+  return true;
+}
+
 bp::object packed(const std::vector<double>& rows, size_t columns) {
   PyObject* data = PyBytes_FromStringAndSize(reinterpret_cast<const char*>(rows.data()),
                                              static_cast<Py_ssize_t>(rows.size() * sizeof(double)));
@@ -178,6 +188,7 @@ bp::object packed(const std::vector<double>& rows, size_t columns) {
 // State rows: seq, t, base position (3), base quaternion (4), probe position (3), system CoM
 // (3), err_pos, err_rot, sigma_min, then q; (bytes of float64 rows, columns), or None.
 bp::object state_rows(const std::string& block, const std::string& mission_id) {
+  if (!mission_id_ok(mission_id)) return bp::object();
   const std::string head = "{\"mission_id\":\"" + mission_id + "\",\"seq\":";
   std::vector<double> rows;
   std::vector<double> scratch;
@@ -234,6 +245,7 @@ bool pair(Cursor& c, std::string* a, std::string* b, std::vector<double>& points
 // (3) and point_b (3); ((bytes of float64 rows, columns), [a, b, a, b, ...] of the closest
 // pairs), or None.
 bp::object clearance_rows(const std::string& block, const std::string& mission_id) {
+  if (!mission_id_ok(mission_id)) return bp::object();
   const std::string head = "{\"mission_id\":\"" + mission_id + "\",\"seq\":";
   std::vector<double> rows;
   std::vector<double> scratch;
@@ -272,7 +284,7 @@ bp::object clearance_rows(const std::string& block, const std::string& mission_i
 // Registered from the one BOOST_PYTHON_MODULE (native/mission_loop.cpp).
 void export_stream_rows() {
   bp::def("state_rows", &state_rows, bp::args("block", "mission_id"),
-          "The viewer's numbers of a block of RobotState lines, or None (services.viewer.rows).");
+          "A block of RobotState lines as numbers, or None (services.native.state_numbers).");
   bp::def("clearance_rows", &clearance_rows, bp::args("block", "mission_id"),
-          "The viewer's numbers of a block of Clearance lines, or None (services.viewer.rows).");
+          "A block of Clearance lines as numbers, or None (services.native.clearance_numbers).");
 }

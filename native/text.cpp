@@ -1,13 +1,7 @@
-// The text log's numbers: repr() of floats, the same characters, without a Python call each.
-//
-// Python's repr(float) is PyOS_double_to_string(x, 'r', 0, Py_DTSF_ADD_DOT_0): the shortest
-// digits that read back as the same double, laid out positionally when the decimal point
-// falls within -4 < decpt <= 16 (decpt: the point's place after the first digit, 1 for
-// 1.5), else as d[.ddd]e±XX with at least two exponent digits; a whole number positionally
-// ends in ".0"; nan, inf, -inf. std::to_chars (libstdc++: Ryu) gives the shortest round-trip
-// digits, the nearest to the value among the shortest, as Python's dtoa does; the layout is
-// done here. services.recorder.textlog keeps the pydantic-core path as the oracle, and
-// tests/test_textlog.py checks both against repr on random floats of every exponent.
+// The text log's numbers: repr() of floats, the same characters, without a Python call each
+// (native/floats.hpp: append_repr). services.recorder.textlog keeps the pydantic-core path as
+// the oracle, and tests/test_textlog.py checks both against repr on random floats of every
+// exponent.
 #include <Python.h>
 
 #include <boost/python.hpp>
@@ -18,64 +12,11 @@
 #include <string>
 #include <vector>
 
+#include "floats.hpp"
+
 namespace bp = boost::python;
 
 namespace {
-
-void append_repr(std::string& out, double x) {
-  if (std::isnan(x)) {
-    out += "nan";
-    return;
-  }
-  if (std::isinf(x)) {
-    out += x < 0 ? "-inf" : "inf";
-    return;
-  }
-  char buf[40];
-  const auto res = std::to_chars(buf, buf + sizeof buf, x, std::chars_format::scientific);
-  const char* p = buf;
-  const char* const end = res.ptr;
-  if (*p == '-') {
-    out += '-';
-    ++p;
-  }
-  char digits[24];
-  int nd = 0;
-  for (; p < end && *p != 'e'; ++p) {
-    if (*p != '.') digits[nd++] = *p;
-  }
-  // p at 'e', then a sign, then the exponent's digits.
-  const bool negative = p + 1 < end && p[1] == '-';
-  int exp = 0;
-  for (const char* e = p + 2; e < end; ++e) exp = exp * 10 + (*e - '0');
-  if (negative) exp = -exp;
-  const int decpt = exp + 1;
-  if (decpt <= -4 || decpt > 16) {
-    out += digits[0];
-    if (nd > 1) {
-      out += '.';
-      out.append(digits + 1, nd - 1);
-    }
-    out += 'e';
-    out += exp < 0 ? '-' : '+';
-    const int a = std::abs(exp);  // two digits at least, three at most (|exp| <= 324)
-    if (a >= 100) out += static_cast<char>('0' + a / 100);
-    out += static_cast<char>('0' + a / 10 % 10);
-    out += static_cast<char>('0' + a % 10);
-  } else if (decpt <= 0) {
-    out += "0.";
-    out.append(static_cast<size_t>(-decpt), '0');
-    out.append(digits, nd);
-  } else if (decpt >= nd) {
-    out.append(digits, nd);
-    out.append(static_cast<size_t>(decpt - nd), '0');
-    out += ".0";
-  } else {
-    out.append(digits, decpt);
-    out += '.';
-    out.append(digits + decpt, nd - decpt);
-  }
-}
 
 // One row: `",".join(map(repr, row))` of a sequence of floats. False with a Python error set.
 bool append_row(std::string& out, PyObject* row) {
@@ -90,7 +31,7 @@ bool append_row(std::string& out, PyObject* row) {
       return false;
     }
     if (i) out += ',';
-    append_repr(out, x);
+    floats::append_repr(out, x);
   }
   Py_DECREF(fast);
   return true;
@@ -162,7 +103,7 @@ class CsvRow {
       if (c.kind == kOne) {
         double x;
         if (!number(v, x)) return bp::object();
-        append_repr(out, x);
+        floats::append_repr(out, x);
       } else if (c.kind == kMany || c.kind == kPerJoint) {
         // Left out, empty or null (no torques), once the joints are known: nan for each.
         if (c.kind == kPerJoint && joints > 0 && PyObject_IsTrue(v) == 0) {
@@ -179,7 +120,7 @@ class CsvRow {
           double x;
           if (!number(items[j], x)) return bp::object();
           if (j) out += ',';
-          append_repr(out, x);
+          floats::append_repr(out, x);
         }
       } else if (!text(v, c.kind, out)) {
         return bp::object();

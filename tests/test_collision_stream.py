@@ -6,6 +6,7 @@ from __future__ import annotations
 import pytest
 
 from services.collision import checker_for
+from services.collision.checker import configuration_of
 from services.collision.stream import ANSWER_WAIT, GRACE, SPEC_WAIT, MissionWatch
 from services.kinematics import Simulation
 from services.messages import MissionSpec, RobotState, load_mission
@@ -32,7 +33,7 @@ def test_a_whole_stream_and_the_verdict_query(mission):
     w = MissionWatch(spec.id, now=0.0)
     early, held = w.on_spec(spec, 0.0)
     assert early is None and held == []
-    out = [w.on_state(s, 1.0) for s in states]
+    out = [w.on_state(configuration_of(s), 1.0) for s in states]
     assert [c.seq for c in out] == [s.seq for s in states]
     first = next(c for c in out if c.in_collision)
     assert not out[out.index(first) - 1].in_collision
@@ -52,15 +53,15 @@ def test_a_query_waits_for_states_still_on_their_way(mission):
     w = MissionWatch(spec.id, now=0.0)
     w.on_spec(spec, 0.0)
     for s in states[:10]:
-        w.on_state(s, 0.0)
+        w.on_state(configuration_of(s), 0.0)
     w.on_query(12, 0.0)
     assert not w.answerable(0.1)
-    w.on_state(states[10], 0.1)
-    w.on_state(states[11], 0.1)
+    w.on_state(configuration_of(states[10]), 0.1)
+    w.on_state(configuration_of(states[11]), 0.1)
     assert w.answerable(0.1) and w.verdict().states_checked == 12
     w2 = MissionWatch(spec.id, now=0.0)
     w2.on_spec(spec, 0.0)
-    w2.on_state(states[0], 0.0)
+    w2.on_state(configuration_of(states[0]), 0.0)
     w2.on_query(5, 0.0)  # four never come: answered after the wait, with what was checked
     assert not w2.answerable(ANSWER_WAIT - 0.1) and w2.answerable(ANSWER_WAIT + 0.1)
     assert w2.verdict().states_checked == 1
@@ -69,7 +70,7 @@ def test_a_query_waits_for_states_still_on_their_way(mission):
 def test_states_before_the_spec_are_held_then_checked_in_order(mission):
     spec, states = mission
     w = MissionWatch(spec.id, now=0.0)
-    assert all(w.on_state(s, 0.0) is None for s in states[:30])
+    assert all(w.on_state(configuration_of(s), 0.0) is None for s in states[:30])
     assert not w.done(SPEC_WAIT / 2)
     _, held = w.on_spec(spec, 0.1)
     assert [c.seq for c in held] == [s.seq for s in states[:30]]
@@ -79,7 +80,7 @@ def test_states_before_the_spec_are_held_then_checked_in_order(mission):
 def test_states_whose_spec_never_comes_are_dropped_after_a_while(mission):
     _, states = mission
     w = MissionWatch("orphan", now=0.0)
-    w.on_state(states[0], 0.0)
+    w.on_state(configuration_of(states[0]), 0.0)
     assert not w.done(SPEC_WAIT - 0.1) and w.done(SPEC_WAIT + 0.1)
     v = w.verdict()
     assert v.verdict == "unchecked" and v.states_checked == 0 and "spec" in v.detail
@@ -89,10 +90,10 @@ def test_ended_by_another_service_the_watch_waits_for_the_stream_to_go_quiet(mis
     spec, states = mission
     w = MissionWatch(spec.id, now=0.0)
     w.on_spec(spec, 0.0)
-    w.on_state(states[0], 5.0)
+    w.on_state(configuration_of(states[0]), 5.0)
     w.on_end(5.0)  # e.g. the monitor's service-lost: nobody will ask
     assert not w.done(5.0 + GRACE / 2)
-    w.on_state(states[1], 5.0 + GRACE / 2)  # a late state restarts the wait
+    w.on_state(configuration_of(states[1]), 5.0 + GRACE / 2)  # a late state restarts the wait
     assert not w.done(5.0 + GRACE)
     assert w.done(5.0 + 1.5 * GRACE + 0.1)
     assert w.verdict().states_checked == 2
@@ -106,7 +107,7 @@ def test_a_world_that_cannot_be_built_is_announced_unchecked_at_once(mission):
     early, _ = w.on_spec(MissionSpec.model_validate(data), 0.0)
     assert early is not None and early.verdict == "unchecked"
     assert "target.model: unknown target 'hubble'" in early.detail
-    assert w.on_state(states[0], 0.0) is None and w.verdict() == early
+    assert w.on_state(configuration_of(states[0]), 0.0) is None and w.verdict() == early
 
 
 def test_a_bad_robot_is_left_to_the_planner_to_report(mission):

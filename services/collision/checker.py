@@ -1,4 +1,5 @@
-"""One mission's clearance check: a RobotState in, a Clearance out; the verdict at the end.
+"""One mission's clearance check: a RobotState in, a Clearance out (or, for the bus, a
+Configuration in and the Clearance's bytes out); the verdict at the end.
 
 Per state either the broad phase (sweep.py, compiled: exact distances only for the pairs that
 can be below the margin or among the closest) or the exhaustive check (every pair; the oracle,
@@ -8,15 +9,53 @@ verdict, float for float (tests/test_collision_sweep.py).
 
 from __future__ import annotations
 
-import numpy as np
+from typing import NamedTuple
 
-from services.messages import Clearance, CollisionSummary, PairDistance, RobotState, trusted
+import numpy as np
+import pydantic_core
+
+from services import native
+from services.messages import Clearance, CollisionSummary, PairDistance, RobotState, encode, trusted
 
 from . import sweep
 from .verdict import VerdictTracker
 from .world import CollisionWorld
 
 CLOSEST = 5  # pairs listed in each Clearance, nearest first
+
+
+class Configuration(NamedTuple):
+    """A state as the check needs it: its seq, its time, and Pinocchio's q (base position, base
+    quaternion x, y, z, w as on the wire, joints)."""
+
+    seq: int
+    t: float
+    q: list[float]
+
+
+def configuration_of(state: RobotState) -> Configuration:
+    b = state.base
+    return Configuration(state.seq, state.t, [*b.position, *b.quaternion, *state.q])
+
+
+def configurations_of(payload: bytes, mission_id: str) -> list[Configuration] | None:
+    """A block of the mission's RobotState lines as Configurations, read without pydantic
+    (services.native.state_numbers: the same numbers), or None: then decode each line."""
+    rows = native.state_numbers(payload, mission_id)
+    if rows is None:
+        return None
+    seqs, ts = rows[:, native.S_SEQ].astype(int).tolist(), rows[:, native.S_T].tolist()
+    qs = np.hstack([rows[:, native.S_BASE], rows[:, native.S_BASE_Q], rows[:, native.S_Q:]]).tolist()
+    return [Configuration(*c) for c in zip(seqs, ts, qs, strict=True)]
+
+
+class ClearanceLine(NamedTuple):
+    """A Clearance as the bus carries it (its JSON bytes), with what the flight reads of it."""
+
+    seq: int
+    t: float
+    in_collision: bool
+    line: bytes
 
 
 class ClearanceChecker:
@@ -34,38 +73,52 @@ class ClearanceChecker:
         # Every pair's distance at the last state: with the broad phase, a lower bound (above
         # the margin and the closest) for the pairs it did not need.
         self.last_distances: np.ndarray | None = None
-        self._last_q: np.ndarray | list[float] | None = None
-
-    def configuration(self, state: RobotState) -> np.ndarray:
-        """Pinocchio's q: base position, base quaternion (x, y, z, w, as on the wire), joints."""
-        b = state.base
-        return np.array([*b.position, *b.quaternion, *state.q])
+        self._last_q: list[float] | None = None
+        # What every Clearance line of the mission starts with, and the pairs' names, in JSON.
+        self._head = b'{"mission_id":' + pydantic_core.to_json(mission_id) + b',"seq":'
+        self._names_json = [(pydantic_core.to_json(a), pydantic_core.to_json(b)) for a, b in world.names]
 
     def check(self, state: RobotState) -> Clearance:
+        c = configuration_of(state)
+        return self._clearance(c, self._nearest(c))
+
+    def check_line(self, c: Configuration) -> ClearanceLine:
+        """`check` as the bus carries it: the Clearance's bytes, written by the compiled writer
+        straight from the check's numbers (native/clearance_line.cpp) wherever the compiled core
+        is used, else encoded from the Clearance (the oracle: the same bytes)."""
+        nearest = self._nearest(c)
+        if native.available():
+            line = native.clearance_line(self._head, c.seq, c.t, nearest, self._names_json, self.margin)
+            return ClearanceLine(c.seq, c.t, nearest[0][1] <= 0.0, line)
+        clearance = self._clearance(c, nearest)
+        return ClearanceLine(c.seq, c.t, clearance.in_collision, encode(clearance))
+
+    def _nearest(self, c: Configuration) -> list[sweep.Near]:
+        """The closest pairs at the configuration, nearest first; the verdict updated."""
         if self.sweep is not None:
-            b = state.base
-            q = [*b.position, *b.quaternion, *state.q]  # read as is by the C++: no array built
-            d, nearest = self.sweep.check(q)
+            d, nearest = self.sweep.check(c.q)  # the list read as is by the C++: no array built
             # A first crossing interpolates each crossing pair from the previous state, where
             # the broad phase may have left it at its bound: the exhaustive distances there
             # (at most twice a mission: first contact, first violation).
             if self._last_q is not None and self.tracker.crossing_due(nearest[0][1]):
                 self.tracker.refine_previous(self.world.distances(np.array(self._last_q)))
         else:
-            q = self.configuration(state)
-            d = self.world.distances(q)
+            d = self.world.distances(np.array(c.q))
             order = np.argsort(d, kind="stable")[:self.closest]  # ties: the lower pair index
             nearest = [(int(k), float(d[k]), *self.world.witness(int(k))) for k in order]
-        self._last_q = q
+        self._last_q = c.q
         self.last_distances = d
-        self.tracker.update(state.t, d, nearest[0][0])
+        self.tracker.update(c.t, d, nearest[0][0])
+        return nearest
+
+    def _clearance(self, c: Configuration, nearest: list[sweep.Near]) -> Clearance:
         names = self.world.names
         pairs = [trusted(PairDistance, dict(a=names[k][0], b=names[k][1], distance=v, point_a=pa,
                                             point_b=pb)) for k, v, pa, pb in nearest]
         m = pairs[0].distance
         # Built from checked numbers at the state rate: no validation (tests validate them).
         return trusted(Clearance, dict(
-            mission_id=self.mission_id, seq=state.seq, t=state.t, min_distance=m,
+            mission_id=self.mission_id, seq=c.seq, t=c.t, min_distance=m,
             closest=pairs[0], in_collision=m <= 0.0, below_margin=m < self.margin,
             closest_pairs=pairs))
 

@@ -26,7 +26,6 @@ from services.bus.runner import Service, log
 from services.bus.share import Held, Share
 from services.messages import (
     TERMINAL,
-    Clearance,
     CollisionSummary,
     DecodeError,
     MissionEvent,
@@ -38,6 +37,7 @@ from services.messages import (
     lines,
 )
 
+from .checker import ClearanceLine, Configuration, configuration_of, configurations_of
 from .stream import MissionWatch
 
 FINISHED_MEMORY = 1024  # ids whose verdict is out: their late messages are ignored
@@ -124,8 +124,7 @@ class CollisionService(Service):
         elif mid in self.finished:
             return  # late messages of a mission whose verdict is out
         elif topic == "state":
-            block = [s for line in lines(item.payload)
-                     if (s := self.decoded(RobotState, item, line)) is not None]
+            block = self.configurations(mid, item)
             if block:
                 watch = self.watch(mid, now)
                 self.clear(mid, watch.on_states(block, now))
@@ -190,10 +189,20 @@ class CollisionService(Service):
             self.watches[mid] = MissionWatch(mid, now)
         return self.watches[mid]
 
-    def clear(self, mid: str, clearances: list[Clearance]) -> None:
+    def configurations(self, mid: str, item: Received) -> list[Configuration]:
+        """A block's states as the check needs them: read at once when every line is a valid
+        state of the mission (checker.configurations_of), else decoded line by line (a bad line
+        counted, logged and left out)."""
+        block = configurations_of(item.payload, mid)
+        if block is None:
+            block = [configuration_of(s) for line in lines(item.payload)
+                     if (s := self.decoded(RobotState, item, line)) is not None]
+        return block
+
+    def clear(self, mid: str, clearances: list[ClearanceLine]) -> None:
         """A block's Clearances to the kinematics, in one message (nothing: not checked yet)."""
         if clearances:
-            self.publisher(mid)(b"\n".join(encode(c) for c in clearances))
+            self.publisher(mid)(b"\n".join(c.line for c in clearances))
 
     def publisher(self, mid: str) -> Publisher:
         pub = self.publishers.get(mid)

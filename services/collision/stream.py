@@ -12,11 +12,11 @@ from __future__ import annotations
 from collections import deque
 from collections.abc import Callable
 
-from services.messages import Clearance, CollisionSummary, MissionSpec, RobotState
+from services.messages import CollisionSummary, MissionSpec
 from services.robot import Robot, RobotModelError, load_robot
 
 from . import MissionCollisionError, checker_for, nothing_to_check
-from .checker import ClearanceChecker
+from .checker import ClearanceChecker, ClearanceLine, Configuration
 
 GRACE = 2.0  # s without a state after another service ended the mission
 SPEC_WAIT = 10.0  # s states may wait for their spec before they are dropped
@@ -38,7 +38,7 @@ class MissionWatch:
         self.spec: MissionSpec | None = None
         self.checker: ClearanceChecker | None = None
         self.error: str | None = None  # why this mission cannot be checked
-        self.pending: deque[RobotState] = deque(maxlen=MAX_PENDING)
+        self.pending: deque[Configuration] = deque(maxlen=MAX_PENDING)
         self.ended_at: float | None = None
         self.asked: tuple[int, float] | None = None  # (states flown, deadline) of a verdict query
         self.spec_requested = False  # asked the bus for a spec we missed
@@ -48,7 +48,7 @@ class MissionWatch:
     def checked(self) -> int:
         return self.checker.tracker.states if self.checker is not None else 0
 
-    def on_spec(self, spec: MissionSpec, now: float) -> tuple[CollisionSummary | None, list[Clearance]]:
+    def on_spec(self, spec: MissionSpec, now: float) -> tuple[CollisionSummary | None, list[ClearanceLine]]:
         """Build the checker. Returns (an `unchecked` verdict to publish at once when this
         mission cannot be checked, so that nobody waits for Clearances; the Clearances of the
         states that were waiting for the spec)."""
@@ -71,10 +71,10 @@ class MissionWatch:
         waiting, self.pending = list(self.pending), deque(maxlen=MAX_PENDING)
         return early, self.on_states(waiting, now)
 
-    def on_states(self, states: list[RobotState], now: float) -> list[Clearance]:
+    def on_states(self, states: list[Configuration], now: float) -> list[ClearanceLine]:
         """The Clearances of a block of states, up to the first in contact: the flight ends
         there, and the states after it in the block are not the mission's (never published)."""
-        out: list[Clearance] = []
+        out: list[ClearanceLine] = []
         for s in states:
             c = self.on_state(s, now)
             if c is not None:
@@ -83,14 +83,14 @@ class MissionWatch:
                     break
         return out
 
-    def on_state(self, state: RobotState, now: float) -> Clearance | None:
+    def on_state(self, state: Configuration, now: float) -> ClearanceLine | None:
         self.last_activity = now
         if self.spec is None:
             self.pending.append(state)
             return None
         if self.checker is None:
             return None  # nothing can be checked (said in the verdict)
-        return self.checker.check(state)
+        return self.checker.check_line(state)
 
     def on_query(self, states: int, now: float) -> None:
         self.asked = (states, now + ANSWER_WAIT)

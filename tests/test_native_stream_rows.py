@@ -1,12 +1,14 @@
-"""services.viewer.rows (native/stream_rows.cpp): a block the compiled reader takes is what
-pydantic reads, value for value and bit for bit; whatever it declines goes line by line through
-the viewer's pydantic path (the oracle), which says what is wrong. Checked on a real mission's
-blocks, on lines changed at random, and through the whole ViewerModel."""
+"""native/stream_rows.cpp (services.native.state_numbers, clearance_numbers) and the viewer's
+rows made of them (services.viewer.rows): a block the compiled reader takes is what pydantic
+reads, value for value and bit for bit; whatever it declines goes line by line through the
+pydantic path (the oracle), which says what is wrong. Checked on a real mission's blocks, on
+lines changed at random, and through the whole ViewerModel."""
 
 from __future__ import annotations
 
 import re
 
+import pydantic_core
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -109,6 +111,22 @@ def test_blocks_of_another_mission_or_an_impossible_id_are_declined(state_lines,
     # One bad line declines its whole block (the Python path then reads each line).
     block = b"\n".join([state_lines[0], b"{}", state_lines[1]])
     assert rows.state_rows(block, ID, CHASER.base_lever) is None
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.one_of(st.from_regex(r"[a-z0-9-]{0,70}", fullmatch=True), st.text(max_size=70)))
+def test_a_mission_id_is_read_exactly_where_a_message_may_carry_it(state_lines, mission_id):
+    line = state_lines[0].replace(f'"{ID}"'.encode(), pydantic_core.to_json(mission_id))
+    got = native.state_numbers(line, mission_id)
+    try:
+        valid = decode(RobotState, line).mission_id == mission_id
+    except DecodeError:
+        valid = False
+    if mission_id.isascii() and "\\" not in mission_id and '"' not in mission_id \
+            and mission_id.isprintable():
+        assert (got is not None) == valid, mission_id
+    else:
+        assert got is None or valid
 
 
 # ---- lines changed at random
