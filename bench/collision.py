@@ -24,6 +24,7 @@ import time
 import warnings
 from pathlib import Path
 
+import numpy as np
 import zenoh
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -32,6 +33,7 @@ sys.path.insert(0, str(ROOT))
 from services.bus import Bus, BusConfig  # noqa: E402
 from services.client import wait_for_services  # noqa: E402
 from services.collision import ClearanceChecker, checker_for  # noqa: E402
+from services.collision.checker import configuration_of, configurations_of  # noqa: E402
 from services.kinematics import Simulation  # noqa: E402
 from services.messages import (  # noqa: E402
     Clearance,
@@ -78,8 +80,22 @@ def _timed(make, items) -> float:
 
 
 def _service_step(c: ClearanceChecker):
-    """What the service does per state: decode, check, encode."""
+    """What the service did per state before it read blocks and wrote lines: decode, check,
+    encode (pydantic's way; still its way for a block the compiled reader declines)."""
     return lambda p: c.check(decode(RobotState, p)).model_dump_json().encode()
+
+
+def _service_block(c: ClearanceChecker, mission_id: str):
+    """What the service does per block of states: read it at once, check each, write each
+    Clearance's bytes (configurations_of, check_line)."""
+    def step(block: bytes) -> list[bytes]:
+        configurations = configurations_of(block, mission_id)
+        assert configurations is not None
+        return [c.check_line(x).line for x in configurations]
+    return step
+
+
+BLOCK = 64  # states a block, as the kinematics' gate sends them
 
 
 def core(spec: MissionSpec, states: list[RobotState]) -> dict:
@@ -106,7 +122,8 @@ def core(spec: MissionSpec, states: list[RobotState]) -> dict:
     for s in states:
         probe.check(s)
     assert probe.sweep is not None
-    qs = [probe.configuration(s) for s in states]
+    qs = [np.array(configuration_of(s).q) for s in states]
+    blocks = [b"\n".join(payloads[i:i + BLOCK]) for i in range(0, n, BLOCK)]
     for label, broad, warm in (("exhaustive_warm", False, True), ("exhaustive", False, False),
                                ("broad", True, False)):
         if broad:
@@ -117,11 +134,13 @@ def core(spec: MissionSpec, states: list[RobotState]) -> dict:
             exact = probe.world.n_pairs
         check = _timed(lambda b=broad, w=warm: checker(b, w).check, states)
         service = _timed(lambda b=broad, w=warm: _service_step(checker(b, w)), payloads)
+        lines = _timed(lambda b=broad, w=warm: _service_block(checker(b, w), spec.id), blocks)
         out["pairs"] = probe.world.n_pairs
         out[label] = {"exact_pairs_per_state": exact,
                       "distances_us": distances / n * 1e6, "distances_per_s": n / distances,
                       "check_us": check / n * 1e6, "check_per_s": n / check,
-                      "per_state_service_us": service / n * 1e6, "service_per_s": n / service}
+                      "per_state_service_us": service / n * 1e6, "service_per_s": n / service,
+                      "per_state_lines_us": lines / n * 1e6, "lines_per_s": n / lines}
     # The check as the service runs it, where bench/run's table reads it: the broad phase.
     out.update(out["broad"])
     out["check_speedup"] = out["exhaustive"]["check_us"] / out["broad"]["check_us"]
@@ -227,8 +246,10 @@ def main() -> None:
               f"({r['distances_us']:.1f} us)")
         print(f"    check -> Clearance                     {r['check_per_s']:>9,.0f} states/s "
               f"({r['check_us']:.1f} us)   target: >= 30,000")
-        print(f"    decode + check + encode (service work) {r['service_per_s']:>9,.0f} states/s "
+        print(f"    decode + check + encode (pydantic)     {r['service_per_s']:>9,.0f} states/s "
               f"({r['per_state_service_us']:.1f} us)")
+        print(f"    a block read, checked, lines written   {r['lines_per_s']:>9,.0f} states/s "
+              f"({r['per_state_lines_us']:.1f} us)   (the service's work)")
     print(f"  check -> Clearance: broad phase {c['check_speedup']:.2f}x the exhaustive check, "
           f"{c['check_speedup_vs_warm']:.2f}x the warm-started one")
     for r in lv.values():
