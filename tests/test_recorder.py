@@ -18,8 +18,6 @@ import numpy as np
 import pinocchio as pin
 import pydantic_core
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
 from mcap.opcode import Opcode
 from mcap.reader import make_reader
 from mcap.stream_reader import CRCValidationError
@@ -50,10 +48,8 @@ from services.recorder.archive import Archive
 from services.recorder.catalog import listing, table
 from services.recorder.clock import LogClock, Outcome
 from services.recorder.foxglove import (
-    TRACE_COLOR,
     WORLD,
     FrameTree,
-    LineEncoder,
     ProbeTrace,
     TransformsEncoder,
     base_only_encoded,
@@ -223,9 +219,7 @@ def test_transforms_give_every_links_pose(recorded, chaser):
 
 
 def points_of(update) -> list[list[float]]:
-    if isinstance(update, bytes):
-        update = decode(SceneUpdate, update)
-    elif not hasattr(update, "DESCRIPTOR"):  # a foxglove-sdk message: through its encoding
+    if not hasattr(update, "DESCRIPTOR"):  # a foxglove-sdk message: through its encoding
         update = decode(SceneUpdate, update.encode())
     [entity] = update.entities
     return [[p.x, p.y, p.z] for p in entity.lines[0].points]
@@ -450,19 +444,6 @@ def test_probe_trace_stays_bounded_and_whole():
             fast.update(0)
         head = fast.head(0)
         assert head is None or len(points_of(head)) <= 200
-
-
-coordinate = st.one_of(st.floats(), st.sampled_from([0.0, -0.0, 1.0, -1e-300, math.inf]))
-
-
-@settings(max_examples=200, deadline=None)
-@given(st.lists(st.tuples(coordinate, coordinate, coordinate), max_size=1200),
-       st.sampled_from([0, 1, 999_999_999, 1_000_000_000, 1_700_000_000_123_456_789, 2**32 * 10**9 - 1]),
-       st.sampled_from(["probe-trace", "x", ""]), st.floats(0.0, 0.1))
-def test_a_line_by_hand_is_the_sdks_bytes(points, ns, entity_id, thickness):
-    line = LineEncoder(entity_id, TRACE_COLOR, thickness)
-    got = line.encode(ns, b"".join(LineEncoder.point(*p) for p in points))
-    assert got == line.sdk(ns, points).encode()
 
 
 def test_csv_row_of_the_parsed_json_is_csv_row_of_the_state(recorded):

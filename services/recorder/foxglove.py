@@ -17,7 +17,6 @@ import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -420,49 +419,6 @@ def planned_path(plan: dict, ns: int) -> SceneUpdate:
     return SceneUpdate(entities=[line_entity("planned-path", ns, points, PLAN_COLOR, 0.004)])
 
 
-class LineEncoder:
-    """`SceneUpdate(entities=[line_entity(entity_id, ns, points, color, thickness)]).encode()`
-    without the SDK's objects: the line's and the entity's fixed fields encoded once by the SDK
-    itself, the stamp and each point by hand (prost writes a message's fields in tag order, so
-    the fields of a message are the concatenation of each one's: the stamp, field 1, before the
-    entity's fixed fields 2-4, its line, field 11, after; the points, field 5, between the
-    line's fields 1-4 and its colour, field 6). tests/test_recorder.py compares the bytes."""
-
-    def __init__(self, entity_id: str, color: Color, thickness: float) -> None:
-        self.entity_id, self.color, self.thickness = entity_id, color, thickness
-        self._line_head = LinePrimitive(type=LinePrimitiveLineType.LineStrip, pose=IDENTITY_POSE,
-                                        thickness=thickness, scale_invariant=False).encode()
-        self._line_tail = LinePrimitive(color=color).encode()
-        self._entity = SceneEntity(frame_id=WORLD, id=entity_id, lifetime=FOREVER).encode()
-
-    @staticmethod
-    def point(x: float, y: float, z: float) -> bytes:
-        """A point as a field of the line (field 5: a Point3, its zeros left out)."""
-        return _field(0x2A, _doubles((x, y, z)))
-
-    def encode(self, ns: int, points: bytes) -> bytes:
-        """The SceneUpdate of the line through `points` (the `point` of each, joined) at log
-        time `ns`."""
-        line = b"".join((self._line_head, points, self._line_tail))
-        entity = b"".join((_stamp_field(ns), self._entity, b"\x5a", _varint(len(line)), line))
-        return b"\x12" + _varint(len(entity)) + entity
-
-    def sdk(self, ns: int, points: Sequence[tuple[float, float, float]]) -> SceneUpdate:
-        """The same line as the SDK's objects (what `encode` is checked against)."""
-        pts = [Point3(x=x, y=y, z=z) for x, y, z in points]
-        return SceneUpdate(entities=[line_entity(self.entity_id, ns, pts, self.color, self.thickness)])
-
-
-TRACE_LINE = LineEncoder("probe-trace", TRACE_COLOR, 0.006)  # the whole trace
-TRACE_HEAD_LINE = LineEncoder("probe-trace-head", TRACE_COLOR, 0.006)  # since its last update
-
-
-class TracePoint(NamedTuple):
-    t: float
-    xyz: tuple[float, float, float]
-    field: bytes  # LineEncoder.point of it
-
-
 @dataclass
 class ProbeTrace:
     """The probe's path so far, drawn at the state rate by two lines that meet: the whole trace
@@ -471,17 +427,17 @@ class ProbeTrace:
     each message is whole by itself; the whole trace is bounded by thinning it to at most
     `cap` points (doubling the sampling interval whenever the cap is reached), the head by the
     update period and `head_cap` points (a mission whose every state is drawn, at 1 kHz):
-    deterministic for a given stream. Each is an encoded foxglove.SceneUpdate (LineEncoder)."""
+    deterministic for a given stream."""
 
     cap: int = 1000
     interval: float = 0.05  # s of simulated time between kept points, doubled as needed
     period: float = 1.0  # s of simulated time between updates of the whole trace
     head_cap: int = 200  # points: the whole trace is updated sooner when the head reaches it
-    # Each position is encoded once: the head and the whole trace are sent again and again.
-    points: list[TracePoint] = field(default_factory=list)
-    head_points: list[TracePoint] = field(default_factory=list)  # since the last update
-    _head_fields: bytearray = field(default_factory=bytearray)  # theirs, joined as they come
-    last: TracePoint | None = None
+    # Each position is made a foxglove Point3 once: the head and the whole trace are sent again
+    # and again, and building their points was most of the cost of a state's Foxglove messages.
+    points: list[tuple[float, Point3]] = field(default_factory=list)
+    head_points: list[Point3] = field(default_factory=list)  # since the last update
+    last: tuple[float, Point3] | None = None
     next_update: float = 0.0
     pending: bool = False  # states since the last update
 
@@ -489,13 +445,12 @@ class ProbeTrace:
         """Add a state's probe position; True when an update of the whole trace is due (never
         before it has two points: a line needs two)."""
         x, y, z = position
-        point = TracePoint(t, (x, y, z), LineEncoder.point(x, y, z))
-        self.last = point
+        point = Point3(x=x, y=y, z=z)
+        self.last = (t, point)
         self.pending = True
         self.head_points.append(point)
-        self._head_fields += point.field
-        if not self.points or t - self.points[-1].t >= self.interval:
-            self.points.append(point)
+        if not self.points or t - self.points[-1][0] >= self.interval:
+            self.points.append((t, point))
             if len(self.points) > self.cap:
                 self.points = self.points[::2]
                 self.interval *= 2
@@ -510,25 +465,25 @@ class ProbeTrace:
         return len(self.points) >= 2 or (bool(self.points) and self._last_beyond())
 
     def _last_beyond(self) -> bool:
-        return self.last is not None and bool(self.points) and self.last.t > self.points[-1].t
+        return self.last is not None and bool(self.points) and self.last[0] > self.points[-1][0]
 
-    def whole(self) -> list[TracePoint]:
-        pts = list(self.points)
+    def whole(self) -> list[Point3]:
+        pts = [p for _, p in self.points]
         if self._last_beyond():
             assert self.last is not None
-            pts.append(self.last)
+            pts.append(self.last[1])
         return pts
 
-    def update(self, ns: int) -> bytes:
+    def update(self, ns: int) -> SceneUpdate:
         """The whole trace, ending at the last state; the head starts again from there."""
         self.pending = False
         pts = self.whole()
         self.head_points = pts[-1:]
-        self._head_fields = bytearray(pts[-1].field)
-        return TRACE_LINE.encode(ns, b"".join(p.field for p in pts))
+        return SceneUpdate(entities=[line_entity("probe-trace", ns, pts, TRACE_COLOR, 0.006)])
 
-    def head(self, ns: int) -> bytes | None:
+    def head(self, ns: int) -> SceneUpdate | None:
         """The trace since the last update (None while that is under two points)."""
         if len(self.head_points) < 2:
             return None
-        return TRACE_HEAD_LINE.encode(ns, bytes(self._head_fields))
+        return SceneUpdate(entities=[line_entity("probe-trace-head", ns, self.head_points,
+                                                 TRACE_COLOR, 0.006)])

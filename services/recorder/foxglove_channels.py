@@ -15,7 +15,6 @@ import xml.etree.ElementTree as ET
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import NamedTuple
 
 from .foxglove import (
     WORLD,
@@ -42,9 +41,9 @@ FED_BY = frozenset({"state", "spec", "plan", "summary"})
 MALFORMED = (KeyError, TypeError, ValueError, IndexError)
 
 
-class ChannelMessage(NamedTuple):
-    """A message for one of the Foxglove channels (schemas.FOXGLOVE_CHANNELS), encoded. (A
-    named tuple: two a state, and a frozen dataclass's __init__ costs several times more.)"""
+@dataclass(frozen=True)
+class ChannelMessage:
+    """A message for one of the Foxglove channels (schemas.FOXGLOVE_CHANNELS), encoded."""
 
     channel: str
     log_ns: int
@@ -101,22 +100,23 @@ class FoxgloveChannels:
             if self._untransformed is not None:
                 yield self._transforms(*self._untransformed)
             if self.trace.pending and self.trace.drawable():
-                yield ChannelMessage("/scene/probe_trace", last_ns, self.trace.update(last_ns),
-                                     received_ns)
+                yield ChannelMessage("/scene/probe_trace", last_ns,
+                                     self.trace.update(last_ns).encode(), received_ns)
         except MALFORMED:
             self._untransformed = None
 
     def _state(self, m: dict, log_ns: int, received_ns: int) -> Iterator[Record]:
         t = float(m["t"])
         if self.trace.add(t, m["ee"]["position"]):
-            yield ChannelMessage("/scene/probe_trace", log_ns, self.trace.update(log_ns), received_ns)
+            yield ChannelMessage("/scene/probe_trace", log_ns, self.trace.update(log_ns).encode(),
+                                 received_ns)
         slot = self._tf_slot + 1 if self.rate_hz is None else math.floor(t * self.rate_hz + 1e-6)
         if slot != self._tf_slot:
             self._tf_slot = slot
             yield self._transforms(m, log_ns, received_ns)
             head = self.trace.head(log_ns)
             if head is not None:
-                yield ChannelMessage("/scene/probe_trace_head", log_ns, head, received_ns)
+                yield ChannelMessage("/scene/probe_trace_head", log_ns, head.encode(), received_ns)
         else:
             self._untransformed = (m, log_ns, received_ns)
 
