@@ -31,6 +31,7 @@
 #include <utility>
 #include <vector>
 
+#include "floats.hpp"
 #include "nogil.hpp"
 
 namespace bp = boost::python;
@@ -305,6 +306,63 @@ class MissionLoop {
   // probe xyz, probe quat, reference xyz, reference quat, err_pos, err_rot, momentum (6),
   // CoM (3), σ_min, rate_limited, τ (n)].
   VectorXd state() const { return state_; }
+  bp::tuple seq_t() const { return bp::make_tuple(state_[0], state_[1]); }
+
+  // The state as the bus carries it: the bytes pydantic's serializer writes for the RobotState
+  // Python builds from state() (services.kinematics.simulation; encode(state) is the oracle).
+  // head: b'{"mission_id":"<id>","seq":', segment: the segment's label in JSON.
+  bp::object state_line(const bp::object& head, const bp::object& segment) const {
+    char* data = nullptr;
+    Py_ssize_t size = 0;
+    std::string out;
+    out.reserve(static_cast<size_t>(900 + 120 * n_));
+    if (PyBytes_AsStringAndSize(head.ptr(), &data, &size) != 0) bp::throw_error_already_set();
+    out.append(data, static_cast<size_t>(size));
+    const double* v = state_.data();
+    out += std::to_string(static_cast<long long>(v[0]));
+    long at = 1;
+    auto one = [&](const char* key) {
+      out += key;
+      floats::append_json(out, v[at++]);
+    };
+    auto many = [&](const char* key, long count) {
+      out += key;
+      out += '[';
+      for (long i = 0; i < count; ++i) {
+        if (i) out += ',';
+        floats::append_json(out, v[at++]);
+      }
+      out += ']';
+    };
+    one(",\"t\":");
+    many(",\"base\":{\"position\":", 3);
+    many(",\"quaternion\":", 4);
+    out += '}';
+    many(",\"base_twist\":", 6);
+    many(",\"q\":", n_);
+    many(",\"dq\":", n_);
+    many(",\"ee\":{\"position\":", 3);
+    many(",\"quaternion\":", 4);
+    out += '}';
+    many(",\"ee_ref\":{\"position\":", 3);
+    many(",\"quaternion\":", 4);
+    out += '}';
+    one(",\"err_pos\":");
+    one(",\"err_rot\":");
+    many(",\"momentum\":", 6);
+    many(",\"com\":", 3);
+    one(",\"sigma_min\":");
+    out += v[at++] > 0.0 ? ",\"rate_limited\":true" : ",\"rate_limited\":false";
+    out += ",\"segment\":";
+    if (PyBytes_AsStringAndSize(segment.ptr(), &data, &size) != 0) bp::throw_error_already_set();
+    out.append(data, static_cast<size_t>(size));
+    many(",\"tau\":", n_);
+    out += '}';
+    if (at != state_size()) throw std::logic_error("state_line: the layout of fields() moved");
+    PyObject* bytes = PyBytes_FromStringAndSize(out.data(), static_cast<Py_ssize_t>(out.size()));
+    if (bytes == nullptr) bp::throw_error_already_set();
+    return bp::object(bp::handle<>(bytes));
+  }
 
   // The fields of state(), in order, with their sizes: the one place the layout is written
   // down (write_state follows it, state_size sums it; Python slices the array by it).
@@ -792,6 +850,8 @@ BOOST_PYTHON_MODULE(_native) {
       bp::init<const pinocchio::Model&, const bp::dict&>(bp::args("self", "model", "config")))
       .def("advance", &MissionLoop::advance)
       .def("state", &MissionLoop::state)
+      .def("seq_t", &MissionLoop::seq_t)
+      .def("state_line", &MissionLoop::state_line)
       .def("stats", &MissionLoop::stats)
       .def("failure", &MissionLoop::failure)
       .add_property("steps", &MissionLoop::steps)

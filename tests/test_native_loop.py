@@ -17,11 +17,12 @@ from hypothesis import strategies as st
 
 from services import native
 from services.kinematics import Simulation
-from services.messages import CollisionSummary, MissionSpec, RobotState, load_mission
+from services.messages import CollisionSummary, MissionSpec, RobotState, encode, load_mission
 from services.planner import plan_mission
 
 from . import random_robot
 from .conftest import PAPER, short_paper
+from .test_flight import _same
 from .test_simulation import _elbow_near_its_limit, _variant
 
 # How far the two may differ: the LU and SVD of Eigen and of LAPACK round differently in the
@@ -32,12 +33,13 @@ TOL = {"pose": 1e-10, "rate": 1e-9, "tau": 1e-7}
 COLLISION = CollisionSummary(verdict="unchecked", safety_clearance=0.05, detail="not checked here")
 
 
-def fly(spec: MissionSpec, core: str, stop_after: int | None = None) -> tuple[Simulation, list]:
+def fly(spec: MissionSpec, core: str, stop_after: int | None = None,
+        lines: bool = False) -> tuple[Simulation, list]:
     robot, plan = plan_mission(spec)
     sim = Simulation(plan, robot, core=core)
     assert sim.core == core
-    states: list[RobotState] = []
-    for s in sim.states():
+    states: list = []
+    for s in sim.lines() if lines else sim.states():
         states.append(s)
         if stop_after is not None and len(states) == stop_after:
             sim.stop("collision", "stopped by the test")
@@ -82,6 +84,13 @@ def assert_same_flight(spec: MissionSpec, stop_after: int | None = None) -> Simu
     for ca, cb in zip(a.circles, b.circles, strict=True):
         assert cb.base_rotation_deg == pytest.approx(ca.base_rotation_deg, abs=1e-9)
         assert cb.ee_return_error == pytest.approx(ca.ee_return_error, abs=1e-11)
+    # The states as the bus carries them, written by the C++: the serializer's bytes of each
+    # state, and the very same flight; the Python loop's are its states encoded.
+    for core, states, summary in (("native", got, b), ("python", expected, a)):
+        by_lines, lines = fly(spec, core, stop_after, lines=True)
+        assert [x.line for x in lines] == [encode(s) for s in states]
+        assert [(x.seq, x.t) for x in lines] == [(s.seq, s.t) for s in states]
+        _same(by_lines.summary(COLLISION), summary)
     return sim
 
 

@@ -148,13 +148,15 @@ EDITS = st.one_of(
 
 
 def edited(line: bytes, edit: tuple) -> tuple[bytes, bool]:
-    """The line changed by `edit`; True when it is a number token replaced by a float."""
+    """The line changed by `edit`; True when a float field's number is replaced by a float
+    (not `seq`'s: an int field, where pydantic takes 5.0 and the reader declines it)."""
     kind, at, what = edit
     if kind in ("token", "float"):
         tokens = list(TOKEN.finditer(line))
         m = tokens[at % len(tokens)]
-        number = kind == "float" and m.group().lstrip(b"-")[:1].isdigit()
-        return line[:m.start()] + what + line[m.end():], number and at % len(tokens) != 1  # not seq
+        number = kind == "float" and m.group().lstrip(b"-")[:1].isdigit() \
+            and not line[:m.start()].endswith(b'"seq":')
+        return line[:m.start()] + what + line[m.end():], number
     at %= len(line)
     if kind == "delete":
         return line[:at] + line[at + what:], False

@@ -92,7 +92,7 @@ def fly_blocks(sim: Simulation, out: Callable[[list[RobotState], Checked], None]
                stopping: StopRequest = lambda: None,
                pace: Callable[[float], None] = lambda _t: None,
                careful: Callable[[Clearance], bool] = lambda c: c.below_margin,
-               size: int = BLOCK, span: float = math.inf) -> Flown:
+               size: int = BLOCK, span: float = math.inf, lines: bool = False) -> Flown:
     """Fly `sim` to its end in checked blocks. `out(states, checked)` publishes the states that
     cleared (then their Clearances); `pace(t)` waits until the state at simulated time t is due
     (a block goes out when its last state is); a block ends at `size` states, or at its first
@@ -100,8 +100,9 @@ def fly_blocks(sim: Simulation, out: Callable[[list[RobotState], Checked], None]
     After a Clearance that is `careful` (default: within the safety margin) blocks are of one
     state, sent only once the one before is cleared. A stop asked for while a block was
     computed ahead ends the flight at that block's end (checked and published first), as if
-    it had been asked a block later."""
-    states = sim.states()
+    it had been asked a block later. `lines`: the states as the bus carries them (StateLine:
+    seq, t and bytes, Simulation.lines), for a flight that only sends them on."""
+    states = sim.lines() if lines else sim.states()
     done = [-1, -1]  # seq of the last state computed, of the last published
     lockstep = [False]
 

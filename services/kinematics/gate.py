@@ -13,12 +13,13 @@ for the rest of the flight. The states it did not see are then counted against t
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 from services.messages import Clearance, DecodeError, RobotState, decode, encode
 
 from .flight import Checked
 from .mailbox import Mailbox
+from .simulation import StateLine
 
 FIRST_WAIT = 5.0  # s for the first Clearance (the collision world is built when the spec comes)
 # s for each later one. A collision service that is gone (its token) or that said it cannot
@@ -65,8 +66,8 @@ class ClearanceGate:
         self.sent: list[bytes] = []
         self._waited = False
 
-    def send(self, block: list[RobotState]) -> None:
-        self.sent = [encode(s) for s in block]
+    def send(self, block: Sequence[RobotState | StateLine]) -> None:
+        self.sent = [s.line if isinstance(s, StateLine) else encode(s) for s in block]
         self.to_check(b"\n".join(self.sent))
 
     def result(self, block: list[RobotState]) -> Checked:

@@ -228,7 +228,7 @@ class KinematicsService(Service):
             try:
                 # The next block is computed while the collision service checks the last one.
                 flown = fly_blocks(sim, out, gate, lambda: self.stopping(box), pace.wait_until,
-                                   span=SPAN * plan.realtime_factor)
+                                   span=SPAN * plan.realtime_factor, lines=True)
             finally:
                 for pub in (to_check, states, clearances):
                     pub.close()

@@ -16,9 +16,11 @@ import math
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
+import pydantic_core
 
 from services import native
 from services.floating import FreeFloating, magnus4, start_configuration
@@ -36,6 +38,7 @@ from services.messages import (
     Pose,
     RobotState,
     TorquePeak,
+    encode,
     trusted,
 )
 from services.planner.reference import CompiledPlan
@@ -43,6 +46,19 @@ from services.robot import Robot, load_robot
 
 from .control import SquareSolver, sigma_min
 from .outcome import decide
+
+
+class StateLine(NamedTuple):
+    """A RobotState as the bus carries it: its seq and time (what a flight reads of it) and its
+    JSON bytes (encode(state))."""
+
+    seq: int
+    t: float
+    line: bytes
+
+    @classmethod
+    def of(cls, state: RobotState) -> StateLine:
+        return cls(state.seq, state.t, encode(state))
 
 
 # States are built by this module from checked numbers, hundreds of times a second: they skip
@@ -130,6 +146,17 @@ class Simulation:
         finally:
             self.wall_time = time.perf_counter() - started
 
+    def lines(self) -> Iterator[StateLine]:
+        """`states()` as the bus carries them: each state's seq, time and JSON bytes, written
+        by the compiled loop straight from its numbers (no RobotState built; the Python loop's
+        states encoded are its oracle: the same bytes). The same flight, summary and all."""
+        started = time.perf_counter()
+        try:
+            yield from (self._run_native(lines=True) if self.core == "native"
+                        else (StateLine.of(s) for s in self._run()))
+        finally:
+            self.wall_time = time.perf_counter() - started
+
     def _native_config(self) -> dict:
         c, r = self.control, self.robot
         return {
@@ -144,9 +171,10 @@ class Simulation:
             "circle_steps": sorted(self._circle_steps), "parts": self.reference.arrays(),
         }
 
-    def _run_native(self) -> Iterator[RobotState]:
-        """_run's loop compiled: C++ runs the control steps up to each state; the states, the
-        failures' wording and the summary are built here, as _run builds them."""
+    def _run_native(self, lines: bool = False) -> Iterator:
+        """_run's loop compiled: C++ runs the control steps up to each state; the states (or,
+        with `lines`, their bytes, written by the C++), the failures' wording and the summary
+        are built here, as _run builds them."""
         try:
             loop = native.MissionLoop(self.robot.model, self._native_config())
         except RuntimeError as exc:  # the base block singular: a massless robot
@@ -163,6 +191,8 @@ class Simulation:
                                                            "tau"))
         segment_index, segments, mission_id = self.reference.segment_index, self.plan.segments, \
             self.plan.mission_id
+        head = b'{"mission_id":' + pydantic_core.to_json(mission_id) + b',"seq":'
+        labels = [pydantic_core.to_json(s.label) for s in segments]
         try:
             while True:
                 try:
@@ -171,11 +201,17 @@ class Simulation:
                     raise np.linalg.LinAlgError(str(exc)) from exc
                 if code < 0:
                     return
-                v = loop.state().tolist()
                 self.steps, self.t_reached = loop.steps, loop.t_reached
                 self.states_out += 1
                 if self.failure is None and (f := loop.failure())["code"]:
-                    self._native_failure(f, v[dq])
+                    self._native_failure(f, loop.state()[dq].tolist())
+                if lines:
+                    k, t = loop.seq_t()
+                    yield StateLine(int(k), t, loop.state_line(head, labels[segment_index(t)]))
+                    if code == 1:
+                        return
+                    continue
+                v = loop.state().tolist()
                 k, t = int(v[field["seq"]][0]), v[field["t"]][0]
                 yield trusted(RobotState, dict(
                     mission_id=mission_id, seq=k, t=t,
