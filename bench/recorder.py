@@ -105,17 +105,20 @@ def core(spec: MissionSpec, messages: list[tuple[str, bytes]], repeat: int,
 def choices(spec: MissionSpec, messages: list[tuple[str, bytes]], repeat: int) -> list[dict]:
     """One Recording (MCAP + Foxglove channels + CSV), as the recorder writes it, with each
     compression (zstd at a few levels, lz4, none) and chunk size: msg/s and file size. The
-    recorder's choice (zstd level ZSTD_LEVEL, CHUNK_SIZE chunks) is the baseline, first."""
+    recorder's choice (zstd level ZSTD_LEVEL with its ZSTD_HASH_LOG, CHUNK_SIZE chunks) is the
+    baseline, first; then zstd at that level with the level's own hash table."""
     import mcap.writer
     from mcap.writer import CompressionType
 
-    from services.recorder.mcap_writer import ZSTD_LEVEL, KeptZstd
+    from services.recorder.mcap_writer import ZSTD_HASH_LOG, ZSTD_LEVEL, KeptZstd
     from services.recorder.recording import Recording
 
     kept = mcap.writer.zstandard
-    codecs = [("zstd", CompressionType.ZSTD, ZSTD_LEVEL)]
-    codecs += [("zstd", CompressionType.ZSTD, level) for level in (3, -1) if level != ZSTD_LEVEL]
-    codecs += [("lz4", CompressionType.LZ4, None), ("none", CompressionType.NONE, None)]
+    own = None  # a level's own hash table
+    codecs = [("zstd", CompressionType.ZSTD, ZSTD_LEVEL, ZSTD_HASH_LOG),
+              ("zstd", CompressionType.ZSTD, ZSTD_LEVEL, own)]
+    codecs += [("zstd", CompressionType.ZSTD, level, own) for level in (3, -1) if level != ZSTD_LEVEL]
+    codecs += [("lz4", CompressionType.LZ4, None, None), ("none", CompressionType.NONE, None, None)]
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         warm = Recording(Path(tmp) / "warm.mcap", spec.id)  # the first one loads the robot's files
@@ -123,9 +126,9 @@ def choices(spec: MissionSpec, messages: list[tuple[str, bytes]], repeat: int) -
             warm.write(topic, payload)
         warm.close()
         try:
-            for name, compression, level in codecs:
+            for name, compression, level, hash_log in codecs:
                 if level is not None:
-                    mcap.writer.zstandard = KeptZstd(level)
+                    mcap.writer.zstandard = KeptZstd(level, hash_log)
                 sizes = [64 * 1024, 256 * 1024, 1024 * 1024]
                 for chunk in [CHUNK_SIZE, *(c for c in sizes if c != CHUNK_SIZE)]:
                     best, size = 0.0, 0
@@ -139,8 +142,9 @@ def choices(spec: MissionSpec, messages: list[tuple[str, bytes]], repeat: int) -
                         rec.close()
                         best = max(best, len(messages) / (time.thread_time() - started))
                         size = path.stat().st_size
-                    rows.append({"compression": name, "level": level, "chunk_kib": chunk // 1024,
-                                 "msgs_per_s": best, "mib": size / 2**20})
+                    rows.append({"compression": name, "level": level, "hash_log": hash_log,
+                                 "chunk_kib": chunk // 1024, "msgs_per_s": best,
+                                 "mib": size / 2**20})
         finally:
             mcap.writer.zstandard = kept
     return rows
@@ -236,10 +240,13 @@ def main() -> None:
           f"{b['recorded']} of {b['published']}")
     base = options[0]["msgs_per_s"]
     print(f"one Recording, by compression and chunk size (CPU time; baseline the recorder's, "
-          f"zstd {options[0]['level']} {options[0]['chunk_kib']} KiB):")
+          f"zstd {options[0]['level']} h{options[0]['hash_log']} {options[0]['chunk_kib']} KiB; "
+          "h: 2^h entries in its hash table):")
     for o in options:
         codec = o["compression"] + (f" {o['level']}" if o["level"] is not None else "")
-        print(f"  {codec:<8} {o['chunk_kib']:>5} KiB {o['msgs_per_s']:>9,.0f} msgs/s "
+        if o["compression"] == "zstd":
+            codec += f" h{o['hash_log']}" if o["hash_log"] is not None else " h-own"
+        print(f"  {codec:<14} {o['chunk_kib']:>5} KiB {o['msgs_per_s']:>9,.0f} msgs/s "
               f"({o['msgs_per_s'] / base:.2f}x)  {o['mib']:.2f} MiB")
     out = ROOT / "bench" / "results" / "recorder.json"
     out.parent.mkdir(parents=True, exist_ok=True)

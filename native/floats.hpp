@@ -17,106 +17,99 @@
 #include <charconv>
 #include <cmath>
 #include <cstdlib>
+#include <cstring>
 #include <string>
 
 namespace floats {
 
-struct Digits {
-  bool negative = false;
-  char digits[24];
-  int count = 0;
-  int decpt = 0;
-};
+enum class Layout { kRepr, kJson };
 
-inline Digits shortest(double x) {
-  Digits d;
-  char buf[40];
-  const auto res = std::to_chars(buf, buf + sizeof buf, x, std::chars_format::scientific);
-  const char* p = buf;
-  const char* const end = res.ptr;
-  if (*p == '-') {
-    d.negative = true;
-    ++p;
+// x (finite) as `layout` writes it, into p (32 chars are enough); the end. The digits come from
+// to_chars' scientific form, d[.ddd]e±XX, moved into place as they are: no copy of them first.
+inline char* write_shortest(char* p, double x, Layout layout) {
+  char buf[32];
+  const char* const end = std::to_chars(buf, buf + sizeof buf, x, std::chars_format::scientific).ptr;
+  const char* s = buf;
+  if (*s == '-') {
+    *p++ = '-';
+    ++s;
   }
-  for (; p < end && *p != 'e'; ++p) {
-    if (*p != '.') d.digits[d.count++] = *p;
-  }
-  // p at 'e', then a sign, then the exponent's digits.
-  const bool negative = p + 1 < end && p[1] == '-';
+  const char* const e = static_cast<const char*>(std::memchr(s, 'e', static_cast<size_t>(end - s)));
+  // The digits: s[0], then s[2..e) when there is a '.'.
+  const char* const rest = s + 2;
+  const int nd = e - s > 1 ? static_cast<int>(e - rest) + 1 : 1;
   int exp = 0;
-  for (const char* e = p + 2; e < end; ++e) exp = exp * 10 + (*e - '0');
-  d.decpt = (negative ? -exp : exp) + 1;
-  return d;
+  for (const char* q = e + 2; q < end; ++q) exp = exp * 10 + (*q - '0');
+  if (e[1] == '-') exp = -exp;
+  const int decpt = exp + 1;  // the decimal point's place after the first digit
+  auto digits = [&](int from, int to) {  // digits [from, to) of the nd
+    for (int i = from; i < to; ++i) *p++ = i == 0 ? s[0] : rest[i - 1];
+  };
+  const bool json = layout == Layout::kJson;
+  if (decpt <= (json ? -5 : -4) || decpt > 16) {
+    *p++ = s[0];
+    if (nd > 1) {
+      *p++ = '.';
+      std::memcpy(p, rest, static_cast<size_t>(nd - 1));
+      p += nd - 1;
+    }
+    *p++ = 'e';
+    int a = exp < 0 ? -exp : exp;  // |exp| <= 324
+    if (exp < 0) {
+      *p++ = '-';
+    } else if (!json || exp > 0) {
+      *p++ = '+';
+    }
+    if (a >= 100) {
+      *p++ = static_cast<char>('0' + a / 100);
+      a %= 100;
+      *p++ = static_cast<char>('0' + a / 10);
+    } else if (a >= 10 || !json) {  // repr: two digits at least
+      *p++ = static_cast<char>('0' + a / 10);
+    }
+    *p++ = static_cast<char>('0' + a % 10);
+  } else if (decpt <= 0) {  // 0.00ddd
+    *p++ = '0';
+    *p++ = '.';
+    for (int i = 0; i < -decpt; ++i) *p++ = '0';
+    digits(0, nd);
+  } else if (decpt >= nd) {  // ddd00.0
+    digits(0, nd);
+    for (int i = nd; i < decpt; ++i) *p++ = '0';
+    *p++ = '.';
+    *p++ = '0';
+  } else {  // dd.ddd
+    digits(0, decpt);
+    *p++ = '.';
+    digits(decpt, nd);
+  }
+  return p;
 }
 
-// Positional, for decpt within the layout's range: 0.00ddd, dd.ddd or ddd00.0.
-inline void positional(std::string& out, const Digits& d) {
-  const int nd = d.count, decpt = d.decpt;
-  if (decpt <= 0) {
-    out += "0.";
-    out.append(static_cast<size_t>(-decpt), '0');
-    out.append(d.digits, nd);
-  } else if (decpt >= nd) {
-    out.append(d.digits, nd);
-    out.append(static_cast<size_t>(decpt - nd), '0');
-    out += ".0";
-  } else {
-    out.append(d.digits, decpt);
-    out += '.';
-    out.append(d.digits + decpt, nd - decpt);
-  }
-}
-
-inline void mantissa(std::string& out, const Digits& d) {
-  out += d.digits[0];
-  if (d.count > 1) {
-    out += '.';
-    out.append(d.digits + 1, d.count - 1);
-  }
-  out += 'e';
+inline void append_shortest(std::string& out, double x, Layout layout) {
+  const size_t at = out.size();
+  out.resize(at + 32);
+  char* const end = write_shortest(&out[at], x, layout);
+  out.resize(static_cast<size_t>(end - out.data()));
 }
 
 inline void append_repr(std::string& out, double x) {
   if (std::isnan(x)) {
     out += "nan";
-    return;
-  }
-  if (std::isinf(x)) {
+  } else if (std::isinf(x)) {
     out += x < 0 ? "-inf" : "inf";
-    return;
-  }
-  const Digits d = shortest(x);
-  if (d.negative) out += '-';
-  if (d.decpt <= -4 || d.decpt > 16) {
-    mantissa(out, d);
-    const int exp = d.decpt - 1;
-    out += exp < 0 ? '-' : '+';
-    const int a = std::abs(exp);  // two digits at least, three at most (|exp| <= 324)
-    if (a >= 100) out += static_cast<char>('0' + a / 100);
-    out += static_cast<char>('0' + a / 10 % 10);
-    out += static_cast<char>('0' + a % 10);
   } else {
-    positional(out, d);
+    append_shortest(out, x, Layout::kRepr);
   }
 }
 
 inline void append_json(std::string& out, double x) {
   if (std::isnan(x)) {
     out += "\"NaN\"";
-    return;
-  }
-  if (std::isinf(x)) {
+  } else if (std::isinf(x)) {
     out += x < 0 ? "\"-Infinity\"" : "\"Infinity\"";
-    return;
-  }
-  const Digits d = shortest(x);
-  if (d.negative) out += '-';
-  if (d.decpt <= -5 || d.decpt > 16) {
-    mantissa(out, d);
-    if (d.decpt > 1) out += '+';
-    out += std::to_string(d.decpt - 1);
   } else {
-    positional(out, d);
+    append_shortest(out, x, Layout::kJson);
   }
 }
 

@@ -22,161 +22,16 @@
 #include <string>
 #include <vector>
 
+#include "json_lines.hpp"
+
 namespace bp = boost::python;
 
 namespace {
 
-class Cursor {
- public:
-  Cursor(const char* p, const char* end) : p_(p), end_(end) {}
-
-  bool done() const { return p_ == end_; }
-
-  bool lit(const char* s) {
-    const size_t n = std::strlen(s);
-    if (static_cast<size_t>(end_ - p_) < n || std::memcmp(p_, s, n) != 0) return false;
-    p_ += n;
-    return true;
-  }
-
-  // A JSON number: -?(0|[1-9][0-9]*)(.[0-9]+)?([eE][+-]?[0-9]+)?, finite.
-  bool number(double& out, bool* integer = nullptr) {
-    const char* start = p_;
-    const char* q = p_;
-    if (q < end_ && *q == '-') ++q;
-    if (q >= end_ || !digit(*q)) return false;
-    if (*q == '0') {
-      ++q;
-    } else {
-      while (q < end_ && digit(*q)) ++q;
-    }
-    const char* int_end = q;
-    bool whole = true;
-    if (q < end_ && *q == '.') {
-      whole = false;
-      ++q;
-      if (q >= end_ || !digit(*q)) return false;
-      while (q < end_ && digit(*q)) ++q;
-    }
-    if (q < end_ && (*q == 'e' || *q == 'E')) {
-      whole = false;
-      ++q;
-      if (q < end_ && (*q == '+' || *q == '-')) ++q;
-      if (q >= end_ || !digit(*q)) return false;
-      while (q < end_ && digit(*q)) ++q;
-    }
-    if (whole) {
-      // An integer: read as one (a double holds it exactly up to 15 digits), then converted.
-      if (int_end - start - (*start == '-') > 15) return false;
-      long long v = 0;
-      const auto r = std::from_chars(start, int_end, v);
-      if (r.ec != std::errc() || r.ptr != int_end) return false;
-      out = static_cast<double>(v);
-    } else {
-      const auto r = std::from_chars(start, q, out);
-      if (r.ec != std::errc() || r.ptr != q || !std::isfinite(out)) return false;
-    }
-    if (integer != nullptr) *integer = whole;
-    p_ = q;
-    return true;
-  }
-
-  bool integer(double& out) {
-    bool whole = false;
-    return number(out, &whole) && whole;
-  }
-
-  // [n, n, ...] of `min`..`max` numbers (max < 0: any number), appended to `out`.
-  bool numbers(std::vector<double>& out, long min, long max, size_t* count = nullptr) {
-    if (!lit("[")) return false;
-    size_t n = 0;
-    if (!lit("]")) {
-      do {
-        double x;
-        if (!number(x)) return false;
-        out.push_back(x);
-        ++n;
-      } while (lit(","));
-      if (!lit("]")) return false;
-    }
-    if (static_cast<long>(n) < min || (max >= 0 && static_cast<long>(n) > max)) return false;
-    if (count != nullptr) *count = n;
-    return true;
-  }
-
-  // A quaternion: four numbers of unit norm, as _unit_quaternion sums them (Python 3.11's sum
-// adds floats one after the other, from 0).
-  bool quaternion(std::vector<double>& out) {
-    const size_t at = out.size();
-    if (!numbers(out, 4, 4)) return false;
-    double s = 0.0;
-    for (size_t i = at; i < at + 4; ++i) s += out[i] * out[i];
-    return std::fabs(std::sqrt(s) - 1.0) <= 1e-6;
-  }
-
-  // "..." of printable ASCII without a quote or an escape; appended to `out` if given.
-  bool text(std::string* out) {
-    if (!lit("\"")) return false;
-    const char* start = p_;
-    while (p_ < end_ && *p_ != '"') {
-      const unsigned char c = static_cast<unsigned char>(*p_);
-      if (c < 0x20 || c > 0x7e || c == '\\') return false;
-      ++p_;
-    }
-    if (p_ >= end_) return false;
-    if (out != nullptr) out->assign(start, p_);
-    ++p_;
-    return true;
-  }
-
-  bool boolean(double& out) {
-    if (lit("true")) {
-      out = 1.0;
-      return true;
-    }
-    if (lit("false")) {
-      out = 0.0;
-      return true;
-    }
-    return false;
-  }
-
- private:
-  static bool digit(char c) { return c >= '0' && c <= '9'; }
-  const char* p_;
-  const char* end_;
-};
-
-// Pose: {"position":[3],"quaternion":[4]}; keeps the position and the quaternion in `out`.
-bool pose(Cursor& c, std::vector<double>& out) {
-  return c.lit("{\"position\":") && c.numbers(out, 3, 3) && c.lit(",\"quaternion\":") &&
-         c.quaternion(out) && c.lit("}");
-}
-
-// Lines of `block` (split at '\n'): calls read(cursor) for each, which must consume it all.
-template <class Read>
-bool each_line(const std::string& block, Read read) {
-  const char* p = block.data();
-  const char* end = p + block.size();
-  while (true) {
-    const char* nl = static_cast<const char*>(std::memchr(p, '\n', static_cast<size_t>(end - p)));
-    const char* line_end = nl != nullptr ? nl : end;
-    Cursor c(p, line_end);
-    if (!read(c) || !c.done()) return false;
-    if (nl == nullptr) return true;
-    p = nl + 1;
-  }
-}
-
-// MissionId's pattern, ^[a-z0-9][a-z0-9-]{0,62}$: a key may name a mission no message may
-// carry (the key's chunk has no length limit).
-bool mission_id_ok(const std::string& id) {
-  if (id.empty() || id.size() > 63 || id[0] == '-') return false;
-  for (const char c : id) {
-    if (!((c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '-')) return false;
-  }
-  return true;
-}
+using json_lines::Cursor;
+using json_lines::each_line;
+using json_lines::mission_id_ok;
+using json_lines::pose;
 
 bp::object packed(const std::vector<double>& rows, size_t columns) {
   PyObject* data = PyBytes_FromStringAndSize(reinterpret_cast<const char*>(rows.data()),
@@ -189,42 +44,20 @@ bp::object packed(const std::vector<double>& rows, size_t columns) {
 // (3), err_pos, err_rot, sigma_min, then q; (bytes of float64 rows, columns), or None.
 bp::object state_rows(const std::string& block, const std::string& mission_id) {
   if (!mission_id_ok(mission_id)) return bp::object();
-  const std::string head = "{\"mission_id\":\"" + mission_id + "\",\"seq\":";
+  const std::string head = json_lines::line_head(mission_id);
   std::vector<double> rows;
-  std::vector<double> scratch;
+  json_lines::StateLine s;
   long joints = -1;
   const bool ok = each_line(block, [&](Cursor& c) {
-    double seq, t, x;
-    scratch.clear();
-    if (!c.lit(head.c_str()) || !c.integer(seq) || !c.lit(",\"t\":") || !c.number(t)) return false;
-    rows.push_back(seq);
-    rows.push_back(t);
-    if (!c.lit(",\"base\":") || !pose(c, rows)) return false;
-    if (!c.lit(",\"base_twist\":") || !c.numbers(scratch, 6, 6)) return false;
-    size_t n = 0;
-    std::vector<double> q;
-    if (!c.lit(",\"q\":") || !c.numbers(q, 0, -1, &n)) return false;
-    if (joints < 0) joints = static_cast<long>(n);
-    if (static_cast<long>(n) != joints) return false;  // the block's rows are of one width
-    if (!c.lit(",\"dq\":") || !c.numbers(scratch, 0, -1)) return false;
-    scratch.clear();
-    if (!c.lit(",\"ee\":") || !pose(c, scratch)) return false;
-    rows.insert(rows.end(), scratch.begin(), scratch.begin() + 3);
-    if (!c.lit(",\"ee_ref\":") || !pose(c, scratch)) return false;
-    double err_pos, err_rot, sigma;
-    if (!c.lit(",\"err_pos\":") || !c.number(err_pos) || !c.lit(",\"err_rot\":") ||
-        !c.number(err_rot))
-      return false;
-    if (!c.lit(",\"momentum\":") || !c.numbers(scratch, 6, 6)) return false;
-    if (!c.lit(",\"com\":") || !c.numbers(rows, 3, 3)) return false;
-    if (!c.lit(",\"sigma_min\":") || !c.number(sigma)) return false;
-    if (!c.lit(",\"rate_limited\":") || !c.boolean(x)) return false;
-    if (!c.lit(",\"segment\":") || !c.text(nullptr)) return false;
-    if (!c.lit(",\"tau\":") || !c.numbers(scratch, 0, -1) || !c.lit("}")) return false;
-    rows.push_back(err_pos);
-    rows.push_back(err_rot);
-    rows.push_back(sigma);
-    rows.insert(rows.end(), q.begin(), q.end());
+    if (!json_lines::read_state(c, head, s)) return false;
+    if (joints < 0) joints = static_cast<long>(s.q.size());
+    if (static_cast<long>(s.q.size()) != joints) return false;  // the block's rows are of one width
+    rows.insert(rows.end(), {s.seq, s.t});
+    rows.insert(rows.end(), s.base.begin(), s.base.end());
+    rows.insert(rows.end(), s.ee.begin(), s.ee.begin() + 3);
+    rows.insert(rows.end(), s.com.begin(), s.com.end());
+    rows.insert(rows.end(), {s.err_pos, s.err_rot, s.sigma_min});
+    rows.insert(rows.end(), s.q.begin(), s.q.end());
     return true;
   });
   if (!ok) return bp::object();
@@ -246,7 +79,7 @@ bool pair(Cursor& c, std::string* a, std::string* b, std::vector<double>& points
 // pairs), or None.
 bp::object clearance_rows(const std::string& block, const std::string& mission_id) {
   if (!mission_id_ok(mission_id)) return bp::object();
-  const std::string head = "{\"mission_id\":\"" + mission_id + "\",\"seq\":";
+  const std::string head = json_lines::line_head(mission_id);
   std::vector<double> rows;
   std::vector<double> scratch;
   bp::list names;

@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "floats.hpp"
+#include "json_lines.hpp"
 
 namespace bp = boost::python;
 
@@ -85,7 +86,72 @@ class CsvRow {
         bp::throw_error_already_set();
       }
       columns_.push_back(col);
+      sources_.push_back(source(col));
     }
+  }
+
+  // One state's line, read as it travelled (native/json_lines.hpp's layout, of `mission_id`):
+  // (the fields a recording derives its Foxglove records from, as a dict of them: t, base, q,
+  // ee; its text-log row, the characters `row` writes of the same state parsed), or None: a
+  // line laid out any other way, or a plan naming a field no state line has. The numbers are
+  // the JSON's, read to the nearest double as pydantic-core's parser reads them.
+  bp::object record(const std::string& line, const std::string& mission_id) {
+    if (!json_lines::mission_id_ok(mission_id)) return bp::object();
+    if (mission_id != mission_id_) {
+      mission_id_ = mission_id;
+      head_ = json_lines::line_head(mission_id);
+    }
+    json_lines::Cursor c(line.data(), line.data() + line.size());
+    json_lines::StateLine& s = state_;
+    if (!json_lines::read_state(c, head_, s) || !c.done()) return bp::object();
+    std::string& out = text_;
+    out.clear();
+    size_t joints = 0;
+    for (size_t i = 0; i < columns_.size(); ++i) {
+      const Column& col = columns_[i];
+      const Source src = sources_[i];
+      if (src == kNone) return bp::object();
+      if (i) out += ',';
+      const std::vector<double>* list = values(src);
+      if (col.kind == kOne) {
+        if (list != nullptr || src == kSegment || src == kRateLimited) return bp::object();
+        floats::append_repr(out, scalar(src));
+      } else if (col.kind == kMany || col.kind == kPerJoint) {
+        if (list == nullptr) return bp::object();
+        if (col.kind == kPerJoint && joints > 0 && list->empty()) {
+          for (size_t j = 0; j < joints; ++j) out += j ? ",nan" : "nan";
+          continue;
+        }
+        if (col.kind == kPerJoint && joints == 0) joints = list->size();
+        if (list->empty()) return bp::object();
+        for (size_t j = 0; j < list->size(); ++j) {
+          if (j) out += ',';
+          floats::append_repr(out, (*list)[j]);
+        }
+      } else if (src == kSegment && col.kind == kText) {
+        out += s.segment;
+      } else if (src == kRateLimited || src == kSeq) {  // a bool or an int: str(int(v))
+        if (src == kSeq || col.kind == kFlag) {
+          out += std::to_string(static_cast<long long>(scalar(src)));
+        } else {
+          return bp::object();  // str(True) is "True": the Python path's
+        }
+      } else {
+        return bp::object();  // a float as a flag or a text: the Python path says why not
+      }
+    }
+    PyObject* text = PyUnicode_FromStringAndSize(out.data(), static_cast<Py_ssize_t>(out.size()));
+    if (text == nullptr) bp::throw_error_already_set();
+    bp::dict base, ee, m;
+    base["position"] = floats_list(s.base, 0, 3);
+    base["quaternion"] = floats_list(s.base, 3, 7);
+    ee["position"] = floats_list(s.ee, 0, 3);
+    ee["quaternion"] = floats_list(s.ee, 3, 7);
+    m["t"] = s.t;
+    m["base"] = base;
+    m["q"] = floats_list(s.q, 0, s.q.size());
+    m["ee"] = ee;
+    return bp::make_tuple(m, bp::object(bp::handle<>(text)));
   }
 
   bp::object row(const bp::object& state) const {
@@ -137,6 +203,86 @@ class CsvRow {
     int kind;
     bp::object fallback;  // the value of a top-level field left out (None: required)
   };
+
+  // Where a column's value is in a StateLine (kNone: in no state line).
+  enum Source {
+    kNone, kSeq, kT, kBasePosition, kBaseQuaternion, kBaseTwist, kQ, kDq, kEePosition,
+    kEeQuaternion, kEeRefPosition, kEeRefQuaternion, kErrPos, kErrRot, kMomentum, kCom,
+    kSigmaMin, kRateLimited, kSegment, kTau
+  };
+
+  static Source source(const Column& c) {
+    const std::string key = bp::extract<std::string>(c.key);
+    const std::string sub = c.sub.is_none() ? "" : std::string(bp::extract<std::string>(c.sub));
+    static const std::pair<const char*, Source> top[] = {
+        {"seq", kSeq}, {"t", kT}, {"base_twist", kBaseTwist}, {"q", kQ}, {"dq", kDq},
+        {"err_pos", kErrPos}, {"err_rot", kErrRot}, {"momentum", kMomentum}, {"com", kCom},
+        {"sigma_min", kSigmaMin}, {"rate_limited", kRateLimited}, {"segment", kSegment},
+        {"tau", kTau}};
+    static const std::pair<const char*, Source> poses[] = {
+        {"base.position", kBasePosition}, {"base.quaternion", kBaseQuaternion},
+        {"ee.position", kEePosition}, {"ee.quaternion", kEeQuaternion},
+        {"ee_ref.position", kEeRefPosition}, {"ee_ref.quaternion", kEeRefQuaternion}};
+    if (sub.empty()) {
+      for (const auto& [name, s] : top)
+        if (key == name) return s;
+    } else {
+      for (const auto& [name, s] : poses)
+        if (key + "." + sub == name) return s;
+    }
+    return kNone;
+  }
+
+  // A list field's numbers (a pose's part copied into `part_`), or nullptr for a scalar.
+  const std::vector<double>* values(Source src) {
+    const json_lines::StateLine& s = state_;
+    auto slice = [&](const std::vector<double>& v, size_t from, size_t to) {
+      part_.assign(v.begin() + static_cast<long>(from), v.begin() + static_cast<long>(to));
+      return &part_;
+    };
+    switch (src) {
+      case kBasePosition: return slice(s.base, 0, 3);
+      case kBaseQuaternion: return slice(s.base, 3, 7);
+      case kEePosition: return slice(s.ee, 0, 3);
+      case kEeQuaternion: return slice(s.ee, 3, 7);
+      case kEeRefPosition: return slice(s.ee_ref, 0, 3);
+      case kEeRefQuaternion: return slice(s.ee_ref, 3, 7);
+      case kBaseTwist: return &s.base_twist;
+      case kQ: return &s.q;
+      case kDq: return &s.dq;
+      case kMomentum: return &s.momentum;
+      case kCom: return &s.com;
+      case kTau: return &s.tau;
+      default: return nullptr;
+    }
+  }
+
+  double scalar(Source src) const {
+    const json_lines::StateLine& s = state_;
+    switch (src) {
+      case kSeq: return s.seq;
+      case kT: return s.t;
+      case kErrPos: return s.err_pos;
+      case kErrRot: return s.err_rot;
+      case kSigmaMin: return s.sigma_min;
+      case kRateLimited: return s.rate_limited;
+      default: return 0.0;
+    }
+  }
+
+  static bp::object floats_list(const std::vector<double>& v, size_t from, size_t to) {
+    PyObject* list = PyList_New(static_cast<Py_ssize_t>(to - from));
+    if (list == nullptr) bp::throw_error_already_set();
+    for (size_t i = from; i < to; ++i) {
+      PyObject* x = PyFloat_FromDouble(v[i]);
+      if (x == nullptr) {
+        Py_DECREF(list);
+        bp::throw_error_already_set();
+      }
+      PyList_SET_ITEM(list, static_cast<Py_ssize_t>(i - from), x);
+    }
+    return bp::object(bp::handle<>(list));
+  }
 
   // Borrowed; nullptr (no error set) where the field is not there.
   static PyObject* value(PyObject* s, const Column& c) {
@@ -213,6 +359,11 @@ class CsvRow {
   }
 
   std::vector<Column> columns_;
+  std::vector<Source> sources_;
+  // What `record` keeps from call to call (its buffers' capacity, the mission's line head).
+  json_lines::StateLine state_;
+  std::vector<double> part_;
+  std::string text_, mission_id_, head_;
 };
 
 }  // namespace
@@ -223,5 +374,6 @@ void export_text() {
           "[','.join(map(repr, row)) for row in rows], for rows of floats.");
   bp::class_<CsvRow>("CsvRow", "A text-log row from a parsed state (services.recorder.textlog).",
                      bp::init<bp::object>(bp::args("self", "plan")))
-      .def("row", &CsvRow::row, bp::args("self", "state"));
+      .def("row", &CsvRow::row, bp::args("self", "state"))
+      .def("record", &CsvRow::record, bp::args("self", "line", "mission_id"));
 }

@@ -121,13 +121,14 @@ def test_circle_target_is_the_numpy_formula(paper_run):
 def test_kept_zstd_context_writes_zstandards_bytes():
     import mcap.writer
 
-    from services.recorder.mcap_writer import ZSTD_LEVEL
+    from services.recorder.mcap_writer import ZSTD_HASH_LOG, ZSTD_LEVEL
 
     rng = np.random.default_rng(3)
+    params = zstandard.ZstdCompressionParameters.from_level(ZSTD_LEVEL, hash_log=ZSTD_HASH_LOG)
     for size in (10, 5000, 70000):
         data = rng.integers(0, 40, size=size, dtype=np.uint8).tobytes()
-        kept = mcap.writer.zstandard.compress(data)  # the recorder's, at its level
-        assert kept == zstandard.ZstdCompressor(level=ZSTD_LEVEL).compress(data)
+        kept = mcap.writer.zstandard.compress(data)  # the recorder's, at its level and table
+        assert kept == zstandard.ZstdCompressor(compression_params=params).compress(data)
         assert zstandard.decompress(kept) == data
 
 

@@ -250,11 +250,14 @@ def test_vectorised_forms_equal_the_scalar_ones(qs):
 
 @calm
 @given(batches)
+@example(np.array([[0.0, 0.0, 1.0, 0.0], [0.0, math.sqrt(0.5), 0.0, math.sqrt(0.5)]]))  # gimbal lock
 def test_relative_rpy_is_the_rpy_of_the_relative_matrix(qs):
     r0 = g.quaternion_to_matrix(qs[0])
     expected = np.array([g.matrix_to_rpy(r0.T @ g.quaternion_to_matrix(q)) for q in qs])
     rpy = g.relative_rpy(qs[0], qs)
-    assert np.allclose(_wrapped(rpy - expected), 0.0, atol=1e-7)
+    # At gimbal lock (pitch ±90°) only roll ∓ yaw is defined: there the matrices below say it.
+    away = np.abs(np.cos(expected[:, 1])) > 1e-6
+    assert np.allclose(_wrapped(rpy - expected)[away], 0.0, atol=1e-7)
     assert np.allclose(rpy[0], 0.0, atol=1e-7)
     for q, angles_ in zip(qs, rpy, strict=True):  # the angles rebuild R0ᵀ R
         assert np.allclose(g.rpy_to_matrix(angles_), r0.T @ g.quaternion_to_matrix(q), atol=1e-12)

@@ -23,6 +23,7 @@ from mcap.reader import make_reader
 from mcap.stream_reader import CRCValidationError
 from zstandard import ZstdError
 
+from services import native
 from services.cli import main as flyalong
 from services.messages import (
     TOPICS,
@@ -43,6 +44,7 @@ from services.recorder import (
     csv_header,
     csv_row,
     open_recording,
+    textlog,
 )
 from services.recorder.archive import Archive
 from services.recorder.catalog import listing, table
@@ -451,6 +453,32 @@ def test_csv_row_of_the_parsed_json_is_csv_row_of_the_state(recorded):
     states = [p for t, p in seen if t == "state"]
     for p in states[::50]:
         assert csv_row(pydantic_core.from_json(p)) == csv_row(RobotState.model_validate_json(p))
+
+
+def test_a_recording_is_the_same_whether_its_states_are_read_once_or_parsed(recorded, tmp_path,
+                                                                           monkeypatch):
+    """Recording.write reads a state's line once (textlog.compiled_record) where it can: every
+    message of the file (bus and Foxglove, times and bytes) and the text log are the ones the
+    parse of each payload gives."""
+    spec, _, seen = recorded
+    first_state = next(p for t, p in seen if t == "state")
+    assert (textlog.compiled_record(first_state, spec.id) is not None) == native.available()
+
+    def write(name: str) -> tuple[list, bytes]:
+        rec = Recording(tmp_path / f"{name}.mcap", spec.id, text_log=tmp_path / f"{name}.csv",
+                        clock=lambda: 0.0)  # no flush on time: the same batches both ways
+        for i, (topic, payload) in enumerate(seen):
+            rec.write(topic, payload, received_ns=1_700_000_000_000_000_000 + 1000 * i)
+        rec.close()
+        messages, _ = read_all(rec.path)
+        return ([(m.topic, m.log_time, m.publish_time, m.data) for m in messages],
+                (tmp_path / f"{name}.csv").read_bytes())
+
+    once = write("once")
+    monkeypatch.setattr(textlog, "_COMPILED", None)  # every payload parsed, every row from its dict
+    parsed = write("parsed")
+    assert len(once[0]) > len(seen) and once[1].count(b"\n") > 1000
+    assert once == parsed
 
 
 # --- crash safety, recover ------------------------------------------------------------------

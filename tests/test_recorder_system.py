@@ -382,7 +382,11 @@ def test_disk_full_is_a_warning_and_what_was_written_is_recoverable(system, tmp_
     # first states in order (every sequence number from 0, time rising), not the mission's end.
     messages, _ = read_all(tmp_path / "saved.mcap")
     topics = {m.topic for m in messages}
-    assert Keys().mission(spec.id, "spec") in topics and "/scene/models" in topics
+    # (Once, in a whole run of the suite, the spec was not in it: what to look at next time.)
+    why = (f"recovered {len(messages)} messages, the first {[m.topic for m in messages[:6]]}; "
+           f"on the disk {sorted((p.name, p.stat().st_size) for p in small_disk.iterdir())}; "
+           f"the recorder said:\n{rec.text()}")
+    assert Keys().mission(spec.id, "spec") in topics and "/scene/models" in topics, why
     states = [m for m in messages if m.topic == Keys().mission(spec.id, "state")]
     assert states and [m.sequence for m in states] == list(range(len(states)))
     t = [RobotState.model_validate_json(m.data).t for m in states]

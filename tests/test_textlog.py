@@ -12,7 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from services import native
-from services.messages import Pose, RobotState
+from services.messages import Pose, RobotState, encode
 from services.recorder import TextLog, csv_header, csv_row, textlog
 from services.recorder.textlog import (
     compiled_line,
@@ -22,6 +22,10 @@ from services.recorder.textlog import (
     repr_float_rows,
     repr_floats,
 )
+
+from .conftest import short_paper
+from .test_native_stream_rows import EDITS, ID, edited
+from .test_viewer_model import mission_messages
 
 
 def state(seq: int) -> RobotState:
@@ -267,3 +271,84 @@ def test_an_odd_payload_reads_as_the_python_path_reads_it_or_is_left_to_it(data)
         expected = None
     got = compiled(s)
     assert got is None or got == expected
+
+
+# --- a state's line read once (textlog.compiled_record) against its parse and csv_line -------
+
+RECORD_FIELDS = ("t", "base", "q", "ee")  # what a recording derives its Foxglove records from
+
+
+@pytest.fixture(scope="module")
+def state_lines(paper_spec) -> list[bytes]:
+    """The short paper mission's states, as the bus carries them."""
+    return [encode(m) for t, m in mission_messages(short_paper(paper_spec)) if t == "state"]
+
+
+def floats_of(value) -> bytes:
+    """The numbers of a field, bit for bit (-0.0 is not 0.0; an integer literal reads as its
+    float, as every reader of these fields takes it)."""
+    if isinstance(value, dict):
+        return b"".join(floats_of(value[k]) for k in sorted(value))
+    values = value if isinstance(value, list) else [value]
+    return np.array([float(v) for v in values], dtype=np.float64).tobytes()
+
+
+def assert_read_as_parsed(got: tuple[dict, str], line: bytes) -> None:
+    parsed = pydantic_core.from_json(line)
+    fields, row = got
+    assert sorted(fields) == sorted(RECORD_FIELDS)
+    for name in RECORD_FIELDS:
+        assert floats_of(fields[name]) == floats_of(parsed[name]), name
+        assert (fields[name].keys() == parsed[name].keys()) if isinstance(parsed[name], dict) else True
+    assert row == csv_line(parsed) == python_line(parsed)
+
+
+def test_a_missions_state_lines_are_read_once_as_their_parse_reads_them(state_lines):
+    assert native.available(), native.missing()  # built by `make install`
+    for line in state_lines:
+        got = textlog.compiled_record(line, ID)
+        assert got is not None
+        assert_read_as_parsed(got, line)
+    assert textlog.compiled_record(state_lines[0], "other") is None  # another mission's line
+    assert textlog.compiled_record(state_lines[0] + b"\n", ID) is None  # one line, nothing after
+
+
+FLOAT = st.floats(allow_nan=False, allow_infinity=False)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(FLOAT, min_size=1, max_size=9), st.lists(FLOAT, min_size=0, max_size=9),
+       st.integers(0, 2**40), FLOAT, st.booleans(),
+       st.text(st.characters(min_codepoint=0x20, max_codepoint=0x7e), max_size=8))
+def test_a_state_of_any_numbers_is_read_once_as_its_parse_reads_it(q, tau, seq, x, limited, segment):
+    """Numbers of every exponent (and -0.0) in every column, as the serializer writes them."""
+    pose = Pose(position=[x, -x, 1e-5 * x], quaternion=[0.0, 0.0, 0.6, 0.8])
+    s = state(0).model_copy(update={
+        "mission_id": ID, "seq": seq, "t": abs(x), "base": pose, "q": q, "dq": q[::-1],
+        "ee": pose, "tau": tau, "err_pos": x, "sigma_min": -x, "com": [x, 0.0, -0.0],
+        "rate_limited": limited, "segment": segment})
+    line = s.model_dump_json().encode()
+    got = textlog.compiled_record(line, ID)
+    if '"' in segment or "\\" in segment:
+        assert got is None  # escaped in JSON: left to the parse
+        return
+    assert got is not None
+    assert_read_as_parsed(got, line)
+
+
+@settings(max_examples=400, deadline=None)
+@given(st.integers(0, 10**6), st.lists(EDITS, min_size=1, max_size=3))
+def test_changed_state_lines_are_read_once_as_their_parse_reads_them_or_left_to_it(state_lines,
+                                                                                 which, edits):
+    line = state_lines[which % len(state_lines)]
+    for edit in edits:
+        line, _ = edited(line, edit)
+    got = textlog.compiled_record(line, ID)
+    if got is not None:
+        assert_read_as_parsed(got, line)
+
+
+def test_a_plan_naming_a_field_no_state_has_reads_no_line(state_lines):
+    plan = [*textlog._PLAN, ("nowhere", None, 0, None)]
+    assert native.CsvRow(plan).record(state_lines[0], ID) is None
+    assert native.CsvRow(textlog._PLAN).record(state_lines[0], ID) is not None

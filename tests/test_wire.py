@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from services.messages import (
     TOPIC_MODELS,
@@ -11,6 +13,8 @@ from services.messages import (
     MissionEvent,
     decode,
     encode,
+    lines,
+    messages_of,
     parse_mission_key,
 )
 
@@ -60,3 +64,11 @@ def test_deep_nesting_is_a_decode_error_not_a_crash():
     deep = b"[" * 100_000 + b"]" * 100_000
     with pytest.raises(DecodeError):
         decode(MissionEvent, deep)
+
+
+@given(st.binary(max_size=40) | st.lists(st.sampled_from([b"", b"\n", b"ab", b"{}", b"\n\n"]),
+                                          max_size=12).map(b"".join))
+def test_a_blocks_lines_are_its_split_at_newlines(payload):
+    assert lines(payload) == payload.split(b"\n")
+    assert messages_of("state", payload) == payload.split(b"\n")
+    assert messages_of("spec", payload) == [payload]  # not a streamed topic: one message

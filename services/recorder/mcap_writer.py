@@ -33,25 +33,39 @@ from mcap.writer import Writer
 # on this JSON, as well or better (ratio ~4.0 against ~3.8); -1 and lower are faster still
 # but the file is nearly twice as large. Any level reads back the same.
 ZSTD_LEVEL = 1
+# Its match finder's hash table: 2^12 entries where level 1 has 2^14. A chunk of these JSON
+# lines repeats itself within a few lines, and the smaller table stays in the L1 cache:
+# bench/recorder.py, the whole recording ~5 % faster at the same size (one chunk compressed
+# alone: ~11 % faster, ratio 4.22 against 4.18; 2^11 loses ratio, 4.05).
+ZSTD_HASH_LOG = 12
 
 _MESSAGE_HEAD = struct.Struct("<BQHIQQ")  # opcode, record length, channel, sequence, log, publish
 _MESSAGE_OPCODE = 0x05
 _MESSAGE_FIXED = 2 + 4 + 8 + 8  # the record's fields before its data
 
 
+def compressor(level: int = ZSTD_LEVEL, hash_log: int | None = ZSTD_HASH_LOG) -> zstandard.ZstdCompressor:
+    """zstd at `level`, its hash table of 2^`hash_log` entries (None: the level's own)."""
+    if hash_log is None:
+        return zstandard.ZstdCompressor(level=level)
+    params = zstandard.ZstdCompressionParameters.from_level(level, hash_log=hash_log)
+    return zstandard.ZstdCompressor(compression_params=params)
+
+
 class KeptZstd:
     """mcap's writer compresses each chunk with `zstandard.compress(data)`, which makes a new
     compression context every call: most of the time the compression takes. One context per
-    thread, kept, at `ZSTD_LEVEL`."""
+    thread, kept, at `ZSTD_LEVEL` and `ZSTD_HASH_LOG` (or those given)."""
 
-    def __init__(self, level: int = ZSTD_LEVEL) -> None:
+    def __init__(self, level: int = ZSTD_LEVEL, hash_log: int | None = ZSTD_HASH_LOG) -> None:
         self.level = level
+        self.hash_log = hash_log
         self._local = threading.local()
 
     def compress(self, data: bytes) -> bytes:
         cctx = getattr(self._local, "cctx", None)
         if cctx is None:
-            cctx = self._local.cctx = zstandard.ZstdCompressor(level=self.level)
+            cctx = self._local.cctx = compressor(self.level, self.hash_log)
         return cctx.compress(data)
 
 

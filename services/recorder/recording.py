@@ -39,7 +39,7 @@ from .foxglove_channels import (
 )
 from .mcap_writer import LeanWriter
 from .schemas import FOXGLOVE_CHANNELS, FOXGLOVE_ENCODING, MODELS, foxglove_schema, model_schema
-from .textlog import TextLog
+from .textlog import TextLog, compiled_record
 
 # bytes: mcap's own default. What a killed recorder loses is bounded by the flush below (it
 # closes the chunk in progress), not by this: at 100 Hz states a chunk never fills within a
@@ -168,14 +168,15 @@ class Recording:
         if topic not in MODELS:
             raise ValueError(f"unknown mission topic {topic!r}")
         received_ns = time.time_ns() if received_ns is None else received_ns
-        message = _parse(topic, payload)
+        record = compiled_record(payload, self.mission_id) if topic == "state" else None
+        message, line = (_parse(topic, payload), None) if record is None else record
         log_ns = self.clock(topic, message, received_ns)
         self.outcome.see(topic, message)
         try:
             self._add(topic, log_ns, payload, received_ns)
             self.messages += 1
             if message is not None and topic in FED_BY:  # not a clearance: half the 1 kHz stream
-                self._derive(topic, message, log_ns, received_ns)
+                self._derive(topic, message, log_ns, received_ns, line)
             if self.monotonic() - self._last_flush >= self.flush_interval:
                 self.flush()
         except OSError as err:
@@ -187,8 +188,10 @@ class Recording:
         self._seq[cid] = seq + 1
         self._writer.add_message(cid, log_ns, data, publish_ns, seq)  # (positional: the hot path)
 
-    def _derive(self, topic: str, m: dict, log_ns: int, received_ns: int) -> None:
-        """What a parsed message of FED_BY adds: its Foxglove records, and a state's text-log row."""
+    def _derive(self, topic: str, m: dict, log_ns: int, received_ns: int,
+                line: str | None = None) -> None:
+        """What a parsed message of FED_BY adds: its Foxglove records, and a state's text-log row
+        (`line`, if the state was read by textlog.compiled_record)."""
         try:
             for r in self.foxglove.feed(topic, m, log_ns, received_ns):
                 self._put(r)
@@ -196,7 +199,10 @@ class Recording:
                 if self.text_log is None:
                     self.text_log = TextLog(self.text_log_path, len(m["q"]), batch=TEXT_LOG_BATCH,
                                             max_delay=self.flush_interval, clock=self.monotonic)
-                self.text_log.add(m)
+                if line is None:
+                    self.text_log.add(m)
+                else:
+                    self.text_log.add_line(line)
         except MALFORMED:
             pass  # a payload that is not the message it should be: kept, not drawn
 

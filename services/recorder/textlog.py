@@ -172,6 +172,18 @@ def compiled_line(s: RobotState | dict) -> str | None:
     return _COMPILED.row(s)
 
 
+def compiled_record(line: bytes, mission_id: str) -> tuple[dict, str] | None:
+    """A state's line as it travelled, read once by the compiled reader into what a recording
+    takes of it: (its `t`, `base`, `q` and `ee` as a dict, as the parsed payload holds them;
+    its text-log row, `csv_line` of the parsed payload), or None: where it is not built, or
+    for a line not laid out as the serializer writes a state of `mission_id` (then parse it
+    and take `csv_line`). Skips the parse of the whole payload and the walk of its dict:
+    tests/test_textlog.py checks both parts against that path."""
+    if _COMPILED is None:
+        return None
+    return _COMPILED.record(line, mission_id)
+
+
 def csv_line(s: RobotState | dict) -> str:
     """`",".join(csv_row(s))`, the numbers formatted by `repr_floats`."""
     line = compiled_line(s)
