@@ -30,6 +30,8 @@ RESEND = 2.0  # s: a spec nobody acknowledged (or a cancel) is published again, 
 # s the summary may lag its terminal event: the kinematics sends it first, on another key (a
 # mission that ended before flying, or by another service, has none)
 SUMMARY_WAIT = 0.5
+# s without a new service's token before a submitter takes the bus as joined
+JOINED = 0.25
 
 
 class NotRunning(RuntimeError):
@@ -37,23 +39,28 @@ class NotRunning(RuntimeError):
 
 
 def wait_for_services(bus: Bus, services: tuple[str, ...] = REQUIRED,
-                      timeout: float = 15.0) -> dict[str, list[str]]:
-    """Block until each named service has a live token; {service: [instances]}."""
+                      timeout: float = 15.0, settle: float = 0.0) -> dict[str, list[str]]:
+    """Block until each named service has a live token, and no token has come for `settle`
+    seconds (the others this session learns of as it joins: bounded by `timeout`);
+    {service: [instances]}."""
     inbox = bus.watch_services()
     seen: dict[str, set[str]] = {}
     deadline = time.monotonic() + timeout
+    last = time.monotonic()
     while True:
-        if all(seen.get(s) for s in services):
+        now = time.monotonic()
+        if all(seen.get(s) for s in services) and (now - last >= settle or now >= deadline):
             return {s: sorted(i) for s, i in seen.items()}
-        left = deadline - time.monotonic()
+        left = deadline - now
         if left <= 0:
             missing = [s for s in services if not seen.get(s)]
             raise NotRunning(f"no {', '.join(missing)} service on the bus after {timeout:g} s "
                              "(is `flyalong up` running?)")
-        item = inbox.get(timeout=min(left, 0.2))
+        item = inbox.get(timeout=min(left, 0.2, max(settle - (now - last), 0.01)))
         if isinstance(item, Liveliness):
             group = seen.setdefault(item.service, set())
             (group.add if item.alive else group.discard)(item.instance)
+            last = time.monotonic()
 
 
 @dataclass
@@ -70,7 +77,10 @@ def submit(bus: Bus, spec: MissionSpec, on_event: Callable[[MissionEvent], None]
     """Publish a mission and follow it to its end. The spec goes out again every RESEND s
     until a service acknowledges it (`accepted`, or `failed` for a bad one). When
     `cancel_when()` turns true (Ctrl-C), a cancel is sent and the mission followed to its end."""
-    wait_for_services(bus, timeout=wait_services)
+    # Every service up, not only the required: a new session learns of them one by one as it
+    # joins, and one it does not know yet (a recorder) would miss the spec (the recorder then
+    # asks the planner for it when the states come, but its file has it late).
+    wait_for_services(bus, timeout=wait_services, settle=JOINED)
     keys = bus.keys
     events = bus.subscribe(keys.mission(spec.id, "events"))
     bus.subscribe(keys.mission(spec.id, "summary"), events)

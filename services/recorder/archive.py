@@ -23,7 +23,7 @@ from pathlib import Path
 
 import pydantic_core
 
-from services.messages import TERMINAL, Keys, messages_of
+from services.messages import STREAMED, TERMINAL, Keys, lines
 
 from .recording import FOXGLOVE_RATE_HZ, Recording, RecordingError
 
@@ -99,42 +99,24 @@ class Archive:
             return parsed
 
     def receive(self, key: str, payload: bytes, received_ns: int | None = None) -> list[Problem]:
-        parsed = self._parse(key)
+        parsed = self._keys.get(key) or self._parse(key)
         if parsed is None:
             return []
         mission_id, topic = parsed
-        return [p for message in messages_of(topic, payload)  # a block: a message a state
-                for p in self._receive(mission_id, topic, message, received_ns)]
+        if topic in STREAMED and b"\n" in payload:  # a block: a message a state
+            return [p for message in lines(payload)
+                    for p in self._receive(mission_id, topic, message, received_ns)]
+        return self._receive(mission_id, topic, payload, received_ns)
 
     def _receive(self, mission_id: str, topic: str, payload: bytes,
                  received_ns: int | None) -> list[Problem]:
         now = self.clock()
-        problems: list[Problem] = []
         entry = self.open.get(mission_id)
-        if entry is not None and topic == "spec" and self._rerun(entry.recording.outcome.counts,
-                                                                 entry.recording.outcome.terminal):
-            problems += self._finish(mission_id)  # the same id again: a new mission, a new file
-            entry = None
-        if entry is None:
-            lost = self.lost.get(mission_id)
-            if lost is not None:
-                if not (topic == "spec" and self._rerun(lost.counts, lost.ended)):
-                    lost.count += 1
-                    lost.last = now
-                    lost.counts[topic] = lost.counts.get(topic, 0) + 1
-                    lost.ended = lost.ended or (topic == "events" and self._ends(payload))
-                    return problems
-                del self.lost[mission_id]  # flown again: try again (and report again)
-            path = self.path_for(mission_id)
-            try:
-                recording = Recording(path, mission_id, self.prefix,
-                                      text_log=path.with_suffix(".csv") if self.text_logs else None,
-                                      recorder=self.recorder, foxglove_rate_hz=self.foxglove_rate_hz,
-                                      clock=self.clock)  # its flushes on the archive's time
-            except RecordingError as err:
-                return problems + [self._lose(mission_id, err, now, topic=topic)]
-            entry = self.open[mission_id] = _Open(recording, now)
-            self.log(f"{mission_id}: recording to {path}")
+        problems: list[Problem] = []
+        if entry is None or topic == "spec":  # (else the stream of a mission being recorded)
+            entry, problems = self._entry(mission_id, topic, payload, now, entry)
+            if entry is None:
+                return problems
         try:
             entry.recording.write(topic, payload, received_ns)
         except RecordingError as err:
@@ -145,6 +127,39 @@ class Archive:
         if entry.ended_at is None and entry.recording.outcome.terminal:
             entry.ended_at = now
         return problems
+
+    def _entry(self, mission_id: str, topic: str, payload: bytes, now: float,
+               entry: _Open | None) -> tuple[_Open | None, list[Problem]]:
+        """The open recording a mission's message (its first, or a spec) goes to: a new one
+        for a new mission or another run of it, none for a mission whose recording failed
+        (the message is counted as lost); and what went wrong on the way."""
+        problems: list[Problem] = []
+        if entry is not None and topic == "spec" and self._rerun(entry.recording.outcome.counts,
+                                                                 entry.recording.outcome.terminal):
+            problems += self._finish(mission_id)  # the same id again: a new mission, a new file
+            entry = None
+        if entry is not None:
+            return entry, problems
+        lost = self.lost.get(mission_id)
+        if lost is not None:
+            if not (topic == "spec" and self._rerun(lost.counts, lost.ended)):
+                lost.count += 1
+                lost.last = now
+                lost.counts[topic] = lost.counts.get(topic, 0) + 1
+                lost.ended = lost.ended or (topic == "events" and self._ends(payload))
+                return None, problems
+            del self.lost[mission_id]  # flown again: try again (and report again)
+        path = self.path_for(mission_id)
+        try:
+            recording = Recording(path, mission_id, self.prefix,
+                                  text_log=path.with_suffix(".csv") if self.text_logs else None,
+                                  recorder=self.recorder, foxglove_rate_hz=self.foxglove_rate_hz,
+                                  clock=self.clock)  # its flushes on the archive's time
+        except RecordingError as err:
+            return None, problems + [self._lose(mission_id, err, now, topic=topic)]
+        entry = self.open[mission_id] = _Open(recording, now)
+        self.log(f"{mission_id}: recording to {path}")
+        return entry, problems
 
     @staticmethod
     def _rerun(counts: dict[str, int], ended: bool) -> bool:

@@ -94,14 +94,19 @@ class LeanWriter(Writer):
         self._chunk_size = self._Writer__chunk_size  # type: ignore[attr-defined]
 
     def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int,
-                    sequence: int = 0) -> None:
+                    sequence: int | None = 0) -> None:
+        """Writer.add_message; `sequence` None: the channel's count of messages so far (0, 1,
+        2, ... on each channel, as a recording numbers them)."""
         # What Writer.add_message and ChunkBuilder.add_message do, in their order.
         stats = self._stats
         if stats.message_count == 0 or log_time < stats.message_start_time:
             stats.message_start_time = log_time
         if log_time > stats.message_end_time:
             stats.message_end_time = log_time
-        stats.channel_message_counts[channel_id] += 1
+        counts = stats.channel_message_counts
+        if sequence is None:
+            sequence = counts[channel_id]
+        counts[channel_id] += 1
         stats.message_count += 1
         chunk = self._chunk
         if chunk.num_messages == 0 or log_time < chunk.message_start_time:
@@ -119,3 +124,7 @@ class LeanWriter(Writer):
         buffer.write(data)
         if buffer.tell() > self._chunk_size:
             self._Writer__finalize_chunk()  # type: ignore[attr-defined]
+
+    def channel_counts(self) -> dict[int, int]:
+        """Messages written so far on each channel that has any."""
+        return {cid: n for cid, n in self._stats.channel_message_counts.items() if n}

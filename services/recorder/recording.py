@@ -123,7 +123,6 @@ class Recording:
         self.foxglove = FoxgloveChannels(foxglove_rate_hz)
         self.text_log_path = Path(text_log) if text_log is not None else None
         self.text_log: TextLog | None = None
-        self._seq: dict[int, int] = {}
         self._last_flush = self.monotonic()
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -173,7 +172,7 @@ class Recording:
         log_ns = self.clock(topic, message, received_ns)
         self.outcome.see(topic, message)
         try:
-            self._add(topic, log_ns, payload, received_ns)
+            self._writer.add_message(self.channels[topic], log_ns, payload, received_ns, None)
             self.messages += 1
             if message is not None and topic in FED_BY:  # not a clearance: half the 1 kHz stream
                 self._derive(topic, message, log_ns, received_ns, line)
@@ -181,12 +180,6 @@ class Recording:
                 self.flush()
         except OSError as err:
             raise self._error(err) from err
-
-    def _add(self, channel: str, log_ns: int, data: bytes, publish_ns: int) -> None:
-        cid = self.channels[channel]
-        seq = self._seq.get(cid, 0)
-        self._seq[cid] = seq + 1
-        self._writer.add_message(cid, log_ns, data, publish_ns, seq)  # (positional: the hot path)
 
     def _derive(self, topic: str, m: dict, log_ns: int, received_ns: int,
                 line: str | None = None) -> None:
@@ -208,7 +201,7 @@ class Recording:
 
     def _put(self, r: Record) -> None:
         if isinstance(r, ChannelMessage):
-            self._add(r.channel, r.log_ns, r.data, r.publish_ns)
+            self._writer.add_message(self.channels[r.channel], r.log_ns, r.data, r.publish_ns, None)
         elif isinstance(r, Attachment):
             self._writer.add_attachment(create_time=r.create_ns, log_time=r.log_ns, name=r.name,
                                         media_type=r.media_type, data=r.data)
@@ -220,9 +213,10 @@ class Recording:
         travelled on the bus) and `messages.<topic>` of each Foxglove channel (the mission
         topics' counts are the outcome's)."""
         topics = {cid: topic for topic, cid in self.channels.items()}
-        return {"messages": str(sum(self._seq.values())), "mission_messages": str(self.messages),
-                **{f"messages.{topics[cid]}": str(n) for cid, n in sorted(self._seq.items())
-                   if topics[cid].startswith("/")}}
+        written = self._writer.channel_counts()
+        return {"messages": str(sum(written.values())), "mission_messages": str(self.messages),
+                **{f"messages.{topics[cid]}": str(n) for cid, n in sorted(written.items())
+                   if topics[cid].startswith("/") and n}}
 
     # --- time and the end -------------------------------------------------------------------
 

@@ -131,6 +131,7 @@ class RecorderService(Service):
         self.asked.add(parsed[0])
         if len(self.asked) > 4096:
             self.asked.clear()
+        log(self.name, f"{parsed[0]}: states came before the spec: asking the planner for it")
         for topic in ("spec", "plan"):
             self.bus.request(self.bus.keys.mission(parsed[0], topic), self.replies)
 
