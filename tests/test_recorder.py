@@ -281,6 +281,13 @@ def test_tf_rate_is_capped_for_fast_missions(paper_spec, tmp_path):
     tf = [m for m in messages if m.topic == "/tf"]
     assert len(tf) == 101  # t = 0, 0.01, ..., 0.99 and the last state at the summary
     assert tf[-1].log_time == max(m.log_time for m in messages if m.topic.endswith("/state"))
+    # The probe's trace is drawn from the same states (the probe at x = 0.1 seq), and the last.
+    drawn = {0.1 * i for i in range(0, 500, 5)} | {0.1 * 499}
+    lines = {topic: [points_of(decode(SceneUpdate, m.data)) for m in messages if m.topic == topic]
+             for topic in ("/scene/probe_trace", "/scene/probe_trace_head")}
+    assert len(lines["/scene/probe_trace_head"]) >= 90
+    assert {p[0] for pts in lines.values() for line in pts for p in line} <= drawn
+    assert lines["/scene/probe_trace"][-1][-1][0] == 0.1 * 499
     every = Recording(tmp_path / "every.mcap", spec.id, foxglove_rate_hz=None)
     write_states(every, range(50), spec.id, rate=500)
     every.close()

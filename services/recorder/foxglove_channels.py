@@ -98,6 +98,8 @@ class FoxgloveChannels:
         the recording ends on the final pose exactly. `last_ns` is the latest log time."""
         try:
             if self._untransformed is not None:
+                m = self._untransformed[0]
+                self.trace.add(float(m["t"]), m["ee"]["position"])
                 yield self._transforms(*self._untransformed)
             if self.trace.pending and self.trace.drawable():
                 yield ChannelMessage("/scene/probe_trace", last_ns,
@@ -106,19 +108,22 @@ class FoxgloveChannels:
             self._untransformed = None
 
     def _state(self, m: dict, log_ns: int, received_ns: int) -> Iterator[Record]:
+        """A state's transforms and the probe's trace, at most `rate_hz` (the trace's points
+        are the transformed states': a 3D view draws no more, and at 1 kHz each head would
+        carry ten points a frame). The last state left out is drawn at the `end`."""
         t = float(m["t"])
+        slot = self._tf_slot + 1 if self.rate_hz is None else math.floor(t * self.rate_hz + 1e-6)
+        if slot == self._tf_slot:
+            self._untransformed = (m, log_ns, received_ns)
+            return
+        self._tf_slot = slot
         if self.trace.add(t, m["ee"]["position"]):
             yield ChannelMessage("/scene/probe_trace", log_ns, self.trace.update(log_ns).encode(),
                                  received_ns)
-        slot = self._tf_slot + 1 if self.rate_hz is None else math.floor(t * self.rate_hz + 1e-6)
-        if slot != self._tf_slot:
-            self._tf_slot = slot
-            yield self._transforms(m, log_ns, received_ns)
-            head = self.trace.head(log_ns)
-            if head is not None:
-                yield ChannelMessage("/scene/probe_trace_head", log_ns, head.encode(), received_ns)
-        else:
-            self._untransformed = (m, log_ns, received_ns)
+        yield self._transforms(m, log_ns, received_ns)
+        head = self.trace.head(log_ns)
+        if head is not None:
+            yield ChannelMessage("/scene/probe_trace_head", log_ns, head.encode(), received_ns)
 
     def _transforms(self, m: dict, log_ns: int, received_ns: int) -> ChannelMessage:
         tf = self.frames.encoded(m, log_ns) if self.frames else base_only_encoded(m, log_ns)
