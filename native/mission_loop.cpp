@@ -837,6 +837,7 @@ void export_text();  // native/text.cpp
 void export_frames();  // native/frames.cpp
 void export_stream_rows();  // native/stream_rows.cpp
 void export_clearance_line();  // native/clearance_line.cpp
+void export_mcap_chunk();  // native/mcap_chunk.cpp
 
 BOOST_PYTHON_MODULE(_native) {
   eigenpy::enableEigenPy();
@@ -845,6 +846,7 @@ BOOST_PYTHON_MODULE(_native) {
   export_frames();
   export_stream_rows();
   export_clearance_line();
+  export_mcap_chunk();
   bp::class_<MissionLoop, boost::noncopyable>(
       "MissionLoop", "The kinematics core's mission loop (services.kinematics.native).",
       bp::init<const pinocchio::Model&, const bp::dict&>(bp::args("self", "model", "config")))

@@ -9,7 +9,8 @@ its Python path is the oracle); `state_numbers` and `clearance_numbers` a block 
 as numbers (the viewer's rows, the collision service's configurations; pydantic's decode is the
 oracle); `clearance_line`
 a Clearance's bytes from the check's numbers (services.collision.checker; pydantic's
-serializer is the oracle). The extension
+serializer is the oracle); `ChunkRecords` an MCAP chunk's records as a recording writes them
+(services.recorder.mcap_writer.CompiledWriter; mcap's own writer is the oracle). The extension
 shares Pinocchio's objects with its Python bindings: a `pin.Model` passed in is the C++ model
 itself (Boost.Python), so pinocchio is imported first.
 
@@ -27,6 +28,7 @@ import pinocchio  # noqa: F401  (registers the converters the extension's argume
 
 try:
     from ._native import (
+        ChunkRecords,
         CsvRow,
         FrameTf,
         MissionLoop,
@@ -37,7 +39,7 @@ try:
         state_rows,
     )
 except ImportError as exc:  # not built: `make install` builds it
-    CsvRow = FrameTf = MissionLoop = PairSweep = repr_float_rows = None  # type: ignore[assignment,misc]
+    CsvRow = FrameTf = MissionLoop = PairSweep = repr_float_rows = ChunkRecords = None  # type: ignore[assignment,misc]
     state_rows = clearance_rows = clearance_line = None  # type: ignore[assignment]
     _MISSING = f"the compiled core is not built ({exc}); run `make install`"
 else:

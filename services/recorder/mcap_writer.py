@@ -6,8 +6,11 @@ for the length): ~25 us a message here, more than the rest of the recorder's wor
 `LeanWriter.add_message` writes the same record with one prebuilt struct and keeps the same
 statistics and message index as mcap's writer, into mcap's own chunk builder, and each
 chunk's message indexes in one struct.pack each; everything else (schemas, channels, chunks,
-summary, footer) is mcap's code. The file is the
-same, byte for byte (tests/test_recorder_writer.py writes the same stream through both).
+summary, footer) is mcap's code. `CompiledWriter` does the same per message in one call
+(native/mcap_chunk.cpp's ChunkRecords holds the chunk's records, its indexes and the
+statistics, behind mcap's ChunkBuilder interface); `open_writer` gives it where the compiled
+part is built, else LeanWriter. The file is the same, byte for byte, from all three
+(tests/test_recorder_writer.py writes the same stream through each).
 
 It reaches into the Writer's private state (`_Writer__...`): pyproject.toml pins mcap to the
 minor versions this was checked against, and the byte-for-byte test fails if a new one
@@ -27,6 +30,8 @@ from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
 from mcap.records import MessageIndex
 from mcap.writer import Writer
+
+from services import native
 
 # zstd level for the chunks. bench/recorder.py measures the levels on a 1 kHz stream of states
 # and clearances (64 KiB chunks): level 1 compresses about twice as fast as the default 3 and,
@@ -128,3 +133,94 @@ class LeanWriter(Writer):
     def channel_counts(self) -> dict[int, int]:
         """Messages written so far on each channel that has any."""
         return {cid: n for cid, n in self._stats.channel_message_counts.items() if n}
+
+
+class _Index:
+    """A chunk's MessageIndex of one channel, its record already written (ChunkRecords)."""
+
+    def __init__(self, record: bytes) -> None:
+        self.record = record
+
+    def write(self, stream: RecordBuilder) -> None:
+        stream.write(self.record)
+
+
+class _CompiledChunk:
+    """mcap's ChunkBuilder, as the Writer uses it, over a native ChunkRecords."""
+
+    def __init__(self, records: Any) -> None:
+        self.records = records
+
+    @property
+    def count(self) -> int:
+        return self.records.size
+
+    @property
+    def num_messages(self) -> int:
+        return self.records.messages
+
+    @property
+    def message_start_time(self) -> int:
+        return self.records.start
+
+    @property
+    def message_end_time(self) -> int:
+        return self.records.end
+
+    @property
+    def message_indices(self) -> dict[int, _Index]:
+        return {cid: _Index(record) for cid, record in self.records.indexes()}
+
+    def end(self) -> bytes:
+        return self.records.take()
+
+    def add_channel(self, channel: Any) -> None:
+        self._raw(channel)
+
+    def add_schema(self, schema: Any) -> None:
+        self._raw(schema)
+
+    def _raw(self, record: Any) -> None:
+        builder = RecordBuilder()
+        record.write(builder)
+        self.records.raw(builder.end())
+
+    def add_message(self, message: Any) -> None:
+        raise TypeError("CompiledWriter.add_message writes the messages")
+
+    def reset(self) -> None:
+        self.records.reset()
+
+
+class CompiledWriter(LeanWriter):
+    """LeanWriter with each message written by one native call (ChunkRecords), its statistics
+    kept there and handed to mcap's at `finish`."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._records = native.ChunkRecords(self._chunk_size)
+        self._chunk = self._Writer__chunk_builder = _CompiledChunk(self._records)  # type: ignore[attr-defined]
+
+    def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int,
+                    sequence: int | None = 0) -> None:
+        if self._records.add(channel_id, log_time, data, publish_time,
+                             -1 if sequence is None else sequence):
+            self._Writer__finalize_chunk()  # type: ignore[attr-defined]
+
+    def channel_counts(self) -> dict[int, int]:
+        return dict(self._records.channel_counts())
+
+    def finish(self) -> None:
+        r, stats = self._records, self._stats
+        stats.message_count = r.message_count
+        stats.message_start_time, stats.message_end_time = r.stats_start, r.stats_end
+        stats.channel_message_counts.clear()
+        stats.channel_message_counts.update(r.channel_counts())
+        super().finish()
+
+
+def open_writer(stream: Any, **kwargs: Any) -> LeanWriter:
+    """The recorder's writer: CompiledWriter where the compiled part is built, else LeanWriter
+    (its oracle)."""
+    return (CompiledWriter if native.ChunkRecords is not None and native.available() else LeanWriter)(
+        stream, **kwargs)

@@ -37,7 +37,7 @@ from .foxglove_channels import (
     Metadata,
     Record,
 )
-from .mcap_writer import LeanWriter
+from .mcap_writer import open_writer
 from .schemas import FOXGLOVE_CHANNELS, FOXGLOVE_ENCODING, MODELS, foxglove_schema, model_schema
 from .textlog import TextLog, compiled_record
 
@@ -130,8 +130,8 @@ class Recording:
         except OSError as err:
             raise RecordingError(self.path, err, "create") from err
         try:
-            self._writer = LeanWriter(self._file, chunk_size=chunk_size,
-                                  compression=compression, enable_data_crcs=True)
+            self._writer = open_writer(self._file, chunk_size=chunk_size,
+                                       compression=compression, enable_data_crcs=True)
             self._writer.start(profile=PROFILE, library=LIBRARY)
             self.channels = self._register()
             self._writer.add_metadata("flyalong.mission", {
