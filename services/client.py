@@ -30,8 +30,10 @@ RESEND = 2.0  # s: a spec nobody acknowledged (or a cancel) is published again, 
 # s the summary may lag its terminal event: the kinematics sends it first, on another key (a
 # mission that ended before flying, or by another service, has none)
 SUMMARY_WAIT = 0.5
-# s without a new service's token before a submitter takes the bus as joined
+# s without a new service's token before a new session (`flyalong submit`'s) takes the bus
+# as joined; a session older than JOINED_AGE s knows them all already
 JOINED = 0.25
+JOINED_AGE = 1.0
 
 
 class NotRunning(RuntimeError):
@@ -40,16 +42,17 @@ class NotRunning(RuntimeError):
 
 def wait_for_services(bus: Bus, services: tuple[str, ...] = REQUIRED,
                       timeout: float = 15.0, settle: float = 0.0) -> dict[str, list[str]]:
-    """Block until each named service has a live token, and no token has come for `settle`
-    seconds (the others this session learns of as it joins: bounded by `timeout`);
-    {service: [instances]}."""
+    """Block until each named service has a live token; {service: [instances]}. A session
+    that joined less than JOINED_AGE s ago also waits until no token has come for `settle`
+    s (the others it learns of as it joins), within `timeout`."""
     inbox = bus.watch_services()
     seen: dict[str, set[str]] = {}
     deadline = time.monotonic() + timeout
     last = time.monotonic()
     while True:
         now = time.monotonic()
-        if all(seen.get(s) for s in services) and (now - last >= settle or now >= deadline):
+        joined = now - bus.opened >= JOINED_AGE or now - last >= settle or now >= deadline
+        if all(seen.get(s) for s in services) and joined:
             return {s: sorted(i) for s, i in seen.items()}
         left = deadline - now
         if left <= 0:

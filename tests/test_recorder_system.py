@@ -25,6 +25,7 @@ from services.recorder import csv_row
 from services.recorder.reading import read_all, verify
 from services.recorder.recover import recover
 from services.recorder.schemas import FOXGLOVE_CHANNELS, MODELS
+from services.recorder.service import RecorderService
 
 from .conftest import record_mission, short_paper
 from .foxglove_decode import decode, without_stamps
@@ -155,6 +156,11 @@ class Recorder:
 def test_up_runs_a_recorder(system):
     with system.bus() as bus:
         assert len(wait_for_services(bus, ("recorder",), timeout=10)["recorder"]) == 1
+    # ... which yields the CPU to the services a mission's outcome waits for (it catches up).
+    pids = system.pids()
+    up = os.getpriority(os.PRIO_PROCESS, system.proc.pid)
+    assert os.getpriority(os.PRIO_PROCESS, pids["recorder"]) == min(up + RecorderService.niceness, 19)
+    assert os.getpriority(os.PRIO_PROCESS, pids["kinematics"]) == up
 
 
 def test_live_recording_holds_what_the_bus_carried_and_equals_simulate(system, tmp_path, paper_spec):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import ctypes
 import functools
+import os
 import sys
 import threading
 from collections.abc import Callable
@@ -60,6 +61,9 @@ class Service:
     """What every service shares: its name, instance, bus and stop flag."""
 
     name = "service"
+    # Added to the process's nice value: an observer that may fall behind for a moment and
+    # catch up (the recorder) yields the CPU to the services a mission's outcome waits for.
+    niceness = 0
 
     def __init__(self, bus: Bus, stop: threading.Event, instance: str | None = None) -> None:
         self.bus = bus
@@ -99,6 +103,9 @@ def run_service(factory: Callable[[Bus, threading.Event], Service],
     stop_on_signals(stop, exit_after=EXIT_DEADLINE, on_overdue=lambda: log(
         name, f"did not stop within {EXIT_DEADLINE:g} s of the signal: exiting now"))
     threading.Thread(target=_trim_memory, args=(stop,), name="trim", daemon=True).start()
+    niceness = int(os.environ.get("FLYALONG_NICE_" + name.upper(), getattr(factory, "niceness", 0)))
+    if niceness > 0:
+        os.nice(niceness)
     with Bus(config) as bus:
         service = factory(bus, stop)
         bus.token(service.name, service.instance)

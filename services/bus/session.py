@@ -87,6 +87,7 @@ class Bus:
         self.config = config or load_config()
         self.keys = Keys(self.config.prefix)
         self.session = self._open(open_timeout)
+        self.opened = time.monotonic()  # when the session joined (it learns of the others after)
         self._closed = False
         self._lock = threading.Lock()
         self._handles: list = []

@@ -33,6 +33,7 @@ INBOX = 20_000
 
 class RecorderService(Service):
     name = "recorder"
+    niceness = 10
 
     def __init__(self, bus: Bus, stop: threading.Event, instance: str | None = None,
                  directory: str | Path | None = None) -> None:
