@@ -15,7 +15,7 @@ paper mission's first seconds, each with its clearance from the collision checke
 
 Prints a table and writes bench/results/recorder.json. Figures only: nothing passes or fails.
 
-    python bench/recorder.py [--seconds 4] [--repeat 3]
+    python bench/recorder.py [--seconds 4] [--repeat 7]
 """
 
 from __future__ import annotations
@@ -216,7 +216,8 @@ def over_bus(spec: MissionSpec, messages: list[tuple[str, bytes]]) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--seconds", type=float, default=4.0, help="simulated seconds of the stream")
-    ap.add_argument("--repeat", type=int, default=3, help="core runs (the best is reported)")
+    ap.add_argument("--repeat", type=int, default=7,
+                    help="core runs (the best is reported: a load spike on a shared machine spans a few)")
     args = ap.parse_args()
     spec, messages = stream(args.seconds)
     c = core(spec, messages, args.repeat)
