@@ -294,6 +294,26 @@ def test_tf_rate_is_capped_for_fast_missions(paper_spec, tmp_path):
     assert sum(m.topic == "/tf" for m in read_all(tmp_path / "every.mcap")[0]) == 50
 
 
+def test_a_clock_past_what_foxglove_stamps_hold_loses_only_the_foxglove_records(paper_spec,
+                                                                               tmp_path):
+    """A running event with a wall time past 2106 (a bad clock, a bad client): a Foxglove
+    stamp's seconds are 32-bit, MCAP's log times are not. Every state is recorded, with its
+    CSV row; only the transforms and the trace are left out."""
+    spec = short_paper(paper_spec)
+    rec = Recording(tmp_path / "late.mcap", spec.id, text_log=tmp_path / "late.csv")
+    rec.write("spec", encode(spec))
+    late = mission_event(spec.id, "running", "test/1", sim_time=0.0).model_copy(
+        update={"wall_time": 2.0**32 + 1.0})
+    rec.write("events", encode(late))
+    write_states(rec, range(20), spec.id)
+    rec.close()
+    messages, _ = read_all(tmp_path / "late.mcap")
+    states = [m for m in messages if m.topic.endswith("/state")]
+    assert len(states) == 20 and states[0].log_time >= 2**32 * 10**9
+    assert not [m for m in messages if m.topic in ("/tf", "/scene/probe_trace_head")]
+    assert len(list(csv.reader((tmp_path / "late.csv").open()))) == 1 + 20
+
+
 # --- pure pieces ----------------------------------------------------------------------------
 
 def test_foxglove_channels_alone_derive_what_the_file_holds(recorded):

@@ -37,8 +37,10 @@ FOXGLOVE_RATE_HZ = 100.0
 # for the others).
 FED_BY = frozenset({"state", "spec", "plan", "summary"})
 
-# What a payload that is not the message its key says raises while Foxglove extras are derived.
-MALFORMED = (KeyError, TypeError, ValueError, IndexError)
+# What a payload that is not the message its key says raises while Foxglove extras are derived,
+# and a time a Foxglove stamp cannot hold (its seconds are 32-bit: past 2106, from a bad clock
+# or a bad event's wall_time; MCAP's own log times go further).
+MALFORMED = (KeyError, TypeError, ValueError, IndexError, OverflowError)
 
 
 @dataclass(frozen=True)

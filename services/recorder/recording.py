@@ -188,16 +188,20 @@ class Recording:
         try:
             for r in self.foxglove.feed(topic, m, log_ns, received_ns):
                 self._put(r)
-            if topic == "state" and self.text_log_path is not None:
-                if self.text_log is None:
-                    self.text_log = TextLog(self.text_log_path, len(m["q"]), batch=TEXT_LOG_BATCH,
-                                            max_delay=self.flush_interval, clock=self.monotonic)
-                if line is None:
-                    self.text_log.add(m)
-                else:
-                    self.text_log.add_line(line)
         except MALFORMED:
             pass  # a payload that is not the message it should be: kept, not drawn
+        if topic != "state" or self.text_log_path is None:
+            return
+        try:
+            if self.text_log is None:
+                self.text_log = TextLog(self.text_log_path, len(m["q"]), batch=TEXT_LOG_BATCH,
+                                        max_delay=self.flush_interval, clock=self.monotonic)
+            if line is None:
+                self.text_log.add(m)
+            else:
+                self.text_log.add_line(line)
+        except MALFORMED:
+            pass  # kept in the MCAP file, no row
 
     def _put(self, r: Record) -> None:
         if isinstance(r, ChannelMessage):
