@@ -59,7 +59,10 @@ def wait_for_services(bus: Bus, services: tuple[str, ...] = REQUIRED,
             missing = [s for s in services if not seen.get(s)]
             raise NotRunning(f"no {', '.join(missing)} service on the bus after {timeout:g} s "
                              "(is `flyalong up` running?)")
-        item = inbox.get(timeout=min(left, 0.2, max(settle - (now - last), 0.01)))
+        wait = min(left, 0.2)
+        if all(seen.get(s) for s in services):  # only settling now: until it has been quiet
+            wait = min(wait, max(settle - (now - last), 0.01))
+        item = inbox.get(timeout=wait)
         if isinstance(item, Liveliness):
             group = seen.setdefault(item.service, set())
             (group.add if item.alive else group.discard)(item.instance)

@@ -75,8 +75,7 @@ def test_channel_counts_are_the_messages_of_each_channel(cls):
 
 
 def test_the_recorder_writes_with_the_compiled_writer_where_it_is_built():
-    built = native.ChunkRecords is not None and native.available()
-    assert type(open_writer(io.BytesIO())) is (CompiledWriter if built else LeanWriter)
+    assert type(open_writer(io.BytesIO())) is (CompiledWriter if native.available() else LeanWriter)
 
 
 def test_lean_writer_needs_chunks():

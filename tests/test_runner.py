@@ -1,5 +1,6 @@
-"""What every service process shares (services.bus.runner): its freed heap goes back to the
-system, so a resident size measured at rest (the soak's) is what the process holds."""
+"""What every service process shares (services.bus.runner): its nice value, and its freed
+heap goes back to the system, so a resident size measured at rest (the soak's) is what the
+process holds."""
 
 from __future__ import annotations
 
@@ -39,3 +40,15 @@ def test_the_freed_heap_goes_back_to_the_system():
     before, after = map(int, r.stdout.split())
     # About 300 MB freed in 3 kB pieces: the trim hands back most of it.
     assert before - after > 100, (before, after)
+
+
+def test_a_services_niceness_is_its_own_unless_the_environment_says_otherwise(monkeypatch, capsys):
+    from services.bus.runner import _niceness
+
+    monkeypatch.delenv("FLYALONG_NICE_RECORDER", raising=False)
+    assert _niceness("recorder", 10) == 10
+    monkeypatch.setenv("FLYALONG_NICE_RECORDER", "0")
+    assert _niceness("recorder", 10) == 0
+    monkeypatch.setenv("FLYALONG_NICE_RECORDER", "low")
+    assert _niceness("recorder", 10) == 10
+    assert "FLYALONG_NICE_RECORDER: expected a whole number, got 'low'" in capsys.readouterr().err

@@ -92,6 +92,19 @@ class Service:
 SWITCH_INTERVAL = 0.0005
 
 
+def _niceness(service: str, default: int) -> int:
+    """FLYALONG_NICE_<SERVICE> if set (a whole number), else the service's own."""
+    variable = "FLYALONG_NICE_" + service.upper()
+    text = os.environ.get(variable)
+    if text is None:
+        return default
+    try:
+        return int(text)
+    except ValueError:
+        log(service, f"{variable}: expected a whole number, got {text!r}; using {default}")
+        return default
+
+
 def run_service(factory: Callable[[Bus, threading.Event], Service],
                 config: BusConfig | None = None) -> int:
     """Open the bus, start the service, declare its token once it listens, run until
@@ -103,7 +116,7 @@ def run_service(factory: Callable[[Bus, threading.Event], Service],
     stop_on_signals(stop, exit_after=EXIT_DEADLINE, on_overdue=lambda: log(
         name, f"did not stop within {EXIT_DEADLINE:g} s of the signal: exiting now"))
     threading.Thread(target=_trim_memory, args=(stop,), name="trim", daemon=True).start()
-    niceness = int(os.environ.get("FLYALONG_NICE_" + name.upper(), getattr(factory, "niceness", 0)))
+    niceness = _niceness(name, getattr(factory, "niceness", 0))
     if niceness > 0:
         os.nice(niceness)
     with Bus(config) as bus:

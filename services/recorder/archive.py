@@ -23,7 +23,7 @@ from pathlib import Path
 
 import pydantic_core
 
-from services.messages import STREAMED, TERMINAL, Keys, lines
+from services.messages import TERMINAL, Keys, messages_of
 
 from .recording import FOXGLOVE_RATE_HZ, Recording, RecordingError
 
@@ -99,14 +99,15 @@ class Archive:
             return parsed
 
     def receive(self, key: str, payload: bytes, received_ns: int | None = None) -> list[Problem]:
-        parsed = self._keys.get(key) or self._parse(key)
+        parsed = self._parse(key)
         if parsed is None:
             return []
         mission_id, topic = parsed
-        if topic in STREAMED and b"\n" in payload:  # a block: a message a state
-            return [p for message in lines(payload)
-                    for p in self._receive(mission_id, topic, message, received_ns)]
-        return self._receive(mission_id, topic, payload, received_ns)
+        messages = messages_of(topic, payload)  # a block: a message a state
+        if len(messages) == 1:
+            return self._receive(mission_id, topic, messages[0], received_ns)
+        return [p for message in messages
+                for p in self._receive(mission_id, topic, message, received_ns)]
 
     def _receive(self, mission_id: str, topic: str, payload: bytes,
                  received_ns: int | None) -> list[Problem]:

@@ -132,7 +132,7 @@ class LeanWriter(Writer):
 
     def channel_counts(self) -> dict[int, int]:
         """Messages written so far on each channel that has any."""
-        return {cid: n for cid, n in self._stats.channel_message_counts.items() if n}
+        return dict(self._stats.channel_message_counts)
 
 
 class _Index:
@@ -222,5 +222,4 @@ class CompiledWriter(LeanWriter):
 def open_writer(stream: Any, **kwargs: Any) -> LeanWriter:
     """The recorder's writer: CompiledWriter where the compiled part is built, else LeanWriter
     (its oracle)."""
-    return (CompiledWriter if native.ChunkRecords is not None and native.available() else LeanWriter)(
-        stream, **kwargs)
+    return (CompiledWriter if native.available() else LeanWriter)(stream, **kwargs)

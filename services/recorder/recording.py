@@ -220,7 +220,7 @@ class Recording:
         written = self._writer.channel_counts()
         return {"messages": str(sum(written.values())), "mission_messages": str(self.messages),
                 **{f"messages.{topics[cid]}": str(n) for cid, n in sorted(written.items())
-                   if topics[cid].startswith("/") and n}}
+                   if topics[cid].startswith("/")}}
 
     # --- time and the end -------------------------------------------------------------------
 
