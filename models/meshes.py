@@ -4,7 +4,8 @@ Called by build_models.main() as `write_all(models_dir)`. Every mesh is expresse
 frame (the URDF visual origin is identity) and stays roughly inside the link's collision
 primitives, so what is drawn is what is collision-checked. Parts are grouped by finish, one
 glTF primitive with one PBR material per finish. The only randomness (the MLI crinkles) comes
-from fixed seeds, so the output is byte-for-byte reproducible.
+from fixed seeds, and every number is written on a 1 um grid (_quantised), so the output is
+the same on any machine.
 """
 
 from __future__ import annotations
@@ -28,6 +29,8 @@ TUBE = 24  # booms and bodies
 SMALL = 12  # thrusters, bolts, struts
 SMOOTH_ANGLE = math.radians(40)  # adjacent faces closer than this are shaded smooth
 RAIL = 0.03  # square aluminium bar along the bus edges
+# The grid every vertex and normal is written on (1 um; a normal off unit length by <1e-6).
+QUANTUM = 1e-6
 
 
 @dataclass(frozen=True)
@@ -82,11 +85,12 @@ class Parts:
         return scene.export(file_type="glb", include_normals=True)
 
 
-def _snapped(a: np.ndarray) -> np.ndarray:
-    """Zero what is zero up to rounding: a cos(pi/2) or a cross product's 1e-17 comes out of
-    another numpy build or CPU as exact 0 (or the other way), and float32 keeps such values, so
-    the files would not be byte-for-byte the same from one machine to the next."""
-    return np.where(np.abs(a) < 1e-9, 0.0, a)
+def _quantised(a: np.ndarray, step: float = QUANTUM) -> np.ndarray:
+    """Every coordinate on a grid of `step`: the last bits of a sin, a cross product or a sum
+    differ between numpy builds, CPUs and their SIMD paths, and float32 keeps enough of them
+    to change the file; on a grid they land on the same float32 everywhere (a value would have
+    to sit within 1e-16 of a half-step to round differently). -0.0 becomes 0.0."""
+    return np.round(np.asarray(a, float) / step) * step + 0.0
 
 
 def _merged(meshes: list[trimesh.Trimesh], finish: str) -> trimesh.Trimesh:
@@ -96,9 +100,9 @@ def _merged(meshes: list[trimesh.Trimesh], finish: str) -> trimesh.Trimesh:
     material = PBRMaterial(name=finish, baseColorFactor=[*f.color, 1.0],
                            metallicFactor=f.metallic, roughnessFactor=f.roughness)
     return trimesh.Trimesh(
-        vertices=_snapped(np.vstack([m.vertices for m in meshes])),
+        vertices=_quantised(np.vstack([m.vertices for m in meshes])),
         faces=np.vstack([m.faces + o for m, o in zip(meshes, offsets, strict=True)]),
-        vertex_normals=_snapped(np.vstack([m.vertex_normals for m in meshes])),
+        vertex_normals=_quantised(np.vstack([m.vertex_normals for m in meshes])),
         visual=TextureVisuals(material=material),
         process=False,
     )
