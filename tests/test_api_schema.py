@@ -52,7 +52,7 @@ def api_schema(tmp_path_factory):
             api.stop()
 
 
-EXAMPLES = 20  # per operation: about 400 requests in all
+EXAMPLES = 60  # per operation: about 1,300 requests in all
 # Streams that never end by design (every mission's changes, for a live table): a generated
 # request would wait forever. Its messages are checked in test_dashboard_api.py.
 ENDLESS = {"GET /events"}
@@ -84,4 +84,41 @@ def test_every_response_is_declared(api_schema):
             failures[operation.label] = str(err)[:3000]
     assert not failures, "\n\n".join(f"{k}:\n{v}" for k, v in failures.items())
     print(f"schemathesis: {calls} requests over {len(operations)} operations")
-    assert calls >= 200
+    assert calls >= 800
+
+
+class _Statefully:
+    """What every step of the stateful run sends and checks."""
+
+    def before_call(self, case) -> None:
+        case.headers = {**(case.headers or {}), "Authorization": f"Bearer {TOKEN}"}
+
+    def get_call_kwargs(self, case) -> dict:
+        return {"timeout": 30}
+
+    def validate_response(self, response, case, additional_checks=None, **kwargs) -> None:
+        case.validate_response(response, checks=CHECKS, transport_kwargs=kwargs)
+
+
+def test_created_missions_and_sweeps_are_followed_through_their_links(api_schema):
+    """The OpenAPI links of POST /missions and POST /sweeps (services/api/links.py) drive
+    sequences: create, then read, follow, cancel, download, delete what was created."""
+    schema = api_schema.raw_schema
+    post = schema["paths"]["/missions"]["post"]["responses"]["202"]["links"]
+    assert {"GetMission", "CancelMission", "MissionRecording", "DeleteMission"} <= set(post)
+    assert "GetSweep" in schema["paths"]["/sweeps"]["post"]["responses"]["202"]["links"]
+    machine = api_schema.as_state_machine()
+    steps: list[str] = []
+
+    class Machine(_Statefully, machine):  # type: ignore[misc, valid-type]
+        def after_call(self, response, case) -> None:
+            steps.append(f"{case.method} {case.path} {response.status_code}")
+
+    Machine.run(settings=settings(max_examples=100, stateful_step_count=8, deadline=None,
+                                  suppress_health_check=list(HealthCheck), database=None))
+    created = sum(s == "POST /missions 202" for s in steps)
+    followed = [s for s in steps if " /missions/{" in s and not s.endswith(" 404")]
+    print(f"schemathesis stateful: {len(steps)} calls, {created} missions created, "
+          f"{len(followed)} calls on one of them")
+    # Links were followed to the missions created: calls on them found them (not only 404s).
+    assert created and followed, sorted(set(steps))

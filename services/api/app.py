@@ -18,6 +18,7 @@ from pydantic import BaseModel, Field
 from services.messages import SweepSpec
 
 from . import (
+    catalog,
     problems,
     routes_artifacts,
     routes_catalog,
@@ -45,6 +46,18 @@ class PresetSubmission(BaseModel):
     model_config = {"extra": "forbid"}
     preset: str = Field(examples=["paper-circle"])
     overrides: dict = Field(default_factory=dict, examples=[{"realtime_factor": 4}])
+
+
+def _validation_as_problem(schema: dict) -> None:
+    """FastAPI declares its own 422 body (HTTPValidationError, application/json) on every
+    operation with parameters; this API answers every 422 as problem+json (problems.py)."""
+    problem = problems.responses(422)[422]
+    for operation in (op for item in schema.get("paths", {}).values() for op in item.values()):
+        declared = operation.get("responses", {}).get("422")
+        if declared is not None and "application/json" in declared.get("content", {}):
+            declared["content"] = {problems.MEDIA_TYPE: problem["content"][problems.MEDIA_TYPE]}
+    schema.get("components", {}).get("schemas", {}).pop("HTTPValidationError", None)
+    schema.get("components", {}).get("schemas", {}).pop("ValidationError", None)
 
 
 def create_app(ctx: Context) -> FastAPI:
@@ -107,8 +120,11 @@ def create_app(ctx: Context) -> FastAPI:
                 doc = model.model_json_schema(ref_template="#/components/schemas/{model}")
                 comps.update(doc.pop("$defs", {}))
                 comps[model.__name__] = doc
+            # The presets this API has, so that a client (and a generated test) can pick one.
+            comps["PresetSubmission"]["properties"]["preset"]["enum"] = catalog.preset_names()
             if "MissionSpec" not in comps and "MissionSpec-Input" in comps:
                 comps["MissionSpec"] = {"$ref": "#/components/schemas/MissionSpec-Input"}
+            _validation_as_problem(schema)
             app.openapi_schema = schema
         return app.openapi_schema
 

@@ -73,7 +73,8 @@ def from_submission(err: SubmissionError) -> ProblemError:
         return ProblemError(422, "mission-too-large", err.detail, title="Mission too large",
                             errors=err.errors)
     if err.kind == "malformed":
-        return ProblemError(400, "malformed-body", err.detail, title="Malformed body")
+        return ProblemError(400, "malformed-body", err.detail, title="Malformed body",
+                            errors=err.errors or None)
     return ProblemError(422, "validation", err.detail, title="Invalid mission", errors=err.errors)
 
 

@@ -12,6 +12,7 @@ from starlette.concurrency import run_in_threadpool
 
 from . import catalog, lifecycle, views
 from .context import Context, context
+from .links import MISSION_LINKS
 from .problems import ProblemError, from_submission, responses
 from .resources import Mission, MissionPage
 from .store import BadCursor, Busy, IdConflict, IdempotencyMismatch
@@ -49,7 +50,9 @@ def _resource_response(ctx: Context, m, status: int, headers: dict[str, str] | N
                 "mission is stored before the answer (202, `Location: /missions/{id}`), then its "
                 "spec goes on the bus. The same submission again returns the same mission (200): "
                 "by `Idempotency-Key`, or by an identical spec with the same id.",
-    responses={200: {"model": Mission, "description": "The same submission as before: its mission"},
+    responses={202: {"links": MISSION_LINKS},
+               200: {"model": Mission, "description": "The same submission as before: its mission",
+                     "links": MISSION_LINKS},
                **responses(400, 401, 409, 413, 415, 422, 429)},
     openapi_extra={"requestBody": {"required": True, "content": {
         "application/json": {"schema": SUBMISSION_SCHEMA},

@@ -15,6 +15,7 @@ from services.sweep import SweepError
 
 from . import catalog
 from .context import Context, context
+from .links import SWEEP_LINKS
 from .problems import ProblemError, from_submission, responses
 from .resources import Sweep, SweepBrief, SweepLinks, SweepPage
 from .store import BadCursor
@@ -98,7 +99,7 @@ def read_sweep(data: object) -> tuple[SweepSpec, dict]:
                          "`mission` is a preset name or a MissionSpec. Every run's concrete spec "
                          "and seed is stored before the answer (202, `Location: /sweeps/{id}`); "
                          "then the runs go to Ray. docs/sweeps.md.",
-             responses=responses(400, 401, 413, 415, 422, 503),
+             responses={202: {"links": SWEEP_LINKS}, **responses(400, 401, 413, 415, 422, 503)},
              openapi_extra={"requestBody": {"required": True, "content": {
                  "application/json": {"schema": SWEEP_BODY}, "application/yaml": {"schema": SWEEP_BODY}}}})
 async def submit_sweep(request: Request, ctx: Annotated[Context, Depends(context)]):

@@ -12,10 +12,17 @@ import secrets
 from collections.abc import Callable
 from dataclasses import dataclass
 
-import yaml
 from pydantic import ValidationError
 
-from services.messages import MissionError, MissionSpec, format_validation_error, merge_overrides
+from services.messages import (
+    DocumentError,
+    MissionError,
+    MissionSpec,
+    Syntax,
+    format_validation_error,
+    load_document,
+    merge_overrides,
+)
 from services.planner.limits import Limits
 
 # An approach without a duration takes distance / max_speed; the distance is only known once
@@ -75,17 +82,18 @@ def read_body(raw: bytes, content_type: str | None) -> object:
     except UnicodeDecodeError as err:
         raise SubmissionError(f"the body is not UTF-8 text: {err}", kind="malformed") from None
     if media in YAML_TYPES:
-        try:
-            return yaml.safe_load(text)
-        except yaml.YAMLError as err:
-            raise SubmissionError(f"not valid YAML: {err}", kind="malformed") from None
-    if media == "application/json" or media.endswith("+json"):
-        try:
-            return json.loads(text)
-        except json.JSONDecodeError as err:
-            raise SubmissionError(f"not valid JSON: {err}", kind="malformed") from None
-    raise SubmissionError(f"cannot read a mission from {media!r}: send application/json or "
-                          "application/yaml", kind="media-type")
+        syntax: Syntax = "yaml"
+    elif media == "application/json" or media.endswith("+json"):
+        syntax = "json"
+    else:
+        raise SubmissionError(f"cannot read a mission from {media!r}: send application/json or "
+                              "application/yaml", kind="media-type")
+    try:
+        return load_document(text, syntax)
+    except DocumentError as err:
+        raise SubmissionError(err.detail, [FieldError(err.field, err.message)],
+                              kind="malformed") from None
+
 
 
 def new_id(stem: str) -> str:

@@ -6,6 +6,7 @@ Payloads are JSON (`encode`/`decode`); `json_schema(Model)` gives the schema a c
 `Keys` is the key space and `TOPIC_MODELS` says which message each topic carries.
 """
 
+from ._documents import MAX_DEPTH, DocumentError, Syntax, load_document
 from ._errors import MissionError, failure_of
 from ._flat_schema import flat_json_schema
 from ._geometry import Pose, PoseInput, matrix_to_quaternion, rpy_to_matrix
@@ -94,6 +95,7 @@ __all__ = [
     "Dispersion", "Histogram", "RunStatus", "Spread", "SweepReport", "SweepRun", "SweepSpec",
     "SweepStatus", "WorstRun",
     "trusted",
+    "MAX_DEPTH", "DocumentError", "Syntax", "load_document",
     "ApproachSegment", "CHUNK", "CancelRequest", "CircleClosure", "CircleSegment", "Clearance",
     "CollisionSummary", "ControlSpec", "DecodeError", "ENCODING", "Failure", "HoldSegment",
     "InitialState", "JointRange", "JointsSegment", "Keys", "LineSegment", "MESSAGES",

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
-import yaml
 from pydantic import ValidationError
 
+from ._documents import DocumentError, load_document
 from ._errors import MissionError
 from ._mission import MissionSpec
 
@@ -54,15 +53,17 @@ def read_document(path: str | Path, what: str = "mission") -> object:
     """A YAML (or, by its suffix, JSON) file's content; MissionFileError naming the file."""
     p = Path(path)
     try:
-        text = p.read_text()
+        text = p.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise MissionFileError(f"{p}: no such {what} file") from None
     except OSError as err:
         raise MissionFileError(f"{p}: cannot read ({err.strerror})") from None
+    except UnicodeDecodeError as err:
+        raise MissionFileError(f"{p}: not UTF-8 text ({err.reason} at byte {err.start})") from None
     try:
-        return json.loads(text) if p.suffix == ".json" else yaml.safe_load(text)
-    except (json.JSONDecodeError, yaml.YAMLError) as err:
-        raise MissionFileError(f"{p}: not valid {'JSON' if p.suffix == '.json' else 'YAML'}: {err}") from None
+        return load_document(text, "json" if p.suffix == ".json" else "yaml")
+    except DocumentError as err:
+        raise MissionFileError(f"{p}: {err.detail}") from None
 
 
 def load_mission(path: str | Path) -> MissionSpec:
