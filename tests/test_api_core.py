@@ -159,7 +159,8 @@ def test_work_is_bounded():
     approach = MissionSpec.model_validate({**spec.model_dump(exclude_none=True),
                                            "trajectory": [{"type": "approach", "max_speed": 0.1},
                                                           *spec.model_dump()["trajectory"][1:]]})
-    assert work(approach).duration == pytest.approx(50.0 + 65.0)
+    # The planner's own time at max_speed (1.875 · distance / max_speed) over the 5 m bound.
+    assert work(approach).duration == pytest.approx(1.875 * 5.0 / 0.1 + 65.0)
 
 
 # --- SSE and cursors --------------------------------------------------------------------------

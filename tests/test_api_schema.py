@@ -5,7 +5,11 @@ invalid), so that event streams end and the waiting queue never fills."""
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
 import threading
+from pathlib import Path
 
 import pytest
 import schemathesis
@@ -87,38 +91,30 @@ def test_every_response_is_declared(api_schema):
     assert calls >= 800
 
 
-class _Statefully:
-    """What every step of the stateful run sends and checks."""
-
-    def before_call(self, case) -> None:
-        case.headers = {**(case.headers or {}), "Authorization": f"Bearer {TOKEN}"}
-
-    def get_call_kwargs(self, case) -> dict:
-        return {"timeout": 30}
-
-    def validate_response(self, response, case, additional_checks=None, **kwargs) -> None:
-        case.validate_response(response, checks=CHECKS, transport_kwargs=kwargs)
-
-
-def test_created_missions_and_sweeps_are_followed_through_their_links(api_schema):
+def test_created_missions_and_sweeps_are_followed_through_their_links(api_schema, tmp_path):
     """The OpenAPI links of POST /missions and POST /sweeps (services/api/links.py) drive
-    sequences: create, then read, follow, cancel, download, delete what was created."""
+    schemathesis' stateful phase: create, then read, follow, cancel, download, delete what was
+    created. Run by schemathesis' own runner (its CLI), which starts a scenario afresh where
+    the server's state makes a replay differ, as it must against a server that keeps state."""
     schema = api_schema.raw_schema
     post = schema["paths"]["/missions"]["post"]["responses"]["202"]["links"]
     assert {"GetMission", "CancelMission", "MissionRecording", "DeleteMission"} <= set(post)
     assert "GetSweep" in schema["paths"]["/sweeps"]["post"]["responses"]["202"]["links"]
-    machine = api_schema.as_state_machine()
-    steps: list[str] = []
-
-    class Machine(_Statefully, machine):  # type: ignore[misc, valid-type]
-        def after_call(self, response, case) -> None:
-            steps.append(f"{case.method} {case.path} {response.status_code}")
-
-    Machine.run(settings=settings(max_examples=100, stateful_step_count=8, deadline=None,
-                                  suppress_health_check=list(HealthCheck), database=None))
-    created = sum(s == "POST /missions 202" for s in steps)
-    followed = [s for s in steps if " /missions/{" in s and not s.endswith(" 404")]
-    print(f"schemathesis stateful: {len(steps)} calls, {created} missions created, "
+    url = api_schema.location
+    har = tmp_path / "calls.har"
+    out = subprocess.run(
+        [str(Path(sys.executable).with_name("schemathesis")), "run", url, "--phases", "stateful",
+         "--checks", ",".join(c.__name__ for c in CHECKS), "--max-examples", "100",
+         "-H", f"Authorization: Bearer {TOKEN}", "--exclude-path", "/events",
+         "--request-timeout", "30", "--report", "har", "--report-har-path", str(har),
+         "--seed", "1", "--no-color"],
+        capture_output=True, text=True, timeout=600, cwd=tmp_path)
+    assert out.returncode == 0, out.stdout[-6000:] + out.stderr[-2000:]
+    calls = [(e["request"]["method"], e["request"]["url"], e["response"]["status"])
+             for e in json.loads(har.read_text())["log"]["entries"]]
+    created = [u for m, u, status in calls if m == "POST" and u.endswith("/missions") and status == 202]
+    followed = [(m, u, st) for m, u, st in calls if "/missions/" in u and st != 404]
+    print(f"schemathesis stateful: {len(calls)} calls, {len(created)} missions created, "
           f"{len(followed)} calls on one of them")
     # Links were followed to the missions created: calls on them found them (not only 404s).
-    assert created and followed, sorted(set(steps))
+    assert created and followed, sorted({(m, u.split("?")[0], st) for m, u, st in calls})[:40]

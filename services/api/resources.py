@@ -145,6 +145,17 @@ class RobotUpload(BaseModel):
                                   "relative to the URDF (`meshes/link1.stl`) → contents in base64")
 
 
+class SegmentKindInfo(BaseModel):
+    """A segment kind of MissionSpec.trajectory, as a form is built from it."""
+
+    name: str  # the segment's `type`
+    description: str
+    spec_schema: dict = Field(description="the segment's JSON schema (its $defs inline)")
+    hints: dict[str, dict[str, str]] = Field(description="field -> label, unit, placeholder, "
+                                             "hint, widget")
+    new: dict = Field(description="a new segment of this kind, as the dashboard adds it")
+
+
 class PresetInfo(BaseModel):
     name: str
     id: str

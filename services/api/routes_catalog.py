@@ -1,4 +1,4 @@
-"""/robots and /presets: what missions are built from."""
+"""/robots, /presets and /segment-kinds: what missions are built from."""
 
 from __future__ import annotations
 
@@ -11,12 +11,13 @@ from fastapi.responses import FileResponse, JSONResponse
 
 from services.collision import CollisionWorld
 from services.messages import MissionSpec
+from services.messages.segments import KINDS
 from services.robot import Robot, UploadError, install_model
 
 from . import catalog
 from .context import Context, context
 from .problems import ProblemError, responses
-from .resources import JointInfo, PresetInfo, RobotInfo, RobotUpload
+from .resources import JointInfo, PresetInfo, RobotInfo, RobotUpload, SegmentKindInfo
 from .submission import FieldError
 
 router = APIRouter(tags=["catalog"])
@@ -90,6 +91,16 @@ def robot_urdf(name: str, ctx: Annotated[Context, Depends(context)]) -> FileResp
     if r is None:
         raise ProblemError(404, "not-found", f"no robot {name!r}", title="Robot not found")
     return FileResponse(r.urdf, media_type="application/xml", filename=r.urdf.name)
+
+
+@router.get("/segment-kinds", response_model=list[SegmentKindInfo], summary="Segment kinds",
+            description="Every kind a MissionSpec's trajectory may hold: its JSON schema, the "
+                        "form hints of its fields and a new segment of it (the dashboard's form "
+                        "is built from these).", responses=responses(401))
+def segment_kinds(ctx: Annotated[Context, Depends(context)]) -> list[SegmentKindInfo]:
+    return [SegmentKindInfo(name=k.name, description=(k.spec.__doc__ or "").strip(),
+                            spec_schema=k.spec.model_json_schema(), hints=k.hints, new=k.new)
+            for k in KINDS.values()]
 
 
 @router.get("/presets", response_model=list[PresetInfo], summary="Mission presets",

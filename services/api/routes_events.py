@@ -26,7 +26,7 @@ router = APIRouter(tags=["missions"])
                 "when the mission has ended and the client has seen everything (EventSource then "
                 "stops reconnecting).",
     responses={200: {"description": "The event stream",
-                     "content": {"text/event-stream": {"schema": {"type": "string"}}}},
+                     "content": {"text/event-stream": {"schema": sse.SSE_EVENT}}},
                204: {"description": "The mission has ended and nothing is left to send"},
                **responses(401, 404, 422)},
     response_class=StreamingResponse,

@@ -22,7 +22,7 @@ from . import views
 from .context import Context, context
 from .live import EventHub
 from .problems import responses
-from .sse import KEEPALIVE, POLL, RETRY_MS, frame
+from .sse import KEEPALIVE, POLL, RETRY_MS, SSE_EVENT, frame
 from .store import Store, now
 
 router = APIRouter(tags=["missions"])
@@ -70,7 +70,7 @@ async def feed(store: Store, hub: EventHub) -> AsyncIterator[bytes]:
                 "on, gets its summary or verdict; `event: deleted` with `{\"id\": ...}`. No ids, "
                 "no replay: after (re)connecting, list /missions again. For live tables.",
     responses={200: {"description": "The change stream",
-                     "content": {"text/event-stream": {"schema": {"type": "string"}}}},
+                     "content": {"text/event-stream": {"schema": SSE_EVENT}}},
                **responses(401)},
     response_class=StreamingResponse,
 )

@@ -25,6 +25,10 @@ from .store import Store
 KEEPALIVE = 15.0  # s: a comment line, so proxies and clients know the stream lives
 POLL = 1.0  # s: events another API process stored reach this one's clients this late
 RETRY_MS = 1000
+# One SSE event as a client's parser sees it (the OpenAPI schema of a text/event-stream body):
+# `data` the JSON of the message, `event` its kind (message, state, clearance, change), `id`.
+SSE_EVENT = {"type": "object", "properties": {"data": {"type": "string"}, "event": {"type": "string"},
+                                              "id": {"type": "string"}, "retry": {"type": "integer"}}}
 
 
 def frame(data: str | bytes, event: str | None = None, id: int | None = None) -> bytes:

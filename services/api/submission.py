@@ -23,11 +23,9 @@ from services.messages import (
     load_document,
     merge_overrides,
 )
+from services.messages.segments import planned_duration
 from services.planner.limits import Limits
 
-# An approach without a duration takes distance / max_speed; the distance is only known once
-# planned, so a preset's listed duration counts it as this far (more than any arm here reaches).
-APPROACH_BOUND_M = 5.0
 ID_STEM = re.compile(r"[^a-z0-9-]+")
 
 
@@ -171,14 +169,7 @@ class Work:
 
 
 def work(spec: MissionSpec) -> Work:
-    total = 0.0
-    for seg in spec.trajectory:
-        if seg.type == "approach":
-            total += seg.duration if seg.duration is not None else APPROACH_BOUND_M / seg.max_speed
-        elif seg.type == "joints":
-            total += seg.duration * len(seg.waypoints)
-        else:
-            total += seg.duration
+    total = planned_duration(spec.trajectory)
     return Work(total, math.ceil(total * spec.control.rate_hz), math.ceil(total * spec.state_rate_hz))
 
 

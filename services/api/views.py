@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-from services.messages import CollisionSummary, MissionSpec, MissionSummary
+from services.messages import CollisionSummary, MissionSpec, MissionSummary, segments
 
 from . import models, resources
 from .artifacts import PLOTS
 from .store import Store
-from .submission import APPROACH_BOUND_M
 
 
 def links(mission_id: str) -> resources.MissionLinks:
@@ -23,16 +22,8 @@ def _verdict(m: models.Mission) -> str | None:
 
 
 def planned_duration(spec: dict) -> float:
-    """s simulated the spec asks for, from the stored document (no validation: it was valid)."""
-    total = 0.0
-    for seg in spec.get("trajectory", ()):
-        if seg.get("type") == "approach" and seg.get("duration") is None:
-            total += APPROACH_BOUND_M / float(seg.get("max_speed") or 0.08)
-        elif seg.get("type") == "joints":
-            total += float(seg.get("duration", 0.0)) * len(seg.get("waypoints", ()))
-        else:
-            total += float(seg.get("duration", 0.0))
-    return total
+    """s simulated the spec asks for, from the stored document (it was valid when stored)."""
+    return segments.planned_duration(MissionSpec.model_validate(spec).trajectory)
 
 
 def numbers(m: models.Mission) -> resources.KeyNumbers:

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Literal
 
-import yaml
+from services.messages import DocumentError, load_document
 
 SEED_PORT = 7447
 Mode = Literal["peer", "client", "router"]
@@ -80,8 +80,8 @@ def load_config(env: dict[str, str] | None = None) -> BusConfig:
     path = env.get("FLYALONG_CONFIG")
     if path:
         try:
-            data = yaml.safe_load(Path(path).read_text()) or {}
-        except (OSError, yaml.YAMLError) as err:
+            data = load_document(Path(path).read_text(encoding="utf-8"), "yaml") or {}
+        except (OSError, UnicodeDecodeError, DocumentError) as err:
             raise BusConfigError(f"FLYALONG_CONFIG={path}: cannot read: {err}") from None
         if not isinstance(data, dict):
             raise BusConfigError(f"FLYALONG_CONFIG={path}: expected a mapping")

@@ -3,93 +3,25 @@
 from __future__ import annotations
 
 import math
-from typing import Annotated, Literal
+from typing import Annotated
 
 from pydantic import Field, field_validator, model_validator
 
 from ._geometry import FiniteFloat, Frozen, PoseInput
+from .segments import (  # noqa: F401 - the kinds' models are messages too
+    OBJECTIVES,
+    ApproachSegment,
+    CircleSegment,
+    HoldSegment,
+    JointsSegment,
+    LineSegment,
+    Objective,
+    PositiveTime,
+    Profile,
+    Segment,
+)
 
 MissionId = Annotated[str, Field(pattern=r"^[a-z0-9][a-z0-9-]{0,62}$")]
-PositiveTime = Annotated[float, Field(gt=0, allow_inf_nan=False)]
-Profile = Literal["quintic", "trapezoid"]
-
-
-Objective = Literal["base-rotation"]
-OBJECTIVES: tuple[str, ...] = ("base-rotation",)
-
-
-class ApproachSegment(Frozen):
-    """From wherever the probe is to the start of the next segment (a circle): by default a
-    straight line; with `minimise: base-rotation` the joint-space path there that turns the
-    carrier least, within the joint, rate and torque limits and the safety clearance
-    (services.planner.still). The probe arrives with the orientation it had at the start.
-    `duration` (or the straight line's time at `max_speed`) is the approach's time either way."""
-
-    type: Literal["approach"]
-    duration: PositiveTime | None = None  # None: from max_speed
-    max_speed: Annotated[float, Field(gt=0, allow_inf_nan=False)] = 0.08  # m/s, peak
-    minimise: Objective | None = None  # None: the straight line
-
-    @field_validator("minimise", mode="before")
-    @classmethod
-    def _known_objective(cls, v: object) -> object:
-        if v is not None and v not in OBJECTIVES:
-            raise ValueError(f"{v!r} is not something an approach can minimise: the choice is "
-                             f"{', '.join(OBJECTIVES)} (leave minimise out for the straight line)")
-        return v
-
-
-class LineSegment(Frozen):
-    """Pose-to-pose straight line (position and orientation), quintic time scaling."""
-
-    type: Literal["line"]
-    to: PoseInput
-    duration: PositiveTime
-
-
-class CircleSegment(Frozen):
-    """The paper's circle, eq. (11)-(13): p = T_c [r cos(θc), r sin(θc), 0, 1]ᵀ.
-
-    `frame` is the centre frame {I_c}: its origin is the circle's centre and the circle lies
-    in its x-y plane. The probe's orientation is held. `turns` full turns (θc ends at
-    2π·turns); `direction` ccw turns positively about the frame's z axis.
-    """
-
-    type: Literal["circle"]
-    frame: PoseInput
-    radius: Annotated[float, Field(gt=0, allow_inf_nan=False)]
-    duration: PositiveTime
-    direction: Literal["ccw", "cw"] = "ccw"
-    profile: Profile = "trapezoid"
-    blend: Annotated[float, Field(gt=0, le=0.5, allow_inf_nan=False)] = 0.2
-    turns: Annotated[float, Field(gt=0, allow_inf_nan=False)] = 1.0
-
-
-class JointsSegment(Frozen):
-    """Joint-space path through waypoints, each reached at rest (quintic between them)."""
-
-    type: Literal["joints"]
-    waypoints: Annotated[list[list[FiniteFloat]], Field(min_length=1)]
-    unit: Literal["rad", "deg"] = "rad"
-    duration: PositiveTime  # per waypoint
-
-    def waypoints_rad(self) -> list[list[float]]:
-        if self.unit == "deg":
-            return [[math.radians(a) for a in w] for w in self.waypoints]
-        return [list(w) for w in self.waypoints]
-
-
-class HoldSegment(Frozen):
-    """Keep the probe where the previous segment left it."""
-
-    type: Literal["hold"]
-    duration: PositiveTime
-
-
-Segment = Annotated[
-    ApproachSegment | LineSegment | CircleSegment | JointsSegment | HoldSegment,
-    Field(discriminator="type"),
-]
 
 
 class InitialState(Frozen):

@@ -7,62 +7,17 @@ from typing import Annotated, Literal
 
 from pydantic import Field
 
-from ._geometry import FiniteFloat, Frozen, Pose, Quat, Vec3
-from ._mission import ControlSpec, MissionId, Profile
+from ._geometry import FiniteFloat, Frozen, Pose, Vec3
+from ._mission import ControlSpec, MissionId
+from .segments import (  # noqa: F401 - the kinds' planned models are messages too
+    PlannedCircle,
+    PlannedHold,
+    PlannedJoints,
+    PlannedLine,
+    PlannedSegment,
+)
 
 Vec6 = Annotated[list[float], Field(min_length=6, max_length=6)]
-
-
-class PlannedLine(Frozen):
-    """Pose to pose: p = p0 + s(τ)(p1 − p0), R = R0 Exp(s(τ) log(R0ᵀR1)), quintic s."""
-
-    type: Literal["line"]
-    t0: float
-    duration: float
-    start: Pose
-    end: Pose
-    label: str = "line"
-
-
-class PlannedCircle(Frozen):
-    """Eq. (12): p = c + R_c [r cos θc, r sin θc, 0]ᵀ with θc(t) of the given profile."""
-
-    type: Literal["circle"]
-    t0: float
-    duration: float
-    frame: Pose
-    radius: float
-    sign: Literal[1, -1]  # +1 ccw about the frame's z axis
-    profile: Profile
-    blend: float
-    angle: float  # θc(tf) = 2π·turns
-    orientation: Quat
-    label: str = "circle"
-
-
-class PlannedJoints(Frozen):
-    """Joint-space path, quintic between consecutive waypoints, each `step` seconds."""
-
-    type: Literal["joints"]
-    t0: float
-    duration: float
-    waypoints: list[list[float]]  # the first is the start
-    step: float
-    label: str = "joints"
-
-
-class PlannedHold(Frozen):
-    type: Literal["hold"]
-    t0: float
-    duration: float
-    pose: Pose
-    joints: list[float] | None = None  # a hold after a joint path holds the joints
-    label: str = "hold"
-
-
-PlannedSegment = Annotated[
-    PlannedLine | PlannedCircle | PlannedJoints | PlannedHold, Field(discriminator="type")
-]
 
 
 class StartState(Frozen):

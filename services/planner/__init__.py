@@ -1,5 +1,7 @@
 """Trajectory planning: the paper's circle (eq. 11-13), lines, joint paths, approach, hold."""
 
+from services.messages.segments.profiles import angle_profile, quintic, quintic_in_time, trapezoid_angle
+
 from .plan import (
     PlanningError,
     accepted_event,
@@ -8,7 +10,6 @@ from .plan import (
     plan_mission,
     planned_event,
 )
-from .profiles import angle_profile, quintic, quintic_in_time, trapezoid_angle
 from .reference import CompiledPlan, Reference
 
 __all__ = [

@@ -8,6 +8,7 @@ import os
 from dataclasses import dataclass
 
 from services.messages import MissionError, MissionSpec, Plan
+from services.messages.segments import planned_duration
 
 
 @dataclass(frozen=True)
@@ -25,10 +26,8 @@ class Limits:
             raise ValueError(f"FLYALONG_MAX_STEPS / FLYALONG_MAX_STATES: not a whole number: {err}") from None
 
     def check_spec(self, spec: MissionSpec) -> None:
-        """Before planning (a joint path is integrated while planning): the durations given."""
-        given = sum(getattr(s, "duration", None) or 0.0 for s in spec.trajectory)
-        given += sum(s.duration * (len(s.waypoints) - 1) for s in spec.trajectory if s.type == "joints")
-        self._check(given, spec.control.rate_hz, spec.state_rate_hz)
+        """Before planning (a joint path is integrated while planning): each segment's bound."""
+        self._check(planned_duration(spec.trajectory), spec.control.rate_hz, spec.state_rate_hz)
 
     def check_plan(self, plan: Plan) -> None:
         self._check(plan.duration, plan.control.rate_hz, plan.state_rate_hz)

@@ -72,9 +72,9 @@ from scipy.optimize import minimize
 from services.collision import CollisionWorld
 from services.floating import FreeFloating
 from services.floating.dynamics import FreeFloatingDynamics
+from services.messages.segments import QUINTIC_PEAK_RATE
+from services.messages.segments.profiles import quintic
 from services.robot import Robot
-
-from .profiles import quintic
 
 VIA_POINTS = 4  # K: the polyline has K + 1 pieces
 SUBSTEPS = 6  # Magnus steps (and clearance nodes) per piece while searching
@@ -90,7 +90,6 @@ FD_STEP = 1e-7  # rad, the pieces' forward differences
 LANDING_TOLERANCE = 1e-9  # m (and rad)
 MAX_ITERATIONS = 60
 LINE_STEPS = 60  # resolved-rate steps of the straight-line approach the search starts from
-QUINTIC_PEAK_RATE = 1.875
 
 
 class NoStillPath(ValueError):

@@ -11,20 +11,21 @@ import { dump as yamlDump, load as yamlLoad } from "/ui/vendor/js-yaml/js-yaml.m
 
 let s = null;
 
-const SEGMENT_TYPES = ["approach", "circle", "line", "joints", "hold"];
 const ORIENTATIONS = [["rpy_deg", "roll, pitch, yaw (deg)"], ["rpy", "roll, pitch, yaw (rad)"],
   ["quaternion", "quaternion (x, y, z, w)"], ["rotation", "rotation matrix (rows)"], ["none", "none (identity)"]];
 
 export async function mount(el, route) {
   document.title = "New mission · Flyalong";
-  s = { el, spec: null, source: "", presets: [], robots: [], robot: null, errors: new Map(), unplaced: [],
+  s = { el, spec: null, source: "", presets: [], robots: [], kinds: [], robot: null, errors: new Map(), unplaced: [],
     known: new Set(), mode: "form", yaml: "", busy: false, notice: "", loadError: null };
   const mine = s;
   draw();
   try {
-    const [presets, robots] = await Promise.all([api("/presets"), api("/robots")]);
+    const [presets, robots, kinds] = await Promise.all([api("/presets"), api("/robots"),
+      api("/segment-kinds")]);
     if (mine !== s) return undefined;
     mine.presets = presets;
+    mine.kinds = kinds;
     mine.robots = robots.map((r) => r.name);
   } catch (err) {
     mine.loadError = err;
@@ -153,16 +154,19 @@ function textField(label, path, { optional = true, placeholder = "", hint = "" }
   </div>`;
 }
 
-function selectField(label, path, options, { onChange } = {}) {
+// `blank`: a choice that may be left out (no default): an empty option leaves it out.
+function selectField(label, path, options, { onChange, blank = false } = {}) {
   const key = apiPath(s.spec, path);
   const id = fieldId(path);
   const value = getAt(s.spec, path);
   const list = errorsAt(key);
-  const opts = options.includes(value) || value === undefined ? options : [...options, value];
+  const opts = options.includes(value) || value === undefined || value === null ? options : [...options, value];
+  const choose = (v) => (blank && v === "" ? undefined : v);
   return html`<div class="field ${list ? "invalid" : ""}">
     <label for=${id}>${label}</label>
     <select id=${id} aria-invalid=${list ? "true" : "false"} aria-describedby=${`${id}-err`}
-      @change=${(e) => (onChange ? onChange(e.target.value) : set(path, e.target.value))}>
+      @change=${(e) => (onChange ? onChange(choose(e.target.value)) : set(path, choose(e.target.value)))}>
+      ${blank ? html`<option value="" ?selected=${value == null}></option>` : nothing}
       ${opts.map((o) => html`<option ?selected=${o === value}>${o}</option>`)}
     </select>
     ${errorSlot(key, `${id}-err`)}
@@ -246,67 +250,76 @@ function initialJoints() {
   </fieldset>`;
 }
 
+// A segment's fields, built from its kind's JSON schema and form hints (GET /segment-kinds):
+// poses as pose fieldsets, numbers and choices in one row, joint waypoints as their editor.
 function segmentFields(seg, i) {
   const p = `trajectory[${i}]`;
-  switch (seg.type) {
-    case "approach":
-      return html`<div class="row">
-        ${numberField("Duration", `${p}.duration`, { unit: "s", optional: true, placeholder: "from max speed" })}
-        ${numberField("Max speed", `${p}.max_speed`, { unit: "m/s", optional: true })}</div>`;
-    case "circle":
-      return html`${poseFields("Centre frame T_c (eq. 13)", `${p}.frame`)}
-        <div class="row">
-        ${numberField("Radius", `${p}.radius`, { unit: "m" })}
-        ${numberField("Duration", `${p}.duration`, { unit: "s" })}
-        ${numberField("Turns", `${p}.turns`, { optional: true })}
-        ${selectField("Direction", `${p}.direction`, ["ccw", "cw"])}
-        ${selectField("Angle profile", `${p}.profile`, ["trapezoid", "quintic"])}
-        ${numberField("Blend", `${p}.blend`, { optional: true, hint: "trapezoid: share of the time accelerating" })}
-        </div>`;
-    case "line":
-      return html`${poseFields("To", `${p}.to`)}<div class="row">${numberField("Duration", `${p}.duration`, { unit: "s" })}</div>`;
-    case "joints": {
-      const names = jointNames();
-      const unit = seg.unit || "rad";
-      return html`<div class="row">
-          ${selectField("Unit", `${p}.unit`, ["rad", "deg"])}
-          ${numberField("Duration per waypoint", `${p}.duration`, { unit: "s" })}</div>
-        ${(seg.waypoints || []).map((w, k) => html`<fieldset class="vector"><legend>Waypoint ${k + 1} (${unit})
-            <button type="button" class="small" aria-label=${`Remove waypoint ${k + 1} of segment ${i + 1}`}
-              @click=${() => { seg.waypoints.splice(k, 1); draw(); }}>✕</button></legend>
-          <div class="row">${names.map((n, j) => numberField(n, `${p}.waypoints[${k}][${j}]`))}</div>
-          ${errorSlot(apiPath(s.spec, `${p}.waypoints[${k}]`), `${fieldId(`${p}.waypoints[${k}]`)}-err`)}
-          </fieldset>`)}
-        <button type="button" @click=${() => {
-          const init = s.spec.initial;
-          const last = seg.waypoints?.[seg.waypoints.length - 1]
-            || (unit === "deg" ? init.joints_deg || (init.joints || []).map((v) => v * DEG)
-              : init.joints || (init.joints_deg || []).map((v) => v * RAD));
-          seg.waypoints = [...(seg.waypoints || []), [...(last || names.map(() => 0))]];
-          draw();
-        }}>Add a waypoint</button>
-        ${errorSlot(apiPath(s.spec, `${p}.waypoints`), `${fieldId(`${p}.waypoints`)}-err`)}`;
+  const kind = s.kinds.find((k) => k.name === seg.type);
+  if (!kind) return html`<p class="muted">A ${seg.type} segment: edit it as YAML.</p>`;
+  const schema = kind.spec_schema;
+  const required = new Set(schema.required || []);
+  const poses = [];
+  const row = [];
+  const widgets = [];
+  for (const [name, prop] of Object.entries(schema.properties || {})) {
+    if (name === "type") continue;
+    const hint = kind.hints[name] || {};
+    const label = hint.label || name.replaceAll("_", " ").replace(/^./, (c) => c.toUpperCase());
+    const path = `${p}.${name}`;
+    const options = { unit: hint.unit || "", hint: hint.hint || "", placeholder: hint.placeholder || "",
+      optional: !required.has(name) };
+    const shape = fieldShape(prop);
+    if (hint.widget === "waypoints") widgets.push(waypointsField(seg, i));
+    else if (shape.pose) poses.push(poseFields(label, path));
+    else if (shape.choices) {
+      row.push(selectField(label, path, shape.choices, { blank: !required.has(name) && prop.default == null }));
     }
-    case "hold":
-      return html`<div class="row">${numberField("Duration", `${p}.duration`, { unit: "s" })}</div>`;
-    default:
-      return html`<p class="muted">A ${seg.type} segment: edit it as YAML.</p>`;
+    else if (shape.number) row.push(numberField(label, path, options));
   }
+  return html`${poses}<div class="row">${row}</div>${widgets}`;
 }
 
-function defaultSegment(type) {
-  const t = s.spec.trajectory;
-  const circle = t.find((x) => x.type === "circle");
+// What a schema property is: a pose ($ref PoseInput), a choice among strings, or a number;
+// `anyOf [X, null]` is X left optional.
+function fieldShape(prop) {
+  const alt = prop.anyOf ? prop.anyOf.find((a) => a.type !== "null") || {} : prop;
+  if ((alt.$ref || "").endsWith("/PoseInput")) return { pose: true };
+  if (alt.enum) return { choices: alt.enum };
+  if (alt.const !== undefined) return { choices: [alt.const] };
+  if (alt.type === "number" || alt.type === "integer") return { number: true };
+  return {};
+}
+
+function waypointsField(seg, i) {
+  const p = `trajectory[${i}]`;
+  const names = jointNames();
+  const unit = seg.unit || "rad";
+  return html`${(seg.waypoints || []).map((w, k) => html`<fieldset class="vector"><legend>Waypoint ${k + 1} (${unit})
+      <button type="button" class="small" aria-label=${`Remove waypoint ${k + 1} of segment ${i + 1}`}
+        @click=${() => { seg.waypoints.splice(k, 1); draw(); }}>✕</button></legend>
+    <div class="row">${names.map((n, j) => numberField(n, `${p}.waypoints[${k}][${j}]`))}</div>
+    ${errorSlot(apiPath(s.spec, `${p}.waypoints[${k}]`), `${fieldId(`${p}.waypoints[${k}]`)}-err`)}
+    </fieldset>`)}
+  <button type="button" @click=${() => {
+    const last = seg.waypoints?.[seg.waypoints.length - 1] || startJoints(unit);
+    seg.waypoints = [...(seg.waypoints || []), [...(last || names.map(() => 0))]];
+    draw();
+  }}>Add a waypoint</button>
+  ${errorSlot(apiPath(s.spec, `${p}.waypoints`), `${fieldId(`${p}.waypoints`)}-err`)}`;
+}
+
+function startJoints(unit) {
   const init = s.spec.initial;
-  switch (type) {
-    case "approach": return { type, duration: 10 };
-    case "circle": return circle ? structuredClone(circle) : { type, frame: { position: [1.7, 0, 0], rpy_deg: [0, 0, 0] },
-      radius: 0.2, duration: 30, direction: "ccw", profile: "trapezoid", blend: 0.2, turns: 1 };
-    case "line": return { type, to: { position: [1.7, 0, 0.2], rpy_deg: [0, 0, 0] }, duration: 10 };
-    case "joints": return { type, unit: "deg", duration: 10,
-      waypoints: [init.joints_deg ? [...init.joints_deg] : (init.joints || []).map((v) => Number((v * DEG).toFixed(6)))] };
-    default: return { type: "hold", duration: 5 };
-  }
+  return unit === "deg" ? init.joints_deg || (init.joints || []).map((v) => Number((v * DEG).toFixed(6)))
+    : init.joints || (init.joints_deg || []).map((v) => v * RAD);
+}
+
+// A new segment: its kind's own (GET /segment-kinds); a joint path starts where the mission does.
+function defaultSegment(type) {
+  const kind = s.kinds.find((k) => k.name === type);
+  const seg = structuredClone(kind ? kind.new : { type });
+  if (seg.waypoints && !seg.waypoints.length) seg.waypoints = [startJoints(seg.unit || "rad")];
+  return seg;
 }
 
 function moveSegment(i, d) {
@@ -343,7 +356,7 @@ function trajectory() {
     <div class="add-segment">
       <label for="f-add-segment">Add a segment</label>
       <select id="f-add-segment" @change=${(e) => { adding = e.target.value; }}>
-        ${SEGMENT_TYPES.map((x) => html`<option ?selected=${x === "circle"}>${x}</option>`)}</select>
+        ${s.kinds.map((k) => html`<option ?selected=${k.name === adding}>${k.name}</option>`)}</select>
       <button type="button" @click=${() => { t.push(defaultSegment(adding)); draw(); }}>Add</button>
     </div>
   </section>`;

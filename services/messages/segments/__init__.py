@@ -1,0 +1,73 @@
+"""The segment kinds of a mission's trajectory: one module each (approach, line, circle,
+joints, hold), behind the contract of `_contract`. This registry is the one list of them:
+MissionSpec's trajectory, the Plan's segments, the planner, the reference evaluator, the
+duration bound and the dashboard's form all come from `KINDS`.
+
+Adding a kind: a module here with its spec model, planned model(s), Part, plan(), bound() and
+hints, listed in KINDS below (and, if it plans to a new planned type, that type's evaluator in
+the compiled loop, native/mission_loop.cpp). docs/architecture.md, "Adding a segment kind".
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any
+
+from pydantic import Field
+
+from ._contract import (
+    QUINTIC_PEAK_RATE,
+    Cursor,
+    Kind,
+    Part,
+    PlanningError,
+    PositiveTime,
+    Profile,
+    Rates,
+    Target,
+    pose,
+)
+from .approach import APPROACH_BOUND_M, OBJECTIVES, ApproachSegment, Objective
+from .approach import KIND as _approach
+from .circle import KIND as _circle
+from .circle import CircleSegment, PlannedCircle, circle_start
+from .hold import KIND as _hold
+from .hold import HoldSegment, PlannedHold
+from .joints import KIND as _joints
+from .joints import JointsSegment, PlannedJoints
+from .line import KIND as _line
+from .line import LineSegment, PlannedLine
+from .shared import pose_matrix
+
+KINDS: dict[str, Kind] = {k.name: k for k in (_approach, _circle, _line, _joints, _hold)}
+
+Segment = Annotated[
+    ApproachSegment | LineSegment | CircleSegment | JointsSegment | HoldSegment,
+    Field(discriminator="type"),
+]
+PlannedSegment = Annotated[
+    PlannedLine | PlannedCircle | PlannedJoints | PlannedHold, Field(discriminator="type")
+]
+# planned type -> its reference evaluator, from every kind
+PARTS: dict[str, type] = {t: part for k in KINDS.values() for t, part in k.parts.items()}
+
+
+def planned_duration(trajectory: list[Any]) -> float:
+    """s simulated a trajectory asks for, before it is planned: each kind's bound (an approach
+    without a duration counts as its bound). The one place this is computed."""
+    return sum(KINDS[seg.type].bound(seg) for seg in trajectory)
+
+
+def _check_registry() -> None:
+    members = {a.__name__ for a in Segment.__origin__.__args__}  # type: ignore[attr-defined]
+    assert members == {k.spec.__name__ for k in KINDS.values()}, "Segment and KINDS disagree"
+    planned = {a.__name__ for a in PlannedSegment.__origin__.__args__}  # type: ignore[attr-defined]
+    assert planned == {p.__name__ for k in KINDS.values() for p in k.planned}
+
+
+__all__ = [
+    "APPROACH_BOUND_M", "KINDS", "OBJECTIVES", "PARTS", "QUINTIC_PEAK_RATE", "ApproachSegment",
+    "CircleSegment", "Cursor", "HoldSegment", "JointsSegment", "Kind", "LineSegment", "Objective",
+    "Part", "PlannedCircle", "PlannedHold", "PlannedJoints", "PlannedLine", "PlannedSegment",
+    "PlanningError", "PositiveTime", "Profile", "Rates", "Segment", "Target", "circle_start",
+    "planned_duration", "pose", "pose_matrix",
+]
