@@ -48,3 +48,25 @@ def test_what_the_api_checks_for_is_what_vendor_copies():
 def test_the_readme_shows_the_dashboard():
     assert (ROOT / "docs" / "dashboard.png").stat().st_size > 50_000
     assert "docs/dashboard.png" in (ROOT / "README.md").read_text()
+
+
+def test_the_page_modules_import_one_way():
+    """No import cycle among the dashboard's modules (the pages reach navigation through
+    nav.js, never the shell that imports them)."""
+    js = WEB / "public" / "js"
+    graph = {m.name: {t.removeprefix("./") for t in IMPORT.findall(m.read_text()) if t.startswith("./")}
+             for m in js.glob("*.js")}
+    assert "app.js" in graph and all(t in graph for ts in graph.values() for t in ts), graph
+    done: set[str] = set()
+
+    def visit(name: str, path: tuple[str, ...]) -> None:
+        assert name not in path, f"import cycle: {' -> '.join((*path, name))}"
+        if name in done:
+            return
+        for target in sorted(graph[name]):
+            visit(target, (*path, name))
+        done.add(name)
+
+    for name in sorted(graph):
+        visit(name, ())
+    assert not any("app.js" in targets for targets in graph.values())

@@ -124,3 +124,11 @@ def test_a_core_runs_without_zenoh(module: str):
                        timeout=120)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == "False", f"importing {module} imports zenoh"
+
+
+def test_subscriptions_go_through_the_bus():
+    """Every subscription is declared by services.bus (Bus.subscribe, channel, on_sample,
+    watch_services): one place owns their handlers and their lifetime."""
+    offenders = [str(path.relative_to(ROOT)) for path in SERVICES.rglob("*.py")
+                 if "declare_subscriber" in path.read_text() and path.relative_to(SERVICES).parts[0] != "bus"]
+    assert not offenders, offenders

@@ -83,16 +83,15 @@ class Follower:
             self.bus.subscribe(keys.all_missions(topic), self.inbox)
         self.bus.watch_services(self.inbox)
 
-        def on_state(sample) -> None:  # Zenoh's thread: store the payload, nothing else
-            self.states.offer(str(sample.key_expr).rsplit("/", 2)[-2], sample.payload.to_bytes())
+        def on_state(key: str, payload: bytes) -> None:  # Zenoh's thread: store it, nothing else
+            self.states.offer(key.rsplit("/", 2)[-2], payload)
 
-        self._state_sub = self.bus.session.declare_subscriber(keys.all_missions("state"), on_state)
+        self._state_sub = self.bus.on_sample(keys.all_missions("state"), on_state)
 
-        def on_clearance(sample) -> None:  # as on_state: the dashboard plots it live
-            self.clearances.offer(str(sample.key_expr).rsplit("/", 2)[-2], sample.payload.to_bytes())
+        def on_clearance(key: str, payload: bytes) -> None:  # as on_state: the dashboard plots it live
+            self.clearances.offer(key.rsplit("/", 2)[-2], payload)
 
-        self._clearance_sub = self.bus.session.declare_subscriber(keys.all_missions("clearance"),
-                                                                  on_clearance)
+        self._clearance_sub = self.bus.on_sample(keys.all_missions("clearance"), on_clearance)
 
     # --- what the HTTP side calls ---------------------------------------------------------
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import queue
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import zenoh
@@ -140,6 +141,25 @@ class Bus:
             key, lambda s: box.put(Received(str(s.key_expr), s.payload.to_bytes())))
         self._handles.append(sub)
         return box
+
+    def channel(self, key: str, capacity: int, lossy: bool = False):  # -> zenoh.Subscriber
+        """A subscriber whose samples wait in Zenoh's own channel (Rust side) until the reader
+        takes them (`try_recv()`; `undeclare()` when done): no Python runs on Zenoh's thread per
+        message. FIFO by default, so a slow reader holds its publishers back (they publish with
+        congestion control BLOCK) rather than lose anything; `lossy`: a ring that keeps the
+        newest `capacity` (a viewer, which only draws the present)."""
+        handler = zenoh.handlers.RingChannel(capacity) if lossy else zenoh.handlers.FifoChannel(capacity)
+        sub = self.session.declare_subscriber(key, handler)
+        self._handles.append(sub)
+        return sub
+
+    def on_sample(self, key: str, callback: Callable[[str, bytes], None]):  # -> zenoh.Subscriber
+        """`callback(key, payload)` on Zenoh's thread for every sample on `key`: it must only
+        hand the payload over (Zenoh forbids calling its API there)."""
+        sub = self.session.declare_subscriber(
+            key, lambda s: callback(str(s.key_expr), s.payload.to_bytes()))
+        self._handles.append(sub)
+        return sub
 
     def queryable(self, key: str, inbox: Inbox) -> None:
         """Queries on `key` go into `inbox` as zenoh.Query objects: the reader answers each

@@ -10,7 +10,6 @@ import threading
 import time
 
 import foxglove
-import zenoh
 
 from services.bus import Bus, Inbox
 from services.bus.runner import Service, log
@@ -65,8 +64,7 @@ class FoxgloveLiveService(Service):
         self.live = LiveMissions(bus.keys.prefix)
         self.replies = Inbox()  # the spec and plan of missions whose start we missed
         self.asked: set[str] = set()
-        self.subscriber = bus.session.declare_subscriber(bus.keys.all_missions("**"),
-                                                         zenoh.handlers.FifoChannel(INBOX))
+        self.subscriber = bus.channel(bus.keys.all_missions("**"), INBOX)
         log(self.name, f"foxglove: ws://{self.config.host}:{self.server.port}")
 
     def run(self) -> None:

@@ -13,8 +13,6 @@ import threading
 import time
 from pathlib import Path
 
-import zenoh
-
 from services.bus import Bus, Inbox, Liveliness
 from services.bus.pace import IdlePace
 from services.bus.runner import Service, log
@@ -50,8 +48,7 @@ class RecorderService(Service):
         # (bench/recorder.py: 18k -> 22k messages/s against a callback into an Inbox). FIFO, not
         # ring: a recorder INBOX messages behind holds the publishers back (they publish with
         # congestion control BLOCK) rather than lose anything.
-        self.subscriber = bus.session.declare_subscriber(bus.keys.all_missions("**"),
-                                                         zenoh.handlers.FifoChannel(INBOX))
+        self.subscriber = bus.channel(bus.keys.all_missions("**"), INBOX)
         self.pace = IdlePace(busy_wait=0.002, idle_wait=0.02)
         self.replies = Inbox()  # the spec and plan of missions whose start we missed
         self.asked: set[str] = set()

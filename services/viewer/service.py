@@ -11,8 +11,6 @@ from __future__ import annotations
 import threading
 import time
 
-import zenoh
-
 from services.bus import Bus, Inbox
 from services.bus.pace import IdlePace
 from services.bus.runner import Service, log
@@ -40,8 +38,7 @@ class ViewerService(Service):
         except (PortInUse, ViewerConfigError) as err:
             log(self.name, f"error: {err}")
             raise SystemExit(1) from None
-        self.subscriber = bus.session.declare_subscriber(bus.keys.all_missions("**"),
-                                                         zenoh.handlers.RingChannel(INBOX))
+        self.subscriber = bus.channel(bus.keys.all_missions("**"), INBOX, lossy=True)
         # A replay's spec and plan, kept off the mission keys while a planner or a kinematics is
         # on the bus (docs/recording.md, Replay): the target and the planned path to draw.
         self.inbox = Inbox()

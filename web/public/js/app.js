@@ -4,6 +4,7 @@
 // token form. Each page module exports mount(element, route) -> cleanup function.
 import { api, onUnauthorized, setToken } from "./api.js";
 import { html, render } from "./html.js";
+import { parseHash } from "./nav.js";
 import * as compare from "./page-compare.js";
 import * as mission from "./page-mission.js";
 import * as missions from "./page-missions.js";
@@ -20,17 +21,6 @@ const NAV = [
   ["#/recordings", "Recordings", recordings],
   ["#/system", "System", system],
 ];
-
-export function parseHash(hash = location.hash) {
-  const [path, query = ""] = hash.replace(/^#/, "").split("?");
-  const parts = path.split("/").filter(Boolean);
-  return { parts, query: new URLSearchParams(query) };
-}
-
-export function go(hash) {
-  if (location.hash === hash) route();
-  else location.hash = hash;
-}
 
 function pageFor({ parts }) {
   if (parts.length === 0 || (parts[0] === "missions" && parts.length === 1)) return missions;

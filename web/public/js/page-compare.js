@@ -1,7 +1,7 @@
 // Compare: two or more missions overlaid (base drift, clearance, joint ranges), a table of their
 // key numbers and what differs in their specs. #/compare?ids=a,b,c
 import { api } from "./api.js";
-import { go } from "./app.js";
+import { go } from "./nav.js";
 import { deg, fixed, mm, num, statusBadge, TERMINAL, verdictBadge } from "./format.js";
 import { createRef, html, nothing, ref, render } from "./html.js";
 import { Chart, COLORS, joinSeries } from "./plots.js";

@@ -2,7 +2,7 @@
 // what it did (plots that grow as states arrive), its files, and what to do next (Cancel, Run
 // again with changes, Compare, Delete, the 3D view). Live through the mission's SSE stream.
 import { api } from "./api.js";
-import { go } from "./app.js";
+import { go } from "./nav.js";
 import { ACTIVE, bytes, deg, fixed, mm, num, rtf, seconds, statusBadge, TERMINAL, verdictBadge, verdictWords, when } from "./format.js";
 import { createRef, html, nothing, ref, render } from "./html.js";
 import { Chart, COLORS } from "./plots.js";

@@ -1,7 +1,7 @@
 // Missions: the live table. Filters and search live in the hash (#/missions?status=running&q=x),
 // so a view can be bookmarked; /events pushes every change, so the table never needs a reload.
 import { api } from "./api.js";
-import { go } from "./app.js";
+import { go } from "./nav.js";
 import { ago, deg, num, STATUSES, statusBadge, verdictBadge, VERDICTS, when } from "./format.js";
 import { classMap, html, live, nothing, render, repeat } from "./html.js";
 

@@ -3,7 +3,7 @@
 // field errors is shown beside the field it names (aria-invalid, aria-describedby), the rest
 // above the form. Submit -> the mission's page.
 import { api } from "./api.js";
-import { go } from "./app.js";
+import { go } from "./nav.js";
 import { html, live, nothing, render } from "./html.js";
 import { apiPath, getAt, placeError, setAt } from "./paths.js";
 import { convertOrientation, DEG, orientationKind, RAD } from "./rotation.js";

@@ -3,7 +3,7 @@
 // a mission of its own (#/missions/<sweep id>-<index>). The API has no event feed for sweeps, so
 // a page polls while a sweep it shows is pending or running, and stops when none is.
 import { api } from "./api.js";
-import { go } from "./app.js";
+import { go } from "./nav.js";
 import { ago, deg, mm, num, statusBadge, verdictBadge, when } from "./format.js";
 import { html, live, nothing, render } from "./html.js";
 import { anyActive, dispersionParameters, passRate, rerunnable, runsDone, SWEEP_ACTIVE, valueColumns } from "./sweeps.js";
