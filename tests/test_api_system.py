@@ -72,7 +72,7 @@ def follow_after(http, mission_id: str, last: int) -> list[sse_client.Message]:
 
 
 def finished_recording(http, mission_id: str) -> httpx.Response:
-    """The recording, once the recorder has finished it (it is served `no-store` before)."""
+    """The recording, once the recorder has finished it (409 not-finished before)."""
     return until(lambda: (r := http.head(f"/missions/{mission_id}/recording")).status_code == 200
                  and r.headers["cache-control"] == "no-cache" and r, timeout=60,
                  what="the finished recording")
@@ -91,8 +91,14 @@ def test_paper_mission_through_the_api(system, http, tmp_path):
     mid = r.json()["id"]
     events = follow(http, mid)
     assert [m.id for m in events] == [str(i) for i in range(1, len(events) + 1)]
-    assert events[-1].json()["kind"] == "completed"
+    kinds = [m.json()["kind"] for m in events]
+    # The stream goes on past the end to the recorder's word that the files are closed: from
+    # that moment they are served whole, not 409.
+    assert [k for k in kinds if k in TERMINAL] == ["completed"] and kinds[-1] == "artifacts-ready"
+    assert events[-1].json()["service"].startswith("recorder/")
+    assert http.head(f"/missions/{mid}/recording").status_code == 200
     m = http.get(f"/missions/{mid}").json()
+    assert {"recording", "states.csv"} <= set(m["artifacts"])
     assert m["status"] == "completed" and m["verdict"] == "safe"
     summary = MissionSummary.model_validate(m["summary"])
     assert summary.circles[0].base_rotation_deg == pytest.approx(1.755, abs=5e-4)
@@ -120,6 +126,44 @@ def test_paper_mission_through_the_api(system, http, tmp_path):
         assert png.status_code == 200 and png.content[:8] == b"\x89PNG\r\n\x1a\n"
         assert set(http.get(f"/missions/{mid}").json()["artifacts"]) >= {"recording", "states.csv",
                                                                          "base_drift.png"}
+
+
+def test_files_are_served_whole_from_the_first_instant_completed_is_seen(system, http, tmp_path):
+    """The README's `curl .../recording` as soon as the mission reads `completed`, ten times:
+    each answer is 409 not-finished (with Retry-After, the file not among the artifacts) or the
+    whole file; never a partial file with a 200."""
+    for i in range(10):
+        r = http.post("/missions", json={"preset": "paper-circle",
+                                         "overrides": {"realtime_factor": "Infinity"}})
+        assert r.status_code == 202
+        mid = r.json()["id"]
+        until(lambda mid=mid: http.get(f"/missions/{mid}").json()["status"] in TERMINAL, timeout=120,
+              poll=0.02, what=f"mission {i} ended")
+        m = http.get(f"/missions/{mid}").json()
+        assert m["status"] == "completed", m
+        early = 0
+        while True:  # each file, asked for at once: 409 until it is closed, then whole
+            answers = {name: http.get(f"/missions/{mid}/{name}") for name in ("recording", "states.csv")}
+            refused = [name for name, r in answers.items() if r.status_code == 409]
+            for name in refused:
+                r = answers[name]
+                assert r.headers["content-type"] == "application/problem+json"
+                assert r.json()["type"] == "/problems/not-finished" and r.headers["retry-after"]
+            if not refused:
+                break
+            early += 1
+            assert early < 200, "the recording was never finished"
+            time.sleep(0.05)
+        rec, csv = answers["recording"], answers["states.csv"]
+        assert rec.status_code == 200 and csv.status_code == 200, (rec.text[:300], csv.text[:300])
+        path = tmp_path / f"{i}.mcap"
+        path.write_bytes(rec.content)
+        messages, info = read_all(path)
+        assert info.footer and verify(path) == len(messages), f"mission {i}: not whole"
+        assert sum(1 for x in messages if x.topic.endswith(f"/{mid}/state")) == 8501
+        assert csv.text.count("\n") == 8502, f"mission {i}: the text log is not whole"
+        assert set(http.get(f"/missions/{mid}").json()["artifacts"]) >= {"recording", "states.csv"}
+        print(f"mission {i}: {early} x 409 before the whole file ({len(rec.content)} bytes)")
 
 
 def test_a_robot_uploaded_through_the_api_flies_on_the_bus(system, http):
@@ -258,7 +302,8 @@ def test_cancel_stops_a_flying_mission_within_half_a_second(system, http, tmp_pa
         assert r.status_code == 202
         request = decode(CancelRequest, until(lambda: cancels.get(timeout=0.2)).payload)
         events = follow(http, mid)
-    end = MissionEvent.model_validate(events[-1].json())
+    end = next(e for e in (MissionEvent.model_validate(m.json()) for m in reversed(events))
+               if e.kind in TERMINAL)
     assert end.kind == "cancelled" and end.wall_time - request.wall_time <= 0.5
     m = http.get(f"/missions/{mid}").json()
     assert m["status"] == "cancelled" and m["reason"] == "cancelled"

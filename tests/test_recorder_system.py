@@ -172,9 +172,12 @@ def test_live_recording_holds_what_the_bus_carried_and_equals_simulate(system, t
         path = finished(recordings(system), spec.id, timeout=60)
         seen = one_per_message(drain(inbox))
     got = bus_messages(path)
-    # Every message the independent subscriber saw is in the file, in order on its key.
+    # Every message the independent subscriber saw is in the file, in order on its key, but the
+    # recorder's word that it has closed the file (which comes after it, naming it).
+    ready = [i for i in seen if b'"kind":"artifacts-ready"' in i.payload]
+    assert all(path.name.encode() in i.payload for i in ready)
     recorded = by_key((m.topic, m.data) for m in got)
-    heard = by_key((i.key, i.payload) for i in seen)
+    heard = by_key((i.key, i.payload) for i in seen if i not in ready)
     assert recorded == heard, {k: (len(recorded.get(k, [])), len(heard.get(k, [])),
                                    [m[:80] for m in recorded.get(k, [])], [m[:80] for m in heard.get(k, [])])
                                for k in set(recorded) | set(heard) if recorded.get(k) != heard.get(k)}

@@ -220,6 +220,9 @@ class Follower:
                     self.ingest(e)
 
     def ingest(self, e: MissionEvent) -> None:
+        if e.kind == "artifacts-ready":  # its files among the artifacts before anyone sees it
+            self.locate(e.mission_id, final=True)
+            self._artifacts_due.pop(e.mission_id, None)
         recorded = self.store.record_event(e)
         if recorded.seq is None:
             if self.store.get(e.mission_id) is None:
@@ -258,8 +261,8 @@ class Follower:
                 del self._artifacts_due[mission_id]
 
     def locate(self, mission_id: str, final: bool = False) -> bool:
-        """Note where the mission's recording and text log are; True once the recording is
-        finished (final) or found at all."""
+        """Note the mission's recording and text log among its artifacts once the recorder has
+        closed them; True once the recording is finished (final) or found at all."""
         m = self.store.get(mission_id)
         if m is None:
             return True
@@ -267,12 +270,13 @@ class Follower:
         if path is None:
             return False
         done = artifacts.finished(path)
-        self.store.set_artifact(mission_id, "recording", str(path), artifacts.MEDIA["recording"],
-                                path.stat().st_size)
-        csv = artifacts.text_log_of(path)
-        if csv.is_file():
-            self.store.set_artifact(mission_id, "states.csv", str(csv), artifacts.MEDIA["states.csv"],
-                                    csv.stat().st_size)
+        if done:  # offered once closed: the mission's artifacts list only what is served whole
+            self.store.set_artifact(mission_id, "recording", str(path), artifacts.MEDIA["recording"],
+                                    path.stat().st_size)
+            csv = artifacts.text_log_of(path)
+            if csv.is_file():
+                self.store.set_artifact(mission_id, "states.csv", str(csv),
+                                        artifacts.MEDIA["states.csv"], csv.stat().st_size)
         return done or not final
 
     # --- after a restart ------------------------------------------------------------------

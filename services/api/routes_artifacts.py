@@ -20,6 +20,8 @@ PlotName = Literal["joints", "base_drift", "tracking", "path", "clearance"]
 
 
 def _recording(ctx: Context, mission_id: str) -> Path:
+    """The mission's recording, wherever it is (404 if none); noted among its artifacts once
+    the recorder has closed it."""
     m = found(ctx, mission_id)
     known = ctx.store.artifacts(mission_id).get("recording")
     path = None
@@ -32,49 +34,61 @@ def _recording(ctx: Context, mission_id: str) -> Path:
                            f"no recording of mission {mission_id!r} in {ctx.config.recordings} "
                            "(is a recorder service running, and writing there?)",
                            title="Recording not found")
-    ctx.store.set_artifact(mission_id, "recording", str(path), artifacts.MEDIA["recording"],
-                           path.stat().st_size)
+    if artifacts.finished(path):
+        ctx.store.set_artifact(mission_id, "recording", str(path), artifacts.MEDIA["recording"],
+                               path.stat().st_size)
     return path
 
 
-def _file(path: Path, media_type: str, finished: bool) -> FileResponse:
-    # A recording still being written grows: clients must not cache what they got.
-    headers = {"Cache-Control": "no-cache" if finished else "no-store"}
-    return FileResponse(path, media_type=media_type, filename=path.name, headers=headers)
+def whole(path: Path, recording: Path, media_type: str, what: str) -> FileResponse:
+    """`path` served whole, once `recording` is closed (the text log is complete then too:
+    the recorder flushes it before it writes the recording's footer); until then 409 with
+    Retry-After, never a file that is still being written."""
+    if not artifacts.finished(recording):
+        raise ProblemError(409, "not-finished", f"the {what} is still being written (the recorder "
+                           "closes it a second or two after the mission ends; a recording whose "
+                           "recorder stopped is made whole by `flyalong recover`): try again",
+                           title="File not finished", headers={"Retry-After": "1"})
+    return FileResponse(path, media_type=media_type, filename=path.name,
+                        headers={"Cache-Control": "no-cache"})
 
 
 @router.api_route(
     "/missions/{mission_id}/recording", methods=["GET", "HEAD"], summary="The mission's MCAP recording",
-    description="The file the recorder wrote (Foxglove opens it). HTTP Range requests are "
-                "served (206). While the mission flies the file is still growing.",
+    description="The file the recorder wrote (Foxglove opens it), once it is closed: until then "
+                "409 `not-finished` with Retry-After (never a file still being written). HTTP "
+                "Range requests are served (206).",
     response_class=FileResponse,
     responses={200: {"content": {"application/x-mcap": {"schema": {"type": "string", "format": "binary"}}},
                      "description": "The recording"},
                206: {"content": {"application/x-mcap": {"schema": {"type": "string", "format": "binary"}}},
                      "description": "Part of the recording"},
                416: {"description": "Range Not Satisfiable"},
-               **responses(401, 404)})
+               **responses(401, 404, 409)})
 def recording(mission_id: str, ctx: Annotated[Context, Depends(context)]) -> FileResponse:
     path = _recording(ctx, mission_id)
-    return _file(path, artifacts.MEDIA["recording"], artifacts.finished(path))
+    return whole(path, path, artifacts.MEDIA["recording"], "recording")
 
 
 @router.api_route(
     "/missions/{mission_id}/states.csv", methods=["GET", "HEAD"], summary="The mission's text log",
-    description="One row per state, the columns of docs/messages.md (open it in a spreadsheet).",
+    description="One row per state, the columns of docs/messages.md (open it in a spreadsheet), "
+                "once the recording is closed (409 `not-finished` with Retry-After before).",
     response_class=FileResponse,
     responses={200: {"content": {"text/csv": {"schema": {"type": "string"}}}, "description": "The text log"},
                206: {"content": {"text/csv": {"schema": {"type": "string"}}}, "description": "Part of it"},
                416: {"description": "Range Not Satisfiable"},
-               **responses(401, 404)})
+               **responses(401, 404, 409)})
 def states_csv(mission_id: str, ctx: Annotated[Context, Depends(context)]) -> FileResponse:
-    path = artifacts.text_log_of(_recording(ctx, mission_id))
+    recording = _recording(ctx, mission_id)
+    path = artifacts.text_log_of(recording)
     if not path.is_file():
         raise ProblemError(404, "no-text-log", f"the recorder wrote no text log for {mission_id!r}",
                            title="Text log not found")
+    response = whole(path, recording, artifacts.MEDIA["states.csv"], "text log")
     ctx.store.set_artifact(mission_id, "states.csv", str(path), artifacts.MEDIA["states.csv"],
                            path.stat().st_size)
-    return _file(path, artifacts.MEDIA["states.csv"], artifacts.finished(path.with_suffix(".mcap")))
+    return response
 
 
 @router.get("/missions/{mission_id}/summary", response_model=MissionSummary,

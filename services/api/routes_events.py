@@ -20,8 +20,10 @@ router = APIRouter(tags=["missions"])
     "/missions/{mission_id}/events", summary="Follow a mission (Server-Sent Events)",
     description="One SSE message per mission event, `id:` its sequence number, `data:` the "
                 "MissionEvent JSON, from the first (or after `Last-Event-ID` / `?after=`) to the "
-                "terminal event, then the stream ends. `?states=10` adds the latest RobotState "
-                "up to 10 times a second as `event: state` (no id), each followed by the latest "
+                "terminal event and, while a recorder is closing the mission's files, on to its "
+                "`artifacts-ready` (at most 10 s after the end), then the stream ends. "
+                "`?states=10` adds the latest RobotState up to 10 times a second as "
+                "`event: state` (no id), each followed by the latest "
                 "Clearance as `event: clearance` when the collision check sent a new one. 204 "
                 "when the mission has ended and the client has seen everything (EventSource then "
                 "stops reconnecting).",
@@ -48,6 +50,8 @@ def events(mission_id: str, ctx: Annotated[Context, Depends(context)],
     if m.status in lifecycle.TERMINAL and start >= m.last_seq:
         return Response(status_code=204)
     return StreamingResponse(
-        sse.stream(ctx.store, ctx.hub, ctx.states, mission_id, start, states, ctx.follower.clearances),
+        sse.stream(ctx.store, ctx.hub, ctx.states, mission_id, start, states, ctx.follower.clearances,
+                   files_due=lambda: bool(ctx.follower.alive.get("recorder"))
+                   and "recording" not in ctx.store.artifacts(mission_id)),
         media_type="text/event-stream",
         headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})

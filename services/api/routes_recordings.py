@@ -19,6 +19,7 @@ from . import artifacts
 from .context import Context, context
 from .playback import Playback, PlaybackError
 from .problems import ProblemError, responses
+from .routes_artifacts import whole
 
 router = APIRouter(tags=["recordings"])
 NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,200}\.mcap$")
@@ -97,12 +98,10 @@ async def list_recordings(ctx: Annotated[Context, Depends(context)]) -> Recordin
                                    "description": "The recording"},
                              206: {"description": "Part of it (Range)"},
                              416: {"description": "Range Not Satisfiable"},
-                             **responses(401, 404)})
+                             **responses(401, 404, 409)})
 def recording_file(name: str, ctx: Annotated[Context, Depends(context)]) -> FileResponse:
     path = _file(ctx, name)
-    done = artifacts.finished(path)
-    return FileResponse(path, media_type=artifacts.MEDIA["recording"], filename=path.name,
-                        headers={"Cache-Control": "no-cache" if done else "no-store"})
+    return whole(path, path, artifacts.MEDIA["recording"], "recording")
 
 
 def playback(request: Request) -> Playback:

@@ -3,8 +3,11 @@ resuming with Last-Event-ID gets each event exactly once, across API restarts to
 from the database), and thinned live states (`event: state`, no id) and with each the latest
 clearance (`event: clearance`) when asked for.
 
-After the terminal event the stream ends; a client that reconnects to a mission that has
-nothing more to say gets 204, which tells EventSource to stop reconnecting.
+After the terminal event the stream ends, once the mission's files are closed: with a recorder
+on the bus that has not closed them yet, the stream waits (at most FILES_WAIT) for the
+recorder's `artifacts-ready`, so a client that downloads on it gets whole files. A client that
+reconnects to a mission that has nothing more to say gets 204, which tells EventSource to stop
+reconnecting.
 """
 
 from __future__ import annotations
@@ -12,7 +15,7 @@ from __future__ import annotations
 import asyncio
 import json
 import time
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Callable
 
 from starlette.concurrency import run_in_threadpool
 
@@ -25,6 +28,7 @@ from .store import Store
 KEEPALIVE = 15.0  # s: a comment line, so proxies and clients know the stream lives
 POLL = 1.0  # s: events another API process stored reach this one's clients this late
 RETRY_MS = 1000
+FILES_WAIT = 10.0  # s after a mission's end that its stream waits for `artifacts-ready`
 # One SSE event as a client's parser sees it (the OpenAPI schema of a text/event-stream body):
 # `data` the JSON of the message, `event` its kind (message, state, clearance, change), `id`.
 SSE_EVENT = {"type": "object", "properties": {"data": {"type": "string"}, "event": {"type": "string"},
@@ -60,7 +64,11 @@ def parse_last_event_id(value: str | None) -> int | None:
 
 
 async def stream(store: Store, hub: EventHub, states: LatestStates, mission_id: str, after: int,
-                 states_hz: float = 0.0, clearances: LatestStates | None = None) -> AsyncIterator[bytes]:
+                 states_hz: float = 0.0, clearances: LatestStates | None = None,
+                 files_due: Callable[[], bool] = lambda: False) -> AsyncIterator[bytes]:
+    """The mission's events from `after` on, to its terminal event and, while `files_due()`
+    (a recorder is recording it and has not closed its files), on to its `artifacts-ready`
+    event, for at most FILES_WAIT seconds after the end."""
     hub.clients += 1
     wake = hub.waiter(mission_id)
     try:
@@ -71,6 +79,8 @@ async def stream(store: Store, hub: EventHub, states: LatestStates, mission_id: 
         sent_state = sent_clearance = 0
         next_keepalive = time.monotonic() + KEEPALIVE
         next_poll = 0.0
+        ended: float | None = None  # when this stream saw the mission's end
+        ready = False  # it has sent the mission's artifacts-ready
         while True:
             now = time.monotonic()
             if wake.is_set() or now >= next_poll:
@@ -81,17 +91,21 @@ async def stream(store: Store, hub: EventHub, states: LatestStates, mission_id: 
                     yield event_frame(seq, e)
                     last = seq
                     next_keepalive = time.monotonic() + KEEPALIVE
-                if events and events[-1][1].kind in TERMINAL:
-                    return
+                    if e.kind in TERMINAL and ended is None:
+                        ended = time.monotonic()
+                    ready = ready or e.kind == "artifacts-ready"
                 if not events:
                     m = await run_in_threadpool(store.get, mission_id)
                     if m is None:
                         return  # deleted
                     if m.status in TERMINAL:
-                        if m.last_seq <= last:
-                            return  # ended by an event this stream has sent
-                        next_poll = 0.0  # its end was stored since the read above: fetch it
-                        continue
+                        if m.last_seq > last:
+                            next_poll = 0.0  # its end was stored since the read above: fetch it
+                            continue
+                        ended = ended if ended is not None else time.monotonic()
+                if ended is not None and (ready or time.monotonic() - ended > FILES_WAIT
+                                          or not await run_in_threadpool(files_due)):
+                    return  # ended, and its files closed (or none coming)
             if state_period is not None and now >= next_state:
                 # On a fixed grid (not "now + period"): the loop's own delays must not thin
                 # the stream below the rate asked for.

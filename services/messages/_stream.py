@@ -73,8 +73,10 @@ class RobotState(Frozen):
 # `warning`: something went wrong beside the flight (a recording that cannot be written); the
 # mission goes on and its outcome is not changed by it. `claimed`: an instance of a service
 # takes the mission (one of several instances: services.bus.assign); it changes no status.
+# `artifacts-ready`: the recorder has closed the mission's recording and text log (after its
+# end): from then on they are served whole (`detail`: the file).
 EventKind = Literal["accepted", "claimed", "queued", "planned", "running", "warning", "completed",
-                    "failed", "cancelled"]
+                    "failed", "cancelled", "artifacts-ready"]
 Status = Literal["completed", "failed", "cancelled"]
 TERMINAL: tuple[str, ...] = ("completed", "failed", "cancelled")
 # The collision check's verdict: `unchecked` whenever the check did not see the whole mission.

@@ -77,6 +77,7 @@ class Archive:
         self.open: dict[str, _Open] = {}
         self.lost: dict[str, _Lost] = {}
         self.finished: list[Recording] = []
+        self.closed: list[Recording] = []  # closed, not yet announced
         self._keys: dict[str, tuple[str, str] | None] = {}
 
     def path_for(self, mission_id: str) -> Path:
@@ -141,6 +142,8 @@ class Archive:
             entry = None
         if entry is not None:
             return entry, problems
+        if topic == "events" and self._is_artifacts_ready(payload):
+            return None, problems  # said of a recording closed already: no new file for it
         lost = self.lost.get(mission_id)
         if lost is not None:
             if not (topic == "spec" and self._rerun(lost.counts, lost.ended)):
@@ -161,6 +164,14 @@ class Archive:
         entry = self.open[mission_id] = _Open(recording, now)
         self.log(f"{mission_id}: recording to {path}")
         return entry, problems
+
+    @staticmethod
+    def _is_artifacts_ready(payload: bytes) -> bool:
+        try:
+            e = pydantic_core.from_json(payload)
+        except ValueError:
+            return False
+        return isinstance(e, dict) and e.get("kind") == "artifacts-ready"
 
     @staticmethod
     def _rerun(counts: dict[str, int], ended: bool) -> bool:
@@ -231,10 +242,17 @@ class Archive:
             return [self._lose(mission_id, err, self.clock(), r)]
         self.finished.append(r)
         del self.finished[:-100]  # a record for logs and tests, not a history
+        self.closed.append(r)
         o = r.outcome
         self.log(f"{mission_id}: {o.status or 'unfinished'} ({o.verdict or 'unchecked'}), "
                  f"{r.messages} messages in {r.path}")
         return []
+
+    def take_closed(self) -> list[Recording]:
+        """The recordings closed since the last call (the service says so on the bus:
+        `artifacts-ready`)."""
+        out, self.closed = self.closed, []
+        return out
 
     def close_all(self) -> list[Problem]:
         problems: list[Problem] = []

@@ -69,12 +69,14 @@ class RecorderService(Service):
                 while (reply := self.replies.get(timeout=0)) is not None:
                     self.report(self.archive.receive(reply.key, reply.payload, time.time_ns()))
                 self.report(self.archive.tick())
+                self.announce()
         finally:
             # What was sent before the stop is kept too: drain until the bus has been quiet a
             # moment (messages still in Zenoh's buffers are not in the channel yet), within the
             # supervisor's grace period.
             self.drain(wait=SETTLE, limit=SHUTDOWN_DRAIN)
             self.report(self.archive.close_all())
+            self.announce()
             self.subscriber.undeclare()
 
     def drain(self, wait: float, limit: float = 0.05) -> None:
@@ -132,6 +134,12 @@ class RecorderService(Service):
         log(self.name, f"{parsed[0]}: states came before the spec: asking the planner for it")
         for topic in ("spec", "plan"):
             self.bus.request(self.bus.keys.mission(parsed[0], topic), self.replies)
+
+    def announce(self) -> None:
+        """`artifacts-ready` for every recording closed since: its files are whole from now."""
+        for r in self.archive.take_closed():
+            self.publish_event(r.mission_id, "artifacts-ready",
+                               detail=f"{r.path.name} ({r.messages} messages) and its text log")
 
     def report(self, problems: list[Problem]) -> None:
         for p in problems:

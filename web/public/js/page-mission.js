@@ -123,9 +123,12 @@ async function settle(mine) {
     if (mine.finishedSeries) break;
     await pause(1000);
   }
-  if (mine === s) {
+  // Its files are offered once the recorder has closed them (artifacts-ready).
+  for (let i = 0; (patient ? i < 20 : i < 1) && mine === s; i++) {
     mine.m = await api(`/missions/${encodeURIComponent(mine.id)}`).catch(() => mine.m);
     draw();
+    if (mine.m.artifacts?.recording || !mine.m.events.some((r) => r.event.kind === "running")) break;
+    await pause(500);
   }
 }
 
@@ -320,8 +323,10 @@ function downloads(m) {
   const a = m.artifacts || {};
   return html`<section class="card" aria-labelledby="h-files"><h2 id="h-files">Files</h2>
     <ul class="files">
-      <li><a href=${L.recording} download>Recording (MCAP)</a> <span class="muted">${a.recording ? bytes(a.recording) : ""} · opens in Foxglove</span></li>
-      <li><a href=${L.states_csv} download>Text log (states.csv)</a> <span class="muted">${a["states.csv"] ? bytes(a["states.csv"]) : ""}</span></li>
+      <li>${a.recording ? html`<a href=${L.recording} download>Recording (MCAP)</a> <span class="muted">${bytes(a.recording)} · opens in Foxglove</span>`
+        : html`<span class="muted">Recording (MCAP): ${ended ? "being closed by the recorder" : "once the mission has ended"}</span>`}</li>
+      <li>${a["states.csv"] ? html`<a href=${L.states_csv} download>Text log (states.csv)</a> <span class="muted">${bytes(a["states.csv"])}</span>`
+        : html`<span class="muted">Text log (states.csv): ${ended ? "being closed by the recorder" : "once the mission has ended"}</span>`}</li>
       <li>${m.summary ? html`<a href=${L.summary} download=${`${m.id}-summary.json`}>Summary (JSON)</a>` : html`<span class="muted">Summary (JSON): at the end</span>`}</li>
       <li>Plots (PNG, as <code>flyalong simulate</code> draws them):
         ${ended ? Object.entries(L.plots).map(([name, href]) => html` <a href=${href} target="_blank" rel="noopener">${name.replace("_", " ")}</a>`)
