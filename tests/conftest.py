@@ -13,6 +13,10 @@ from services.messages import MissionSpec, RobotState, load_mission
 from services.robot import Robot, load_robot
 from services.simulate import MissionResult, run_mission
 
+# The shared builders' asserts report like a test's own (pytest rewrites only test modules and
+# conftest files by itself).
+pytest.register_assert_rewrite(f"{__package__}.support")
+
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "models" / "missions" / "paper-circle.yaml"
 PAPER_JOINTS_DEG = (175.0, -40.0, -120.0, 0.0, 240.0, 5.0)

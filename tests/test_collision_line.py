@@ -20,7 +20,7 @@ from services.messages import Clearance, PairDistance, encode, load_mission, tru
 from services.robot import load_robot
 
 from .conftest import ROOT
-from .test_collision_sweep import flown
+from .support.collision import flown
 
 MISSIONS = ROOT / "models" / "missions"
 

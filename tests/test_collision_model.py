@@ -26,7 +26,7 @@ from services.robot import RobotModelError, load_robot
 from services.simulate import run_mission
 
 from .conftest import ROOT, short_paper
-from .test_collision_geometry import BOX1, duo_urdf
+from .support.collision import BOX1, duo_urdf
 
 ARM = ["link1", "link2", "link3", "link4", "link5", "end_detector"]
 CARRIER = ["carrier/bus", "carrier/wing_left", "carrier/wing_right"]

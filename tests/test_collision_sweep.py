@@ -19,6 +19,7 @@ from services.planner import build_plan
 from services.robot import Robot, load_robot
 
 from .conftest import ROOT
+from .support.collision import flown
 
 MISSIONS = ROOT / "models" / "missions"
 
@@ -46,10 +47,6 @@ def assert_same_check(exhaustive: ClearanceChecker, broad: ClearanceChecker, sta
     assert np.all(de[bounded] > max(margin, ce.closest_pairs[-1].distance))
     # The bounds themselves never above the distance.
     assert np.all(broad.sweep.last_bounds() <= de)
-
-
-def flown(spec: MissionSpec, robot: Robot) -> list[RobotState]:
-    return list(Simulation(build_plan(spec, robot), robot).states())
 
 
 @pytest.mark.parametrize("mission, verdict", [

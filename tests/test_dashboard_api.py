@@ -24,7 +24,7 @@ from services.messages import (
 from . import sse_client
 from .api_process import ApiProcess
 from .conftest import PAPER, short_paper
-from .test_viewer_model import mission_messages, write_mcap
+from .support.viewer import mission_messages, write_mcap
 from .waits import linked, until
 
 pytestmark = pytest.mark.system  # a real API process on a real bus

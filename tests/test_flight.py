@@ -14,6 +14,7 @@ from services.messages import Clearance, PairDistance, RobotState
 from services.planner import build_plan
 
 from .conftest import short_paper
+from .support.missions import same
 
 
 @pytest.fixture(scope="module")
@@ -58,12 +59,6 @@ def test_an_ungated_flight_flies_to_the_end(plan, chaser):
     assert fly(sim, out.append, pace=paced.append) is None
     assert paced == [s.t for s in out] and out[-1].t == plan.duration
     assert sim.summary(unchecked(0.05, "test")).status == "completed"
-
-
-def _same(a, b) -> None:
-    """Two summaries equal but for the wall time (and the speed figured from it)."""
-    skip = {"wall_time", "steps_per_second"}
-    assert a.model_dump(exclude=skip) == b.model_dump(exclude=skip)
 
 
 class Checks:
@@ -139,7 +134,7 @@ def test_blocks_end_at_the_same_contact_with_the_same_summary(plan, chaser, care
         plan, chaser, 3.0, careful_from)
     assert out2 == out and contact2 == contact and contact.t == out[-1].t
     assert (sim2 is not flew) == math.isinf(careful_from)  # a replay only without the margin's warning
-    _same(sim2.summary(unchecked(0.05, "test"), contact2), sim.summary(unchecked(0.05, "test"), contact))
+    same(sim2.summary(unchecked(0.05, "test"), contact2), sim.summary(unchecked(0.05, "test"), contact))
     if not math.isinf(careful_from):  # within the margin: one state a block
         assert checks.blocks[-5:] == [1] * 5
 
@@ -149,7 +144,7 @@ def test_blocks_fly_a_clear_mission_as_lockstep(plan, chaser):
         plan, chaser, math.inf)
     assert out2 == out and contact is contact2 is None and sim2 is flew
     assert out[-1].t == plan.duration
-    _same(sim2.summary(unchecked(0.05, "test")), sim.summary(unchecked(0.05, "test")))
+    same(sim2.summary(unchecked(0.05, "test")), sim.summary(unchecked(0.05, "test")))
     assert max(checks.blocks) == BLOCK and sum(checks.blocks) == len(out)
 
 

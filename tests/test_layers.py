@@ -132,3 +132,27 @@ def test_subscriptions_go_through_the_bus():
     offenders = [str(path.relative_to(ROOT)) for path in SERVICES.rglob("*.py")
                  if "declare_subscriber" in path.read_text() and path.relative_to(SERVICES).parts[0] != "bus"]
     assert not offenders, offenders
+
+
+def imports_a_test_module(node: ast.AST) -> bool:
+    """Whether an import statement names a test module (`test_*`, at any depth or level)."""
+    if isinstance(node, ast.Import):
+        return any(a.name.rsplit(".", 1)[-1].startswith("test_") for a in node.names)
+    if isinstance(node, ast.ImportFrom):
+        if node.module is not None and node.module.rsplit(".", 1)[-1].startswith("test_"):
+            return True
+        if node.module in (None, "tests"):  # from . import test_x, from tests import test_x
+            return any(a.name.startswith("test_") for a in node.names)
+    return False
+
+
+def test_no_test_module_imports_another():
+    """What tests share lives in tests/support (and the helper modules beside the tests): a
+    test module is never a library of another (every import statement, inside functions too)."""
+    tests = ROOT / "tests"
+    offenders = [f"{path.relative_to(ROOT)}:{node.lineno}"
+                 for path in sorted(tests.rglob("*.py"))
+                 if "node_modules" not in path.parts and "__pycache__" not in path.parts
+                 for node in ast.walk(ast.parse(path.read_text()))
+                 if imports_a_test_module(node)]
+    assert not offenders, f"test modules imported: {offenders}"

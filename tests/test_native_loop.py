@@ -22,8 +22,7 @@ from services.planner import plan_mission
 
 from . import random_robot
 from .conftest import PAPER, short_paper
-from .test_flight import _same
-from .test_simulation import _elbow_near_its_limit, _variant
+from .support.missions import elbow_near_its_limit, same, variant
 
 # How far the two may differ: the LU and SVD of Eigen and of LAPACK round differently in the
 # last bits (~1e-15 relative); over a mission's thousands of steps the joints and the base pose
@@ -90,7 +89,7 @@ def assert_same_flight(spec: MissionSpec, stop_after: int | None = None) -> Simu
         by_lines, lines = fly(spec, core, stop_after, lines=True)
         assert [x.line for x in lines] == [encode(s) for s in states]
         assert [(x.seq, x.t) for x in lines] == [(s.seq, s.t) for s in states]
-        _same(by_lines.summary(COLLISION), summary)
+        same(by_lines.summary(COLLISION), summary)
     return sim
 
 
@@ -120,7 +119,7 @@ def test_presets_state_for_state(name):
     kinematics flies it whole: contact is the collision check's), a torque-limit failure."""
     spec = load_mission(PAPER.parent / f"{name}.yaml")
     if name == "paper-circle-still":  # its circle shortened; the joint path kept whole
-        spec = _variant(spec, trajectory__1__duration=6.0, trajectory__2__duration=0.5)
+        spec = variant(spec, trajectory__1__duration=6.0, trajectory__2__duration=0.5)
     sim = assert_same_flight(spec)
     if name == "weak-shoulder":
         assert sim.failure is not None and sim.failure.reason == "torque-limit"
@@ -131,18 +130,18 @@ def test_presets_state_for_state(name):
 def test_missions_at_the_edges_state_for_state(chaser, move, reason):
     """A joint that would leave its range, the elbow stretched straight (σ_min → 0: damping,
     then a singular failure), and beside it a mission the damping saves."""
-    sim = assert_same_flight(_elbow_near_its_limit(chaser, move))
+    sim = assert_same_flight(elbow_near_its_limit(chaser, move))
     assert (sim.failure.reason if sim.failure else None) == reason
 
 
 def test_rate_limit_state_for_state(paper_spec):
-    spec = _variant(short_paper(paper_spec), trajectory__1__duration=4.0)
+    spec = variant(short_paper(paper_spec), trajectory__1__duration=4.0)
     assert assert_same_flight(spec).failure.reason == "rate-limit"
 
 
 def test_tracking_failure_state_for_state(paper_spec):
     """A bound the controller cannot keep: the first state over it ends the mission."""
-    spec = _variant(short_paper(paper_spec), control__max_error_position=1e-9)
+    spec = variant(short_paper(paper_spec), control__max_error_position=1e-9)
     assert assert_same_flight(spec).failure.reason == "tracking"
 
 

@@ -17,6 +17,7 @@ from services.simulate import run_mission
 
 from . import random_robot
 from .conftest import short_paper
+from .support.missions import elbow_near_its_limit, variant
 
 
 @pytest.fixture(scope="module")
@@ -111,33 +112,8 @@ def test_finer_steps_change_little(paper_spec):
     assert a.base_translation == pytest.approx(b.base_translation, abs=1e-7)
 
 
-def _variant(spec: MissionSpec, **changes) -> MissionSpec:
-    data = spec.model_dump(exclude_none=True)
-    for path, value in changes.items():
-        node = data
-        keys = path.split("__")
-        for k in keys[:-1]:
-            node = node[int(k)] if k.isdigit() else node[k]
-        node[int(keys[-1]) if keys[-1].isdigit() else keys[-1]] = value
-    return MissionSpec.model_validate(data)
-
-
-def _elbow_near_its_limit(chaser, move: list[float]) -> MissionSpec:
-    """Joint 3 at -169 deg (limit ±170, elbow almost straight), then a 10 cm line."""
-    q0 = np.radians([175, -40, -169.0, 0, 240, 5])
-    m, d = chaser.model, chaser.model.createData()
-    pin.framesForwardKinematics(m, d, chaser.configuration(pin.SE3.Identity(), q0))
-    p = d.oMf[chaser.ee_frame_id]
-    return MissionSpec.model_validate({
-        "id": "elbow", "initial": {"joints": q0.tolist()},
-        "trajectory": [{"type": "line", "duration": 3.0, "to": {
-            "position": (p.translation + move).tolist(), "rotation": p.rotation.tolist()}},
-            {"type": "hold", "duration": 0.2}],
-        "control": {"rate_hz": 500}, "state_rate_hz": 50})
-
-
 def test_joint_limit_ends_the_mission(chaser):
-    s = run_mission(_elbow_near_its_limit(chaser, [-0.1, 0, 0])).summary
+    s = run_mission(elbow_near_its_limit(chaser, [-0.1, 0, 0])).summary
     assert s.status == "failed" and s.failure.reason == "joint-limit"
     assert s.failure.detail.startswith("joint3 would leave [-170.0, 170.0] deg")
     assert 0.1 < s.failure.time < 3.0
@@ -147,7 +123,7 @@ def test_joint_limit_ends_the_mission(chaser):
 
 def test_singular_mission(chaser):
     """Stretching the elbow straight: σ_min → 0, damping keeps it bounded, and it fails."""
-    s = run_mission(_elbow_near_its_limit(chaser, [0.1, 0, 0])).summary
+    s = run_mission(elbow_near_its_limit(chaser, [0.1, 0, 0])).summary
     assert s.status == "failed" and s.failure.reason == "singular"
     assert s.min_sigma < 0.02
     assert "near a singularity" in s.failure.detail
@@ -156,7 +132,7 @@ def test_singular_mission(chaser):
 def test_same_start_other_way_completes_under_damping(chaser):
     """Next to the straight elbow, the damped least squares keep the error bounded: the
     mission completes, less precisely than away from the singularity."""
-    s = run_mission(_elbow_near_its_limit(chaser, [0, -0.1, 0])).summary
+    s = run_mission(elbow_near_its_limit(chaser, [0, -0.1, 0])).summary
     assert s.status == "completed"
     assert s.min_sigma < 0.02  # the damping was active
     assert s.max_err_pos < 0.01
@@ -166,7 +142,7 @@ def test_too_fast_a_circle_fails_with_rate_limit_at_the_first_command_over_it(pa
     """The motors cannot go that fast: the first command over a joint's velocity limit ends
     the mission, naming the joint (before, the rates were scaled down and the tracking failed
     later). (At 2 s the circle's first acceleration needs more torque than joint 1 has.)"""
-    spec = _variant(short_paper(paper_spec), trajectory__1__duration=4.0)
+    spec = variant(short_paper(paper_spec), trajectory__1__duration=4.0)
     states: list = []
     s = run_mission(spec, [states.append]).summary
     assert (s.status, s.failure.reason) == ("failed", "rate-limit")
@@ -177,13 +153,13 @@ def test_too_fast_a_circle_fails_with_rate_limit_at_the_first_command_over_it(pa
 
 
 def test_unreachable_mission_fails_before_moving(paper_spec):
-    spec = _variant(paper_spec, trajectory__1__frame__position=[4.0, 0.0, 0.0])
+    spec = variant(paper_spec, trajectory__1__frame__position=[4.0, 0.0, 0.0])
     s = run_mission(spec).summary
     assert s.status == "failed" and s.failure.reason == "unreachable" and s.steps == 0
 
 
 def test_unknown_robot_is_a_failed_mission(paper_spec):
-    s = run_mission(_variant(paper_spec, robot="hubble")).summary
+    s = run_mission(variant(paper_spec, robot="hubble")).summary
     assert s.failure.reason == "invalid" and "robot: unknown robot 'hubble'" in s.failure.detail
 
 

@@ -24,8 +24,8 @@ from services.recorder.textlog import (
 )
 
 from .conftest import short_paper
-from .test_native_stream_rows import EDITS, ID, edited
-from .test_viewer_model import mission_messages
+from .support.lines import EDITS, ID, edited
+from .support.viewer import mission_messages
 
 
 def state(seq: int) -> RobotState:

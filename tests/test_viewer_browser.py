@@ -18,45 +18,27 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from PIL import Image
 
 from services.client import wait_for_services
 from services.messages import encode, load_mission
 
-from .chromium import launched
 from .conftest import PAPER, short_paper
+from .support.browser import (  # noqa: F401 - browser: a fixture
+    browser,
+    changed,
+    dismiss_webgl_notice,
+    grab,
+    on_page,
+    open_viewer,
+    set_checkbox,
+)
+from .support.viewer import mission_messages, write_mcap
 from .system import ROOT, Running, System, free_port
-from .test_viewer_model import mission_messages, write_mcap
-from .waits import until
 
 pytestmark = pytest.mark.system  # and the ones that drive chromium: browser
 
-VIEWPORT = {"width": 1280, "height": 800}
-SCENE = (0, 0, 860, 800)  # the canvas left of the GUI panel (x0, y0, x1, y1)
 T_TEXT = re.compile(r"t = (\d+\.\d+) s")
 OVERLAYS = ("Planned path", "Probe trace", "Base drift", "Closest pair")
-
-
-@pytest.fixture(scope="module")
-def browser():
-    yield from launched()
-
-
-def open_viewer(browser, url: str, scale: float = 1.0):
-    """A page on the viewer; `scale` < 1 renders fewer pixels (software WebGL is slow)."""
-    page = browser.new_page(viewport=VIEWPORT, device_scale_factor=scale)
-    page.goto(url)
-    page.get_by_text("Mission", exact=True).first.wait_for(timeout=30_000)
-    return page
-
-
-def dismiss_webgl_notice(page) -> None:
-    notice = page.locator(".mantine-Notification-root").filter(has_text="Software WebGL")
-    try:
-        notice.first.wait_for(timeout=5_000)
-        notice.first.locator("button").first.click()
-    except Exception:
-        pass  # no notice (hardware WebGL): nothing to dismiss
 
 
 def shown_time(page) -> float:
@@ -71,41 +53,6 @@ def spec_duration(spec) -> float:
     return sum(seg.duration or 0.0 for seg in spec.trajectory)
 
 
-def on_page(check, timeout: float, what: str):
-    """waits.until, asking the page 4 times a second: a software-rendered page answers slowly
-    and each question costs it time."""
-    return until(check, timeout, what, poll=0.25)
-
-
-def set_checkbox(page, label: str, value: bool, tries: int = 3) -> None:
-    """Click until the box shows `value`: a busy software-rendered page can drop a click."""
-    box = page.get_by_label(label, exact=True)
-    for _ in range(tries):
-        if box.is_checked() == value:
-            return
-        box.click(force=True)
-        try:
-            on_page(lambda: box.is_checked() == value, 8, f"{label} = {value}")
-            return
-        except AssertionError:
-            continue
-    raise AssertionError(f"could not set {label} to {value}")
-
-
-def grab(page, path: Path, settle: float = 1.2) -> np.ndarray:
-    """A screenshot as an array in CSS pixels (whatever the page's pixel ratio)."""
-    page.wait_for_timeout(settle * 1000)  # software WebGL draws a few frames a second
-    page.screenshot(path=str(path))
-    image = Image.open(path).convert("RGB").resize((VIEWPORT["width"], VIEWPORT["height"]))
-    return np.asarray(image, dtype=np.int16)
-
-
-def changed(a: np.ndarray, b: np.ndarray, threshold: int = 40) -> np.ndarray:
-    """Pixels that differ clearly (sum of channel differences) within the scene area."""
-    x0, y0, x1, y1 = SCENE
-    return np.abs(a[y0:y1, x0:x1] - b[y0:y1, x0:x1]).sum(axis=2) > threshold
-
-
 @pytest.fixture(scope="module")
 def system(tmp_path_factory):
     s = System(prefix="viewertest")
@@ -116,7 +63,7 @@ def system(tmp_path_factory):
 
 
 @pytest.mark.browser
-def test_live_mission_robot_drawn_and_moving(browser, system, tmp_path):
+def test_live_mission_robot_drawn_and_moving(browser, system, tmp_path):  # noqa: F811
     out = system.read_output()
     assert f"viewer: http://127.0.0.1:{system.viewer_port}" in out
     spec = load_mission(PAPER)
@@ -181,7 +128,7 @@ def test_live_mission_robot_drawn_and_moving(browser, system, tmp_path):
 
 
 @pytest.mark.browser
-def test_bad_streams_show_in_the_gui_and_the_viewer_survives(browser, system, paper_spec):
+def test_bad_streams_show_in_the_gui_and_the_viewer_survives(browser, system, paper_spec):  # noqa: F811
     page = open_viewer(browser, f"http://127.0.0.1:{system.viewer_port}")
     short = short_paper(paper_spec)
     states = [m for t, m in mission_messages(short) if t == "state"][:50]
@@ -222,7 +169,7 @@ def recording(tmp_path_factory, paper_spec) -> Path:
 
 
 @pytest.mark.browser
-def test_flyalong_view_plays_a_recording_with_the_same_controls(browser, recording, tmp_path):
+def test_flyalong_view_plays_a_recording_with_the_same_controls(browser, recording, tmp_path):  # noqa: F811
     port = free_port()
     env = {**os.environ, "PYTHONPATH": str(ROOT), "FLYALONG_RECORDINGS": str(recording.parent)}
     cmd = [sys.executable, "-m", "services.cli", "view", str(recording), "--port", str(port)]

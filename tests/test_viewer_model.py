@@ -6,19 +6,16 @@ from __future__ import annotations
 
 import math
 import time
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
-from mcap.writer import Writer
 
 from services.geometry import quaternion_angle
-from services.messages import Clearance, Keys, MissionSpec, PairDistance, RobotState, encode
+from services.messages import Clearance, MissionSpec, PairDistance, RobotState, encode
 from services.robot import load_fixed, load_robot, resolve_urdf
-from services.simulate import run_mission
 from services.viewer import mission as ms
 from services.viewer import model as vm
 from services.viewer.history import History, thin
@@ -27,61 +24,12 @@ from services.viewer.recording import RecordingError, load_recording, mission_to
 from services.viewer.robot_scene import build_scene, robot_q
 
 from .conftest import short_paper
-
-# ---- helpers shared with the other viewer tests
-
-
-def mission_messages(spec: MissionSpec) -> list[tuple[str, object]]:
-    """Every (topic, message) of a mission, in the order the bus carries them."""
-    out: list[tuple[str, object]] = []
-    run_mission(spec, observers=[lambda topic, message: out.append((topic, message))])
-    return out
-
-
-def write_mcap(path: Path, spec_id: str, messages, prefix: str = "flyalong",
-               foreign: bool = True, chunk_size: int = 64 * 1024) -> Path:
-    """A recording in the recorder's layout (channel = full key, json, schema = class name),
-    plus a Foxglove-style channel the viewer must skip."""
-    keys = Keys(prefix)
-    with path.open("wb") as f:
-        w = Writer(f, chunk_size=chunk_size)
-        w.start()
-        schemas: dict[str, int] = {}
-        channels: dict[str, int] = {}
-        if foreign:
-            fs = w.register_schema("foxglove.FrameTransforms", "jsonschema", b"{}")
-            fc = w.register_channel("/tf", "json", fs)
-        for i, (topic, message) in enumerate(messages):
-            name = type(message).__name__
-            if name not in schemas:
-                schemas[name] = w.register_schema(name, "jsonschema", b"{}")
-            key = keys.mission(spec_id, topic)
-            if key not in channels:
-                channels[key] = w.register_channel(key, "json", schemas[name])
-            stamp = 1_000_000_000 + i * 1000
-            w.add_message(channels[key], stamp, encode(message), stamp)
-            if foreign and topic == "state" and i % 50 == 0:
-                w.add_message(fc, stamp, b'{"transforms": []}', stamp)
-        w.finish()
-    return path
-
-
-class ManualClock:
-    def __init__(self) -> None:
-        self.now = 100.0
-
-    def __call__(self) -> float:
-        return self.now
+from .support.viewer import ManualClock, feed, mission_messages, write_mcap
 
 
 @pytest.fixture(scope="module")
 def short_messages(paper_spec):
     return mission_messages(short_paper(paper_spec))
-
-
-def feed(model: vm.ViewerModel, messages, mission_id: str = "paper-short") -> None:
-    for topic, message in messages:
-        model.ingest(mission_id, topic, encode(message))
 
 
 # ---- history

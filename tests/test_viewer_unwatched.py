@@ -11,8 +11,8 @@ import pytest
 from services.viewer.app import UNWATCHED_FPS, ViewerApp
 from services.viewer.model import ViewerModel
 
+from .support.viser_client import WireClient
 from .system import free_port
-from .test_viewer_rate import WireClient
 from .waits import until
 
 pytestmark = pytest.mark.system  # a real viser server on a port, and a websocket client

@@ -14,7 +14,7 @@ from services.viewer import model as vm
 from services.viewer import panel as p
 
 from .conftest import short_paper
-from .test_viewer_model import ManualClock, feed, mission_messages
+from .support.viewer import ManualClock, feed, mission_messages
 
 
 @pytest.fixture(scope="module")
@@ -191,7 +191,7 @@ def test_a_finished_view_shows_the_same_outcome_after_reload(tmp_path, short_mes
     """A recording of the same mission: the same status and verdict as live."""
     from services.viewer.recording import load_recording
 
-    from .test_viewer_model import write_mcap
+    from .support.viewer import write_mcap
 
     live = vm.ViewerModel()
     feed(live, short_messages)

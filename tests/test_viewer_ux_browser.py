@@ -22,8 +22,7 @@ import pytest
 from services.client import wait_for_services
 
 from .conftest import record_mission, short_paper
-from .system import ROOT, System, free_port, stop_process
-from .test_viewer_browser import (  # noqa: F401 - browser: a fixture
+from .support.browser import (  # noqa: F401 - browser: a fixture
     VIEWPORT,
     browser,
     changed,
@@ -32,7 +31,8 @@ from .test_viewer_browser import (  # noqa: F401 - browser: a fixture
     open_viewer,
     set_checkbox,
 )
-from .test_viewer_model import mission_messages, write_mcap
+from .support.viewer import mission_messages, write_mcap
+from .system import ROOT, System, free_port, stop_process
 
 pytestmark = [pytest.mark.system, pytest.mark.browser]  # viewer processes, `flyalong up`, chromium
 NAME = "paper-short (paper-short.mcap)"

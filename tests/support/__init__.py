@@ -1,0 +1,1 @@
+"""Shared builders of the tests; no test module imports another."""
