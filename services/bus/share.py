@@ -1,6 +1,7 @@
 """A service instance's share of the missions, on the bus: services.bus.assign's Assigner fed
 with the liveliness of the service's instances and the `claimed` events it hears, and the
-claims it makes published as events. Used by planner, kinematics, collision and recorder."""
+claims it makes published as events. Used by planner, kinematics, collision and recorder; and
+StartRequests: what a service that joined a mission late asks the planner for."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ from services.messages import TERMINAL, DecodeError, MissionEvent, decode
 
 from .assign import Assigner, Decision, Orphan
 from .runner import Service
-from .session import Inbox, Liveliness
+from .session import Bus, Inbox, Liveliness
 
 
 class Share:
@@ -108,3 +109,28 @@ class Held(Generic[T]):
         if decision is Decision.GO:
             for message in held:
                 self.handle(message)
+
+
+class StartRequests:
+    """A service that joins a mission late (it started, or its subscription reached the
+    publishers, after the mission's spec and plan went by) asks the planner for them, once a
+    mission: the planner answers from what it keeps (its queryable). The answers come into
+    `replies` as published messages do."""
+
+    REMEMBERED = 4096  # missions asked about; then the memory starts afresh
+
+    def __init__(self, bus: Bus) -> None:
+        self.bus = bus
+        self.replies = Inbox()
+        self._asked: set[str] = set()
+
+    def ask(self, mission_id: str) -> bool:
+        """Ask for the mission's spec and plan, unless asked already; True if asked now."""
+        if mission_id in self._asked:
+            return False
+        if len(self._asked) >= self.REMEMBERED:
+            self._asked.clear()
+        self._asked.add(mission_id)
+        for topic in ("spec", "plan"):
+            self.bus.request(self.bus.keys.mission(mission_id, topic), self.replies)
+        return True

@@ -11,8 +11,9 @@ import time
 
 import foxglove
 
-from services.bus import Bus, Inbox
+from services.bus import Bus
 from services.bus.runner import Service, log
+from services.bus.share import StartRequests
 from services.messages import TOPIC_MODELS, flat_json_schema, parse_mission_key
 from services.recorder.schemas import FOXGLOVE_CHANNELS, FOXGLOVE_ENCODING, foxglove_schema
 
@@ -62,8 +63,7 @@ class FoxgloveLiveService(Service):
                                                data=json.dumps(flat_json_schema(model)).encode())
                         for topic, model in TOPIC_MODELS.items()}
         self.live = LiveMissions(bus.keys.prefix)
-        self.replies = Inbox()  # the spec and plan of missions whose start we missed
-        self.asked: set[str] = set()
+        self.start_requests = StartRequests(bus)  # the spec and plan of missions whose start we missed
         self.subscriber = bus.channel(bus.keys.all_missions("**"), INBOX)
         log(self.name, f"foxglove: ws://{self.config.host}:{self.server.port}")
 
@@ -72,7 +72,7 @@ class FoxgloveLiveService(Service):
             while not self.stop.is_set():
                 sample = self.subscriber.try_recv()
                 if sample is None:
-                    while (reply := self.replies.get(timeout=0)) is not None:
+                    while (reply := self.start_requests.replies.get(timeout=0)) is not None:
                         self.receive(reply.key, reply.payload)
                     for topic in self.listener.take() & set(self.live.latched):
                         self.send(self.live.latched[topic])
@@ -97,16 +97,12 @@ class FoxgloveLiveService(Service):
         reached its publisher, or before it started): ask the planner for the spec and the plan,
         which give the robot, its meshes and the planned path."""
         parsed = self.bus.keys.parse_mission(key)
-        if parsed is None or parsed[1] == "spec" or parsed[0] in self.asked:
+        if parsed is None or parsed[1] == "spec":
             return
         mission = self.live.missions.get(parsed[0])
         if mission is None or mission.foxglove.frames_tried:
             return
-        self.asked.add(parsed[0])
-        if len(self.asked) > 4096:
-            self.asked.clear()
-        for topic in ("spec", "plan"):
-            self.bus.request(self.bus.keys.mission(parsed[0], topic), self.replies)
+        self.start_requests.ask(parsed[0])
 
     def send(self, out: Out) -> None:
         channel = self.channels.get(out.topic)

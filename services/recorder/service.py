@@ -16,7 +16,7 @@ from pathlib import Path
 from services.bus import Bus, Inbox, Liveliness
 from services.bus.pace import IdlePace
 from services.bus.runner import Service, log
-from services.bus.share import Held, Share
+from services.bus.share import Held, Share, StartRequests
 
 from .archive import Archive, Problem
 from .catalog import recordings_dir
@@ -50,8 +50,7 @@ class RecorderService(Service):
         # congestion control BLOCK) rather than lose anything.
         self.subscriber = bus.channel(bus.keys.all_missions("**"), INBOX)
         self.pace = IdlePace(busy_wait=0.002, idle_wait=0.02)
-        self.replies = Inbox()  # the spec and plan of missions whose start we missed
-        self.asked: set[str] = set()
+        self.start_requests = StartRequests(bus)  # the spec and plan of missions whose start we missed
         self.members = Inbox()
         self.share = Share(self, self.members, forget_on_end=False)
         # (key, payload, arrival ns) of missions whose claim is settling
@@ -66,7 +65,7 @@ class RecorderService(Service):
                         self.share.on_liveliness(member)
                 self.drain(wait=0.02 if self.held else 0.1)
                 self.held.settle()
-                while (reply := self.replies.get(timeout=0)) is not None:
+                while (reply := self.start_requests.replies.get(timeout=0)) is not None:
                     self.report(self.archive.receive(reply.key, reply.payload, time.time_ns()))
                 self.report(self.archive.tick())
                 self.announce()
@@ -123,17 +122,13 @@ class RecorderService(Service):
         parsed = self.bus.keys.parse_mission(key)
         # States without a spec: the mission began before this recorder (an event may well
         # come before its spec: that is no sign of a missed start).
-        if parsed is None or parsed[1] != "state" or parsed[0] in self.asked:
+        if parsed is None or parsed[1] != "state":
             return
         entry = self.archive.open.get(parsed[0])
         if entry is None or entry.recording.outcome.counts.get("spec"):
             return
-        self.asked.add(parsed[0])
-        if len(self.asked) > 4096:
-            self.asked.clear()
-        log(self.name, f"{parsed[0]}: states came before the spec: asking the planner for it")
-        for topic in ("spec", "plan"):
-            self.bus.request(self.bus.keys.mission(parsed[0], topic), self.replies)
+        if self.start_requests.ask(parsed[0]):
+            log(self.name, f"{parsed[0]}: states came before the spec: asking the planner for it")
 
     def announce(self) -> None:
         """`artifacts-ready` for every recording closed since: its files are whole from now."""
