@@ -5,6 +5,7 @@ flown again from the start elsewhere and completes). Real processes, real Zenoh 
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import time
@@ -15,7 +16,8 @@ import pytest
 
 from services.bus import Liveliness, Received
 from services.bus.assign import owner
-from services.messages import MissionEvent, MissionSpec, decode, encode, messages_of
+from services.messages import MissionEvent, MissionSpec, MissionSummary, decode, encode, messages_of
+from services.recorder.reading import read_all
 from services.simulate import run_mission
 
 from .conftest import short_paper
@@ -226,6 +228,26 @@ def test_kill_9_of_a_kinematics_instance_flying_two_of_six(multi, short):
     assert attempts[1][1:] == (2, 2) and attempts[1][0] != f"kinematics/{victim}", attempts
     assert attempts[1][0] == f"kinematics/{owner(retried, set(kin) - {victim})}"
     assert heard.counts[retried]["summary"] == 1
+    # Its recording holds the attempt that finished, every state once; attempt 1's apart.
+    state_key = heard.keys.mission(retried, "state")
+
+    def recordings_closed():
+        found = recordings_of(multi.recordings, retried)
+        final = [p for p in found if ".attempt" not in p.name]
+        apart = [p for p in found if p.name.endswith(".attempt1.mcap")]
+        return len(final) == 1 and len(apart) == 1 and read_all(final[0])[1].footer and (final[0], apart[0])
+
+    final, apart = until(recordings_closed, 30, "the retried mission's recordings closed")
+    messages, info = read_all(final)
+    seqs = [json.loads(m.data)["seq"] for m in messages if m.topic == state_key]
+    summary = next(decode(MissionSummary, m.data) for m in messages
+                   if m.topic == heard.keys.mission(retried, "summary"))
+    # Attempt 2's states from its start, each once: seq (the control step) only ever grows.
+    assert seqs[0] == 0 and all(b > a for a, b in zip(seqs, seqs[1:])), seqs[:50]
+    assert len(seqs) == summary.states
+    assert info.meta("flyalong.result")["attempt"] == "2"
+    assert info.meta("flyalong.result")["earlier_attempts"] == apart.name
+    assert read_all(apart)[1].meta("flyalong.result")["superseded_by_attempt"] == "2"
     for mid in set(ids) - {lost, retried}:
         end = heard.ended(mid)
         assert (end.kind, end.verdict) == ("completed", "safe"), (mid, end)

@@ -8,6 +8,11 @@ The recorder never knows in advance when a mission ends. A recording is finished
 - nothing has arrived for `idle` seconds (its services died); or
 - the recorder stops; or the same mission id is submitted again after it ended.
 
+A mission flown again from its start (its kinematics instance died; a `claimed` or `running`
+of a later attempt) goes on in a new file; the earlier attempt's is closed and set apart as
+`<name>.attempt<k>.mcap`, so the mission's recording holds the attempt that finished, and the
+metadata of each says which attempt it holds.
+
 A recording that cannot be written (disk full, directory not writable, ...) becomes a
 `Problem`, reported once per mission (the service publishes it as a `failed` event, reason
 `io`); the mission's later messages are counted as lost, and the recorder goes on with the
@@ -44,6 +49,9 @@ class _Open:
     recording: Recording
     last: float  # monotonic time of the last message
     ended_at: float | None = None
+    attempt: int = 1  # of the kinematics flying it (a retried mission flies again from its start)
+    start: dict[str, tuple[bytes, int | None]] = field(default_factory=dict)  # its spec and plan
+    earlier: list[str] = field(default_factory=list)  # the files of its earlier attempts
 
 
 @dataclass
@@ -119,6 +127,15 @@ class Archive:
             entry, problems = self._entry(mission_id, topic, payload, now, entry)
             if entry is None:
                 return problems
+        if topic in ("spec", "plan"):
+            entry.start[topic] = (payload, received_ns)
+        elif topic == "events" and entry.recording.outcome.counts.get("state"):
+            attempt = self._new_attempt(payload, entry.attempt)
+            if attempt is not None:
+                entry, more = self._next_attempt(mission_id, entry, attempt, now)
+                problems += more
+                if entry is None:
+                    return problems
         try:
             entry.recording.write(topic, payload, received_ns)
         except RecordingError as err:
@@ -153,6 +170,10 @@ class Archive:
                 lost.ended = lost.ended or (topic == "events" and self._ends(payload))
                 return None, problems
             del self.lost[mission_id]  # flown again: try again (and report again)
+        entry, more = self._new_recording(mission_id, topic, now)
+        return entry, problems + more
+
+    def _new_recording(self, mission_id: str, topic: str, now: float) -> tuple[_Open | None, list[Problem]]:
         path = self.path_for(mission_id)
         try:
             recording = Recording(path, mission_id, self.prefix,
@@ -160,10 +181,60 @@ class Archive:
                                   recorder=self.recorder, foxglove_rate_hz=self.foxglove_rate_hz,
                                   clock=self.clock)  # its flushes on the archive's time
         except RecordingError as err:
-            return None, problems + [self._lose(mission_id, err, now, topic=topic)]
+            return None, [self._lose(mission_id, err, now, topic=topic)]
         entry = self.open[mission_id] = _Open(recording, now)
         self.log(f"{mission_id}: recording to {path}")
-        return entry, problems
+        return entry, []
+
+    @staticmethod
+    def _new_attempt(payload: bytes, current: int) -> int | None:
+        """The attempt a kinematics instance claims or starts, if later than `current`: the
+        mission is flown again from its start (its earlier flyer died)."""
+        try:
+            e = pydantic_core.from_json(payload)
+        except ValueError:
+            return None
+        if not (isinstance(e, dict) and e.get("kind") in ("claimed", "running")
+                and str(e.get("service", "")).startswith("kinematics/")):
+            return None
+        attempt = e.get("attempt")
+        return attempt if isinstance(attempt, int) and attempt > current else None
+
+    def _next_attempt(self, mission_id: str, entry: _Open, attempt: int,
+                      now: float) -> tuple[_Open | None, list[Problem]]:
+        """Close the file of the attempt that was flying as `<name>.attempt<k>.mcap` (and its
+        text log beside it), and go on in a new file that starts with the mission's spec and
+        plan: the mission's recording holds the attempt that finishes, the earlier ones apart."""
+        old = entry.recording
+        earlier = old.path.with_name(f"{old.path.stem}.attempt{entry.attempt}.mcap")
+        old.attempt_note = {"attempt": str(entry.attempt), "superseded_by_attempt": str(attempt)}
+        self.open.pop(mission_id)
+        try:
+            old.close()
+            old.path.replace(earlier)
+            if old.text_log_path is not None and old.text_log_path.exists():
+                old.text_log_path.replace(earlier.with_suffix(".csv"))
+        except (RecordingError, OSError) as err:
+            self.log(f"{mission_id}: attempt {entry.attempt}'s file could not be set apart: {err}")
+        else:
+            self.log(f"{mission_id}: attempt {entry.attempt} kept apart in {earlier}")
+        names = [*entry.earlier, earlier.name]
+        fresh, problems = self._new_recording(mission_id, "events", now)
+        if fresh is None:
+            return None, problems
+        fresh.attempt = attempt
+        fresh.earlier = names
+        fresh.recording.attempt_note = {"attempt": str(attempt), "earlier_attempts": ", ".join(names)}
+        for topic in ("spec", "plan"):
+            if topic in entry.start:
+                fresh.start[topic] = entry.start[topic]
+                try:
+                    fresh.recording.write(topic, *entry.start[topic])
+                except RecordingError as err:
+                    self.open.pop(mission_id)
+                    fresh.recording.abandon()
+                    return None, problems + [self._lose(mission_id, err, now, fresh.recording)]
+        return fresh, problems
 
     @staticmethod
     def _is_artifacts_ready(payload: bytes) -> bool:

@@ -120,6 +120,9 @@ class Recording:
         self.outcome = Outcome()
         self.messages = 0  # bus messages written (the Foxglove ones not counted)
         self.closed = False
+        # Which attempt of a retried mission this file holds (services.recorder.archive):
+        # written into its result metadata.
+        self.attempt_note: dict[str, str] = {}
         self.foxglove = FoxgloveChannels(foxglove_rate_hz)
         self.text_log_path = Path(text_log) if text_log is not None else None
         self.text_log: TextLog | None = None
@@ -251,7 +254,8 @@ class Recording:
             if self.text_log is not None:
                 self.text_log.flush()
             self._writer.add_metadata("flyalong.result", {
-                **self.outcome.metadata(), **self.counts(), "finished": f"{time.time():.6f}"})
+                **self.outcome.metadata(), **self.counts(), **self.attempt_note,
+                "finished": f"{time.time():.6f}"})
             self._writer.finish()
             self._file.flush()
             os.fsync(self._file.fileno())
