@@ -32,10 +32,11 @@ from services.messages import (
 from . import artifacts, lifecycle
 from .live import EventHub, LatestStates
 from .models import Mission
-from .store import Store
+from .store import UNAVAILABLE, Store
 
 RESEND = 2.0  # s without an answer before a spec or a cancel request goes out again
 RESEND_BATCH = 50  # specs sent again per tick at most (a backlog must not flood the bus)
+DATABASE_RETRY = 0.5  # s between tries while the database does not answer
 ARTIFACT_WAIT = 60.0  # s after its end that a mission's recording is looked for
 # s a flown mission's outcome may wait for its summary: published just before it, it can
 # still arrive just after (another subscription), and a client that sees the end expects it.
@@ -131,8 +132,11 @@ class Follower:
         finally:
             self.reconciled.set()
         next_tick = 0.0
+        retry: object | None = None  # the message the database could not take: tried again first
+        down_since: float | None = None
         while not stop.is_set():
-            item = self.inbox.get(timeout=0.05 if self._held else 0.1)
+            item, retry = (retry, None) if retry is not None else \
+                (self.inbox.get(timeout=0.05 if self._held else 0.1), None)
             try:
                 if item is not None:
                     self.handle(item)
@@ -140,8 +144,21 @@ class Follower:
                 if time.monotonic() >= next_tick:
                     next_tick = time.monotonic() + 0.5
                     self.tick()
-            except Exception as err:  # noqa: BLE001 - one bad message (or a database hiccup)
+            except UNAVAILABLE as err:
+                # Kept, not lost: the rest waits in the inbox meanwhile, in its order.
+                retry = item
+                if down_since is None:
+                    down_since = time.monotonic()
+                    self.log(f"follower: the database is unavailable ({type(err).__name__}); "
+                             "the bus's messages wait until it answers")
+                stop.wait(DATABASE_RETRY)
+                continue
+            except Exception as err:  # noqa: BLE001 - one bad message
                 self.log(f"follower: {err!r}")
+            if down_since is not None:
+                self.log(f"follower: the database answers again after "
+                         f"{time.monotonic() - down_since:.1f} s; nothing was lost")
+                down_since = None
 
     def close(self) -> None:
         self._state_sub.undeclare()
@@ -215,9 +232,9 @@ class Follower:
         now = time.monotonic()
         for mid, (deadline, events) in list(self._held.items()):
             if mid == mission_id or now >= deadline:
-                del self._held[mid]
                 for e in events:
-                    self.ingest(e)
+                    self.ingest(e)  # (stored twice is stored once: the store drops duplicates)
+                del self._held[mid]  # only once every one is stored
 
     def ingest(self, e: MissionEvent) -> None:
         if e.kind == "artifacts-ready":  # its files among the artifacts before anyone sees it

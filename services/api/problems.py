@@ -17,9 +17,11 @@ from fastapi.responses import JSONResponse
 from pydantic import BaseModel
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
+from .store import UNAVAILABLE
 from .submission import FieldError, SubmissionError
 
 MEDIA_TYPE = "application/problem+json"
+DATABASE_RETRY_AFTER = 5  # s
 log = logging.getLogger("flyalong.api")
 
 
@@ -116,6 +118,17 @@ def install(app: FastAPI) -> None:
         detail = exc.detail if isinstance(exc.detail, str) and exc.detail != title else ""
         return problem_response(request, exc.status_code, name, title, detail,
                                 headers=dict(exc.headers or {}))
+
+    async def _database(request: Request, exc: Exception) -> JSONResponse:
+        log.warning("%s %s: the database is unavailable: %s", request.method, request.url.path,
+                    str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
+        return problem_response(request, 503, "database-unavailable", "Service Unavailable",
+                                "the API's database does not answer (down, unreachable or "
+                                "full): nothing was stored; try again",
+                                headers={"Retry-After": str(DATABASE_RETRY_AFTER)})
+
+    for kind in UNAVAILABLE:
+        app.add_exception_handler(kind, _database)
 
     @app.exception_handler(Exception)
     async def _crash(request: Request, exc: Exception) -> JSONResponse:

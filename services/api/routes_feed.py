@@ -23,7 +23,7 @@ from .context import Context, context
 from .live import EventHub
 from .problems import responses
 from .sse import KEEPALIVE, POLL, RETRY_MS, SSE_EVENT, frame
-from .store import Store, now
+from .store import UNAVAILABLE, Store, now
 
 router = APIRouter(tags=["missions"])
 
@@ -59,6 +59,8 @@ async def feed(store: Store, hub: EventHub) -> AsyncIterator[bytes]:
                 await asyncio.wait_for(listener.wake.wait(), timeout=POLL)
             except TimeoutError:
                 pass
+    except UNAVAILABLE:
+        return  # the database is down: the client reconnects (retry:) and gets the table anew
     finally:
         hub.release_feed(listener)
         hub.clients -= 1

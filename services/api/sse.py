@@ -23,7 +23,7 @@ from services.messages import MissionEvent
 
 from .lifecycle import TERMINAL
 from .live import EventHub, LatestStates
-from .store import Store
+from .store import UNAVAILABLE, Store
 
 KEEPALIVE = 15.0  # s: a comment line, so proxies and clients know the stream lives
 POLL = 1.0  # s: events another API process stored reach this one's clients this late
@@ -72,62 +72,72 @@ async def stream(store: Store, hub: EventHub, states: LatestStates, mission_id: 
     hub.clients += 1
     wake = hub.waiter(mission_id)
     try:
-        yield f"retry: {RETRY_MS}\n\n".encode()
-        last = after
-        state_period = 1.0 / states_hz if states_hz > 0 else None
-        next_state = time.monotonic()
-        sent_state = sent_clearance = 0
-        next_keepalive = time.monotonic() + KEEPALIVE
-        next_poll = 0.0
-        ended: float | None = None  # when this stream saw the mission's end
-        ready = False  # it has sent the mission's artifacts-ready
-        while True:
-            now = time.monotonic()
-            if wake.is_set() or now >= next_poll:
-                wake.clear()
-                next_poll = now + POLL
-                events = await run_in_threadpool(store.events_after, mission_id, last)
-                for seq, e in events:
-                    yield event_frame(seq, e)
-                    last = seq
-                    next_keepalive = time.monotonic() + KEEPALIVE
-                    if e.kind in TERMINAL and ended is None:
-                        ended = time.monotonic()
-                    ready = ready or e.kind == "artifacts-ready"
-                if not events:
-                    m = await run_in_threadpool(store.get, mission_id)
-                    if m is None:
-                        return  # deleted
-                    if m.status in TERMINAL:
-                        if m.last_seq > last:
-                            next_poll = 0.0  # its end was stored since the read above: fetch it
-                            continue
-                        ended = ended if ended is not None else time.monotonic()
-                if ended is not None and (ready or time.monotonic() - ended > FILES_WAIT
-                                          or not await run_in_threadpool(files_due)):
-                    return  # ended, and its files closed (or none coming)
-            if state_period is not None and now >= next_state:
-                # On a fixed grid (not "now + period"): the loop's own delays must not thin
-                # the stream below the rate asked for.
-                next_state = next_state + state_period if now - next_state < state_period \
-                    else now + state_period
-                latest = states.get(mission_id)
-                if latest is not None and latest[0] != sent_state:
-                    sent_state = latest[0]
-                    yield frame(latest[1], event="state")
-                near = clearances.get(mission_id) if clearances is not None else None
-                if near is not None and near[0] != sent_clearance:
-                    sent_clearance = near[0]
-                    yield frame(near[1], event="clearance")
-            if now >= next_keepalive:
-                next_keepalive = now + KEEPALIVE
-                yield b": keepalive\n\n"
-            deadline = min(next_poll, next_keepalive, next_state if state_period else next_poll)
-            timeout = max(0.0, deadline - time.monotonic())
-            try:
-                await asyncio.wait_for(wake.wait(), timeout=timeout)
-            except TimeoutError:
-                pass
+        async for chunk in _stream(store, hub, states, mission_id, after, states_hz, clearances,
+                                   files_due, wake):
+            yield chunk
+    except UNAVAILABLE:
+        return  # the client reconnects (retry:) with Last-Event-ID and gets every event once
     finally:
-        hub.release(mission_id, wake)
         hub.clients -= 1
+        hub.release(mission_id, wake)
+
+
+async def _stream(store: Store, hub: EventHub, states: LatestStates, mission_id: str, after: int,
+                  states_hz: float, clearances: LatestStates | None, files_due: Callable[[], bool],
+                  wake) -> AsyncIterator[bytes]:
+    yield f"retry: {RETRY_MS}\n\n".encode()
+    last = after
+    state_period = 1.0 / states_hz if states_hz > 0 else None
+    next_state = time.monotonic()
+    sent_state = sent_clearance = 0
+    next_keepalive = time.monotonic() + KEEPALIVE
+    next_poll = 0.0
+    ended: float | None = None  # when this stream saw the mission's end
+    ready = False  # it has sent the mission's artifacts-ready
+    while True:
+        now = time.monotonic()
+        if wake.is_set() or now >= next_poll:
+            wake.clear()
+            next_poll = now + POLL
+            events = await run_in_threadpool(store.events_after, mission_id, last)
+            for seq, e in events:
+                yield event_frame(seq, e)
+                last = seq
+                next_keepalive = time.monotonic() + KEEPALIVE
+                if e.kind in TERMINAL and ended is None:
+                    ended = time.monotonic()
+                ready = ready or e.kind == "artifacts-ready"
+            if not events:
+                m = await run_in_threadpool(store.get, mission_id)
+                if m is None:
+                    return  # deleted
+                if m.status in TERMINAL:
+                    if m.last_seq > last:
+                        next_poll = 0.0  # its end was stored since the read above: fetch it
+                        continue
+                    ended = ended if ended is not None else time.monotonic()
+            if ended is not None and (ready or time.monotonic() - ended > FILES_WAIT
+                                      or not await run_in_threadpool(files_due)):
+                return  # ended, and its files closed (or none coming)
+        if state_period is not None and now >= next_state:
+            # On a fixed grid (not "now + period"): the loop's own delays must not thin
+            # the stream below the rate asked for.
+            next_state = next_state + state_period if now - next_state < state_period \
+                else now + state_period
+            latest = states.get(mission_id)
+            if latest is not None and latest[0] != sent_state:
+                sent_state = latest[0]
+                yield frame(latest[1], event="state")
+            near = clearances.get(mission_id) if clearances is not None else None
+            if near is not None and near[0] != sent_clearance:
+                sent_clearance = near[0]
+                yield frame(near[1], event="clearance")
+        if now >= next_keepalive:
+            next_keepalive = now + KEEPALIVE
+            yield b": keepalive\n\n"
+        deadline = min(next_poll, next_keepalive, next_state if state_period else next_poll)
+        timeout = max(0.0, deadline - time.monotonic())
+        try:
+            await asyncio.wait_for(wake.wait(), timeout=timeout)
+        except TimeoutError:
+            pass

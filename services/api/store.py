@@ -13,6 +13,8 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 
+import sqlalchemy
+import sqlalchemy.exc
 from sqlalchemy import delete, func, or_, select, text
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, sessionmaker
@@ -30,6 +32,14 @@ VERDICTS = ("safe", "clearance-violated", "collision", "unchecked")
 def now() -> dt.datetime:
     return dt.datetime.now(dt.UTC)
 
+
+
+# What a database that is down, unreachable or full raises (the driver's error wrapped by
+# SQLAlchemy, or no connection from the pool in time): the request is answered 503, the bus's
+# message is kept and tried again; nothing is acknowledged that was not stored.
+UNAVAILABLE: tuple[type[Exception], ...] = (sqlalchemy.exc.OperationalError,
+                                            sqlalchemy.exc.InterfaceError,
+                                            sqlalchemy.exc.TimeoutError)
 
 class IdConflict(Exception):
     """The id is taken by another spec."""
