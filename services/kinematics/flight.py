@@ -8,7 +8,7 @@ touch, the free-floating model no longer holds and every later state would be fi
 
 Over the bus a check is a round trip, and each message costs every listener a wake-up, a
 callback and a decode: a state a message would cost the whole system ~2 ms of CPU a state
-(docs/performance.md). So `fly_blocks` sends states to the check in blocks (up to BLOCK, at
+(docs/decisions/0022-blocks-through-the-gate.md). So `fly_blocks` sends states to the check in blocks (up to BLOCK, at
 most SPAN of wall time apart when paced), computes the next block while one is being checked,
 and publishes a block only once its Clearances are in: up to the first state in contact, and
 nothing after it. The outcome is the one `fly` gives: when the contact is at a state before the

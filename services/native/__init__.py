@@ -1,22 +1,31 @@
 """The compiled parts (native/*.cpp, built by `make install` through native/build.py).
 
-`MissionLoop` is the kinematics core's mission loop in C++ against Pinocchio's C++ API
-(services.kinematics.simulation runs it; its Python loop stays as the oracle); `PairSweep`
-the collision check's broad phase (services.collision.sweep; the exhaustive check is its
-oracle); `repr_float_rows` and `CsvRow` the text log's rows (services.recorder.textlog; its
-Python path is the oracle); `FrameTf` a recording's /tf (services.recorder.foxglove.FrameTree;
-its Python path is the oracle); `state_numbers` and `clearance_numbers` a block of the stream
-as numbers (the viewer's rows, the collision service's configurations; pydantic's decode is the
-oracle); `clearance_line`
-a Clearance's bytes from the check's numbers (services.collision.checker; pydantic's
-serializer is the oracle); `ChunkRecords` an MCAP chunk's records as a recording writes them
-(services.recorder.mcap_writer.CompiledWriter; mcap's own writer is the oracle). The extension
-shares Pinocchio's objects with its Python bindings: a `pin.Model` passed in is the C++ model
-itself (Boost.Python), so pinocchio is imported first.
+Each one does in C++ what a Python path does too, and that Python path is its oracle: the
+tests compare the two, and the Python path runs where the extension is missing.
 
-`available()` says whether the extension is built; `FLYALONG_CORE=python` makes every mission
-run the Python loop and the exhaustive check instead (to compare, or where the build is
-missing).
+- `MissionLoop`: the kinematics core's mission loop, against Pinocchio's C++ API
+  (services.kinematics.simulation; oracle: its Python loop). `MissionLoop.state_line` writes
+  a state's bytes as the serializer does (oracle: `encode`).
+- `PairSweep`: the collision check's broad phase (services.collision.sweep; oracle: the
+  exhaustive check).
+- `clearance_line`: a Clearance's bytes from the check's numbers (services.collision.checker;
+  oracle: pydantic's serializer).
+- `state_numbers` and `clearance_numbers`: a block of the stream read as numbers (the viewer's
+  rows, the collision service's configurations; oracle: pydantic's decode).
+- `repr_float_rows` and `CsvRow`: the text log's rows (services.recorder.textlog; oracle: its
+  Python path).
+- `FrameTf`: a recording's /tf (services.recorder.foxglove.FrameTree; oracle: its Python
+  path).
+- `ChunkRecords`: an MCAP chunk's records as a recording writes them
+  (services.recorder.mcap_writer.CompiledWriter; oracles: LeanWriter and mcap's own writer).
+
+The extension shares Pinocchio's objects with its Python bindings: a `pin.Model` passed in is
+the C++ model itself (Boost.Python), so pinocchio is imported first.
+
+`available()` says whether the extension is built and in use; `FLYALONG_CORE=python` makes
+every mission run the Python paths instead (to compare them, or where the build is missing).
+Why each part is compiled, with its figures: docs/decisions/ (0006, 0011, 0017, 0019, 0021,
+0026, 0028, 0034).
 """
 
 from __future__ import annotations

@@ -25,7 +25,7 @@ SETTLE = 0.3  # s without a message before the recorder stops taking them
 SHUTDOWN_DRAIN = 3.0  # s at most (the supervisor waits 5 before SIGKILL)
 # Payloads waiting: beyond, publishers are held back (BLOCK), not dropped. Sized when a payload
 # was one state (~30 MB); a block of the stream is up to 64 (~100 KB): a bound in bytes is due
-# (docs/performance.md, Blocks through the gate).
+# (docs/decisions/0022-blocks-through-the-gate.md, 0023).
 INBOX = 20_000
 
 

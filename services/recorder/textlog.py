@@ -28,9 +28,9 @@ def _flag(v: Any) -> str:
 @dataclass(frozen=True)
 class Column:
     """The text-log columns of one RobotState field: `field` is its dotted path, `names` one
-    per value (`q{i}`: one column per joint, i = 1 … n). Numbers are written with repr(),
-    which round-trips a float exactly (the log holds the very same numbers); other fields
-    with `write`. A JSON payload may leave out a field that has a default (`default`)."""
+    per value (`q{i}`: one column per joint, i = 1 … n). Numbers are written as repr() writes
+    them, which round-trips a float exactly (the log holds the very same numbers); other
+    fields with `write`. A JSON payload may leave out a field that has a default (`default`)."""
 
     field: str
     names: tuple[str, ...]
@@ -157,8 +157,8 @@ def _compiled_plan() -> list[tuple[str, str | None, int, Any]] | None:
     return plan
 
 
-# Decided once (FLYALONG_CORE=python at start turns it off): reading the environment at every
-# row cost a quarter of the compiled row's time.
+# Decided once, when the module loads (FLYALONG_CORE=python at start turns it off): reading the
+# environment at every row would be a quarter of the compiled row's time (docs/decisions/0019).
 _PLAN = _compiled_plan()
 _COMPILED = native.CsvRow(_PLAN) if native.available() and _PLAN is not None else None
 
@@ -193,16 +193,17 @@ def csv_line(s: RobotState | dict) -> str:
     return ",".join([repr_floats(numbers), *others])
 
 
-# repr() of a float is its shortest round-trip digits (David Gay's dtoa), ~0.5-0.9 us a
-# number here: most of the recorder's time per state. The compiled formatter
-# (services.native.repr_float_rows, native/text.cpp: std::to_chars and repr's layout) writes a
-# row of 39 in ~1.5 us; where it is not built (or FLYALONG_CORE=python), pydantic-core's JSON
-# writer, which gives the same shortest digits in a format that differs from repr's in three
-# places only: a negative one-digit exponent (JSON "1e-9", repr "1e-09"); the numbers in
-# [1e-5, 1e-4), which JSON writes positionally ("0.000012"), repr as "1.2e-05"; and nan and
-# inf, spelt "NaN" and "Infinity". Those are rewritten (with str methods: a regex costs more
-# than repr here). tests/test_textlog.py checks both against repr on random floats of every
-# exponent.
+# The rows' floats are written as repr() writes them (the shortest digits that round-trip),
+# but not by repr(): David Gay's dtoa costs ~0.5-0.9 us a number, ~40 numbers a row. The
+# compiled formatter (services.native.repr_float_rows, native/text.cpp: std::to_chars and
+# repr's layout) writes a row of 39 in ~1.5 us. Where it is not built (or FLYALONG_CORE=python),
+# pydantic-core's JSON writer formats a batch of rows in one call: the same shortest digits, in
+# a format that differs from repr's in three places only: a negative one-digit exponent (JSON
+# "1e-9", repr "1e-09"); the numbers in [1e-5, 1e-4), which JSON writes positionally
+# ("0.000012"), repr as "1.2e-05"; and nan and inf, spelt "NaN" and "Infinity". Those are
+# rewritten with str methods (a regex would cost as much as repr). tests/test_textlog.py checks
+# both formatters against repr on random floats of every exponent. Figures: docs/decisions/0002,
+# 0017.
 def _small_numbers(text: str) -> str:
     """JSON's "0.0000dddd" (a number in [1e-5, 1e-4)) as repr writes it, "d.ddde-05"."""
     out = []
@@ -340,7 +341,7 @@ class TextLog:
         self._format_pending()
         if not self.rows:
             return
-        if not self.path.exists():  # (a stat: a mkdir each batch cost as much as its rows)
+        if not self.path.exists():  # a stat; a mkdir at every batch costs as much as its rows
             self.path.parent.mkdir(parents=True, exist_ok=True)
             if self.written:
                 self.recreated += 1

@@ -77,9 +77,9 @@ class SceneDriver:
         sky = np.linspace([14, 18, 34], [2, 3, 8], 64).astype(np.uint8)
         s.set_background_image(np.repeat(sky[:, None, :], 4, axis=1), format="png")
         # The environment the metals reflect (the gold foil, the silver MLI: without one they
-        # are black) is viser's built-in default, which a page starts decoding as it opens.
-        # Configuring another ("warehouse" looked a little brighter) made every page decode
-        # two, and a browser without a GPU spent 5-10 s more on them, frozen.
+        # are black) is viser's built-in default, which every page decodes as it opens anyway:
+        # another one would make each page decode two, 5-10 s more of a frozen page in a
+        # browser without a GPU (docs/decisions/0001).
         # No shadows: they cost a software-rendering browser (WebGL without a GPU) more than
         # half its frame rate, and in this scene they show little.
         s.configure_default_lights(True, cast_shadow=False)
@@ -179,9 +179,10 @@ class SceneDriver:
 
     def preload(self, robot: str = "chaser", ee_frame: str = "probe", target: str = "target") -> None:
         """Send the usual models before any mission, drawn a millionth of their size at the
-        origin: a browser then loads their meshes and compiles their shaders when the page
-        opens. (Hidden nodes are compiled only when first shown: without a GPU that froze the
-        page for ~10 s just as a mission started.)"""
+        origin, so that a browser loads their meshes and compiles their shaders when the page
+        opens. A browser compiles a node only when it is first shown, and without a GPU that
+        freezes the page for ~10 s: hidden until a mission, it would be as the mission
+        starts."""
         self.show_robot(robot, ee_frame)
         self.show_target(target, (0.0, 0.0, 0.0), np.eye(3))
         self.nodes["/chaser/base"].scale = PRELOAD_SCALE
