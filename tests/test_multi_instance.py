@@ -243,7 +243,7 @@ def test_kill_9_of_a_kinematics_instance_flying_two_of_six(multi, short):
     summary = next(decode(MissionSummary, m.data) for m in messages
                    if m.topic == heard.keys.mission(retried, "summary"))
     # Attempt 2's states from its start, each once: seq (the control step) only ever grows.
-    assert seqs[0] == 0 and all(b > a for a, b in zip(seqs, seqs[1:])), seqs[:50]
+    assert seqs[0] == 0 and all(b > a for a, b in zip(seqs, seqs[1:], strict=False)), seqs[:50]
     assert len(seqs) == summary.states
     assert info.meta("flyalong.result")["attempt"] == "2"
     assert info.meta("flyalong.result")["earlier_attempts"] == apart.name

@@ -8,14 +8,14 @@ touch, the free-floating model no longer holds and every later state would be fi
 
 Over the bus a check is a round trip, and each message costs every listener a wake-up, a
 callback and a decode: a state a message would cost the whole system ~2 ms of CPU a state
-(docs/decisions/0022-blocks-through-the-gate.md). So `fly_blocks` sends states to the check in blocks (up to BLOCK, at
-most SPAN of wall time apart when paced), computes the next block while one is being checked,
-and publishes a block only once its Clearances are in: up to the first state in contact, and
-nothing after it. The outcome is the one `fly` gives: when the contact is at a state before the
-last one computed, the simulation is flown again from its start to the contact (deterministic:
-the same floats), so that its summary ends exactly there. Within the safety margin the flight
-goes a state at a time, computing nothing ahead (no replay where a contact may be next).
-"""
+(docs/decisions/0022-blocks-through-the-gate.md). So `fly_blocks` sends states to the check in
+blocks (up to BLOCK, at most SPAN of wall time apart when paced), computes the next block while
+one is being checked, and publishes a block only once its Clearances are in: up to the first
+state in contact, and nothing after it. The outcome is the one `fly` gives: when the contact is
+at a state before the last one computed, the simulation is flown again from its start to the
+contact (deterministic: the same floats), so that its summary ends exactly there. Within the
+safety margin the flight goes a state at a time, computing nothing ahead (no replay where a
+contact may be next). """
 
 from __future__ import annotations
 
