@@ -156,3 +156,36 @@ def test_no_test_module_imports_another():
                  for node in ast.walk(ast.parse(path.read_text()))
                  if imports_a_test_module(node)]
     assert not offenders, f"test modules imported: {offenders}"
+
+
+def imports_elementtree(source: str) -> bool:
+    """Whether a module's source imports an ElementTree (xml.etree, lxml's, defusedxml's), in any
+    spelling: `import xml.etree.ElementTree as ET`, `from xml.etree import ElementTree`,
+    `from xml import etree`, inside a function too."""
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and not node.level and node.module:
+            names = [node.module, *(f"{node.module}.{a.name}" for a in node.names)]
+        else:
+            continue
+        if any(n.startswith(("xml.etree", "lxml")) or "ElementTree" in n for n in names):
+            return True
+    return False
+
+
+@pytest.mark.parametrize("source", [
+    "import xml.etree.ElementTree as ET", "from xml.etree import ElementTree",
+    "from xml.etree.ElementTree import fromstring", "from xml import etree",
+    "def f():\n    import xml.etree.cElementTree", "from lxml import etree",
+    "import defusedxml.ElementTree"])
+def test_elementtree_is_found_in_any_spelling(source: str):
+    assert imports_elementtree(source)
+    assert not imports_elementtree("import xml.sax.saxutils\nfrom services.robot import read_urdf")
+
+
+def test_one_module_reads_urdf():
+    """URDF and SRDF text is parsed in one place, services/robot/urdf.py (the robot layer, below
+    every package that reads a model): ElementTree is imported by at most one module."""
+    readers = [str(p.relative_to(ROOT)) for p in modules() if imports_elementtree(p.read_text())]
+    assert len(readers) <= 1, f"ElementTree imported by {readers}: read URDF/SRDF with services.robot.urdf"

@@ -13,9 +13,10 @@ of the model, not a guess that a pair is harmless.
 
 from __future__ import annotations
 
-import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
+
+from services.robot import UrdfError, read_srdf
 
 REASONS = ("Adjacent", "Always")
 
@@ -46,13 +47,13 @@ def read_exclusions(path: Path, links: set[str] | None = None) -> list[Exclusion
     if not path.is_file():
         return []
     try:
-        root = ET.parse(path).getroot()
-    except ET.ParseError as err:
-        raise ExclusionFileError(f"{path}: not valid XML: {err}") from None
+        srdf = read_srdf(path)
+    except UrdfError as err:
+        raise ExclusionFileError(f"{path}: not valid XML: {err.parser}") from None
     out = []
-    for n, el in enumerate(root.iter("disable_collisions")):
+    for n, el in enumerate(srdf.disabled_collisions):
         where = f"{path}: disable_collisions[{n}]"
-        a, b, reason = el.get("link1"), el.get("link2"), el.get("reason")
+        a, b, reason = el.link1, el.link2, el.reason
         if not a or not b:
             raise ExclusionFileError(f"{where}: needs both link1 and link2")
         if a == b:

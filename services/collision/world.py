@@ -21,7 +21,6 @@ the exhaustive check's very floats.
 from __future__ import annotations
 
 import warnings
-import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -30,7 +29,7 @@ import numpy as np
 import pinocchio as pin
 
 from services.messages import TargetSpec
-from services.robot import Robot, RobotModelError, load_fixed, resolve_urdf
+from services.robot import Robot, RobotModelError, load_fixed, read_urdf, resolve_urdf
 
 from .exclusions import Exclusion, ExclusionFileError, exclusion_file, read_exclusions
 
@@ -62,10 +61,7 @@ class Pair:
 def collision_names(urdf: Path) -> dict[str, list[str]]:
     """{link: [name of each <collision>, in order]} ('' where unnamed): Pinocchio names its
     geometry objects `<link>_<k>` and drops the names the URDF gives them."""
-    out: dict[str, list[str]] = {}
-    for link in ET.parse(urdf).getroot().iter("link"):
-        out[link.get("name", "")] = [c.get("name", "") for c in link.findall("collision")]
-    return out
+    return {link.name: [c.name for c in link.collisions] for link in read_urdf(urdf).links}
 
 
 def _readable(prefix: str, link: str, names: list[str], k: int) -> str:

@@ -13,7 +13,6 @@ from __future__ import annotations
 import math
 import re
 import struct
-import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -41,7 +40,9 @@ from foxglove.messages import (
 )
 
 from services import native
-from services.robot import Robot
+from services.robot import Robot, parse_urdf, read_urdf
+from services.robot.urdf import Geometry, Origin
+from services.robot.urdf import Visual as UrdfVisual
 
 WORLD = "world"
 IDENTITY_POSE = Pose(position=Vector3(x=0.0, y=0.0, z=0.0),
@@ -288,39 +289,41 @@ def urdf_fixed_joints(text: str) -> list[tuple[str, str, list[float]]]:
     """(parent, child, xyzquat) of every joint of a rigid model (a target): its links' frames at
     the joints' origins."""
     out = []
-    for joint in ET.fromstring(text).findall("joint"):
-        parent, child = joint.find("parent"), joint.find("child")
-        if parent is None or child is None:
+    for joint in parse_urdf(text).joints:
+        if joint.parent is None or joint.child is None:
             continue
-        place = pin.SE3ToXYZQUAT(_origin(joint.find("origin"))).tolist()
-        out.append((parent.get("link", ""), child.get("link", ""), place))
+        place = pin.SE3ToXYZQUAT(_origin(joint.origin)).tolist()
+        out.append((joint.parent, joint.child, place))
     return out
 
 
 # --- the meshes -----------------------------------------------------------------------------
 
-def _origin(element: ET.Element | None) -> pin.SE3:
-    if element is None:
+def _origin(origin: Origin | None) -> pin.SE3:
+    if origin is None:
         return pin.SE3.Identity()
-    xyz = [float(v) for v in element.get("xyz", "0 0 0").split()]
-    rpy = [float(v) for v in element.get("rpy", "0 0 0").split()]
+    xyz, rpy = origin.xyz, origin.rpy
     return pin.SE3(pin.rpy.rpyToMatrix(*rpy), np.array(xyz))
 
 
-def _floats(text: str | None, n: int, default: float) -> list[float]:
-    values = [float(v) for v in (text or "").split()]
-    return values if len(values) == n else [default] * n
+def _floats(values: Sequence[float] | None, n: int, default: float) -> list[float]:
+    """`values` when there are `n` of them, else `n` times `default` (absent, or too few)."""
+    out = list(values or ())
+    return out if len(out) == n else [default] * n
 
 
-def _color(visual: ET.Element, materials: dict[str, Color]) -> Color:
-    m = visual.find("material")
+def _or(value: float | None, default: float) -> float:
+    return default if value is None else value
+
+
+def _color(visual: UrdfVisual, materials: dict[str, Color]) -> Color:
+    m = visual.material
     if m is None:
         return PLAIN_COLOR
-    rgba = m.find("color")
-    if rgba is not None:
-        r, g, b, a = _floats(rgba.get("rgba"), 4, 1.0)
+    if m.has_color:
+        r, g, b, a = _floats(m.rgba, 4, 1.0)
         return Color(r=r, g=g, b=b, a=a)
-    return materials.get(m.get("name", ""), PLAIN_COLOR)
+    return materials.get(m.name or "", PLAIN_COLOR)
 
 
 @dataclass
@@ -339,38 +342,36 @@ class Visuals:
 
 def urdf_visuals(urdf: Path, prefix: str, ns: int) -> Visuals:
     """The visuals of every link of `urdf` (mesh paths relative to its folder)."""
-    root = ET.fromstring(urdf.read_bytes())
+    model = read_urdf(urdf)
     materials: dict[str, Color] = {}
-    for m in root.findall("material"):
-        rgba = m.find("color")
-        if rgba is not None:
-            r, g, b, a = _floats(rgba.get("rgba"), 4, 1.0)
-            materials[m.get("name", "")] = Color(r=r, g=g, b=b, a=a)
+    for m in model.materials:
+        if m.has_color:
+            r, g, b, a = _floats(m.rgba, 4, 1.0)
+            materials[m.name or ""] = Color(r=r, g=g, b=b, a=a)
     out = Visuals()
     ts = stamp(ns)
-    for link in root.findall("link"):
-        name = link.get("name", "")
+    for link in model.links:
+        name = link.name
         models, cubes, spheres, cylinders = [], [], [], []
-        for visual in link.findall("visual"):
-            place = _origin(visual.find("origin"))
-            geometry = visual.find("geometry")
-            if geometry is None or len(geometry) == 0:
+        for visual in link.visuals:
+            place = _origin(visual.origin)
+            shape = visual.geometry
+            if shape is None:
                 continue
-            shape = geometry[0]
             color = _color(visual, materials)
-            if shape.tag == "mesh":
-                model = _model(urdf.parent, shape, place, color, out)
-                if model is not None:
-                    models.append(model)
-            elif shape.tag == "box":
-                x, y, z = _floats(shape.get("size"), 3, 0.0)
+            if shape.kind == "mesh":
+                mesh = _model(urdf.parent, shape, place, color, out)
+                if mesh is not None:
+                    models.append(mesh)
+            elif shape.kind == "box":
+                x, y, z = _floats(shape.size, 3, 0.0)
                 cubes.append(CubePrimitive(pose=_pose(place), size=Vector3(x=x, y=y, z=z), color=color))
-            elif shape.tag == "sphere":
-                d = 2 * float(shape.get("radius", "0"))
+            elif shape.kind == "sphere":
+                d = 2 * _or(shape.radius, 0.0)
                 spheres.append(SpherePrimitive(pose=_pose(place), size=Vector3(x=d, y=d, z=d),
                                                color=color))
-            elif shape.tag == "cylinder":
-                d, h = 2 * float(shape.get("radius", "0")), float(shape.get("length", "0"))
+            elif shape.kind == "cylinder":
+                d, h = 2 * _or(shape.radius, 0.0), _or(shape.length, 0.0)
                 cylinders.append(CylinderPrimitive(pose=_pose(place), size=Vector3(x=d, y=d, z=h),
                                                    bottom_scale=1.0, top_scale=1.0, color=color))
         if models or cubes or spheres or cylinders:
@@ -381,9 +382,9 @@ def urdf_visuals(urdf: Path, prefix: str, ns: int) -> Visuals:
     return out
 
 
-def _model(folder: Path, mesh: ET.Element, place: pin.SE3, color: Color,
+def _model(folder: Path, mesh: Geometry, place: pin.SE3, color: Color,
            out: Visuals) -> ModelPrimitive | None:
-    filename = mesh.get("filename", "")
+    filename = mesh.filename or ""
     media_type = MEDIA_TYPES.get(Path(filename).suffix.lower())
     path = folder / filename
     if "://" in filename or media_type is None or not path.is_file():
@@ -394,7 +395,7 @@ def _model(folder: Path, mesh: ET.Element, place: pin.SE3, color: Color,
     out.mesh_bytes += len(data)
     if media_type.startswith("model/gltf"):
         place = place * GLTF_UNDO
-    sx, sy, sz = _floats(mesh.get("scale"), 3, 1.0)
+    sx, sy, sz = _floats(mesh.scale, 3, 1.0)
     return ModelPrimitive(pose=_pose(place), scale=Vector3(x=sx, y=sy, z=sz), color=color,
                           override_color=False, media_type=media_type, data=data)
 

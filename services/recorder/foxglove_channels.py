@@ -11,7 +11,6 @@ touches a file, so the recorder service and `flyalong simulate` derive the very 
 from __future__ import annotations
 
 import math
-import xml.etree.ElementTree as ET
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -137,7 +136,7 @@ class FoxgloveChannels:
         frame tree, from the first spec; a robot that cannot be loaded only loses the Foxglove
         extras."""
         from services.messages import MissionSpec
-        from services.robot import RobotModelError, load_robot, resolve_urdf
+        from services.robot import RobotModelError, UrdfError, load_robot, resolve_urdf
 
         self.frames_tried = True
         try:  # reading the models: an OSError here is no recording error
@@ -145,7 +144,7 @@ class FoxgloveChannels:
             robot = load_robot(spec.robot, spec.ee_frame)
             urdf, urdf_time = robot.urdf.read_bytes(), robot.urdf.stat().st_mtime_ns
             visuals = urdf_visuals(robot.urdf, robot.name, log_ns)
-        except (ValueError, RobotModelError, OSError, ET.ParseError):
+        except (ValueError, RobotModelError, OSError, UrdfError):
             return
         static: list[tuple[str, str, list[float]]] = []
         target: tuple[Path, bytes, int] | None = None
@@ -160,7 +159,7 @@ class FoxgloveChannels:
                 target_visuals = urdf_visuals(target_urdf, "target", log_ns)
                 visuals.entities.extend(target_visuals.entities)
                 visuals.missing.extend(target_visuals.missing)
-            except (RobotModelError, OSError, UnicodeDecodeError, ValueError, ET.ParseError):
+            except (RobotModelError, OSError, UnicodeDecodeError, ValueError, UrdfError):
                 target = None
         self.frames = FrameTree(robot, static)
         yield Attachment(robot.urdf.name, "application/xml", urdf, urdf_time, log_ns)

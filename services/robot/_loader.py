@@ -14,6 +14,8 @@ import pinocchio as pin
 
 from services.messages import MissionError
 
+from .urdf import read_urdf
+
 MODELS_DIR = Path(os.environ.get("FLYALONG_MODELS", Path(__file__).resolve().parents[2] / "models"))
 # A registered model's name: one folder of a models directory.
 MODEL_NAME = re.compile(r"^[a-z0-9][a-z0-9_-]{0,63}$")
@@ -138,17 +140,15 @@ def _load_geometry(model: pin.Model, urdf: Path, kind: pin.GeometryType) -> pin.
 def _check_every_collision_loaded(model: pin.Model, urdf: Path, geometry: pin.GeometryModel) -> None:
     """urdfdom drops a <collision> it cannot parse (a <capsule>, say) with only a message on
     stderr: the body would then go unchecked. Count them against the URDF itself."""
-    import xml.etree.ElementTree as ET
-
     loaded: dict[str, int] = {}
     for g in geometry.geometryObjects:
         link = model.frames[g.parentFrame].name
         loaded[link] = loaded.get(link, 0) + 1
-    for link in ET.parse(urdf).getroot().iter("link"):
-        name = link.get("name", "")
-        geoms = [c.find("geometry") for c in link.findall("collision")]
+    for link in read_urdf(urdf).links:
+        name = link.name
+        geoms = [c.geometry for c in link.collisions]
         if len(geoms) != loaded.get(name, 0):
-            kinds = sorted({g[0].tag for g in geoms if g is not None and len(g)})
+            kinds = sorted({g.kind for g in geoms if g is not None})
             raise RobotModelError(
                 f"{urdf}: link {name!r}: {len(geoms)} <collision> elements ({', '.join(kinds)}) but "
                 f"only {loaded.get(name, 0)} could be loaded (urdfdom reads box, cylinder, sphere "

@@ -17,7 +17,6 @@ import os
 import re
 import shutil
 import uuid
-import xml.etree.ElementTree as ET
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,6 +30,7 @@ from ._loader import (
     model_dirs,
     uploads_dir,
 )
+from .urdf import UrdfError, check_robot, mesh_references
 
 FILE_PATH = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]{0,99}(/[A-Za-z0-9_][A-Za-z0-9_.-]{0,99}){0,3}$")
 MAX_FILES = 64
@@ -70,18 +70,20 @@ def _check_files(files: dict[str, bytes]) -> None:
                               "not among the files")
 
 
-def _robot_element(text: str, field: str) -> ET.Element:
+def _check_robot(text: str, field: str) -> None:
+    """UploadError naming `field` unless the text is XML with a <robot> root."""
     try:
-        root = ET.fromstring(text)
-    except ET.ParseError as err:
-        raise UploadError(field, f"not XML: {err}") from None
-    if root.tag != "robot":
-        raise UploadError(field, f"the root element is <{root.tag}>, a {field.upper()}'s is <robot>")
-    return root
+        check_robot(text, field)
+    except UrdfError as err:
+        raise UploadError(err.field, err.message) from None
 
 
-def _mesh_references(urdf: str) -> list[str]:
-    return [m.get("filename", "") for m in _robot_element(urdf, "urdf").iter("mesh")]
+def _mesh_references(urdf: str) -> tuple[str, ...]:
+    """Every <mesh> filename of the URDF, anywhere in it; UploadError("urdf") as _check_robot."""
+    try:
+        return mesh_references(urdf, "urdf")
+    except UrdfError as err:
+        raise UploadError(err.field, err.message) from None
 
 
 def _check_references(urdf: str, files: dict[str, bytes]) -> None:
@@ -105,7 +107,7 @@ def install_model(name: str, urdf: str, files: dict[str, bytes], srdf: str | Non
     _check_files(files)
     _check_references(urdf, files)
     if srdf is not None:
-        _robot_element(srdf, "srdf")
+        _check_robot(srdf, "srdf")
     root.mkdir(parents=True, exist_ok=True)
     staging = root / f".upload-{uuid.uuid4().hex}"
     try:

@@ -12,7 +12,6 @@ moving node's (position, wxyz) relative to its parent, `visuals` what to load on
 
 from __future__ import annotations
 
-import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -20,6 +19,8 @@ import numpy as np
 import pinocchio as pin
 
 from services.geometry import matrix_to_wxyz, rpy_to_matrix
+from services.robot import read_urdf
+from services.robot.urdf import Origin
 
 
 @dataclass(frozen=True)
@@ -83,11 +84,10 @@ class RobotScene:
         return self.data.oMi[self.model.frames[frame].parentJoint] * self.model.frames[frame].placement
 
 
-def _origin(el: ET.Element | None) -> pin.SE3:
-    if el is None:
+def _origin(origin: Origin | None) -> pin.SE3:
+    if origin is None:
         return pin.SE3.Identity()
-    xyz = [float(v) for v in el.get("xyz", "0 0 0").split()]
-    rpy = [float(v) for v in el.get("rpy", "0 0 0").split()]
+    xyz, rpy = origin.xyz, origin.rpy
     return pin.SE3(rpy_to_matrix(rpy), np.array(xyz))
 
 
@@ -106,40 +106,42 @@ def _mesh_path(filename: str, urdf: Path) -> Path:
 
 def read_visuals(urdf: Path) -> dict[str, tuple[Visual, ...]]:
     """Each link's visuals, from the URDF (Pinocchio keeps collision shapes, not looks)."""
-    root = ET.parse(urdf).getroot()
-    materials = {m.get("name"): m for m in root.findall("material")}
+    model = read_urdf(urdf)
+    materials = {m.name: m for m in model.materials}
     out: dict[str, tuple[Visual, ...]] = {}
-    for link in root.findall("link"):
+    for link in model.links:
         visuals = []
-        for v in link.findall("visual"):
-            geom = v.find("geometry")
-            if geom is None or len(geom) == 0:
+        for v in link.visuals:
+            g = v.geometry
+            if g is None:
                 continue
-            g = geom[0]
             rgba = None
-            mat = v.find("material")
+            mat = v.material
             if mat is not None:
-                color = mat.find("color")
-                if color is None and mat.get("name") in materials:
-                    color = materials[mat.get("name")].find("color")
-                if color is not None:
-                    rgba = tuple(float(c) for c in color.get("rgba", "0.7 0.7 0.7 1").split())
-            origin = _origin(v.find("origin"))
-            if g.tag == "mesh":
-                scale = tuple(float(s) for s in g.get("scale", "1 1 1").split())
-                visuals.append(Visual("mesh", origin, mesh=_mesh_path(g.get("filename", ""), urdf),
+                # Its own <color>, else the one of the top-level material it names.
+                source = mat if mat.has_color else materials.get(mat.name)
+                if source is not None and source.has_color:
+                    rgba = source.rgba if source.rgba is not None else (0.7, 0.7, 0.7, 1.0)
+            origin = _origin(v.origin)
+            if g.kind == "mesh":
+                scale = g.scale if g.scale is not None else (1.0, 1.0, 1.0)
+                visuals.append(Visual("mesh", origin, mesh=_mesh_path(g.filename or "", urdf),
                                       scale=scale, rgba=rgba))  # type: ignore[arg-type]
-            elif g.tag == "box":
-                visuals.append(Visual("box", origin, size=tuple(float(s) for s in g.get("size").split()),
-                                      rgba=rgba))  # type: ignore[arg-type]
-            elif g.tag == "cylinder":
-                size = (float(g.get("radius", "0")), float(g.get("length", "0")))
+            elif g.kind == "box":  # without a size: an error (tuple(None)), as before
+                visuals.append(Visual("box", origin, size=tuple(g.size),  # type: ignore[arg-type]
+                                      rgba=rgba))
+            elif g.kind == "cylinder":
+                size = (_or(g.radius, 0.0), _or(g.length, 0.0))
                 visuals.append(Visual("cylinder", origin, size=size, rgba=rgba))  # type: ignore[arg-type]
-            elif g.tag == "sphere":
-                visuals.append(Visual("sphere", origin, size=(float(g.get("radius")),),
-                                      rgba=rgba))  # type: ignore[arg-type]
-        out[link.get("name", "")] = tuple(visuals)
+            elif g.kind == "sphere":  # without a radius: float(None)'s TypeError, as before
+                visuals.append(Visual("sphere", origin, size=(float(g.radius),),  # type: ignore[arg-type]
+                                      rgba=rgba))
+        out[link.name] = tuple(visuals)
     return out
+
+
+def _or(value: float | None, default: float) -> float:
+    return default if value is None else value
 
 
 def build_scene(model: pin.Model, urdf: Path, root: str, base_name: str = "base") -> RobotScene:
