@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pydantic import TypeAdapter
+
 from services.messages import CollisionSummary, MissionSpec, MissionSummary, segments
 
 from . import models, resources
@@ -21,9 +23,13 @@ def _verdict(m: models.Mission) -> str | None:
     return m.verdict if m.verdict in ("safe", "clearance-violated", "collision", "unchecked") else None
 
 
+_TRAJECTORY = TypeAdapter(list[segments.Segment])
+
+
 def planned_duration(spec: dict) -> float:
-    """s simulated the spec asks for, from the stored document (it was valid when stored)."""
-    return segments.planned_duration(MissionSpec.model_validate(spec).trajectory)
+    """s simulated the spec asks for, from the stored document (it was valid when stored):
+    only its trajectory is read again, for every row of a listing."""
+    return segments.planned_duration(_TRAJECTORY.validate_python(spec.get("trajectory", [])))
 
 
 def numbers(m: models.Mission) -> resources.KeyNumbers:
