@@ -83,9 +83,10 @@ class Held(Generic[T]):
     handed to `handle` once the mission is this instance's (dropped if another's). Call
     `settle()` often (each loop turn): a claim settles in assign.SETTLE."""
 
-    def __init__(self, share: Share, handle: Callable[[T], None]) -> None:
+    def __init__(self, share: Share, handle: Callable[[T], None], latest_only: bool = False) -> None:
         self.share = share
         self.handle = handle
+        self.latest_only = latest_only  # a message that replaces the last (a spec sent again)
         self.missions: dict[str, list[T]] = {}
 
     def __bool__(self) -> bool:
@@ -93,7 +94,10 @@ class Held(Generic[T]):
 
     def add(self, mission_id: str, message: T) -> None:
         held = self.missions.setdefault(mission_id, [])
-        held.append(message)
+        if self.latest_only:
+            held[:] = [message]
+        else:
+            held.append(message)
         if len(held) == 1:  # decided now unless its claim is settling
             self._decide(mission_id)
 

@@ -19,9 +19,8 @@ from collections import OrderedDict
 from dataclasses import dataclass
 
 from services.bus import Bus, Liveliness, Received
-from services.bus.assign import Decision
 from services.bus.runner import Service, log
-from services.bus.share import Share
+from services.bus.share import Held, Share
 from services.messages import (
     TERMINAL,
     DecodeError,
@@ -54,11 +53,12 @@ class PlannerService(Service):
         bus.queryable(bus.keys.all_missions("plan"), self.inbox)
         self.in_flight: OrderedDict[str, InFlight] = OrderedDict()
         self.share = Share(self, self.inbox)
-        self.settling: dict[str, Received] = {}  # specs whose claim is settling (or warming up)
+        # Specs whose claim is settling (or warming up): the latest resend of each.
+        self.held: Held[Received] = Held(self.share, self.handle, latest_only=True)
 
     def run(self) -> None:
         while not self.stop.is_set():
-            item = self.inbox.get(timeout=0.02 if self.settling else 0.2)
+            item = self.inbox.get(timeout=0.02 if self.held else 0.2)
             try:
                 if isinstance(item, Received):
                     self.receive(item)
@@ -66,8 +66,7 @@ class PlannerService(Service):
                     self.share.on_liveliness(item)
                 elif item is not None:
                     self.answer(item)
-                for mission_id, spec in list(self.settling.items()):
-                    self.take(mission_id, spec)
+                self.held.settle()
             except Exception as err:  # noqa: BLE001 - a bug must not take the service down
                 log(self.name, f"{getattr(item, 'key', item)}: {err!r}")
 
@@ -83,13 +82,7 @@ class PlannerService(Service):
     def take(self, mission_id: str, spec: Received) -> None:
         """Plan the spec if this planner is the mission's (a resend of a spec another
         planner has is not ours: its submitter hears that one's acknowledgement)."""
-        decision = self.share.decide(mission_id)
-        if decision is Decision.WAIT:
-            self.settling[mission_id] = spec  # the latest resend
-            return
-        self.settling.pop(mission_id, None)
-        if decision is Decision.GO:
-            self.handle(spec)
+        self.held.add(mission_id, spec)
 
     def answer(self, query) -> None:
         """A query for the spec or plan of a mission in flight (a restarted service's)."""
