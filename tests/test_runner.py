@@ -52,3 +52,27 @@ def test_a_services_niceness_is_its_own_unless_the_environment_says_otherwise(mo
     monkeypatch.setenv("FLYALONG_NICE_RECORDER", "low")
     assert _niceness("recorder", 10) == 10
     assert "FLYALONG_NICE_RECORDER: expected a whole number, got 'low'" in capsys.readouterr().err
+
+
+def test_every_log_line_has_one_layout(capsys):
+    """A service's own lines and a `logging` logger's (the API's) come out alike, on stderr."""
+    import logging
+
+    from services.bus.runner import log
+
+    log("recorder", "recording into /tmp/x")
+    logging.getLogger("flyalong.api").warning("GET /missions: the database is unavailable")
+    logging.getLogger("flyalong.api").debug("not shown: INFO and above")
+    assert capsys.readouterr().err.splitlines() == [
+        "[recorder] recording into /tmp/x", "[api] GET /missions: the database is unavailable"]
+
+
+def test_a_log_line_to_a_closed_stderr_is_dropped_quietly(monkeypatch):
+    import io
+
+    from services.bus.runner import log
+
+    gone = io.StringIO()
+    gone.close()
+    monkeypatch.setattr("sys.stderr", gone)
+    log("viewer", "nobody reads this")  # no exception, nothing printed about it

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import ctypes
 import functools
+import logging
 import os
 import sys
 import threading
@@ -50,11 +51,44 @@ def _trim_memory(stop: threading.Event) -> None:
 EXIT_DEADLINE = 4.0
 
 
+class _Lines(logging.Formatter):
+    """`[service] text`: the service is the logger's name under `flyalong.` (`flyalong.api`,
+    `flyalong.recorder`), the one layout every process writes, its own lines and the API's."""
+
+    def format(self, record: logging.LogRecord) -> str:
+        return f"[{record.name.removeprefix('flyalong.')}] {record.getMessage()}"
+
+
+class _Stderr(logging.StreamHandler):
+    """To whatever sys.stderr is when a line is written (a test's capture, a redirect)."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.stream = sys.stderr
+        super().emit(record)
+
+    def handleError(self, record: logging.LogRecord) -> None:
+        pass  # stderr is gone (a killed `flyalong up` read it): shut down cleanly anyway
+
+
+@functools.cache
+def configure_logging() -> logging.Logger:
+    """Standard logging for every `flyalong.*` logger, set up once a process: to stderr, one
+    line a record, at INFO. Called on import: a service's module and the API's get it alike."""
+    root = logging.getLogger("flyalong")
+    handler = _Stderr(sys.stderr)
+    handler.setFormatter(_Lines())
+    root.addHandler(handler)
+    root.setLevel(logging.INFO)
+    root.propagate = False
+    return root
+
+
 def log(service: str, text: str) -> None:
-    try:
-        print(f"[{service}] {text}", file=sys.stderr, flush=True)
-    except OSError:  # stderr is gone (a killed `flyalong up` read it): shut down cleanly anyway
-        pass
+    """One line of `service`'s log (logger `flyalong.<service>`)."""
+    logging.getLogger(f"flyalong.{service}").info(text)
+
+
+configure_logging()
 
 
 class Service:
