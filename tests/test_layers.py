@@ -45,10 +45,11 @@ BELOW: dict[str, set[str]] = {
 WIRING = {"service.py", "cli.py", "app.py", "follower.py"}
 TOP = {"client.py", "cli.py", "sweep_cli.py", "supervisor.py", "registry.py"}
 # Below everything: services/geometry.py (numpy only) and services/signals.py (the standard
-# library only: stop signals for every process, the services' runner and the CLIs).
-BOTTOM = {"geometry", "signals"}
+# library only: stop signals for every process, the services' runner and the CLIs) and
+# services/address.py (the one host/port rule of the servers and their URLs).
+BOTTOM = {"geometry", "signals", "address"}
 CORES = [
-    "services.geometry", "services.signals", "services.messages", "services.native", "services.robot",
+    "services.geometry", "services.signals", "services.address", "services.messages", "services.native", "services.robot",
     "services.floating", "services.planner",
     "services.planner.plan", "services.kinematics", "services.kinematics.flight",
     "services.kinematics.gate", "services.collision", "services.collision.stream",

@@ -15,11 +15,11 @@
 
 from __future__ import annotations
 
-import ipaddress
 import os
 from dataclasses import dataclass
 from pathlib import Path
 
+from services.address import Address, AddressError, address_from_env
 from services.planner.limits import Limits
 from services.recorder.catalog import recordings_dir
 
@@ -45,19 +45,11 @@ class ApiConfig:
 
     @property
     def url(self) -> str:
-        host = "127.0.0.1" if self.host in ("0.0.0.0", "") else self.host
-        if ":" in host:
-            host = f"[{host}]"
-        return f"http://{host}:{self.port}"
+        return Address(self.host, self.port).url()
 
     @property
     def loopback(self) -> bool:
-        if self.host == "localhost":
-            return True
-        try:
-            return ipaddress.ip_address(self.host).is_loopback
-        except ValueError:
-            return False
+        return Address(self.host, self.port).loopback
 
     @property
     def plots_dir(self) -> Path:
@@ -91,12 +83,13 @@ def database_url(raw: str | None, data_dir: Path) -> str:
 def load_api_config(env: dict[str, str] | None = None) -> ApiConfig:
     env = dict(os.environ) if env is None else env
     data_dir = Path(env.get("FLYALONG_DATA") or "var").expanduser()
-    port = _int(env, "FLYALONG_API_PORT", DEFAULT_PORT, low=0)
-    if port > 65535:
-        raise ApiConfigError(f"FLYALONG_API_PORT: not a port: {port}")
+    try:
+        where = address_from_env(env, "API", "127.0.0.1", DEFAULT_PORT)
+    except AddressError as err:
+        raise ApiConfigError(str(err)) from None
     return ApiConfig(
-        host=env.get("FLYALONG_API_HOST") or "127.0.0.1",
-        port=port,
+        host=where.host,
+        port=where.port,
         data_dir=data_dir,
         database_url=database_url(env.get("FLYALONG_DATABASE_URL"), data_dir),
         token=env.get("FLYALONG_API_TOKEN") or None,
