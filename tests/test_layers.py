@@ -49,8 +49,8 @@ TOP = {"client.py", "cli.py", "sweep_cli.py", "supervisor.py", "registry.py"}
 # services/address.py (the one host/port rule of the servers and their URLs).
 BOTTOM = {"geometry", "signals", "address"}
 CORES = [
-    "services.geometry", "services.signals", "services.address", "services.messages", "services.native", "services.robot",
-    "services.floating", "services.planner",
+    "services.geometry", "services.signals", "services.address", "services.messages",
+    "services.native", "services.robot", "services.floating", "services.planner",
     "services.planner.plan", "services.kinematics", "services.kinematics.flight",
     "services.kinematics.gate", "services.collision", "services.collision.stream",
     "services.recorder", "services.recorder.archive", "services.recorder.catalog",
