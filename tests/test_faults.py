@@ -18,6 +18,7 @@ from services.recorder.catalog import listing
 
 from .conftest import short_paper
 from .system import System, one_per_message
+from .waits import until
 
 pytestmark = pytest.mark.system
 
@@ -32,13 +33,11 @@ def system():
 
 def current_pid(bus, service: str) -> int:
     """The pid of the live instance of `service` (instance names are host-pid)."""
-    deadline = time.monotonic() + 30
-    while time.monotonic() < deadline:
+    def live() -> int | None:
         alive = [i for s, i in bus.alive(service) if s == service]
-        if alive:
-            return int(alive[0].rsplit("-", 1)[1])
-        time.sleep(0.2)
-    raise AssertionError(f"no live {service} instance")
+        return int(alive[0].rsplit("-", 1)[1]) if alive else None
+
+    return until(live, 30, f"a live {service} instance", poll=0.2)
 
 
 def fly_and_kill(system: System, tmp_path: Path, paper_spec, mission_id: str, victim: str,
@@ -58,32 +57,58 @@ def fly_and_kill(system: System, tmp_path: Path, paper_spec, mission_id: str, vi
         sub = subprocess.Popen(system.cli("submit", str(f)), env=system.env, text=True,
                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
         seen = 0
-        deadline = time.monotonic() + 60
-        while seen < after_states and time.monotonic() < deadline:
+
+        def flown() -> bool:
+            nonlocal seen
             if (item := states.get(timeout=0.5)) is not None:
                 seen += len(one_per_message([item]))
-        assert seen >= after_states, "the mission did not fly"
+            return seen >= after_states
+
+        until(flown, 60, f"{after_states} states of {mission_id} (the mission flying)", poll=0)
         os.kill(pid, signal.SIGKILL)
-        terminal = summary = None
-        deadline = time.monotonic() + 60
-        # Across keys the mesh keeps no order (a restarted peer changes the routes): the
-        # summary may come just after the terminal event, as the client allows for.
-        while (terminal is None or summary is None) and time.monotonic() < deadline:
+        terminal: MissionEvent | None = None
+        summary: MissionSummary | None = None
+
+        def listen() -> None:  # to the next item on the mission's events and summary keys
+            nonlocal terminal, summary
             item = events.get(timeout=0.5)
             if item is None:
-                continue
+                return
             if item.key.endswith("/summary"):
                 summary = decode(MissionSummary, item.payload)
             elif (e := decode(MissionEvent, item.payload)).terminal and terminal is None:
                 terminal = e
-                deadline = min(deadline, time.monotonic() + 5.0)
+
+        def ended() -> bool:
+            if terminal is None:
+                listen()
+            return terminal is not None
+
+        def summed_up() -> bool:
+            if summary is None:
+                listen()
+            return summary is not None
+
+        started = time.monotonic()
+        try:
+            until(ended, 60, f"the terminal event of {mission_id}", poll=0)
+        except AssertionError as err:
+            out, _ = sub.communicate(timeout=30)
+            raise AssertionError(f"{err}; submit printed:\n{out}") from None
+        # Across keys the mesh keeps no order (a restarted peer changes the routes): the
+        # summary may come just after the terminal event, as the client allows for. Up to 5 s
+        # more (within the 60), and not a failure here if it does not: the tests that need it
+        # say so.
+        try:
+            until(summed_up, min(5.0, started + 60 - time.monotonic()),
+                  f"the summary of {mission_id} after its terminal event", poll=0)
+        except AssertionError:
+            pass
         out, _ = sub.communicate(timeout=30)
         assert terminal is not None, out
         # The supervisor restarts it: a new instance comes up.
-        deadline = time.monotonic() + 30
-        while current_pid(bus, victim) == pid and time.monotonic() < deadline:
-            time.sleep(0.2)
-        assert current_pid(bus, victim) != pid, f"{victim} was not restarted"
+        until(lambda: current_pid(bus, victim) != pid, 30,
+              f"{victim} restarted (an instance other than pid {pid})", poll=0.2)
     return terminal, summary, out, pid
 
 
@@ -119,12 +144,13 @@ def test_recorder_killed_mid_mission_the_cut_file_is_recoverable_and_the_gap_is_
         system, tmp_path, paper_spec):
     e, _, out, _ = fly_and_kill(system, tmp_path, paper_spec, "kill-recorder", "recorder")
     assert (e.kind, e.verdict) == ("completed", "safe"), out
-    deadline = time.monotonic() + 30
-    while time.monotonic() < deadline:
+
+    def whole_again():
         entries = recording_entries(system, "kill-recorder")
-        if any(x.status == "completed" and x.state == "ok" for x in entries):
-            break
-        time.sleep(0.5)
+        return entries if any(x.status == "completed" and x.state == "ok" for x in entries) else None
+
+    entries = until(whole_again, 30, "a whole recording of kill-recorder's completed mission "
+                    "(by the restarted recorder)", poll=0.5)
     cut = [x for x in entries if x.state == "truncated"]  # the killed recorder's
     later = [x for x in entries if x.state == "ok"]
     assert len(cut) == 1 and len(later) == 1, entries

@@ -115,16 +115,21 @@ class Recorder:
                                      stdout=self.out, stderr=subprocess.STDOUT)
         with system.bus() as bus:
             tokens = bus.watch_services(service="recorder")
-            deadline = time.monotonic() + 30
-            while time.monotonic() < deadline:
+
+            def token() -> Liveliness | bool:
+                """Its token once it is alive; True if the process has exited (no use waiting)."""
                 item = tokens.get(timeout=0.2)
                 if isinstance(item, Liveliness) and item.alive \
                         and item.instance.endswith(f"-{self.proc.pid}"):
-                    self.instance = item.instance
-                    break
-                assert self.proc.poll() is None, self.text()
-            else:
-                raise AssertionError("the recorder did not come up:\n" + self.text())
+                    return item
+                return self.proc.poll() is not None
+
+            try:
+                up = until(token, 30, f"the recorder (pid {self.proc.pid}) to come up", poll=0)
+            except AssertionError as err:
+                raise AssertionError(f"{err}:\n{self.text()}") from None
+            assert isinstance(up, Liveliness), self.text()  # it exited first
+            self.instance = up.instance
         # Its token, declared once it subscribed, has spread: the peers that publish missions
         # link to it by the same gossip, done before a submit (a new process) is even started.
 
@@ -256,16 +261,19 @@ def test_kill_9_loses_at_most_the_last_second(system, tmp_path, paper_spec):
             # (the recorder, which the submitter waits for, had it; the witness missed it).
             bus.put(bus.keys.mission(spec.id, "spec"), spec)
             seen: list[tuple[float, str, bytes]] = []
-            first_state = None
-            deadline = time.monotonic() + 30
-            while time.monotonic() < deadline:
+            first_state: float | None = None
+
+            def states_for_a_while() -> bool:
+                """Reads the witness; true once the first state is 3.5 s old."""
+                nonlocal first_state
                 item = inbox.get(timeout=0.1)
                 if item is not None:
-                    seen += [(time.time(), m.key, m.payload) for m in one_per_message([item])]
+                    seen.extend((time.time(), m.key, m.payload) for m in one_per_message([item]))
                     if first_state is None and item.key.endswith("/state"):
                         first_state = time.monotonic()
-                if first_state is not None and time.monotonic() - first_state > 3.5:
-                    break
+                return first_state is not None and time.monotonic() - first_state > 3.5
+
+            until(states_for_a_while, 30, f"3.5 s of {spec.id}'s states on the witness", poll=0)
             killed_at = time.time()
             os.kill(rec.proc.pid, signal.SIGKILL)
             assert rec.proc.wait(timeout=10) == -signal.SIGKILL
@@ -306,11 +314,16 @@ def test_sigterm_finishes_the_file_with_everything_received(system, tmp_path, pa
             # (the recorder, which the submitter waits for, had it; the witness missed it).
             bus.put(bus.keys.mission(spec.id, "spec"), spec)
             seen = []
-            deadline = time.monotonic() + 3.0
-            while time.monotonic() < deadline or len(seen) < 50:
+            not_before = time.monotonic() + 3.0
+
+            def enough() -> bool:
+                """Reads the witness; true once it has read for 3 s and 50 messages or more."""
                 item = inbox.get(timeout=0.1)
                 if item is not None:
-                    seen += [(time.time(), m.key, m.payload) for m in one_per_message([item])]
+                    seen.extend((time.time(), m.key, m.payload) for m in one_per_message([item]))
+                return time.monotonic() >= not_before and len(seen) >= 50
+
+            until(enough, 30, f"3 s and 50 messages of {spec.id} on the witness", poll=0)
             stopped_at = time.time()
             rec.proc.send_signal(signal.SIGTERM)
             assert rec.proc.wait(timeout=20) == 0, rec.text()
@@ -427,10 +440,15 @@ def test_replay_yields_the_same_payloads_to_an_independent_subscriber(tmp_path, 
                                              "again"), env=env, cwd=ROOT, stdout=subprocess.PIPE,
                                 stderr=subprocess.PIPE, text=True)
         got = []
-        while proc.poll() is None:
+
+        def replayed() -> bool:
+            """Reads the bus as the replay goes; true once the replay has exited."""
             item = inbox.get(timeout=0.05)
             if item is not None:
                 got.append((time.time(), item.key, item.payload))
+            return proc.poll() is not None
+
+        until(replayed, 60, "the replay at 10x to end", poll=0)
         got += [(t, i.key, i.payload) for t, i in drain(inbox, stamped=True)]
         assert proc.returncode == 0, proc.stderr.read() if proc.stderr else ""
     assert {k.split("/")[2] for _, k, _ in got} == {"again"}
