@@ -38,6 +38,16 @@ VERDICT_WAIT = 10.0
 IDLE = 60.0
 
 
+def _event(payload: bytes) -> dict:
+    """An event payload's fields as JSON has them, read without validating it ({} if it is no
+    JSON object): the archive only asks its kind, service and attempt."""
+    try:
+        e = pydantic_core.from_json(payload)
+    except ValueError:
+        return {}
+    return e if isinstance(e, dict) else {}
+
+
 @dataclass
 class Problem:
     mission_id: str
@@ -190,11 +200,8 @@ class Archive:
     def _new_attempt(payload: bytes, current: int) -> int | None:
         """The attempt a kinematics instance claims or starts, if later than `current`: the
         mission is flown again from its start (its earlier flyer died)."""
-        try:
-            e = pydantic_core.from_json(payload)
-        except ValueError:
-            return None
-        if not (isinstance(e, dict) and e.get("kind") in ("claimed", "running")
+        e = _event(payload)
+        if not (e.get("kind") in ("claimed", "running")
                 and str(e.get("service", "")).startswith("kinematics/")):
             return None
         attempt = e.get("attempt")
@@ -238,11 +245,7 @@ class Archive:
 
     @staticmethod
     def _is_artifacts_ready(payload: bytes) -> bool:
-        try:
-            e = pydantic_core.from_json(payload)
-        except ValueError:
-            return False
-        return isinstance(e, dict) and e.get("kind") == "artifacts-ready"
+        return _event(payload).get("kind") == "artifacts-ready"
 
     @staticmethod
     def _rerun(counts: dict[str, int], ended: bool) -> bool:
@@ -254,11 +257,8 @@ class Archive:
 
     def _ends(self, payload: bytes) -> bool:
         """A terminal event from anyone but this recorder (its own `io` failure ends nothing)."""
-        try:
-            e = pydantic_core.from_json(payload)
-        except ValueError:
-            return False
-        return isinstance(e, dict) and e.get("kind") in TERMINAL and e.get("service") != self.recorder
+        e = _event(payload)
+        return e.get("kind") in TERMINAL and e.get("service") != self.recorder
 
     def _lose(self, mission_id: str, err: RecordingError, now: float, recording: Recording | None = None,
               topic: str = "") -> Problem:
