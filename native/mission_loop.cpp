@@ -23,12 +23,16 @@
 #include <boost/python.hpp>
 #include <eigenpy/eigenpy.hpp>
 
+#include <algorithm>
 #include <cmath>
+#include <cstddef>
 #include <limits>
 #include <map>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <utility>
+#include <variant>
 #include <vector>
 
 #include "floats.hpp"
@@ -101,31 +105,377 @@ double py_floordiv(double vx, double wx) {
   return floordiv;
 }
 
-// ---- the plan as functions of time: services/planner/reference.py --------------------------
+// ---- the configuration's reader: the one place the loop touches Python's dict --------------
+//
+// Simulation._native_config (services/kinematics/simulation.py) builds the dict, with each
+// part from its Python Part's arrays(); read_config turns it into a LoopConfig once, before the
+// loop is built, so a wrong or missing key is a Python error naming it ("parts[2].angle:
+// expected a float, not str") and the loop itself never looks a key up.
 
-enum class Kind { line, circle, hold, joints };
+// Where a value sits in the configuration. Spelt out only for an error: reading a long joint
+// path builds no strings.
+struct Where {
+  const Where* up = nullptr;
+  const char* key = nullptr;  // a dict's key, or else
+  long index = -1;            // a sequence's index
 
-struct Part {
-  Kind kind;
-  double t0 = 0.0, duration = 0.0;
-  // line: p0, r0, dp, w, turns; circle: c, e1, e2, rot, angle profile; hold: p, r or q;
-  // joints: waypoints (rows), step.
-  Vector3d p0, dp, w, c, e1, e2;
-  Matrix3d r0;
-  bool turns = false, trapezoid = false, has_q = false;
-  double angle = 0.0, blend = 0.0, sign = 1.0, step = 0.0;
-  VectorXd q;
-  MatrixXd waypoints;
+  Where at(const char* k) const { return {this, k, -1}; }
+  Where at(long i) const { return {this, nullptr, i}; }
+  std::string str() const {
+    std::string s = up != nullptr ? up->str() : std::string();
+    if (key != nullptr) {
+      if (!s.empty()) s += '.';
+      s += key;
+    } else if (index >= 0) {
+      s += '[' + std::to_string(index) + ']';
+    }
+    return s;
+  }
 };
+
+[[noreturn]] void raise(PyObject* type, const Where& w, const std::string& what) {
+  PyErr_SetString(type, ("mission loop: " + w.str() + ": " + what).c_str());
+  bp::throw_error_already_set();
+  throw std::logic_error("unreachable");  // throw_error_already_set always throws
+}
+
+std::string type_of(const bp::object& o) { return Py_TYPE(o.ptr())->tp_name; }
+
+double real(const bp::object& o, const Where& w) {
+  // bp::extract<double> takes what the loop always took: a float (numpy's float64 is one) or
+  // an int.
+  bp::extract<double> x(o);
+  if (!x.check()) raise(PyExc_TypeError, w, "expected a float, not " + type_of(o));
+  return x();
+}
+
+long integer(const bp::object& o, const Where& w) {
+  bp::extract<long> x(o);
+  if (PyBool_Check(o.ptr()) || !x.check())
+    raise(PyExc_TypeError, w, "expected an int, not " + type_of(o));
+  return x();
+}
+
+bool flag(const bp::object& o, const Where& w) {
+  if (!PyBool_Check(o.ptr())) raise(PyExc_TypeError, w, "expected a bool, not " + type_of(o));
+  return o.ptr() == Py_True;
+}
+
+std::string text(const bp::object& o, const Where& w) {
+  if (!PyUnicode_Check(o.ptr())) raise(PyExc_TypeError, w, "expected a str, not " + type_of(o));
+  return bp::extract<std::string>(o);
+}
+
+// Any sequence (a list, a tuple, a numpy array's rows), not a str.
+long length(const bp::object& o, const Where& w) {
+  const bool sequence = PySequence_Check(o.ptr()) && !PyUnicode_Check(o.ptr());
+  const Py_ssize_t n = sequence ? PySequence_Size(o.ptr()) : -1;
+  if (n < 0) {
+    PyErr_Clear();
+    raise(PyExc_TypeError, w, "expected a sequence, not " + type_of(o));
+  }
+  return static_cast<long>(n);
+}
+
+bp::object item(const bp::object& o, long i, const Where& w) {
+  PyObject* x = PySequence_GetItem(o.ptr(), static_cast<Py_ssize_t>(i));
+  if (x == nullptr) {
+    PyErr_Clear();
+    raise(PyExc_TypeError, w.at(i), "not an item of its " + type_of(o));
+  }
+  return bp::object(bp::handle<>(x));
+}
+
+// `size` floats (any number with a negative size).
+VectorXd floats(const bp::object& o, const Where& w, long size = -1) {
+  const long n = length(o, w);
+  if (size >= 0 && n != size)
+    raise(PyExc_ValueError, w,
+          "expected " + std::to_string(size) + " floats, got " + std::to_string(n));
+  VectorXd v(n);
+  for (long i = 0; i < n; ++i) v[i] = real(item(o, i, w), w.at(i));
+  return v;
+}
+
+// Row by row, from any nested sequence (a numpy array or lists): `count` rows (any number with
+// a negative count) of `cols` floats.
+MatrixXd rows(const bp::object& o, const Where& w, long cols, long count = -1) {
+  const long n = length(o, w);
+  if (count >= 0 && n != count)
+    raise(PyExc_ValueError, w,
+          "expected " + std::to_string(count) + " rows, got " + std::to_string(n));
+  MatrixXd m(n, cols);
+  for (long i = 0; i < n; ++i) m.row(i) = floats(item(o, i, w), w.at(i), cols).transpose();
+  return m;
+}
+
+// One dict of the configuration, where it sits, and the arm's joint count (what every joint
+// array must have).
+class Fields {
+ public:
+  Fields(const bp::object& d, const Where& w, long joints) : d_(d), where_(w), joints_(joints) {
+    if (!PyDict_Check(d.ptr())) raise(PyExc_TypeError, w, "expected a dict, not " + type_of(d));
+  }
+
+  bp::object operator[](const char* key) const {
+    PyObject* x = PyDict_GetItemString(d_.ptr(), key);  // borrowed
+    if (x == nullptr) raise(PyExc_KeyError, at(key), "missing");
+    return bp::object(bp::handle<>(bp::borrowed(x)));
+  }
+  Where at(const char* key) const { return where_.at(key); }
+  long joints() const { return joints_; }
+
+  double real(const char* key) const { return ::real((*this)[key], at(key)); }
+  long integer(const char* key) const { return ::integer((*this)[key], at(key)); }
+  bool flag(const char* key) const { return ::flag((*this)[key], at(key)); }
+  std::string text(const char* key) const { return ::text((*this)[key], at(key)); }
+  Vector3d vector3(const char* key) const { return floats((*this)[key], at(key), 3); }
+  Matrix3d matrix3(const char* key) const { return rows((*this)[key], at(key), 3, 3); }
+  // One value per joint of the arm.
+  VectorXd joint_values(const char* key) const {
+    const bp::object o = (*this)[key];
+    const long n = length(o, at(key));
+    if (n != joints_)
+      raise(PyExc_ValueError, at(key),
+            "expected " + std::to_string(joints_) + " floats, one per joint of the arm, got " +
+                std::to_string(n));
+    return floats(o, at(key), joints_);
+  }
+  // Rows of one value per joint.
+  MatrixXd joint_rows(const char* key) const { return rows((*this)[key], at(key), joints_); }
+  std::vector<long> integers(const char* key) const {
+    const bp::object o = (*this)[key];
+    const long n = length(o, at(key));
+    std::vector<long> out;
+    for (long i = 0; i < n; ++i) out.push_back(::integer(item(o, i, at(key)), at(key).at(i)));
+    return out;
+  }
+
+ private:
+  bp::object d_;
+  Where where_;
+  long joints_;
+};
+
+// ---- the segment kinds: one Part per planned type (services/messages/segments/) ------------
+//
+// Each is the planned segment's numbers as its Python Part's arrays() writes them (`read`, at
+// the boundary) and its reference evaluator (`target`, at t local to the segment, clamped to
+// [0, duration]; the Python Part's target() is its oracle). A kind that plans to another kind's
+// type (an approach plans to a line or a joint path) has none of its own. A new planned type:
+// its struct here, with `kind` (its arrays()' "kind") and these two, and its name in
+// SegmentPart below.
 
 struct Target {
   bool joint = false;  // a joint-space target: q is set, p and r are not
   Vector3d p;
   Matrix3d r;
   VectorXd q;
-  // The oracle's `r_next is r_ref`: the same part returning its one fixed rotation object.
+  // The oracle's `r_next is r_ref`: a part that returns its one fixed rotation object says so
+  // (fixed_rotation), and MissionLoop::target adds which part it is.
+  bool fixed_rotation = false;
   int fixed_rotation_of = -1;
 };
+
+// segments/line.py: p0 + s dp, R0 Exp(s w), quintic s.
+struct LinePart {
+  static constexpr const char* kind = "line";
+  Vector3d p0, dp, w;
+  Matrix3d r0;
+  bool turns = false;
+
+  static LinePart read(const Fields& f) {
+    return {f.vector3("p0"), f.vector3("dp"), f.vector3("w"), f.matrix3("r0"), f.flag("turns")};
+  }
+
+  Target target(double t, double duration) const {
+    Target out;
+    const double s = quintic_in_time(t, duration).s;
+    if (turns) {
+      out.r = r0 * pinocchio::exp3(Vector3d(s * w));
+    } else {
+      out.r = r0;
+      out.fixed_rotation = true;
+    }
+    out.p = p0 + s * dp;
+    return out;
+  }
+};
+
+// segments/circle.py: c + cos θ e1 + sin θ e2 at a fixed orientation, θ = sign · the profile.
+struct CirclePart {
+  static constexpr const char* kind = "circle";
+  enum class Profile { quintic, trapezoid };
+  Vector3d c, e1, e2;
+  Matrix3d rot;
+  Profile profile = Profile::quintic;
+  double angle = 0.0, blend = 0.0, sign = 1.0;
+
+  static CirclePart read(const Fields& f) {
+    const std::string profile = f.text("profile");
+    if (profile != "quintic" && profile != "trapezoid")
+      raise(PyExc_ValueError, f.at("profile"),
+            "expected 'quintic' or 'trapezoid', not '" + profile + "'");
+    return {f.vector3("c"), f.vector3("e1"), f.vector3("e2"), f.matrix3("rot"),
+            profile == "trapezoid" ? Profile::trapezoid : Profile::quintic, f.real("angle"),
+            f.real("blend"), f.real("sign")};
+  }
+
+  Target target(double t, double duration) const {
+    Target out;
+    const Profile3 a = profile == Profile::trapezoid ? trapezoid_angle(t, duration, angle, blend)
+                                                     : quintic_in_time(t, duration, angle);
+    const double th = sign * a.s;
+    const double co = std::cos(th), si = std::sin(th);
+    for (int j = 0; j < 3; ++j) out.p[j] = c[j] + co * e1[j] + si * e2[j];
+    out.r = rot;
+    out.fixed_rotation = true;
+    return out;
+  }
+};
+
+// segments/hold.py: the pose, or the joints after a joint path (q is None otherwise).
+struct HoldPart {
+  static constexpr const char* kind = "hold";
+  Vector3d p;
+  Matrix3d r;
+  std::optional<VectorXd> q;
+
+  static HoldPart read(const Fields& f) {
+    HoldPart h{f.vector3("p"), f.matrix3("r"), std::nullopt};
+    if (!f["q"].is_none()) h.q = f.joint_values("q");
+    return h;
+  }
+
+  Target target(double, double) const {
+    Target out;
+    if (q) {
+      out.joint = true;
+      out.q = *q;
+    } else {
+      out.p = p;
+      out.r = r;
+      out.fixed_rotation = true;
+    }
+    return out;
+  }
+};
+
+// segments/joints.py: quintic from waypoint to waypoint, one every `step` seconds.
+struct JointsPart {
+  static constexpr const char* kind = "joints";
+  MatrixXd waypoints;  // one row a waypoint
+  double step = 0.0;
+
+  static JointsPart read(const Fields& f) {
+    JointsPart j{f.joint_rows("waypoints"), f.real("step")};
+    if (j.waypoints.rows() < 2) raise(PyExc_ValueError, f.at("waypoints"), "fewer than 2 points");
+    if (!(j.step > 0.0)) raise(PyExc_ValueError, f.at("step"), "expected a positive step");
+    return j;
+  }
+
+  Target target(double t, double) const {
+    Target out;
+    const long count = waypoints.rows();
+    const long k = std::min(static_cast<long>(py_floordiv(t, step)), count - 2);
+    const double s = quintic_in_time(t - static_cast<double>(k) * step, step).s;
+    out.joint = true;
+    out.q = waypoints.row(k).transpose() + s * (waypoints.row(k + 1) - waypoints.row(k)).transpose();
+    return out;
+  }
+};
+
+using SegmentPart = std::variant<LinePart, CirclePart, HoldPart, JointsPart>;
+
+template <std::size_t... I>
+std::string kind_names(std::index_sequence<I...>) {
+  std::string s;
+  ((s += (I == 0 ? "" : ", "), s += std::variant_alternative_t<I, SegmentPart>::kind), ...);
+  return s;
+}
+
+// The alternative of SegmentPart whose `kind` the part's "kind" names.
+template <std::size_t I = 0>
+SegmentPart read_part(const std::string& kind, const Fields& f) {
+  if constexpr (I < std::variant_size_v<SegmentPart>) {
+    using P = std::variant_alternative_t<I, SegmentPart>;
+    if (kind == P::kind) return P::read(f);
+    return read_part<I + 1>(kind, f);
+  } else {
+    raise(PyExc_ValueError, f.at("kind"),
+          "unknown segment kind '" + kind + "' (the compiled loop has " +
+              kind_names(std::make_index_sequence<std::variant_size_v<SegmentPart>>()) + ")");
+  }
+}
+
+// One planned segment: when it runs, and its kind's part.
+struct Segment {
+  double t0 = 0.0, duration = 0.0;
+  SegmentPart part;
+};
+
+// Everything the loop runs from, as Simulation._native_config gives it.
+struct LoopConfig {
+  int ee_frame_id = 0;
+  double rate = 0.0;  // control steps per second
+  double kp = 0.0, ko = 0.0;  // position and orientation gains
+  double damping = 0.0, threshold = 0.0;  // damped least squares below σ_min = threshold
+  double bound_pos = 0.0, bound_rot = 0.0;  // the tracking bounds (m, rad)
+  long steps_total = 0, decimation = 1;  // a state every `decimation` steps
+  VectorXd lower, upper, rate_limit, effort_limit;  // per joint
+  VectorXd joints0;
+  SE3 base0 = SE3::Identity();
+  std::vector<long> circle_steps;  // the steps at which the summary's circle snapshots are taken
+  std::vector<Segment> parts;  // in time order
+};
+
+// The arm's joints: what every joint array of the configuration has.
+long arm_joints(const pinocchio::Model& model) {
+  const long n = model.nv - 6;
+  if (model.nq != 7 + n) throw std::invalid_argument("mission loop: the arm's joints must be 1-DOF");
+  return n;
+}
+
+LoopConfig read_config(const bp::dict& d, const pinocchio::Model& model) {
+  const Fields f(d, Where(), arm_joints(model));
+  LoopConfig c;
+  const long frame = f.integer("ee_frame_id");
+  if (frame < 0 || frame >= model.nframes)
+    raise(PyExc_ValueError, f.at("ee_frame_id"),
+          std::to_string(frame) + " is not a frame of the model");
+  c.ee_frame_id = static_cast<int>(frame);
+  c.rate = f.real("rate");
+  if (!(c.rate > 0.0)) raise(PyExc_ValueError, f.at("rate"), "expected a positive rate");
+  c.kp = f.real("kp");
+  c.ko = f.real("ko");
+  c.damping = f.real("damping");
+  c.threshold = f.real("threshold");
+  c.bound_pos = f.real("bound_pos");
+  c.bound_rot = f.real("bound_rot");
+  c.steps_total = f.integer("steps_total");
+  if (c.steps_total < 0) raise(PyExc_ValueError, f.at("steps_total"), "expected at least 0");
+  c.decimation = f.integer("decimation");
+  if (c.decimation < 1) raise(PyExc_ValueError, f.at("decimation"), "expected at least 1");
+  c.lower = f.joint_values("lower");
+  c.upper = f.joint_values("upper");
+  c.rate_limit = f.joint_values("rate_limit");
+  c.effort_limit = f.joint_values("effort_limit");
+  c.joints0 = f.joint_values("joints0");
+  c.base0 = SE3(f.matrix3("base0_rotation"), f.vector3("base0_translation"));
+  c.circle_steps = f.integers("circle_steps");
+  const bp::object parts = f["parts"];
+  const Where at = f.at("parts");
+  const long count = length(parts, at);
+  if (count == 0) raise(PyExc_ValueError, at, "a plan without segments");
+  for (long i = 0; i < count; ++i) {
+    const Where wi = at.at(i);
+    const Fields p(item(parts, i, at), wi, f.joints());
+    const std::string kind = p.text("kind");
+    const double t0 = p.real("t0"), duration = p.real("duration");
+    c.parts.push_back(Segment{t0, duration, read_part(kind, p)});
+  }
+  return c;
+}
 
 // ---- small helpers --------------------------------------------------------------------------
 
@@ -170,32 +520,6 @@ Vector6d magnus4(const Vector6d& a, const Vector6d& m, const Vector6d& b, double
   return x;
 }
 
-template <typename T>
-T get(const bp::dict& d, const char* key) {
-  bp::extract<T> x(d[key]);
-  if (!x.check()) throw std::invalid_argument(std::string("mission loop: bad value for ") + key);
-  return x();
-}
-
-// A 3×3 from any nested sequence (a numpy array or lists), row by row.
-Matrix3d matrix3(const bp::object& o) {
-  Matrix3d r;
-  for (int i = 0; i < 3; ++i)
-    for (int j = 0; j < 3; ++j) r(i, j) = bp::extract<double>(o[i][j]);
-  return r;
-}
-
-Vector3d vector3(const bp::object& o) {
-  return Vector3d(bp::extract<double>(o[0]), bp::extract<double>(o[1]), bp::extract<double>(o[2]));
-}
-
-VectorXd vectorx(const bp::object& o) {
-  const long n = bp::len(o);
-  VectorXd v(n);
-  for (long i = 0; i < n; ++i) v[i] = bp::extract<double>(o[i]);
-  return v;
-}
-
 bool lu_ok(const Eigen::PartialPivLU<MatrixXd>& lu) {
   const auto d = lu.matrixLU().diagonal();
   for (Eigen::Index i = 0; i < d.size(); ++i)
@@ -209,42 +533,24 @@ enum Failure { none = 0, internal = 1, tracking = 2, singular = 3, rate_limit = 
 
 class MissionLoop {
  public:
-  MissionLoop(const pinocchio::Model& model, const bp::dict& cfg)
-      : model_(model), dyn_(model), data_(model), twist_(model), mom_(model), dyn_data_(model) {
+  // Python's entry: the configuration is read here, whole, before anything is built.
+  MissionLoop(const pinocchio::Model& model, const bp::dict& config)
+      : MissionLoop(model, read_config(config, model)) {}
+
+  MissionLoop(const pinocchio::Model& model, LoopConfig config)
+      : cfg_(std::move(config)), model_(model), dyn_(model), data_(model), twist_(model),
+        mom_(model), dyn_data_(model) {
     dyn_.gravity.setZero();  // in free fall: no gravity to hold
     dyn_data_ = pinocchio::Data(dyn_);
-    n_ = model_.nv - 6;
-    if (model_.nq != 7 + n_) throw std::invalid_argument("mission loop: the arm's joints must be 1-DOF");
-    fid_ = get<int>(cfg, "ee_frame_id");
-    rate_ = get<double>(cfg, "rate");
-    dt_ = 1.0 / rate_;  // the oracle's dt, the same float
-    kp_ = get<double>(cfg, "kp");
-    ko_ = get<double>(cfg, "ko");
-    damping_ = get<double>(cfg, "damping");
-    threshold_ = get<double>(cfg, "threshold");
-    bound_pos_ = get<double>(cfg, "bound_pos");
-    bound_rot_ = get<double>(cfg, "bound_rot");
-    steps_total_ = get<long>(cfg, "steps_total");
-    decimation_ = get<long>(cfg, "decimation");
-    lower_ = vectorx(cfg["lower"]);
-    upper_ = vectorx(cfg["upper"]);
-    rate_limit_ = vectorx(cfg["rate_limit"]);
-    effort_limit_ = vectorx(cfg["effort_limit"]);
-    theta_ = vectorx(cfg["joints0"]);
-    if (theta_.size() != n_ || lower_.size() != n_ || upper_.size() != n_ ||
-        rate_limit_.size() != n_ || effort_limit_.size() != n_)
-      throw std::invalid_argument("mission loop: joint arrays do not match the model");
-    x_ = SE3(matrix3(cfg["base0_rotation"]), vector3(cfg["base0_translation"]));
+    n_ = arm_joints(model_);
+    dt_ = 1.0 / cfg_.rate;  // the oracle's dt, the same float
+    theta_ = cfg_.joints0;
+    x_ = cfg_.base0;
     last_base_ = x_;
-    const bp::list circle = bp::extract<bp::list>(cfg["circle_steps"]);
-    for (long i = 0; i < bp::len(circle); ++i) circle_steps_.push_back(bp::extract<long>(circle[i]));
-    const bp::list parts = bp::extract<bp::list>(cfg["parts"]);
-    for (long i = 0; i < bp::len(parts); ++i) parts_.push_back(part(bp::extract<bp::dict>(parts[i])));
-    if (parts_.empty()) throw std::invalid_argument("mission loop: a plan without segments");
-    for (const Part& p : parts_) starts_.push_back(p.t0);
+    for (const Segment& s : cfg_.parts) starts_.push_back(s.t0);
 
-    inv_limit_ = rate_limit_.cwiseInverse();
-    max_step_ = dt_ * rate_limit_;
+    inv_limit_ = cfg_.rate_limit.cwiseInverse();
+    max_step_ = dt_ * cfg_.rate_limit;
     q_ = pinocchio::neutral(model_);
     q_twist_ = q_;
     q_dyn_ = pinocchio::neutral(dyn_);
@@ -275,10 +581,10 @@ class MissionLoop {
       finish_step();
       if (done_) return 1;
     }
-    while (k_ <= steps_total_) {
+    while (k_ <= cfg_.steps_total) {
       begin_step();
       Step& c = ctx_;
-      if (k_ % decimation_ == 0 || c.last || c.failing) {
+      if (k_ % cfg_.decimation == 0 || c.last || c.failing) {
         if (std::isnan(c.sigma)) {
           c.sigma = sigma_min();
           min_sigma_ = std::min(min_sigma_, c.sigma);
@@ -423,106 +729,21 @@ class MissionLoop {
   double t_reached() const { return t_reached_; }
 
  private:
-  Part part(const bp::dict& d) const {
-    Part p;
-    const std::string kind = get<std::string>(d, "kind");
-    p.t0 = get<double>(d, "t0");
-    p.duration = get<double>(d, "duration");
-    if (kind == "line") {
-      p.kind = Kind::line;
-      p.p0 = vector3(d["p0"]);
-      p.r0 = matrix3(d["r0"]);
-      p.dp = vector3(d["dp"]);
-      p.w = vector3(d["w"]);
-      p.turns = get<bool>(d, "turns");
-    } else if (kind == "circle") {
-      p.kind = Kind::circle;
-      p.c = vector3(d["c"]);
-      p.e1 = vector3(d["e1"]);
-      p.e2 = vector3(d["e2"]);
-      p.r0 = matrix3(d["rot"]);
-      const std::string profile = get<std::string>(d, "profile");
-      if (profile != "quintic" && profile != "trapezoid")
-        throw std::invalid_argument("mission loop: unknown profile " + profile);
-      p.trapezoid = profile == "trapezoid";
-      p.angle = get<double>(d, "angle");
-      p.blend = get<double>(d, "blend");
-      p.sign = get<double>(d, "sign");
-    } else if (kind == "hold") {
-      p.kind = Kind::hold;
-      p.p0 = vector3(d["p"]);
-      p.r0 = matrix3(d["r"]);
-      p.has_q = d.has_key("q") && !bp::object(d["q"]).is_none();
-      if (p.has_q) p.q = vectorx(d["q"]);
-    } else if (kind == "joints") {
-      p.kind = Kind::joints;
-      const bp::object w = d["waypoints"];
-      const long rows = bp::len(w);
-      if (rows < 2) throw std::invalid_argument("mission loop: a joint path of fewer than 2 points");
-      p.waypoints.resize(rows, n_);
-      for (long i = 0; i < rows; ++i) p.waypoints.row(i) = vectorx(w[i]).transpose();
-      p.step = get<double>(d, "step");
-    } else {
-      throw std::invalid_argument("mission loop: unknown segment kind " + kind);
-    }
-    return p;
-  }
-
   Target target(double t) {
     // CompiledPlan._local: the segment of the last call if it holds t, else the last one
     // starting at or before t; the local time clamped to the segment.
     int i = last_part_;
-    const Part* seg = &parts_[i];
+    const Segment* seg = &cfg_.parts[i];
     if (!(seg->t0 <= t && t < seg->t0 + seg->duration)) {
       const auto it = std::upper_bound(starts_.begin(), starts_.end(), t);
       i = std::max(0, static_cast<int>(it - starts_.begin()) - 1);
       last_part_ = i;
-      seg = &parts_[i];
+      seg = &cfg_.parts[i];
     }
     const double tl = std::min(std::max(t - seg->t0, 0.0), seg->duration);
-    Target out;
-    switch (seg->kind) {
-      case Kind::line: {
-        const double s = quintic_in_time(tl, seg->duration).s;
-        if (seg->turns) {
-          out.r = seg->r0 * pinocchio::exp3(Vector3d(s * seg->w));
-        } else {
-          out.r = seg->r0;
-          out.fixed_rotation_of = i;
-        }
-        out.p = seg->p0 + s * seg->dp;
-        break;
-      }
-      case Kind::circle: {
-        const Profile3 a = seg->trapezoid ? trapezoid_angle(tl, seg->duration, seg->angle, seg->blend)
-                                          : quintic_in_time(tl, seg->duration, seg->angle);
-        const double th = seg->sign * a.s;
-        const double co = std::cos(th), si = std::sin(th);
-        for (int j = 0; j < 3; ++j) out.p[j] = seg->c[j] + co * seg->e1[j] + si * seg->e2[j];
-        out.r = seg->r0;
-        out.fixed_rotation_of = i;
-        break;
-      }
-      case Kind::hold:
-        if (seg->has_q) {
-          out.joint = true;
-          out.q = seg->q;
-        } else {
-          out.p = seg->p0;
-          out.r = seg->r0;
-          out.fixed_rotation_of = i;
-        }
-        break;
-      case Kind::joints: {
-        const long rows = seg->waypoints.rows();
-        const long k = std::min(static_cast<long>(py_floordiv(tl, seg->step)), rows - 2);
-        const double s = quintic_in_time(tl - static_cast<double>(k) * seg->step, seg->step).s;
-        out.joint = true;
-        out.q = seg->waypoints.row(k).transpose() +
-                s * (seg->waypoints.row(k + 1) - seg->waypoints.row(k)).transpose();
-        break;
-      }
-    }
+    const double duration = seg->duration;
+    Target out = std::visit([&](const auto& part) { return part.target(tl, duration); }, seg->part);
+    if (out.fixed_rotation) out.fixed_rotation_of = i;
     return out;
   }
 
@@ -531,13 +752,13 @@ class MissionLoop {
     q_.tail(n_) = theta;
     const auto& a = pinocchio::computeCentroidalMap(model_, data_, q_);
     jac_.setZero();
-    pinocchio::getFrameJacobian(model_, data_, static_cast<pinocchio::FrameIndex>(fid_), pinocchio::LOCAL_WORLD_ALIGNED, jac_);
+    pinocchio::getFrameJacobian(model_, data_, static_cast<pinocchio::FrameIndex>(cfg_.ee_frame_id), pinocchio::LOCAL_WORLD_ALIGNED, jac_);
     lu_.compute(a.leftCols<6>());
     if (!lu_ok(lu_)) throw std::runtime_error("the base block of the centroidal map is singular");
     const MatrixXd h = lu_.solve(a.rightCols(n_));  // h = A_b⁻¹ A_m = −G
     g_ = -h;
     jstar_ = jac_.rightCols(n_) - jac_.leftCols<6>() * h;
-    ee_ = pinocchio::updateFramePlacement(model_, data_, static_cast<pinocchio::FrameIndex>(fid_));
+    ee_ = pinocchio::updateFramePlacement(model_, data_, static_cast<pinocchio::FrameIndex>(cfg_.ee_frame_id));
     com_base_ = data_.com[0];
   }
 
@@ -557,7 +778,7 @@ class MissionLoop {
       lu_j_.compute(jstar_);
       if (lu_ok(lu_j_)) {
         const MatrixXd inv = lu_j_.inverse();
-        if (inv.squaredNorm() * threshold_ * threshold_ <= 1.0) {
+        if (inv.squaredNorm() * cfg_.threshold * cfg_.threshold <= 1.0) {
           rates_ = lu_j_.solve(VectorXd(x));
           return std::numeric_limits<double>::quiet_NaN();
         }
@@ -567,11 +788,11 @@ class MissionLoop {
     const VectorXd& s = svd_.singularValues();
     const double smin = s.size() == 6 ? s[5] : 0.0;
     const VectorXd ux = svd_.matrixU().transpose() * x;
-    if (smin >= threshold_) {
+    if (smin >= cfg_.threshold) {
       rates_ = svd_.matrixV() * ux.cwiseQuotient(s);
     } else {
-      const double r = smin / threshold_;
-      const double lam2 = damping_ * damping_ * (1.0 - r * r);
+      const double r = smin / cfg_.threshold;
+      const double lam2 = cfg_.damping * cfg_.damping * (1.0 - r * r);
       const VectorXd f = s.cwiseQuotient((s.array() * s.array() + lam2).matrix());
       rates_ = svd_.matrixV() * f.cwiseProduct(ux);
     }
@@ -588,7 +809,7 @@ class MissionLoop {
   // the peaks and effort limit (Simulation._torques).
   void torques(double t) {
     const VectorXd smooth = 0.5 * (rates_ + prev_rates_);
-    const VectorXd accel = (rates_ - prev_rates_) * rate_;
+    const VectorXd accel = (rates_ - prev_rates_) * cfg_.rate;
     const Vector6d vb = g_ * smooth;
     q_dyn_.tail(n_) = theta_;
     VectorXd v(model_.nv);
@@ -608,10 +829,10 @@ class MissionLoop {
       tau_peak_[j] = std::max(tau_peak_[j], mag[j]);
     }
     bool over = false;
-    for (long j = 0; j < n_; ++j) over = over || mag[j] > effort_limit_[j];
+    for (long j = 0; j < n_; ++j) over = over || mag[j] > cfg_.effort_limit[j];
     if (over && failure_ == none) {
       Eigen::Index j;
-      mag.cwiseQuotient(effort_limit_).maxCoeff(&j);
+      mag.cwiseQuotient(cfg_.effort_limit).maxCoeff(&j);
       fail(torque_limit, t, static_cast<int>(j));
       fail_value_ = tau_[j];
     }
@@ -671,9 +892,9 @@ class MissionLoop {
   void begin_step() {
     Step& c = ctx_;
     const long k = k_;
-    c.t = static_cast<double>(k) / rate_;
-    c.last = k == steps_total_;
-    c.next = c.last ? ref_ : target(static_cast<double>(k + 1) / rate_);
+    c.t = static_cast<double>(k) / cfg_.rate;
+    c.last = k == cfg_.steps_total;
+    c.next = c.last ? ref_ : target(static_cast<double>(k + 1) / cfg_.rate);
     const Matrix3d rb = x_.rotation();
     xe_ = x_ * ee_;
     c.p_e = xe_.translation();
@@ -681,9 +902,9 @@ class MissionLoop {
     c.sigma = std::numeric_limits<double>::quiet_NaN();  // NaN: not computed (the oracle's None)
     if (ref_.joint) {
       if (c.next.joint)
-        rates_ = (c.next.q - ref_.q) * rate_ + kp_ * (ref_.q - theta_);
+        rates_ = (c.next.q - ref_.q) * cfg_.rate + cfg_.kp * (ref_.q - theta_);
       else
-        rates_ = kp_ * (ref_.q - theta_);
+        rates_ = cfg_.kp * (ref_.q - theta_);
       c.sigma = sigma_min();
       c.p_show = c.p_e;
       c.r_show = c.r_e;
@@ -694,17 +915,17 @@ class MissionLoop {
       Vector3d v_ff = Vector3d::Zero(), w_ff = Vector3d::Zero();
       bool w_zero = true;
       if (!c.next.joint) {
-        v_ff = (c.next.p - ref_.p) * rate_;
+        v_ff = (c.next.p - ref_.p) * cfg_.rate;
         const bool same = c.last || (ref_.fixed_rotation_of >= 0 &&
                                      c.next.fixed_rotation_of == ref_.fixed_rotation_of);
         if (!same) {
-          w_ff = pinocchio::log3(Matrix3d(c.next.r * ref_.r.transpose())) * rate_;
+          w_ff = pinocchio::log3(Matrix3d(c.next.r * ref_.r.transpose())) * cfg_.rate;
           w_zero = false;
         }
       }
-      const Vector3d w_cmd = w_zero ? Vector3d(ko_ * e_ang) : Vector3d(w_ff + ko_ * e_ang);
+      const Vector3d w_cmd = w_zero ? Vector3d(cfg_.ko * e_ang) : Vector3d(w_ff + cfg_.ko * e_ang);
       Vector6d cmd;
-      cmd.head<3>() = rb.transpose() * Vector3d(v_ff + kp_ * e_lin);
+      cmd.head<3>() = rb.transpose() * Vector3d(v_ff + cfg_.kp * e_lin);
       cmd.tail<3>() = rb.transpose() * w_cmd;
       c.sigma = solve(cmd);
       c.e_pos = std::sqrt(e_lin[0] * e_lin[0] + e_lin[1] * e_lin[1] + e_lin[2] * e_lin[2]);
@@ -716,16 +937,16 @@ class MissionLoop {
     }
     c.limited = (rates_.cwiseAbs().cwiseProduct(inv_limit_)).maxCoeff() > 1.0;
     if (!std::isnan(c.sigma) && c.sigma < min_sigma_) min_sigma_ = c.sigma;
-    for (long s : circle_steps_)
+    for (long s : cfg_.circle_steps)
       if (s == k) snapshots_[k] = std::make_pair(x_, Vector3d(c.p_e));
     c.v0 = g_ * rates_;
     c.failing = false;
-    if (!(c.e_pos <= bound_pos_ && c.e_rot <= bound_rot_)) {
+    if (!(c.e_pos <= cfg_.bound_pos && c.e_rot <= cfg_.bound_rot)) {
       c.failing = true;
       if (std::isnan(c.e_pos) || std::isnan(c.e_rot))
         fail(internal, c.t, -1);
       else
-        fail(!std::isnan(c.sigma) && c.sigma < threshold_ ? singular : tracking, c.t, -1);
+        fail(!std::isnan(c.sigma) && c.sigma < cfg_.threshold ? singular : tracking, c.t, -1);
       fail_e_pos_ = c.e_pos;
       fail_e_rot_ = c.e_rot;
       fail_sigma_ = c.sigma;
@@ -734,7 +955,7 @@ class MissionLoop {
       rate_limited_steps_ += 1;
       if (!c.failing) {  // the motors cannot: the mission as planned is not flyable
         Eigen::Index j;
-        (rates_.cwiseAbs().cwiseQuotient(rate_limit_)).maxCoeff(&j);
+        (rates_.cwiseAbs().cwiseQuotient(cfg_.rate_limit)).maxCoeff(&j);
         fail(rate_limit, c.t, static_cast<int>(j));
         c.failing = true;
       }
@@ -749,12 +970,12 @@ class MissionLoop {
       check_in_ -= 1;
     } else {
       const VectorXd room =
-          (theta_next - lower_).cwiseMin(upper_ - theta_next).cwiseQuotient(max_step_);
+          (theta_next - cfg_.lower).cwiseMin(cfg_.upper - theta_next).cwiseQuotient(max_step_);
       const double margin = room.minCoeff();
       if (margin < 0.0) {
         long j = 0;
         for (; j < n_; ++j)
-          if (theta_next[j] < lower_[j] || theta_next[j] > upper_[j]) break;
+          if (theta_next[j] < cfg_.lower[j] || theta_next[j] > cfg_.upper[j]) break;
         if (j == n_) j = 0;
         fail(joint_limit, c.t, static_cast<int>(j));
         fail_value_ = theta_next[j];
@@ -788,17 +1009,14 @@ class MissionLoop {
     fail_j_ = j;
   }
 
+  const LoopConfig cfg_;  // first: read before anything else is built
   pinocchio::Model model_, dyn_;
   pinocchio::Data data_, twist_, mom_, dyn_data_;
   long n_ = 0;
-  int fid_ = 0;
-  double rate_ = 0, dt_ = 0, kp_ = 0, ko_ = 0, damping_ = 0, threshold_ = 0, bound_pos_ = 0,
-         bound_rot_ = 0;
-  long steps_total_ = 0, decimation_ = 1;
-  VectorXd lower_, upper_, rate_limit_, effort_limit_, inv_limit_, max_step_;
-  std::vector<long> circle_steps_;
-  std::vector<Part> parts_;
-  std::vector<double> starts_;
+  // From the configuration, once.
+  double dt_ = 0;
+  VectorXd inv_limit_, max_step_;
+  std::vector<double> starts_;  // each part's t0, to find the part of a time
   int last_part_ = 0;
 
   // The loop's state.

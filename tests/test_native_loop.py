@@ -8,6 +8,7 @@ the mission at a state."""
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -176,10 +177,56 @@ def test_bad_configuration_is_refused_naming_the_field(paper_spec):
     sim = Simulation(plan, robot)
     config = sim._native_config()
     config["lower"] = config["lower"][:3]
-    with pytest.raises(ValueError, match="joint arrays"):
+    with pytest.raises(ValueError, match=r"lower: expected 6 floats, one per joint of the arm, got 3"):
         native.MissionLoop(robot.model, config)
     config = sim._native_config()
     config["parts"][0]["kind"] = "spiral"
-    with pytest.raises(ValueError, match="spiral"):
+    with pytest.raises(ValueError, match=r"parts\[0\]\.kind: unknown segment kind 'spiral'"):
+        native.MissionLoop(robot.model, config)
+    config = sim._native_config()
+    config["parts"][1]["angle"] = "a full turn"
+    with pytest.raises(TypeError, match=r"parts\[1\]\.angle: expected a float, not str"):
+        native.MissionLoop(robot.model, config)
+    config = sim._native_config()
+    config["parts"][0]["r0"] = config["parts"][0]["r0"][:2]
+    with pytest.raises(ValueError, match=r"parts\[0\]\.r0: expected 3 rows, got 2"):
         native.MissionLoop(robot.model, config)
     assert math.isfinite(sim.dt)
+
+
+def joints_then_hold() -> MissionSpec:
+    """A joint path and a hold of its joints: the planned types the paper mission has not."""
+    return MissionSpec.model_validate({
+        "id": "joints", "initial": {"joints_deg": [175, -40, -120, 0, 240, 5]},
+        "trajectory": [{"type": "joints", "duration": 0.5, "unit": "deg",
+                        "waypoints": [[170, -35, -115, 5, 235, 10]]},
+                       {"type": "hold", "duration": 0.1}],
+        "control": {"rate_hz": 500}, "state_rate_hz": 50})
+
+
+@pytest.mark.parametrize("which", ["paper", "joints"])
+def test_every_key_of_the_configuration_is_read_at_the_boundary(paper_spec, which):
+    """The loop reads its dict once, into its typed configuration: every key Python writes
+    (Simulation._native_config, each part's arrays()) is one the compiled loop reads, and a key
+    missing or of the wrong type is refused naming it, before any step runs."""
+    robot, plan = plan_mission(short_paper(paper_spec) if which == "paper" else joints_then_hold())
+    sim = Simulation(plan, robot)
+    kinds = [part["kind"] for part in sim._native_config()["parts"]]
+    assert kinds == (["line", "circle", "hold"] if which == "paper" else ["joints", "hold"])
+    paths = [((key,), key) for key in sim._native_config()]
+    paths += [(("parts", i, key), f"parts[{i}].{key}")
+              for i, part in enumerate(sim._native_config()["parts"]) for key in part]
+    for path, name in paths:
+        for change, error, says in ((None, KeyError, "missing"),
+                                    (object(), TypeError, "expected a")):
+            config = sim._native_config()
+            *up, last = path
+            node = config
+            for k in up:
+                node = node[k]
+            if change is None:
+                del node[last]
+            else:
+                node[last] = change
+            with pytest.raises(error, match=f"mission loop: {re.escape(name)}: {says}"):
+                native.MissionLoop(robot.model, config)
