@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import time
 from dataclasses import replace
@@ -15,6 +14,7 @@ from services.bus.session import BusUnreachable
 from services.messages import MissionFileError, load_mission
 from services.recorder.recording import RecordingError
 from services.registry import SERVICES
+from services.settings import Settings, SettingsError
 from services.signals import stop_on_signals
 
 
@@ -66,18 +66,16 @@ def _sweep(args: argparse.Namespace) -> int:
 def _service(args: argparse.Namespace) -> int:
     from services.bus.runner import run_service
     from services.registry import service_class
+    from services.shared_models import attach_catalog
     from services.supervisor import follow_supervisor
 
     follow_supervisor()  # started by `flyalong up`: die with it
-    from services.robot import registered_only
-
-    registered_only()  # specs come from the network: robots and targets are model names
-
     if args.name not in SERVICES:
         print(f"flyalong: error: service: unknown service {args.name!r} "
               f"(known: {', '.join(SERVICES)})", file=sys.stderr)
         return 2
-    return run_service(service_class(args.name))
+    # Specs come from the network: robots and targets are registered names, by digest.
+    return run_service(service_class(args.name), on_open=attach_catalog)
 
 
 # Packages that add subcommands of their own: each has a `cli.register(subparsers)`.
@@ -256,7 +254,7 @@ def _router(args: argparse.Namespace) -> int:
     from services.bus import Bus, load_config
 
     config = load_config()
-    if "FLYALONG_ZENOH_LISTEN" not in os.environ:
+    if Settings.from_env().ZENOH_LISTEN is None:
         config = replace(config, listen=(args.listen,))
     config = replace(config, mode="router", connect=())
     stop = threading.Event()
@@ -346,7 +344,7 @@ def main(argv: list[str] | None = None) -> int:
     except MissionFileError as err:
         print(f"flyalong: error: {err}", file=sys.stderr)
         return 2
-    except (BusConfigError, ApiConfigError) as err:
+    except (BusConfigError, ApiConfigError, SettingsError) as err:
         print(f"flyalong: error: {err}", file=sys.stderr)
         return 2
     except BusUnreachable as err:

@@ -27,13 +27,14 @@ from dataclasses import dataclass, field
 from services.bus import Bus, BusConfig, Liveliness
 from services.bus.runner import log
 from services.registry import NAMES as SERVICES
+from services.settings import Settings, variable
 
 GRACE = 5.0
 HEALTHY = 10.0  # s: a service that ran this long had started fine; sooner is a failed start
 MAX_FAILURES = 5  # failed starts in a row before a service is left down
 BACKOFF = 1.0  # s before the first restart after a failed start, doubled after each one
 STDERR_LINES = 3  # lines of a service's stderr quoted when it is left down
-SUPERVISOR_PID = "FLYALONG_SUPERVISOR_PID"  # tells a service which process it dies with
+SUPERVISOR_PID = variable("SUPERVISOR_PID")  # tells a service which process it dies with
 PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
 
 
@@ -64,14 +65,14 @@ def follow_supervisor() -> None:
     its stderr readers). The signal is tied to the thread that started the process (the
     supervisor starts every service from its main thread). If the supervisor died before the
     prctl, this process already has another parent and nobody would signal it: stop now."""
-    parent = os.environ.get(SUPERVISOR_PID)
-    if not parent or not sys.platform.startswith("linux"):
+    parent = Settings.from_env().SUPERVISOR_PID
+    if parent is None or not sys.platform.startswith("linux"):
         return
     libc = ctypes.CDLL(None, use_errno=True)
     if libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0) != 0:
         err = ctypes.get_errno()
         raise OSError(err, f"prctl(PR_SET_PDEATHSIG): {os.strerror(err)}")
-    if os.getppid() != int(parent):
+    if os.getppid() != parent:
         os.kill(os.getpid(), signal.SIGTERM)
 
 
@@ -86,10 +87,10 @@ class Supervisor:
         self.bus: Bus | None = None
 
     def start(self, c: Child) -> subprocess.Popen:
-        env = {**os.environ, "FLYALONG_ZENOH_MODE": self.config.mode,
-               "FLYALONG_ZENOH_CONNECT": ",".join(self.config.connect),
-               "FLYALONG_ZENOH_LISTEN": ",".join(self.config.listen),
-               "FLYALONG_PREFIX": self.config.prefix, SUPERVISOR_PID: str(os.getpid())}
+        env = {**os.environ, variable("ZENOH_MODE"): self.config.mode,
+               variable("ZENOH_CONNECT"): ",".join(self.config.connect),
+               variable("ZENOH_LISTEN"): ",".join(self.config.listen),
+               variable("PREFIX"): self.config.prefix, SUPERVISOR_PID: str(os.getpid())}
         # Own session: a Ctrl-C in the terminal reaches the supervisor, which then stops the
         # children in order, rather than all of them at once. stderr comes through a pipe so
         # that the last lines of a service that cannot start can be quoted.

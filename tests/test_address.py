@@ -1,12 +1,14 @@
-"""services/address.py: one host/port rule for the API, the viewer and the Foxglove bridge."""
+"""One host/port rule for the API, the viewer and the Foxglove bridge (services/settings.py
+reads the variables, services/address.py makes the URL)."""
 
 from __future__ import annotations
 
 import pytest
 
-from services.address import Address, AddressError, address_from_env
+from services.address import Address
 from services.api.config import ApiConfigError, load_api_config
 from services.foxglove_live.config import FoxgloveConfigError, load_foxglove_config
+from services.settings import Settings, SettingsError
 from services.viewer.config import ViewerConfigError, load_viewer_config
 
 LOADERS = [("API", load_api_config, ApiConfigError, 8000),
@@ -40,6 +42,6 @@ def test_the_url_a_person_opens(host, url, loopback):
 
 
 def test_the_error_is_a_value_error_naming_the_variable():
-    with pytest.raises(AddressError, match="FLYALONG_X_PORT") as err:
-        address_from_env({"FLYALONG_X_PORT": "http"}, "X", "h", 1)
+    with pytest.raises(SettingsError, match="FLYALONG_PLAYBACK_PORT") as err:
+        Settings.from_env({"FLYALONG_PLAYBACK_PORT": "http"})
     assert isinstance(err.value, ValueError)

@@ -224,10 +224,10 @@ def test_target_in_its_own_folder_resolves_like_a_robot(tmp_path, chaser):
 
 
 def test_the_paper_target_loads_on_the_bus(monkeypatch, chaser, paper_spec):
-    """A service on the bus loads registered models only (services.robot.registered_only): the
+    """A service on the bus loads registered models only (a Catalog without paths): the
     paper's target, named `target`, must still make a collision world there."""
-    from services.robot import _loader
+    from services.robot import Catalog, _catalog
 
-    monkeypatch.setattr(_loader, "_registered_only", True)
+    monkeypatch.setattr(_catalog, "_catalog", Catalog(paths=False))
     world = CollisionWorld(chaser, paper_spec.target)
     assert [s.name for s in world.shapes if s.kind == "target"] == TARGET

@@ -1,5 +1,5 @@
 """The collision service's core without the bus (services.collision.stream.MissionWatch):
-spec and states in any order, the verdict query, the end of the stream, what cannot be checked."""
+plan and states in any order, the verdict query, the end of the stream, what cannot be checked."""
 
 from __future__ import annotations
 
@@ -7,9 +7,9 @@ import pytest
 
 from services.collision import checker_for
 from services.collision.checker import configuration_of
-from services.collision.stream import ANSWER_WAIT, GRACE, SPEC_WAIT, MissionWatch
+from services.collision.stream import ANSWER_WAIT, GRACE, PLAN_WAIT, MissionWatch
 from services.kinematics import Simulation
-from services.messages import MissionSpec, RobotState, load_mission
+from services.messages import MissionSpec, Plan, RobotState, load_mission
 from services.planner import build_plan
 from services.robot import load_robot
 
@@ -17,21 +17,22 @@ from .conftest import ROOT
 
 
 @pytest.fixture(scope="module")
-def mission() -> tuple[MissionSpec, list[RobotState]]:
+def mission() -> tuple[Plan, list[RobotState]]:
     """hit-carrier at a coarser control rate (the same path, fewer steps): contact included."""
     data = load_mission(ROOT / "models" / "missions" / "hit-carrier.yaml").model_dump(exclude_none=True)
     data["control"]["rate_hz"] = 200.0
     data["state_rate_hz"] = 50.0
     spec = MissionSpec.model_validate(data)
     robot = load_robot(spec.robot)
-    sim = Simulation(build_plan(spec, robot), robot)
-    return spec, list(sim.states())
+    plan = build_plan(spec, robot)
+    sim = Simulation(plan, robot)
+    return plan, list(sim.states())
 
 
 def test_a_whole_stream_and_the_verdict_query(mission):
-    spec, states = mission
-    w = MissionWatch(spec.id, now=0.0)
-    early, held = w.on_spec(spec, 0.0)
+    plan, states = mission
+    w = MissionWatch(plan.mission_id, now=0.0)
+    early, held = w.on_plan(plan, 0.0)
     assert early is None and held == []
     out = [w.on_state(configuration_of(s), 1.0) for s in states]
     assert [c.seq for c in out] == [s.seq for s in states]
@@ -41,7 +42,7 @@ def test_a_whole_stream_and_the_verdict_query(mission):
     w.on_query(len(states), 1.0)
     assert w.answerable(1.0)  # every state flown is checked: answered at once
     # The verdict is what the in-process checker gives for the same states.
-    local = checker_for(spec, load_robot(spec.robot))
+    local = checker_for(plan, load_robot(plan.robot))
     for s in states:
         local.check(s)
     assert w.verdict() == local.summary()
@@ -49,9 +50,9 @@ def test_a_whole_stream_and_the_verdict_query(mission):
 
 
 def test_a_query_waits_for_states_still_on_their_way(mission):
-    spec, states = mission
-    w = MissionWatch(spec.id, now=0.0)
-    w.on_spec(spec, 0.0)
+    plan, states = mission
+    w = MissionWatch(plan.mission_id, now=0.0)
+    w.on_plan(plan, 0.0)
     for s in states[:10]:
         w.on_state(configuration_of(s), 0.0)
     w.on_query(12, 0.0)
@@ -59,37 +60,37 @@ def test_a_query_waits_for_states_still_on_their_way(mission):
     w.on_state(configuration_of(states[10]), 0.1)
     w.on_state(configuration_of(states[11]), 0.1)
     assert w.answerable(0.1) and w.verdict().states_checked == 12
-    w2 = MissionWatch(spec.id, now=0.0)
-    w2.on_spec(spec, 0.0)
+    w2 = MissionWatch(plan.mission_id, now=0.0)
+    w2.on_plan(plan, 0.0)
     w2.on_state(configuration_of(states[0]), 0.0)
     w2.on_query(5, 0.0)  # four never come: answered after the wait, with what was checked
     assert not w2.answerable(ANSWER_WAIT - 0.1) and w2.answerable(ANSWER_WAIT + 0.1)
     assert w2.verdict().states_checked == 1
 
 
-def test_states_before_the_spec_are_held_then_checked_in_order(mission):
-    spec, states = mission
-    w = MissionWatch(spec.id, now=0.0)
+def test_states_before_the_plan_are_held_then_checked_in_order(mission):
+    plan, states = mission
+    w = MissionWatch(plan.mission_id, now=0.0)
     assert all(w.on_state(configuration_of(s), 0.0) is None for s in states[:30])
-    assert not w.done(SPEC_WAIT / 2)
-    _, held = w.on_spec(spec, 0.1)
+    assert not w.done(PLAN_WAIT / 2)
+    _, held = w.on_plan(plan, 0.1)
     assert [c.seq for c in held] == [s.seq for s in states[:30]]
     assert w.checked == 30
 
 
-def test_states_whose_spec_never_comes_are_dropped_after_a_while(mission):
+def test_states_whose_plan_never_comes_are_dropped_after_a_while(mission):
     _, states = mission
     w = MissionWatch("orphan", now=0.0)
     w.on_state(configuration_of(states[0]), 0.0)
-    assert not w.done(SPEC_WAIT - 0.1) and w.done(SPEC_WAIT + 0.1)
+    assert not w.done(PLAN_WAIT - 0.1) and w.done(PLAN_WAIT + 0.1)
     v = w.verdict()
-    assert v.verdict == "unchecked" and v.states_checked == 0 and "spec" in v.detail
+    assert v.verdict == "unchecked" and v.states_checked == 0 and "plan" in v.detail
 
 
 def test_ended_by_another_service_the_watch_waits_for_the_stream_to_go_quiet(mission):
-    spec, states = mission
-    w = MissionWatch(spec.id, now=0.0)
-    w.on_spec(spec, 0.0)
+    plan, states = mission
+    w = MissionWatch(plan.mission_id, now=0.0)
+    w.on_plan(plan, 0.0)
     w.on_state(configuration_of(states[0]), 5.0)
     w.on_end(5.0)  # e.g. the monitor's service-lost: nobody will ask
     assert not w.done(5.0 + GRACE / 2)
@@ -100,19 +101,17 @@ def test_ended_by_another_service_the_watch_waits_for_the_stream_to_go_quiet(mis
 
 
 def test_a_world_that_cannot_be_built_is_announced_unchecked_at_once(mission):
-    spec, states = mission
-    data = spec.model_dump(exclude_none=True)
-    data["target"]["model"] = "hubble"
-    w = MissionWatch(spec.id, now=0.0)
-    early, _ = w.on_spec(MissionSpec.model_validate(data), 0.0)
+    plan, states = mission
+    bad = plan.model_copy(update={"target": plan.target.model_copy(update={"model": "hubble"})})
+    w = MissionWatch(plan.mission_id, now=0.0)
+    early, _ = w.on_plan(bad, 0.0)
     assert early is not None and early.verdict == "unchecked"
     assert "target.model: unknown target 'hubble'" in early.detail
     assert w.on_state(configuration_of(states[0]), 0.0) is None and w.verdict() == early
 
 
 def test_a_bad_robot_is_left_to_the_planner_to_report(mission):
-    spec, _ = mission
-    w = MissionWatch(spec.id, now=0.0)
-    early, _ = w.on_spec(MissionSpec.model_validate({**spec.model_dump(exclude_none=True),
-                                                     "robot": "hubble"}), 0.0)
+    plan, _ = mission
+    w = MissionWatch(plan.mission_id, now=0.0)
+    early, _ = w.on_plan(plan.model_copy(update={"robot": "hubble"}), 0.0)
     assert early is None and w.error is not None and "unknown robot 'hubble'" in w.error

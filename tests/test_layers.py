@@ -43,14 +43,15 @@ BELOW: dict[str, set[str]] = {
 }
 # app.py: the viewer's viser wiring; follower.py: the API's bus -> database side.
 WIRING = {"service.py", "cli.py", "app.py", "follower.py"}
-TOP = {"client.py", "cli.py", "sweep_cli.py", "supervisor.py", "registry.py"}
+TOP = {"client.py", "cli.py", "sweep_cli.py", "supervisor.py", "registry.py", "shared_models.py"}
 # Below everything: services/geometry.py (numpy only) and services/signals.py (the standard
-# library only: stop signals for every process, the services' runner and the CLIs) and
-# services/address.py (the one host/port rule of the servers and their URLs).
-BOTTOM = {"geometry", "signals", "address"}
+# library only: stop signals for every process, the services' runner and the CLIs),
+# services/address.py (the servers' addresses and their URLs) and services/settings.py (every
+# FLYALONG_* variable, pydantic-settings only: every layer reads its variables there).
+BOTTOM = {"geometry", "signals", "address", "settings"}
 CORES = [
     "services.geometry", "services.signals", "services.address", "services.messages",
-    "services.native", "services.robot", "services.floating", "services.planner",
+    "services.settings", "services.native", "services.robot", "services.floating", "services.planner",
     "services.planner.plan", "services.kinematics", "services.kinematics.flight",
     "services.kinematics.gate", "services.collision", "services.collision.stream",
     "services.recorder", "services.recorder.archive", "services.recorder.catalog",

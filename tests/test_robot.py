@@ -117,8 +117,9 @@ def test_a_rewritten_urdf_is_loaded_again(tmp_path: Path):
 
 @pytest.mark.system
 def test_a_process_on_the_bus_loads_registered_models_by_name_only(tmp_path):
-    """`flyalong service` calls registered_only(): a spec from the network names a model; it
-    cannot make the service open a file of its choosing (tried with paths, `..` and a link)."""
+    """`flyalong service` puts a catalogue of registered names in place: a spec from the
+    network names a model; it cannot make the service open a file of its choosing (tried with
+    paths, `..` and a link)."""
     import os
     import shutil
     import subprocess
@@ -132,8 +133,8 @@ def test_a_process_on_the_bus_loads_registered_models_by_name_only(tmp_path):
     (models / "sneaky" / "sneaky.urdf").symlink_to(tmp_path / "outside.urdf")
     code = """
 import sys
-from services.robot import RobotModelError, load_robot, registered_only, resolve_urdf
-registered_only()
+from services.robot import Catalog, RobotModelError, load_robot, resolve_urdf, use_catalog
+use_catalog(Catalog(paths=False))
 print(load_robot("chaser").n)
 for name in sys.argv[1:]:
     try:

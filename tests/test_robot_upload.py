@@ -9,12 +9,13 @@ import pytest
 from services.collision.exclusions import exclusion_file, read_exclusions
 from services.robot import (
     MODELS_DIR,
+    Catalog,
     UploadError,
+    _catalog,
     _loader,
     install_model,
     known_models,
     load_robot,
-    registered_only,
     resolve_urdf,
 )
 
@@ -58,11 +59,10 @@ def test_an_srdf_that_is_no_srdf_is_refused(uploads):
     assert err.value.field == "srdf" and list(uploads.iterdir()) == []
 
 
-def test_a_registered_only_process_finds_it_by_name_and_only_by_name(uploads, monkeypatch):
+def test_a_process_on_the_bus_finds_it_by_name_and_only_by_name(uploads, monkeypatch):
     urdf, files = chaser_upload()
     install_model("chaser-copy", urdf, files)
-    monkeypatch.setattr(_loader, "_registered_only", False)
-    registered_only()
+    monkeypatch.setattr(_catalog, "_catalog", Catalog(paths=False))
     assert resolve_urdf("chaser-copy") == (uploads / "chaser-copy" / "chaser-copy.urdf").resolve()
     with pytest.raises(_loader.RobotModelError, match="not a path"):
         resolve_urdf(str(uploads / "chaser-copy" / "chaser-copy.urdf"))

@@ -1,29 +1,15 @@
-"""The API's settings, from environment variables (docs/api.md lists them).
-
-| variable | default | what |
-|---|---|---|
-| FLYALONG_API_HOST | 127.0.0.1 | address to listen on (loopback: this machine only) |
-| FLYALONG_API_PORT | 8000 | port |
-| FLYALONG_DATA | var | folder of the SQLite database and the generated plots |
-| FLYALONG_DATABASE_URL | sqlite:///$FLYALONG_DATA/flyalong.db | SQLAlchemy URL (postgresql://...) |
-| FLYALONG_API_TOKEN | (none) | when set, every request needs `Authorization: Bearer <token>` |
-| FLYALONG_API_MAX_BODY | 1048576 | bytes a request body may have |
-| FLYALONG_API_MAX_WAITING | 32 | missions accepted but not yet running; beyond: 429 |
-| FLYALONG_API_RETRY_AFTER | 5 | seconds a 429 asks the client to wait |
-| FLYALONG_RECORDINGS | recordings | where the recorder writes (the API serves them from there) |
-"""
+"""The API's configuration, from its environment variables (read by services.settings;
+docs/api.md lists them)."""
 
 from __future__ import annotations
 
-import os
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
-from services.address import Address, AddressError, address_from_env
+from services.address import Address
 from services.planner.limits import Limits
-from services.recorder.catalog import recordings_dir
-
-DEFAULT_PORT = 8000
+from services.settings import DEFAULTS, Settings, SettingsError
 
 
 class ApiConfigError(ValueError):
@@ -32,15 +18,15 @@ class ApiConfigError(ValueError):
 
 @dataclass(frozen=True)
 class ApiConfig:
-    host: str = "127.0.0.1"
-    port: int = DEFAULT_PORT
-    data_dir: Path = Path("var")
+    host: str = DEFAULTS.API_HOST
+    port: int = DEFAULTS.API_PORT
+    data_dir: Path = DEFAULTS.DATA
     database_url: str = ""
     token: str | None = None
-    max_body: int = 1 << 20
-    max_waiting: int = 32
-    retry_after: int = 5
-    recordings: Path = Path("recordings")
+    max_body: int = DEFAULTS.API_MAX_BODY
+    max_waiting: int = DEFAULTS.API_MAX_WAITING
+    retry_after: int = DEFAULTS.API_RETRY_AFTER
+    recordings: Path = DEFAULTS.RECORDINGS
     limits: Limits = Limits()  # the planner's, FLYALONG_MAX_STEPS / FLYALONG_MAX_STATES
 
     @property
@@ -56,19 +42,6 @@ class ApiConfig:
         return self.data_dir / "plots"
 
 
-def _int(env: dict[str, str], name: str, default: int, low: int = 1) -> int:
-    raw = env.get(name)
-    if raw is None or raw == "":
-        return default
-    try:
-        value = int(raw)
-    except ValueError:
-        raise ApiConfigError(f"{name}: expected an integer, got {raw!r}") from None
-    if value < low:
-        raise ApiConfigError(f"{name}: must be at least {low}, got {value}")
-    return value
-
-
 def database_url(raw: str | None, data_dir: Path) -> str:
     """The SQLAlchemy URL: psycopg (v3) for a plain postgresql:// URL (SQLAlchemy would pick
     psycopg2, which is not installed)."""
@@ -80,29 +53,20 @@ def database_url(raw: str | None, data_dir: Path) -> str:
     return raw
 
 
-def load_api_config(env: dict[str, str] | None = None) -> ApiConfig:
-    env = dict(os.environ) if env is None else env
-    data_dir = Path(env.get("FLYALONG_DATA") or "var").expanduser()
+def load_api_config(env: Mapping[str, str] | None = None) -> ApiConfig:
     try:
-        where = address_from_env(env, "API", "127.0.0.1", DEFAULT_PORT)
-    except AddressError as err:
+        s = Settings.from_env(env)
+    except SettingsError as err:
         raise ApiConfigError(str(err)) from None
     return ApiConfig(
-        host=where.host,
-        port=where.port,
-        data_dir=data_dir,
-        database_url=database_url(env.get("FLYALONG_DATABASE_URL"), data_dir),
-        token=env.get("FLYALONG_API_TOKEN") or None,
-        max_body=_int(env, "FLYALONG_API_MAX_BODY", 1 << 20),
-        max_waiting=_int(env, "FLYALONG_API_MAX_WAITING", 32),
-        retry_after=_int(env, "FLYALONG_API_RETRY_AFTER", 5),
-        recordings=recordings_dir(env),
-        limits=_limits(env),
+        host=s.API_HOST,
+        port=s.API_PORT,
+        data_dir=s.DATA,
+        database_url=database_url(s.DATABASE_URL, s.DATA),
+        token=s.API_TOKEN.get_secret_value() if s.API_TOKEN is not None else None,
+        max_body=s.API_MAX_BODY,
+        max_waiting=s.API_MAX_WAITING,
+        retry_after=s.API_RETRY_AFTER,
+        recordings=s.RECORDINGS,
+        limits=Limits.of(s),
     )
-
-
-def _limits(env: dict[str, str]) -> Limits:
-    try:
-        return Limits.from_env(env)
-    except ValueError as err:
-        raise ApiConfigError(str(err)) from None

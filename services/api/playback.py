@@ -7,10 +7,11 @@ FLYALONG_VIEWER_HOST its address."""
 
 from __future__ import annotations
 
-import os
 import threading
 from dataclasses import dataclass
 from pathlib import Path
+
+from services.settings import Settings
 
 
 class PlaybackError(RuntimeError):
@@ -47,7 +48,7 @@ class Playback:
             from services.viewer.model import ViewerModel
 
             host = load_viewer_config().host
-            port = int(os.environ.get("FLYALONG_PLAYBACK_PORT") or 0)
+            port = Settings.from_env().PLAYBACK_PORT
             try:
                 self.app = ViewerApp(ViewerModel(), host, port, title="Flyalong playback").start()
             except PortInUse as err:

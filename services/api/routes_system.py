@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
-import os
 import platform
 import socket
 from typing import Annotated
 
 from fastapi import Depends
 from fastapi.responses import PlainTextResponse
+
+from services.settings import Settings
 
 from .context import Context, context
 from .problems import ProblemError, responses
@@ -107,9 +108,10 @@ def system(ctx: Annotated[Context, Depends(context)]) -> SystemInfo:
     from services.viewer.config import ViewerConfigError, load_viewer_config
 
     bus = ctx.follower.bus.config
-    work = Limits.from_env()
+    settings = Settings.from_env()
+    work = Limits.of(settings)
     try:
-        viewer = os.environ.get("FLYALONG_VIEWER_URL") or load_viewer_config().url
+        viewer = settings.VIEWER_URL or load_viewer_config().url
     except ViewerConfigError:
         viewer = None
     return SystemInfo(

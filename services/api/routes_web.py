@@ -4,7 +4,6 @@ gets the index of the API's resources."""
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Annotated
 
@@ -12,6 +11,8 @@ from fastapi import Depends, FastAPI, Request
 from fastapi.responses import FileResponse, HTMLResponse, JSONResponse
 from fastapi.security import HTTPAuthorizationCredentials
 from fastapi.staticfiles import StaticFiles
+
+from services.settings import Settings
 
 from .guards import bearer, require_token
 from .problems import responses
@@ -34,7 +35,7 @@ installs them (from web/package-lock.json, with npm), or by hand:
 
 def web_dir() -> Path:
     """FLYALONG_WEB (an installed package has no web/ beside it), else the checkout's web/public."""
-    return Path(os.environ.get("FLYALONG_WEB") or ROOT / "web" / "public")
+    return Settings.from_env().WEB or ROOT / "web" / "public"
 
 
 def installed(folder: Path) -> bool:

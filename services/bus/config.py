@@ -1,14 +1,8 @@
 """Bus configuration: from defaults, a config file and environment variables (in that order).
 
-| variable | default | what |
-|---|---|---|
-| FLYALONG_ZENOH_MODE | peer | peer, client or router |
-| FLYALONG_ZENOH_LISTEN | tcp/127.0.0.1:0 (peer), none (client) | comma-separated endpoints |
-| FLYALONG_ZENOH_CONNECT | tcp/127.0.0.1:7447 | comma-separated endpoints |
-| FLYALONG_PREFIX | flyalong | first chunk of every key, for several deployments on one bus |
-| FLYALONG_CONFIG | (none) | a YAML/JSON file: mode, listen, connect, prefix, zenoh (raw keys) |
-| FLYALONG_ZENOH_USER | (none) | username at a router that asks for one (docs/security.md) |
-| FLYALONG_ZENOH_PASSWORD | (none) | its password (kept out of config files) |
+The variables (read by services.settings; docs/keyspace.md lists them): FLYALONG_ZENOH_MODE,
+FLYALONG_ZENOH_LISTEN, FLYALONG_ZENOH_CONNECT, FLYALONG_PREFIX, FLYALONG_CONFIG (the file: mode,
+listen, connect, prefix, zenoh), FLYALONG_ZENOH_USER and FLYALONG_ZENOH_PASSWORD.
 
 The `zenoh` section takes raw Zenoh keys: TLS, passwords, access control (deploy/bus/).
 
@@ -20,15 +14,13 @@ links the peers directly to each other. Multicast scouting is off.
 from __future__ import annotations
 
 import json
-import os
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
-from pathlib import Path
-from typing import Literal
 
 from services.messages import DocumentError, load_document
+from services.settings import Settings, SettingsError, ZenohMode
 
 SEED_PORT = 7447
-Mode = Literal["peer", "client", "router"]
 
 
 class BusConfigError(ValueError):
@@ -41,7 +33,7 @@ HELD_BACK_US = 120_000_000  # µs a blocked publication may wait before its link
 
 @dataclass(frozen=True)
 class BusConfig:
-    mode: Mode = "peer"
+    mode: ZenohMode = "peer"
     listen: tuple[str, ...] = ("tcp/127.0.0.1:0",)
     connect: tuple[str, ...] = (f"tcp/127.0.0.1:{SEED_PORT}",)
     prefix: str = "flyalong"
@@ -74,13 +66,16 @@ def _split(v: str) -> tuple[str, ...]:
     return tuple(x.strip() for x in v.split(",") if x.strip())
 
 
-def load_config(env: dict[str, str] | None = None) -> BusConfig:
-    env = dict(os.environ) if env is None else env
+def load_config(env: Mapping[str, str] | None = None) -> BusConfig:
+    try:
+        s = Settings.from_env(env)
+    except SettingsError as err:
+        raise BusConfigError(str(err)) from None
     data: dict = {}
-    path = env.get("FLYALONG_CONFIG")
-    if path:
+    path = s.CONFIG
+    if path is not None:
         try:
-            data = load_document(Path(path).read_text(encoding="utf-8"), "yaml") or {}
+            data = load_document(path.read_text(encoding="utf-8"), "yaml") or {}
         except (OSError, UnicodeDecodeError, DocumentError) as err:
             raise BusConfigError(f"FLYALONG_CONFIG={path}: cannot read: {err}") from None
         if not isinstance(data, dict):
@@ -88,21 +83,22 @@ def load_config(env: dict[str, str] | None = None) -> BusConfig:
         unknown = set(data) - {"mode", "listen", "connect", "prefix", "zenoh"}
         if unknown:
             raise BusConfigError(f"FLYALONG_CONFIG={path}: unknown keys {sorted(unknown)}")
-    mode = env.get("FLYALONG_ZENOH_MODE", data.get("mode", "peer"))
-    if mode not in ("peer", "client", "router"):
+    mode = s.ZENOH_MODE if s.ZENOH_MODE is not None else data.get("mode", "peer")
+    if mode not in ("peer", "client", "router"):  # the file's (the variable's has its type)
         raise BusConfigError(f"FLYALONG_ZENOH_MODE: expected peer, client or router, got {mode!r}")
     default_listen = () if mode == "client" else ("tcp/127.0.0.1:0",)
     listen = data.get("listen", default_listen)
     connect = data.get("connect", (f"tcp/127.0.0.1:{SEED_PORT}",))
-    if "FLYALONG_ZENOH_LISTEN" in env:
-        listen = _split(env["FLYALONG_ZENOH_LISTEN"])
-    if "FLYALONG_ZENOH_CONNECT" in env:
-        connect = _split(env["FLYALONG_ZENOH_CONNECT"])
-    prefix = env.get("FLYALONG_PREFIX", data.get("prefix", "flyalong"))
+    if s.ZENOH_LISTEN is not None:
+        listen = _split(s.ZENOH_LISTEN)
+    if s.ZENOH_CONNECT is not None:
+        connect = _split(s.ZENOH_CONNECT)
+    prefix = s.PREFIX if s.PREFIX is not None else data.get("prefix", "flyalong")
     if not prefix or any(c in prefix for c in "*$#?") or prefix.startswith("/") or prefix.endswith("/"):
         raise BusConfigError(f"FLYALONG_PREFIX: not a usable key prefix: {prefix!r}")
     extra = dict(data.get("zenoh", {}))
-    user, password = env.get("FLYALONG_ZENOH_USER"), env.get("FLYALONG_ZENOH_PASSWORD")
+    user = s.ZENOH_USER
+    password = s.ZENOH_PASSWORD.get_secret_value() if s.ZENOH_PASSWORD is not None else None
     if bool(user) != bool(password):
         raise BusConfigError("FLYALONG_ZENOH_USER and FLYALONG_ZENOH_PASSWORD go together")
     if user:  # kept out of the config file: a secret belongs to the process, not the folder

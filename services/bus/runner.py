@@ -13,6 +13,7 @@ from collections.abc import Callable
 from pydantic import BaseModel
 
 from services.messages import instance_name, mission_event
+from services.settings import PREFIX, Settings
 from services.signals import stop_on_signals
 
 from .config import BusConfig
@@ -128,19 +129,19 @@ SWITCH_INTERVAL = 0.0005
 
 def _niceness(service: str, default: int) -> int:
     """FLYALONG_NICE_<SERVICE> if set (a whole number), else the service's own."""
-    variable = "FLYALONG_NICE_" + service.upper()
-    text = os.environ.get(variable)
+    field = "NICE_" + service.upper()
+    text = getattr(Settings.from_env(), field, None)  # a service the settings do not name: its own
     if text is None:
         return default
     try:
         return int(text)
     except ValueError:
-        log(service, f"{variable}: expected a whole number, got {text!r}; using {default}")
+        log(service, f"{PREFIX}{field}: expected a whole number, got {text!r}; using {default}")
         return default
 
 
 def run_service(factory: Callable[[Bus, threading.Event], Service],
-                config: BusConfig | None = None) -> int:
+                config: BusConfig | None = None, on_open: Callable[[Bus], object] | None = None) -> int:
     """Open the bus, start the service, declare its token once it listens, run until
     SIGTERM/SIGINT, then close everything. Meanwhile the freed heap goes back to the system
     every TRIM_INTERVAL seconds."""
@@ -154,6 +155,8 @@ def run_service(factory: Callable[[Bus, threading.Event], Service],
     if niceness > 0:
         os.nice(niceness)
     with Bus(config) as bus:
+        if on_open is not None:  # what the process sets up on the bus before the service runs
+            on_open(bus)
         service = factory(bus, stop)
         bus.token(service.name, service.instance)
         log(service.name, f"running as {service.me} (bus: {bus.config.mode}, prefix {bus.keys.prefix})")

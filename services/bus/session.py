@@ -7,6 +7,7 @@ caller's own threads.
 
 from __future__ import annotations
 
+import logging
 import queue
 import threading
 import time
@@ -19,6 +20,8 @@ from pydantic import BaseModel
 from services.messages import ENCODING, Keys, encode, instance_name
 
 from .config import BusConfig, load_config
+
+log = logging.getLogger("flyalong.bus")
 
 
 @dataclass
@@ -165,6 +168,36 @@ class Bus:
         """Queries on `key` go into `inbox` as zenoh.Query objects: the reader answers each
         (`query.reply(...)`, then `query.drop()`), later and from its own thread if it likes."""
         self._handles.append(self.session.declare_queryable(key, inbox.put))
+
+    def serve(self, key: str, answer: Callable[[str], bytes | None]) -> None:
+        """Answer queries on `key` with `answer(the query's key)` (None: no reply), on a thread
+        of its own: an answer may take a while (a model's files read and packed) and Zenoh's
+        thread must not wait for it."""
+        box = Inbox(maxsize=256)
+        self.queryable(key, box)
+
+        def loop() -> None:
+            while not self._closed:
+                query = box.get(timeout=0.5)
+                if query is None:
+                    continue
+                try:
+                    payload = answer(str(query.key_expr))
+                    if payload is not None:
+                        query.reply(str(query.key_expr), payload)
+                except Exception:  # noqa: BLE001 - one bad answer must not end the others
+                    log.exception("answering %s", query.key_expr)
+                finally:
+                    query.drop()
+
+        threading.Thread(target=loop, name=f"serve {key}", daemon=True).start()
+
+    def fetch(self, key: str, timeout: float) -> bytes | None:
+        """The first reply to a query on `key` within `timeout` seconds, None if none came."""
+        for reply in self.session.get(key, timeout=timeout):
+            if reply.ok is not None:
+                return reply.ok.payload.to_bytes()
+        return None
 
     def request(self, key: str, inbox: Inbox, timeout: float = 5.0) -> None:
         """Ask `key`'s queryables without waiting: each reply comes into `inbox` later, as

@@ -6,7 +6,7 @@ per RobotState, and the mission's verdict (docs/collision.md).
 
 from __future__ import annotations
 
-from services.messages import MissionFileError, MissionSpec
+from services.messages import MissionFileError, MissionSpec, Plan
 from services.robot import Robot, RobotModelError
 
 from .checker import CLOSEST, ClearanceChecker
@@ -28,17 +28,20 @@ def nothing_to_check(robot: Robot) -> str:
     return f"robot {robot.name!r} has no pair of bodies to check"
 
 
-def checker_for(spec: MissionSpec, robot: Robot, broad: bool | None = None) -> ClearanceChecker | None:
-    """The mission's checker; None if the robot has no pair to monitor (nothing_to_check says
-    why). Raises MissionCollisionError naming the field (`target.model: ...`). `broad`: as
+def checker_for(spec: MissionSpec | Plan, robot: Robot,
+                broad: bool | None = None) -> ClearanceChecker | None:
+    """The mission's checker, from its spec or its plan (whose target names its model's
+    digest); None if the robot has no pair to monitor (nothing_to_check says why). Raises
+    MissionCollisionError naming the field (`target.model: ...`). `broad`: as
     ClearanceChecker's (None: the compiled broad phase wherever it is built)."""
+    mission_id = spec.id if isinstance(spec, MissionSpec) else spec.mission_id
     try:
         world = CollisionWorld(robot, spec.target)
     except CollisionSetupError as err:
         raise MissionCollisionError(str(err)) from None
     if world.n_pairs == 0:
         return None
-    return ClearanceChecker(world, spec.id, spec.safety_clearance, broad=broad)
+    return ClearanceChecker(world, mission_id, spec.safety_clearance, broad=broad)
 
 
 __all__ = [

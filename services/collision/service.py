@@ -1,8 +1,9 @@
-"""The collision service: MissionSpec (…/spec) in, and the blocks of RobotStates the kinematics is
-about to publish (gate/<id>/state); their Clearances back (gate/<id>/clearance, one payload a
-block, ending at the first state in contact), and the CollisionSummary (…/verdict) when the
-kinematics asks for it at the end of the flight (a query on …/verdict) or another service
-ended the mission. The kinematics publishes the states that cleared and these Clearances.
+"""The collision service: the Plan (…/plan: the models by name and digest) in, and the blocks of
+RobotStates the kinematics is about to publish (gate/<id>/state); their Clearances back
+(gate/<id>/clearance, one payload a block, ending at the first state in contact), and the
+CollisionSummary (…/verdict) when the kinematics asks for it at the end of the flight (a query
+on …/verdict) or another service ended the mission. The kinematics publishes the states that
+cleared and these Clearances.
 
 One thread does the work; the Zenoh callbacks only queue (services.bus.Inbox). A state is
 ~0.1 ms of work here (bench/collision.py): one core keeps up with a 1 kHz stream.
@@ -29,7 +30,7 @@ from services.messages import (
     CollisionSummary,
     DecodeError,
     MissionEvent,
-    MissionSpec,
+    Plan,
     RobotState,
     VerdictQuery,
     decode,
@@ -48,7 +49,7 @@ class CollisionService(Service):
 
     def __init__(self, bus: Bus, stop: threading.Event, instance: str | None = None) -> None:
         super().__init__(bus, stop, instance)
-        self.inbox = bus.subscribe(bus.keys.all_missions("spec"))
+        self.inbox = bus.subscribe(bus.keys.all_missions("plan"))
         bus.subscribe(bus.keys.all_missions("events"), self.inbox)
         bus.subscribe(bus.keys.all_gates("state"), self.inbox)
         self.queries = Inbox()
@@ -101,11 +102,11 @@ class CollisionService(Service):
     def check_afresh(self, mid: str) -> None:
         """The mission is flown again from its start: its states so far are not this flight's."""
         old = self.watches.pop(mid)
-        if old.spec is None:
+        if old.plan is None:
             return
         log(self.name, f"{mid}: flown again: checking afresh")
         watch = self.watches[mid] = MissionWatch(mid, time.monotonic())
-        early, results = watch.on_spec(old.spec, time.monotonic())
+        early, results = watch.on_plan(old.plan, time.monotonic())
         if early is not None:
             self.put(mid, "verdict", early)
 
@@ -119,8 +120,8 @@ class CollisionService(Service):
             return
         mid, topic = parsed
         now = time.monotonic()
-        if topic == "spec":
-            self.on_spec(mid, item.payload, now)
+        if topic == "plan":
+            self.on_plan(mid, item.payload, now)
         elif mid in self.finished:
             return  # late messages of a mission whose verdict is out
         elif topic == "state":
@@ -128,36 +129,36 @@ class CollisionService(Service):
             if block:
                 watch = self.watch(mid, now)
                 self.clear(mid, watch.on_states(block, now))
-                if watch.spec is None and not watch.spec_requested:
-                    # States of a mission whose spec we never saw (this service restarted
+                if watch.plan is None and not watch.plan_requested:
+                    # States of a mission whose plan we never saw (this service restarted
                     # mid-mission): ask the planner for it, and check from then on.
-                    watch.spec_requested = True
-                    self.bus.request(self.bus.keys.mission(mid, "spec"), self.inbox)
+                    watch.plan_requested = True
+                    self.bus.request(self.bus.keys.mission(mid, "plan"), self.inbox)
         elif topic == "events":
             e = self.decoded(MissionEvent, item)
             if e is not None and e.kind in TERMINAL and mid in self.watches:
                 self.watches[mid].on_end(now)
 
-    def on_spec(self, mid: str, payload: bytes, now: float) -> None:
+    def on_plan(self, mid: str, payload: bytes, now: float) -> None:
         try:
-            spec = decode(MissionSpec, payload)
+            plan = decode(Plan, payload)
         except DecodeError:
-            return  # the planner reports a bad spec
-        if spec.id != mid:
+            return  # the planner's own message: a bad one is its bug, reported there
+        if plan.mission_id != mid:
             return  # likewise
         old = self.watches.get(mid)
-        if old is not None and old.spec is not None and old.spec == spec:
-            return  # a submitter's retry of the spec we have
+        if old is not None and old.plan is not None and old.plan == plan:
+            return  # the planner's answer to a late joiner: the plan we have
         if mid in self.finished:
             self.finished.remove(mid)  # the same id submitted again
         old = self.watches.pop(mid, None)
-        if old is not None and old.spec is not None:
+        if old is not None and old.plan is not None:
             self.finish(mid, old)
         watch = MissionWatch(mid, now)
-        if old is not None and old.spec is None:
-            watch.pending = old.pending  # states that came before this spec
+        if old is not None and old.plan is None:
+            watch.pending = old.pending  # states that came before this plan
         self.watches[mid] = watch
-        early, results = watch.on_spec(spec, now)
+        early, results = watch.on_plan(plan, now)
         if early is not None:
             log(self.name, f"{mid}: unchecked: {early.detail}")
             self.put(mid, "verdict", early)
@@ -179,7 +180,7 @@ class CollisionService(Service):
             return
         now = time.monotonic()
         watch = self.watches.get(mid)
-        if watch is None:  # a spec never seen, or a verdict already given: say what we know
+        if watch is None:  # a plan never seen, or a verdict already given: say what we know
             watch = self.watches[mid] = MissionWatch(mid, now)
         watch.on_query(ask.states, now)
         self.held.setdefault(mid, []).append(query)
@@ -226,7 +227,7 @@ class CollisionService(Service):
 
     def finish(self, mid: str, watch: MissionWatch) -> None:
         verdict = watch.verdict()
-        if watch.spec is not None:  # on the topic first: everyone has it before the summary
+        if watch.plan is not None:  # on the topic first: everyone has it before the summary
             self.put(mid, "verdict", verdict)
             log(self.name, f"{mid}: {verdict.verdict} over {verdict.states_checked} states"
                 + (f", min clearance {verdict.min_distance * 1e3:.1f} mm ({' / '.join(verdict.min_pair)})"

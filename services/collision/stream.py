@@ -1,5 +1,6 @@
-"""One mission as the collision service sees it on the bus, without the bus: its spec, its
-states (held until the spec is there: the two travel different paths), the questions for its
+"""One mission as the collision service sees it on the bus, without the bus: its plan (the
+robot and the target by name and digest, the pose, the clearance), its states (held until the
+plan is there: the two travel different paths), the questions for its
 verdict, and its end. service.py only moves bytes in and out of these.
 
 The verdict goes out when the kinematics asks for it (a query with the number of states it
@@ -12,17 +13,22 @@ from __future__ import annotations
 from collections import deque
 from collections.abc import Callable
 
-from services.messages import CollisionSummary, MissionSpec
+from services.messages import CollisionSummary, Plan
 from services.robot import Robot, RobotModelError, load_robot
 
 from . import MissionCollisionError, checker_for, nothing_to_check
 from .checker import ClearanceChecker, ClearanceLine, Configuration
 
 GRACE = 2.0  # s without a state after another service ended the mission
-SPEC_WAIT = 10.0  # s states may wait for their spec before they are dropped
-MAX_PENDING = 20_000  # states held while the spec is missing
+PLAN_WAIT = 10.0  # s states may wait for their plan before they are dropped
+MAX_PENDING = 20_000  # states held while the plan is missing
 IDLE = 300.0  # s without any message: the end was lost; finish with what was checked
 ANSWER_WAIT = 2.5  # s a verdict query may wait for states still on their way
+
+
+def plan_robot(plan: Plan) -> Robot:
+    """The plan's robot, by name and digest, from this process's catalogue."""
+    return load_robot(plan.robot, plan.ee_frame, plan.robot_digest)
 
 
 def unchecked(safety_clearance: float, detail: str) -> CollisionSummary:
@@ -31,37 +37,37 @@ def unchecked(safety_clearance: float, detail: str) -> CollisionSummary:
 
 class MissionWatch:
     def __init__(self, mission_id: str, now: float,
-                 robot_loader: Callable[[str, str], Robot] = load_robot) -> None:
+                 robot_loader: Callable[[Plan], Robot] = plan_robot) -> None:
         self.mission_id = mission_id
         self.created = now
         self.last_activity = now
-        self.spec: MissionSpec | None = None
+        self.plan: Plan | None = None
         self.checker: ClearanceChecker | None = None
         self.error: str | None = None  # why this mission cannot be checked
         self.pending: deque[Configuration] = deque(maxlen=MAX_PENDING)
         self.ended_at: float | None = None
         self.asked: tuple[int, float] | None = None  # (states flown, deadline) of a verdict query
-        self.spec_requested = False  # asked the bus for a spec we missed
+        self.plan_requested = False  # asked the bus for a plan we missed
         self._load = robot_loader
 
     @property
     def checked(self) -> int:
         return self.checker.tracker.states if self.checker is not None else 0
 
-    def on_spec(self, spec: MissionSpec, now: float) -> tuple[CollisionSummary | None, list[ClearanceLine]]:
+    def on_plan(self, plan: Plan, now: float) -> tuple[CollisionSummary | None, list[ClearanceLine]]:
         """Build the checker. Returns (an `unchecked` verdict to publish at once when this
         mission cannot be checked, so that nobody waits for Clearances; the Clearances of the
-        states that were waiting for the spec)."""
-        self.spec = spec
+        states that were waiting for the plan)."""
+        self.plan = plan
         self.last_activity = now
         early = None
         try:
-            robot = self._load(spec.robot, spec.ee_frame)
+            robot = self._load(plan)
         except RobotModelError as err:
             self.error = f"robot: {err}"  # the planner fails the mission: nothing to announce
         else:
             try:
-                self.checker = checker_for(spec, robot)
+                self.checker = checker_for(plan, robot)
                 if self.checker is None:
                     self.error = nothing_to_check(robot)
             except MissionCollisionError as err:
@@ -85,7 +91,7 @@ class MissionWatch:
 
     def on_state(self, state: Configuration, now: float) -> ClearanceLine | None:
         self.last_activity = now
-        if self.spec is None:
+        if self.plan is None:
             self.pending.append(state)
             return None
         if self.checker is None:
@@ -113,14 +119,14 @@ class MissionWatch:
         if self.asked is not None:
             return False
         if self.ended_at is None:
-            # A watch that never got its spec (states of a mission we missed the start of), or
+            # A watch that never got its plan (states of a mission we missed the start of), or
             # whose end never came (the monitor normally ends a mission whose service died).
-            return (self.spec is None and now - self.created > SPEC_WAIT) or \
+            return (self.plan is None and now - self.created > PLAN_WAIT) or \
                 now - self.last_activity > IDLE
         return now - max(self.ended_at, self.last_activity) > GRACE
 
     def verdict(self) -> CollisionSummary:
-        margin = self.spec.safety_clearance if self.spec is not None else 0.0
+        margin = self.plan.safety_clearance if self.plan is not None else 0.0
         if self.checker is None:
-            return unchecked(margin, self.error or "the collision service did not see the mission's spec")
+            return unchecked(margin, self.error or "the collision service did not see the mission's plan")
         return self.checker.summary() or unchecked(margin, "no state was checked")

@@ -29,7 +29,7 @@ import numpy as np
 import pinocchio as pin
 
 from services.messages import TargetSpec
-from services.robot import Robot, RobotModelError, load_fixed, read_urdf, resolve_urdf
+from services.robot import Robot, RobotModelError, catalog, read_urdf
 
 from .exclusions import Exclusion, ExclusionFileError, exclusion_file, read_exclusions
 
@@ -95,10 +95,10 @@ def target_placements(target: TargetSpec) -> tuple[pin.GeometryModel, list[str],
     """The target's geometry, readable names and inertial placements (rigid, at its model's
     neutral configuration, placed at the mission's pose)."""
     try:
-        urdf = resolve_urdf(target.model, kind="target")
-        # By the model's name, not by the path just resolved: on the bus (registered_only)
-        # a path is refused, and every live mission's verdict came out `unchecked`.
-        model, geom = load_fixed(target.model)
+        # A planned target names its model's digest: the very model the planner resolved.
+        digest = getattr(target, "digest", "")
+        urdf = catalog().locate(target.model, digest, kind="target")
+        model, geom = catalog().fixed(target.model, digest)
     except RobotModelError as err:
         raise CollisionSetupError(f"target.model: {err}") from None
     data = model.createData()

@@ -1,15 +1,13 @@
 """Where the live Foxglove server listens: FLYALONG_FOXGLOVE_HOST (127.0.0.1) and
-FLYALONG_FOXGLOVE_PORT (8765, Foxglove's default), by services.address's rule."""
+FLYALONG_FOXGLOVE_PORT (8765, Foxglove's default), by services.settings' rule."""
 
 from __future__ import annotations
 
-import os
+from collections.abc import Mapping
 from dataclasses import dataclass
 
-from services.address import Address, AddressError, address_from_env
-
-DEFAULT_HOST = "127.0.0.1"
-DEFAULT_PORT = 8765
+from services.address import Address, AddressError
+from services.settings import DEFAULTS, Settings, SettingsError
 
 
 class FoxgloveConfigError(AddressError):
@@ -18,18 +16,17 @@ class FoxgloveConfigError(AddressError):
 
 @dataclass(frozen=True)
 class FoxgloveConfig:
-    host: str = DEFAULT_HOST
-    port: int = DEFAULT_PORT
+    host: str = DEFAULTS.FOXGLOVE_HOST
+    port: int = DEFAULTS.FOXGLOVE_PORT
 
     @property
     def url(self) -> str:
         return Address(self.host, self.port).url("ws")
 
 
-def load_foxglove_config(env: dict[str, str] | None = None) -> FoxgloveConfig:
+def load_foxglove_config(env: Mapping[str, str] | None = None) -> FoxgloveConfig:
     try:
-        a = address_from_env(os.environ if env is None else env, "FOXGLOVE", DEFAULT_HOST,
-                             DEFAULT_PORT)
-    except AddressError as err:
+        s = Settings.from_env(env)
+    except SettingsError as err:
         raise FoxgloveConfigError(str(err)) from None
-    return FoxgloveConfig(a.host, a.port)
+    return FoxgloveConfig(s.FOXGLOVE_HOST, s.FOXGLOVE_PORT)

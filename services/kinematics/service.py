@@ -17,7 +17,6 @@ claims the next attempt and flies it again from the start.
 from __future__ import annotations
 
 import math
-import os
 import threading
 import time
 from collections import OrderedDict, deque
@@ -36,6 +35,7 @@ from services.messages import (
     decode,
     failure_of,
 )
+from services.settings import Settings
 
 from .flight import SPAN, Checked, fly_blocks, outcome_event, running_event
 from .gate import ClearanceGate
@@ -43,9 +43,10 @@ from .mailbox import Mailbox, Mailboxes
 from .outcome import unchecked
 from .simulation import Simulation
 
-MAX_MISSIONS = int(os.environ.get("FLYALONG_KINEMATICS_SLOTS", 4))  # flying at once
+_SETTINGS = Settings.from_env()
+MAX_MISSIONS = _SETTINGS.KINEMATICS_SLOTS  # flying at once
 # Waiting for a slot; beyond, a plan is refused (`busy`) rather than held without end.
-MAX_QUEUED = int(os.environ.get("FLYALONG_KINEMATICS_QUEUE", 64))
+MAX_QUEUED = _SETTINGS.KINEMATICS_QUEUE
 VERDICT_WAIT = 3.0  # s for the collision service's answer at the end
 PLAN_MEMORY = 256  # plans of missions in flight (here or elsewhere) kept for a retry
 

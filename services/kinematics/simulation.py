@@ -97,7 +97,8 @@ class Simulation:
 
     def __init__(self, plan: Plan, robot: Robot | None = None,
                  kinematics: FreeFloating | None = None, core: str = "auto") -> None:
-        self.robot = robot if robot is not None else load_robot(plan.robot, plan.ee_frame)
+        self.robot = robot if robot is not None else load_robot(plan.robot, plan.ee_frame,
+                                                                plan.robot_digest)
         self.plan = plan
         self.reference = CompiledPlan(plan)
         self.control = plan.control

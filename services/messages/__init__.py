@@ -46,6 +46,7 @@ from ._stream import (
     PlannedJoints,
     PlannedLine,
     PlannedSegment,
+    PlannedTarget,
     RobotState,
     StartState,
     Status,
@@ -69,7 +70,9 @@ from ._sweep import (
 from ._trusted import trusted
 from ._wire import (
     CHUNK,
+    DIGEST,
     ENCODING,
+    MODEL_NAME,
     STREAMED,
     TOPIC_MODELS,
     TOPICS,
@@ -92,6 +95,7 @@ def json_schema(model: type) -> dict:
 
 
 __all__ = [
+    "DIGEST", "MODEL_NAME",
     "Dispersion", "Histogram", "RunStatus", "Spread", "SweepReport", "SweepRun", "SweepSpec",
     "SweepStatus", "WorstRun",
     "trusted",
@@ -100,7 +104,7 @@ __all__ = [
     "CollisionSummary", "ControlSpec", "DecodeError", "ENCODING", "Failure", "HoldSegment",
     "InitialState", "JointRange", "JointsSegment", "Keys", "LineSegment", "MESSAGES",
     "MissionError", "MissionEvent", "MissionFileError", "MissionSpec", "MissionSummary",
-    "PairDistance", "Plan", "PlannedCircle", "PlannedHold", "PlannedJoints", "PlannedLine",
+    "PairDistance", "Plan", "PlannedTarget", "PlannedCircle", "PlannedHold", "PlannedJoints", "PlannedLine",
     "PlannedSegment", "Pose", "PoseInput", "RobotState", "STREAMED", "StartState", "Status", "TERMINAL",
     "acknowledges",
     "TOPICS", "TOPIC_MODELS", "TargetSpec", "TorquePeak", "Verdict", "VerdictQuery", "decode",

@@ -8,7 +8,7 @@ from typing import Annotated, Literal
 from pydantic import Field
 
 from ._geometry import FiniteFloat, Frozen, Pose, Vec3
-from ._mission import ControlSpec, MissionId
+from ._mission import ControlSpec, MissionId, TargetSpec
 from .segments import (  # noqa: F401 - the kinds' planned models are messages too
     PlannedCircle,
     PlannedHold,
@@ -27,14 +27,28 @@ class StartState(Frozen):
     joints: list[FiniteFloat]
 
 
+# A model's content digest (services.robot.Catalog): sha256 of its URDF, SRDF and meshes.
+Digest = Annotated[str, Field(pattern=r"^([0-9a-f]{64})?$")]
+
+
+class PlannedTarget(TargetSpec):
+    """The mission's target as the planner resolved it: the model's name, its digest and pose."""
+
+    digest: Digest = ""
+
+
 class Plan(Frozen):
-    """Everything the kinematics needs to fly a mission, resolved: the robot, its start state,
-    the control settings and rates, and the time-parameterised reference (evaluating it needs
-    nothing else: services.planner.reference). `path` is a display sampling of the probe."""
+    """Everything the services need to fly and check a mission, resolved: the robot (its
+    catalogue name and content digest), the target, its start state, the control settings and
+    rates, and the time-parameterised reference (evaluating it needs nothing else:
+    services.planner.reference). `path` is a display sampling of the probe. Every consumer
+    takes its models by (name, digest): a host that lacks them fetches them over the bus."""
 
     mission_id: MissionId
     robot: str
     ee_frame: str
+    robot_digest: Digest = ""  # "": not resolved through the catalogue (an old plan)
+    target: PlannedTarget | None = None
     start: StartState
     control: ControlSpec
     state_rate_hz: float

@@ -41,6 +41,9 @@ from ._stream import (
 M = TypeVar("M", bound=BaseModel)
 ENCODING = "application/json"
 CHUNK = re.compile(r"^[a-z0-9][a-z0-9-]*$")
+# A registered model's name (one folder of a models directory) and a content digest.
+MODEL_NAME = re.compile(r"^[a-z0-9][a-z0-9_-]{0,63}$")
+DIGEST = re.compile(r"^[0-9a-f]{64}$")
 
 # The message of each mission topic, in the order recordings register their channels.
 TOPIC_MODELS: dict[str, type[BaseModel]] = {
@@ -185,6 +188,26 @@ class Keys:
 
     def service(self, service: str, instance: str) -> str:
         return f"{self.prefix}/services/{service}/{instance}"
+
+    def model(self, name: str, digest: str) -> str:
+        """A robot or target model's files, by name and content digest (docs/keyspace.md,
+        Models): queried by a host that lacks them, answered by every process that holds them."""
+        if not MODEL_NAME.match(name) or not DIGEST.match(digest):
+            raise ValueError(f"model {name!r} @ {digest!r}: a key needs a model name and a digest")
+        return f"{self.prefix}/models/{name}/{digest}"
+
+    def all_models(self) -> str:
+        return f"{self.prefix}/models/*/*"
+
+    def parse_model(self, key: str) -> tuple[str, str] | None:
+        """(name, digest) of a model key under this prefix, None if it is not one."""
+        head = f"{self.prefix}/models/"
+        if not key.startswith(head):
+            return None
+        parts = key[len(head):].split("/")
+        if len(parts) != 2 or not MODEL_NAME.match(parts[0]) or not DIGEST.match(parts[1]):
+            return None
+        return parts[0], parts[1]
 
     def all_services(self, service: str = "*") -> str:
         return f"{self.prefix}/services/{service}/*"

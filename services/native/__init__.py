@@ -4,8 +4,10 @@ Each one does in C++ what a Python path does too, and that Python path is its or
 tests compare the two, and the Python path runs where the extension is missing.
 
 - `MissionLoop`: the kinematics core's mission loop, against Pinocchio's C++ API
-  (services.kinematics.simulation; oracle: its Python loop). `MissionLoop.state_line` writes
-  a state's bytes as the serializer does (oracle: `encode`).
+  (services.kinematics.simulation; oracle: its Python loop). `MissionLoop(model, config)`
+  reads the dict of `Simulation._native_config` once, into typed C++: a key missing or of the
+  wrong type is a KeyError or TypeError naming it (`parts[1].angle`). `MissionLoop.state_line`
+  writes a state's bytes as the serializer does (oracle: `encode`).
 - `PairSweep`: the collision check's broad phase (services.collision.sweep; oracle: the
   exhaustive check).
 - `clearance_line`: a Clearance's bytes from the check's numbers (services.collision.checker;
@@ -30,10 +32,10 @@ Why each part is compiled, with its figures: docs/decisions/ (0006, 0011, 0017, 
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 import pinocchio  # noqa: F401  (registers the converters the extension's arguments go through)
+
+from services.settings import one
 
 try:
     from ._native import (
@@ -57,7 +59,7 @@ else:
 
 def available() -> bool:
     """Whether the compiled core can be used (built, and not turned off by FLYALONG_CORE)."""
-    return _MISSING == "" and os.environ.get("FLYALONG_CORE", "native") != "python"
+    return _MISSING == "" and one("CORE") != "python"
 
 
 # The columns of state_numbers: seq, t, base position (3), base quaternion (4), probe position
@@ -98,7 +100,7 @@ def clearance_numbers(payload: bytes, mission_id: str) -> tuple[np.ndarray, list
 
 def missing() -> str:
     """Why the compiled core is not used ('' when it is)."""
-    if os.environ.get("FLYALONG_CORE", "native") == "python":
+    if one("CORE") == "python":
         return "FLYALONG_CORE=python"
     return _MISSING
 

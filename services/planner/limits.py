@@ -4,26 +4,27 @@ which field and which limit."""
 
 from __future__ import annotations
 
-import os
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 from services.messages import MissionError, MissionSpec, Plan
 from services.messages.segments import planned_duration
+from services.settings import DEFAULTS, Settings
 
 
 @dataclass(frozen=True)
 class Limits:
-    max_steps: int = 20_000_000  # control steps of one mission (85 s at 1 kHz is 85 000)
-    max_states: int = 2_000_000  # states it publishes
+    max_steps: int = DEFAULTS.MAX_STEPS  # control steps of one mission (85 s at 1 kHz is 85 000)
+    max_states: int = DEFAULTS.MAX_STATES  # states it publishes
 
     @classmethod
-    def from_env(cls, env: dict[str, str] | None = None) -> Limits:
-        env = dict(os.environ) if env is None else env
-        try:
-            return cls(int(env.get("FLYALONG_MAX_STEPS", cls.max_steps)),
-                       int(env.get("FLYALONG_MAX_STATES", cls.max_states)))
-        except ValueError as err:
-            raise ValueError(f"FLYALONG_MAX_STEPS / FLYALONG_MAX_STATES: not a whole number: {err}") from None
+    def from_env(cls, env: Mapping[str, str] | None = None) -> Limits:
+        """FLYALONG_MAX_STEPS and FLYALONG_MAX_STATES (a bad one: a ValueError naming it)."""
+        return cls.of(Settings.from_env(env))
+
+    @classmethod
+    def of(cls, settings: Settings) -> Limits:
+        return cls(settings.MAX_STEPS, settings.MAX_STATES)
 
     def check_spec(self, spec: MissionSpec) -> None:
         """Before planning (a joint path is integrated while planning): each segment's bound."""

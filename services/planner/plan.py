@@ -7,8 +7,16 @@ import numpy as np
 import pinocchio as pin
 
 from services.floating import FreeFloating, start_configuration, start_state
-from services.messages import MissionError, MissionEvent, MissionSpec, Plan, failure_of, mission_event
-from services.robot import Robot, RobotModelError, load_fixed, load_robot
+from services.messages import (
+    MissionError,
+    MissionEvent,
+    MissionSpec,
+    Plan,
+    PlannedTarget,
+    failure_of,
+    mission_event,
+)
+from services.robot import Robot, RobotModelError, catalog, urdf_digest
 
 from .limits import Limits
 from .reference import CompiledPlan
@@ -55,12 +63,24 @@ def build_plan(spec: MissionSpec, robot: Robot) -> Plan:
         planned = KINDS[seg.type].plan(seg, at, f"trajectory[{i}] ({seg.type})", following)
         segments.append(planned)
         at.t += planned.duration
-    plan = Plan(mission_id=spec.id, robot=spec.robot, ee_frame=spec.ee_frame, start=start,
+    plan = Plan(mission_id=spec.id, robot=spec.robot, ee_frame=spec.ee_frame,
+                robot_digest=urdf_digest(robot.urdf), target=_target(spec), start=start,
                 control=spec.control, state_rate_hz=spec.state_rate_hz,
                 realtime_factor=spec.realtime_factor, safety_clearance=spec.safety_clearance,
                 duration=at.t, segments=segments,
                 start_pose=start_pose, path_times=[], path=[], retries=spec.retries)
     return _with_path(plan, _Reach(robot, base, theta), spec)
+
+
+def _target(spec: MissionSpec) -> PlannedTarget | None:
+    """The spec's target with the digest of the model this host holds under its name."""
+    if spec.target is None:
+        return None
+    try:
+        digest = catalog().digest(spec.target.model, "target")
+    except RobotModelError as err:
+        raise MissionError(f"target.model: {err}") from None
+    return PlannedTarget(model=spec.target.model, pose=spec.target.pose, digest=digest)
 
 
 def _with_path(plan: Plan, reach: _Reach, spec: MissionSpec) -> Plan:
@@ -90,12 +110,12 @@ def plan_mission(spec: MissionSpec, limits: Limits | None = None) -> tuple[Robot
     limits = limits or Limits.from_env()
     limits.check_spec(spec)
     try:
-        robot = load_robot(spec.robot, spec.ee_frame)
+        robot = catalog().robot(spec.robot, "", spec.ee_frame)
     except RobotModelError as err:
         raise MissionError(f"robot: {err}") from None
     if spec.target is not None:
         try:
-            load_fixed(spec.target.model)
+            catalog().fixed(spec.target.model)
         except RobotModelError as err:
             raise MissionError(f"target.model: {err}") from None
     plan = build_plan(spec, robot)

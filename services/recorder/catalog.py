@@ -8,23 +8,22 @@ recover` makes it whole).
 from __future__ import annotations
 
 import datetime as dt
-import os
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
 import pydantic_core
 from mcap.reader import make_reader
 
+from services.settings import Settings
+
 from .clock import Outcome
 from .reading import NotARecording, Scan, mission_key, scan
 
-DEFAULT_DIR = "recordings"
 
-
-def recordings_dir(env: dict[str, str] | None = None) -> Path:
+def recordings_dir(env: Mapping[str, str] | None = None) -> Path:
     """Where the recorder writes: FLYALONG_RECORDINGS, else `recordings/` in the working directory."""
-    env = dict(os.environ) if env is None else env
-    return Path(env.get("FLYALONG_RECORDINGS") or DEFAULT_DIR).expanduser()
+    return Settings.from_env(env).RECORDINGS
 
 
 @dataclass

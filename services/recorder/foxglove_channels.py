@@ -34,7 +34,7 @@ FOXGLOVE_RATE_HZ = 100.0
 
 # The mission topics Foxglove records are derived from (`FoxgloveChannels.feed` yields nothing
 # for the others).
-FED_BY = frozenset({"state", "spec", "plan", "summary"})
+FED_BY = frozenset({"state", "plan", "summary"})
 
 # What a payload that is not the message its key says raises while Foxglove extras are derived,
 # and a time a Foxglove stamp cannot hold (its seconds are 32-bit: past 2106, from a bad clock
@@ -86,11 +86,12 @@ class FoxgloveChannels:
     def feed(self, topic: str, m: dict, log_ns: int, received_ns: int) -> Iterator[Record]:
         if topic == "state":
             yield from self._state(m, log_ns, received_ns)
-        elif topic == "spec" and not self.frames_tried:
-            yield from self._spec(m, log_ns, received_ns)
-        elif topic == "plan" and isinstance(m.get("path"), list):
-            yield ChannelMessage("/scene/planned_path", log_ns, planned_path(m, log_ns).encode(),
-                                 received_ns)
+        elif topic == "plan":
+            if not self.frames_tried:
+                yield from self._models(m, log_ns, received_ns)
+            if isinstance(m.get("path"), list):
+                yield ChannelMessage("/scene/planned_path", log_ns,
+                                     planned_path(m, log_ns).encode(), received_ns)
         elif topic == "summary":
             yield from self.end(log_ns, received_ns)
 
@@ -131,29 +132,29 @@ class FoxgloveChannels:
         self._untransformed = None
         return ChannelMessage("/tf", log_ns, tf, received_ns)
 
-    def _spec(self, m: dict, log_ns: int, received_ns: int) -> Iterator[Record]:
+    def _models(self, m: dict, log_ns: int, received_ns: int) -> Iterator[Record]:
         """The robot (attachment, metadata), its meshes and the target's (/scene/models) and the
-        frame tree, from the first spec; a robot that cannot be loaded only loses the Foxglove
-        extras."""
-        from services.messages import MissionSpec
-        from services.robot import RobotModelError, UrdfError, load_robot, resolve_urdf
+        frame tree, from the first plan (its models by name and digest); a robot that cannot be
+        loaded only loses the Foxglove extras."""
+        from services.messages import Plan
+        from services.robot import RobotModelError, UrdfError, catalog
 
         self.frames_tried = True
         try:  # reading the models: an OSError here is no recording error
-            spec = MissionSpec.model_validate(m)
-            robot = load_robot(spec.robot, spec.ee_frame)
+            plan = Plan.model_validate(m)
+            robot = catalog().robot(plan.robot, plan.robot_digest, plan.ee_frame)
             urdf, urdf_time = robot.urdf.read_bytes(), robot.urdf.stat().st_mtime_ns
             visuals = urdf_visuals(robot.urdf, robot.name, log_ns)
         except (ValueError, RobotModelError, OSError, UrdfError):
             return
         static: list[tuple[str, str, list[float]]] = []
         target: tuple[Path, bytes, int] | None = None
-        if spec.target is not None:
+        if plan.target is not None:
             try:
-                target_urdf = resolve_urdf(spec.target.model, "target")
+                target_urdf = catalog().locate(plan.target.model, plan.target.digest, "target")
                 target = (target_urdf, target_urdf.read_bytes(), target_urdf.stat().st_mtime_ns)
                 text = target[1].decode()
-                pose = spec.target.pose.to_pose()
+                pose = plan.target.pose.to_pose()
                 static.append((WORLD, urdf_root_link(text), [*pose.position, *pose.quaternion]))
                 static.extend(urdf_fixed_joints(text))
                 target_visuals = urdf_visuals(target_urdf, "target", log_ns)

@@ -1,18 +1,22 @@
-"""Robot models: URDF → Pinocchio with a free-flyer root, mass properties, collision shapes;
-and the one reader of URDF and SRDF text for what Pinocchio does not keep (urdf.py)."""
+"""Robot models: the catalogue by name and content digest (_catalog.py); URDF → Pinocchio with a
+free-flyer root, mass properties, collision shapes; and the one reader of URDF and SRDF text
+for what Pinocchio does not keep (urdf.py)."""
 
-from ._loader import (
-    MODELS_DIR,
-    Robot,
-    RobotModelError,
-    known_models,
+from ._catalog import (
+    Catalog,
+    cache_dir,
+    catalog,
+    digest_of,
     load_fixed,
     load_robot,
-    model_dirs,
-    registered_only,
+    model_files,
+    pack,
     resolve_urdf,
-    uploads_dir,
+    unpack,
+    urdf_digest,
+    use_catalog,
 )
+from ._loader import MODELS_DIR, Robot, RobotModelError, known_models, model_dirs, uploads_dir
 from .upload import UploadError, install_model
 from .urdf import (
     Srdf,
@@ -26,7 +30,10 @@ from .urdf import (
     read_urdf,
 )
 
-__all__ = ["MODELS_DIR", "Robot", "RobotModelError", "known_models", "load_fixed", "load_robot",
-           "model_dirs", "registered_only", "resolve_urdf", "uploads_dir", "UploadError", "install_model",
-           "Srdf", "UrdfError", "UrdfModel", "check_robot", "mesh_references", "parse_srdf",
-           "parse_urdf", "read_srdf", "read_urdf"]
+__all__ = [
+    "MODELS_DIR", "Catalog", "Robot", "RobotModelError", "catalog", "known_models", "load_fixed",
+    "load_robot", "model_dirs", "resolve_urdf", "use_catalog", "cache_dir", "digest_of",
+    "model_files", "pack", "unpack", "urdf_digest", "uploads_dir", "UploadError", "install_model",
+    "Srdf", "UrdfError", "UrdfModel", "check_robot", "mesh_references", "parse_srdf",
+    "parse_urdf", "read_srdf", "read_urdf",
+]

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -12,30 +11,20 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from services.messages import MissionError
+from services.messages import MODEL_NAME, MissionError
+from services.settings import one
 
 from .urdf import read_urdf
 
-MODELS_DIR = Path(os.environ.get("FLYALONG_MODELS", Path(__file__).resolve().parents[2] / "models"))
-# A registered model's name: one folder of a models directory.
-MODEL_NAME = re.compile(r"^[a-z0-9][a-z0-9_-]{0,63}$")
-_registered_only = False
-
-
-def registered_only() -> None:
-    """From now on this process loads registered models only, by name: a process on the bus
-    takes its specs from the network, which must not make it open a file of its choosing."""
-    global _registered_only
-    _registered_only = True
+MODELS_DIR = one("MODELS") or Path(__file__).resolve().parents[2] / "models"
+# A file of a model, relative to its URDF: plain names, at most 4 folders deep, no '..'.
+FILE_PATH = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]{0,99}(/[A-Za-z0-9_][A-Za-z0-9_.-]{0,99}){0,3}$")
 
 
 def uploads_dir(env: Mapping[str, str] | None = None) -> Path:
     """Where uploaded models go (the API's POST /robots): FLYALONG_ROBOTS, else
     $FLYALONG_DATA/robots (var/robots), the same folder for every process of one `flyalong up`."""
-    env = os.environ if env is None else env
-    if env.get("FLYALONG_ROBOTS"):
-        return Path(env["FLYALONG_ROBOTS"]).expanduser()
-    return Path(env.get("FLYALONG_DATA") or "var").expanduser() / "robots"
+    return one("ROBOTS", env) or one("DATA", env) / "robots"
 
 
 def model_dirs() -> list[Path]:
@@ -43,8 +32,9 @@ def model_dirs() -> list[Path]:
     return [MODELS_DIR, uploads_dir()]
 
 
-def known_models() -> list[str]:
-    return sorted({d.name for root in model_dirs() if root.is_dir() for d in root.iterdir()
+def known_models(roots: list[Path] | None = None) -> list[str]:
+    return sorted({d.name for root in (model_dirs() if roots is None else roots) if root.is_dir()
+                   for d in root.iterdir()
                    if d.is_dir() and MODEL_NAME.match(d.name) and any(d.glob("*.urdf"))})
 
 
@@ -54,18 +44,18 @@ class RobotModelError(MissionError):
     reason = "invalid"
 
 
-def resolve_urdf(name: str | Path, kind: str = "robot") -> Path:
-    """`chaser` → models/chaser/chaser.urdf; a folder → its one URDF; a file → itself (paths
-    only where `registered_only` was not called). `kind` names what is looked for in the
-    error ("robot", "target")."""
-    if _registered_only:
-        if isinstance(name, Path):  # one this process resolved itself (a spec's are strings)
-            inside = any(r.resolve() in name.resolve().parents for r in model_dirs())
+def resolve(name: str | Path, kind: str, roots: list[Path], paths: bool) -> Path:
+    """The URDF a name stands for in `roots`: `chaser` -> <root>/chaser/chaser.urdf. With
+    `paths`, a folder -> its one URDF and a file -> itself as well; without, only a Path
+    already inside a root (one this process resolved itself: a spec's names are strings)."""
+    if not paths:
+        if isinstance(name, Path):
+            inside = any(r.resolve() in name.resolve().parents for r in roots)
             if inside and name.is_file():
                 return name.resolve()
-        return _registered(str(name), kind)
+        return _registered(str(name), kind, roots)
     p = Path(name)
-    candidates = [p] if p.suffix == ".urdf" else [*(root / str(name) for root in model_dirs()), p]
+    candidates = [p] if p.suffix == ".urdf" else [*(root / str(name) for root in roots), p]
     for c in candidates:
         if c.is_file():
             return c.resolve()
@@ -76,15 +66,15 @@ def resolve_urdf(name: str | Path, kind: str = "robot") -> Path:
             if urdfs:
                 raise RobotModelError(f"{c}: several URDF files, name one of {[u.name for u in urdfs]}")
     raise RobotModelError(f"unknown {kind} {str(name)!r}: no such URDF file or model "
-                          f"(known: {known_models()})")
+                          f"(known: {known_models(roots)})")
 
 
-def _registered(name: str, kind: str) -> Path:
+def _registered(name: str, kind: str, roots: list[Path]) -> Path:
     """The one URDF of a registered model, which must not lead out of its models directory."""
     if not MODEL_NAME.match(name):
         raise RobotModelError(f"{kind} {name!r}: on the bus a {kind} is the name of a registered "
-                              f"model (known: {known_models()}), not a path")
-    for root in model_dirs():
+                              f"model (known: {known_models(roots)}), not a path")
+    for root in roots:
         folder = root / name
         if not folder.is_dir():
             continue
@@ -95,7 +85,8 @@ def _registered(name: str, kind: str) -> Path:
         if root.resolve() not in path.parents:
             raise RobotModelError(f"{kind} {name!r}: its URDF leads out of {root} (a link?)")
         return path
-    raise RobotModelError(f"unknown {kind} {name!r}: no such registered model (known: {known_models()})")
+    raise RobotModelError(f"unknown {kind} {name!r}: no such registered model "
+                          f"(known: {known_models(roots)})")
 
 
 @dataclass(frozen=True)
@@ -155,9 +146,8 @@ def _check_every_collision_loaded(model: pin.Model, urdf: Path, geometry: pin.Ge
                 "and mesh; it has no <capsule>)")
 
 
-def load_robot(name: str | Path = "chaser", ee_frame: str = "probe") -> Robot:
-    """Load a robot by model name (a folder of models/) or URDF path, with a free-flyer root."""
-    urdf = resolve_urdf(name)
+def robot_from(urdf: Path, ee_frame: str = "probe") -> Robot:
+    """The robot of a URDF file, with a free-flyer root."""
     st = urdf.stat()
     # The file's size and time are part of the key: a URDF rewritten in place is loaded again.
     return _load_robot_cached(str(urdf), st.st_mtime_ns, st.st_size, ee_frame)
@@ -200,9 +190,8 @@ def _load_robot_cached(urdf_path: str, mtime_ns: int, size: int, ee_frame: str) 
     )
 
 
-def load_fixed(name: str | Path) -> tuple[pin.Model, pin.GeometryModel]:
+def fixed_from(urdf: Path) -> tuple[pin.Model, pin.GeometryModel]:
     """A model without a free flyer (the target): its kinematic model and collision geometry."""
-    urdf = resolve_urdf(name, kind="target")
     try:
         model = pin.buildModelFromUrdf(str(urdf))
     except (ValueError, RuntimeError) as err:

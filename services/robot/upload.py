@@ -14,25 +14,17 @@ URDF may name meshes only by such paths (no `package://`, no `file://`, no absol
 from __future__ import annotations
 
 import os
-import re
 import shutil
 import uuid
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from ._loader import (
-    MODEL_NAME,
-    Robot,
-    RobotModelError,
-    known_models,
-    load_robot,
-    model_dirs,
-    uploads_dir,
-)
+from services.messages import MODEL_NAME
+
+from ._loader import FILE_PATH, Robot, RobotModelError, known_models, model_dirs, robot_from, uploads_dir
 from .urdf import UrdfError, check_robot, mesh_references
 
-FILE_PATH = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]{0,99}(/[A-Za-z0-9_][A-Za-z0-9_.-]{0,99}){0,3}$")
 MAX_FILES = 64
 
 
@@ -121,7 +113,7 @@ def install_model(name: str, urdf: str, files: dict[str, bytes], srdf: str | Non
         if srdf is not None:
             urdf_path.with_suffix(".srdf").write_text(srdf)
         try:
-            robot = load_robot(urdf_path)
+            robot = robot_from(urdf_path)
         except RobotModelError as err:
             raise UploadError("urdf", str(err).replace(str(staging) + "/", "")) from None
         if check is not None:

@@ -10,13 +10,13 @@ mission's own keys (events, states, clearances, verdict, summary), as a live mis
 from __future__ import annotations
 
 import atexit
-import os
 import time
 from pathlib import Path
 
 from pydantic import BaseModel
 
 from services.messages import MissionEvent, MissionSpec, RobotState, instance_name
+from services.settings import Settings
 
 ASIDE = ("spec", "plan")  # on the replay keys: viewers read them, no service acts on them
 BUS_RETRY = 30.0  # s before a worker that found no bus looks again
@@ -36,7 +36,7 @@ def _worker_bus():
     from services.bus import Bus, BusUnreachable
 
     try:
-        bus = Bus(open_timeout=float(os.environ.get("FLYALONG_SWEEP_BUS_TIMEOUT", "2")))
+        bus = Bus(open_timeout=Settings.from_env().SWEEP_BUS_TIMEOUT)
     except (BusUnreachable, Exception):  # noqa: BLE001 - no bus is a normal case for a sweep
         return None
     # A peer session opens whether or not anyone is there: publish only where a service

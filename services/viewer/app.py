@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import contextlib
 import io
-import os
 import threading
 import time
 import traceback
@@ -23,6 +22,7 @@ import numpy as np
 import viser
 
 from services.bus.runner import log
+from services.settings import Settings
 
 from . import mission as ms
 from . import model as m
@@ -70,7 +70,7 @@ class ViewerApp:
         # Where recordings are: the recorder's folder (FLYALONG_RECORDINGS, else recordings/)
         # and runs/, where `flyalong simulate` leaves one per mission.
         self.recording_dirs = [recordings] if recordings is not None else \
-            [Path(os.environ.get("FLYALONG_RECORDINGS", "recordings")), Path("runs")]
+            [Settings.from_env().RECORDINGS, Path("runs")]
         with contextlib.redirect_stdout(io.StringIO()):  # viser's banner: we print the URL ourselves
             self.server = viser.ViserServer(host=host, port=port, label=title, verbose=False)
         if port != 0 and self.server.get_port() != port:
@@ -264,7 +264,7 @@ class ViewerApp:
         if f.key == self._last_key:
             return
         try:
-            self.scene.show_robot(f.robot, f.ee_frame)
+            self.scene.show_robot(f.robot, f.ee_frame, f.robot_digest)
         except Exception as err:  # the model (robot) loaded for states but not for drawing
             self.model.general_problem("robot", f"cannot draw robot {f.robot!r}: {err}")
             return
@@ -276,7 +276,8 @@ class ViewerApp:
 
     def _draw_target(self, f: m.Frame) -> None:
         try:
-            self.scene.show_target(f.target_model, f.target_position, f.target_rotation)
+            self.scene.show_target(f.target_model, f.target_position, f.target_rotation,
+                                   f.target_digest)
         except Exception as err:
             self.model.general_problem("target", f"cannot draw target {f.target_model!r}: {err}")
             self.scene.target_key = (f.target_model, f.target_position, None)  # not again each frame

@@ -58,8 +58,10 @@ class Frame:
     pace: float | None = None  # mission s per wall s as the states arrive (while they do)
     robot: str | None = None  # robot model to draw (None: nothing to draw)
     ee_frame: str = "probe"
+    robot_digest: str = ""  # the plan's: the very model flown ("" before the plan came)
     state: np.ndarray | None = None  # a state row (services.viewer.mission's columns)
     target_model: str | None = None
+    target_digest: str = ""
     target_position: tuple[float, float, float] | None = None
     target_rotation: np.ndarray | None = None
     # (point a, point b, distance, colour, (body a, body b)): plain tuples, so frames compare
@@ -300,9 +302,14 @@ class ViewerModel:
             if v.robot is not None and span is not None:
                 f.robot = v.spec.robot if v.spec is not None else v.robot.name
                 f.ee_frame = v.spec.ee_frame if v.spec is not None else "probe"
+                if v.plan is not None and v.plan.robot == f.robot:
+                    f.robot_digest = v.plan.robot_digest
                 f.state = v.sample(t)
             if v.spec is not None and v.spec.target is not None:
                 f.target_model = v.spec.target.model
+                planned = v.plan.target if v.plan is not None else None
+                if planned is not None and planned.model == f.target_model:
+                    f.target_digest = planned.digest
                 f.target_position = tuple(v.spec.target.pose.position)  # type: ignore[assignment]
                 f.target_rotation = v.spec.target.pose.matrix()
             c = v.clearance_at(t)

@@ -13,7 +13,7 @@ import numpy as np
 import viser
 
 from services.geometry import matrix_to_wxyz, quaternion_angle, quaternion_to_matrix, to_wxyz
-from services.robot import load_fixed, load_robot, resolve_urdf
+from services.robot import catalog, load_fixed, load_robot
 
 from . import mission as ms
 from . import model as m
@@ -59,7 +59,7 @@ class SceneDriver:
         self.scene = server.scene
         self.layers = Layers()
         self.robot: RobotScene | None = None
-        self.robot_key: tuple[str, str] | None = None
+        self.robot_key: tuple[str, str, str] | None = None
         self.target_key: tuple | None = None
         self.target_model: str | None = None
         self.preloaded = False
@@ -123,11 +123,12 @@ class SceneDriver:
             elif v.kind == "sphere":
                 self.scene.add_icosphere(name, v.size[0], colour, **pose)
 
-    def show_robot(self, name: str, ee_frame: str) -> RobotScene:
-        """The robot tree under /chaser (built again only when the model changes)."""
-        if self.robot is not None and self.robot_key == (name, ee_frame):
+    def show_robot(self, name: str, ee_frame: str, digest: str = "") -> RobotScene:
+        """The robot tree under /chaser (built again only when the model changes); by the
+        plan's digest where it is known (the model flown, fetched if this host lacks it)."""
+        if self.robot is not None and self.robot_key == (name, ee_frame, digest):
             return self.robot
-        robot = load_robot(name, ee_frame)
+        robot = load_robot(name, ee_frame, digest)
         self.scene.remove_by_name("/chaser")
         tree = build_scene(robot.model, robot.urdf, "/chaser")
         self.nodes = {}
@@ -139,7 +140,7 @@ class SceneDriver:
                 wxyz=matrix_to_wxyz(pose.rotation),
                 visible=self.layers.robot if node.path.count("/") == 2 else True)
             self._add_visuals(node.path, node.visuals)
-        self.robot, self.robot_key = tree, (name, ee_frame)
+        self.robot, self.robot_key = tree, (name, ee_frame, digest)
         return tree
 
     def hide_robot(self) -> None:
@@ -147,7 +148,7 @@ class SceneDriver:
             if path.count("/") == 2:
                 handle.visible = False
 
-    def show_target(self, model: str | None, position, rotation) -> None:
+    def show_target(self, model: str | None, position, rotation, digest: str = "") -> None:
         """The target under /target at the mission's pose, hidden when it has none. Its meshes
         are sent once per model; a new pose only moves the node."""
         key = (model, tuple(position) if position is not None else None,
@@ -162,8 +163,9 @@ class SceneDriver:
         if model != self.target_model:
             self.scene.remove_by_name("/target")
             self.target_model = None  # until built: a failure below leaves nothing half-made
-            fixed, _ = load_fixed(model)
-            tree = build_scene(fixed, resolve_urdf(model), "/target")
+            urdf = catalog().locate(model, digest, "target")
+            fixed, _ = load_fixed(model, digest)
+            tree = build_scene(fixed, urdf, "/target")
             self.target_node = self.scene.add_frame("/target", show_axes=False, visible=False)
             for node in tree.nodes:
                 self.scene.add_frame(node.path, show_axes=False, position=node.placement.translation,
