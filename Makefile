@@ -42,7 +42,7 @@ $(WEB_VENDOR): web/package.json web/package-lock.json web/vendor.mjs
 # What pip cannot install, as PATH=PACKAGE, installed with apt-get when missing (as root; else
 # the command to run is printed). The browser tests drive Debian's chromium through Playwright,
 # which downloads no browser here; node and npm run the Foxglove loader test (tests/foxglove).
-# The API's tests start a PostgreSQL server of their own (tests/postgres.py; the metapackage's
+# The API's tests start a PostgreSQL server of their own (tests/support/postgres.py; the metapackage's
 # copyright file says it is installed, whatever its version). `up` needs none: the viewer opens
 # in the user's own browser.
 SYSTEM_DEPS := /usr/bin/chromium=chromium /usr/share/doc/postgresql/copyright=postgresql \

@@ -12,7 +12,7 @@ x-ray-auth: &ray-auth
 # Planner, kinematics, collision and recorder scale: `docker compose up --scale kinematics=3`
 # (each mission is still handled by one instance of each: docs/architecture.md). Their
 # instance names are <hostname>-<pid>, and each container has a hostname of its own: so they
-# set no `hostname`, `container_name` or host `ports` (tests/test_compose.py checks it).
+# set no `hostname`, `container_name` or host `ports` (tests/unit/top/test_compose.py checks it).
 x-flyalong: &flyalong
   build: .
   image: flyalong:latest

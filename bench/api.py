@@ -34,9 +34,9 @@ from services.messages import (  # noqa: E402
     mission_event,  # noqa: E402
 )
 from services.simulate import run_mission  # noqa: E402
-from tests import sse_client  # noqa: E402
-from tests.api_process import ApiProcess  # noqa: E402
-from tests.conftest import short_paper  # noqa: E402
+from tests.support import sse_client  # noqa: E402
+from tests.support.api_process import ApiProcess  # noqa: E402
+from tests.support.missions import short_paper  # noqa: E402
 
 PAPER = ROOT / "models" / "missions" / "paper-circle.yaml"
 
@@ -180,7 +180,7 @@ def main() -> int:
     results: dict = {"submissions": {}}
     servers = []
     if not args.no_postgres:
-        from tests.postgres import PostgresServer
+        from tests.support.postgres import PostgresServer
 
         pg = PostgresServer().start()
         servers.append(pg)

@@ -27,7 +27,7 @@ from services.bus import Bus, BusConfig  # noqa: E402
 from services.client import submit  # noqa: E402
 from services.messages import MissionSpec, RobotState, lines, load_mission  # noqa: E402
 from services.simulate import run_mission  # noqa: E402
-from tests.system import System, cpu_seconds, free_port  # noqa: E402
+from tests.support.system import System, cpu_seconds, free_port  # noqa: E402
 
 PAPER = ROOT / "models" / "missions" / "paper-circle.yaml"
 

@@ -45,7 +45,7 @@ from services.messages import (  # noqa: E402
 )
 from services.planner import build_plan  # noqa: E402
 from services.robot import load_robot  # noqa: E402
-from tests.system import free_port  # noqa: E402
+from tests.support.system import free_port  # noqa: E402
 
 MISSION = ROOT / "models" / "missions" / "too-close.yaml"  # has the target: all 70 pairs
 

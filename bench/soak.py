@@ -3,7 +3,7 @@
 after a warm-up round against at rest at the end).
 
 Prints a table and writes bench/results/soak.json (or --json PATH). Figures, not pass/fail;
-the suite runs a short version (tests/test_soak.py) and checks its JSON.
+the suite runs a short version (tests/system/test_soak.py) and checks its JSON.
 
     python bench/soak.py [--minutes 30] [--concurrent 20]
 """
@@ -25,7 +25,7 @@ from services.bus.runner import TRIM_INTERVAL  # noqa: E402
 from services.client import wait_for_services  # noqa: E402
 from services.messages import MissionEvent, MissionSpec, decode, load_mission  # noqa: E402
 from services.registry import NAMES  # noqa: E402
-from tests.system import System, cpu_seconds  # noqa: E402
+from tests.support.system import System, cpu_seconds  # noqa: E402
 
 PAPER = ROOT / "models" / "missions" / "paper-circle.yaml"
 

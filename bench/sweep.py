@@ -32,7 +32,7 @@ sys.path.insert(0, str(ROOT))
 from services.messages import MissionSpec, SweepRun  # noqa: E402
 from services.sweep import expand  # noqa: E402
 from services.sweep.loading import load_sweep  # noqa: E402
-from tests.system import System  # noqa: E402
+from tests.support.system import System  # noqa: E402
 
 PRESET = ROOT / "models" / "sweeps" / "paper-dispersions.yaml"
 
@@ -40,7 +40,7 @@ PRESET = ROOT / "models" / "sweeps" / "paper-dispersions.yaml"
 def planned(runs: int, short: bool) -> list[SweepRun]:
     spec, base = load_sweep(PRESET)
     if short:
-        from tests.conftest import short_paper
+        from tests.support.missions import short_paper
 
         base = short_paper(MissionSpec.model_validate(base)).model_dump(mode="json", exclude_none=True)
     return expand(spec.model_copy(update={"runs": runs}), base, f"bench-{int(time.time())}")

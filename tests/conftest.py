@@ -1,12 +1,12 @@
-"""Shared fixtures: the chaser, the paper mission and one full run of it (done once)."""
+"""Shared fixtures: the chaser, the paper mission and one full run of it (done once). What tests
+share besides fixtures lives in tests/support (the paper mission's file: tests/support/paths.py,
+its short version: tests/support/missions.py)."""
 
 from __future__ import annotations
 
 import subprocess
 import sys
-from pathlib import Path
 
-import numpy as np
 import pytest
 
 from services.messages import MissionSpec, RobotState, load_mission
@@ -17,11 +17,7 @@ from services.simulate import MissionResult, run_mission
 # conftest files by itself).
 pytest.register_assert_rewrite(f"{__package__}.support")
 
-ROOT = Path(__file__).resolve().parents[1]
-PAPER = ROOT / "models" / "missions" / "paper-circle.yaml"
-PAPER_JOINTS_DEG = (175.0, -40.0, -120.0, 0.0, 240.0, 5.0)
-PAPER_EE_POSITION = (2.18, -0.15, 0.88)
-PAPER_EE_RPY = (-3.09, -0.52, -2.95)
+from tests.support.paths import PAPER  # noqa: E402 - after the rewrite is registered
 
 
 @pytest.fixture(autouse=True)
@@ -52,30 +48,6 @@ def paper_spec() -> MissionSpec:
     return load_mission(PAPER)
 
 
-def short_paper(spec: MissionSpec, rate_hz: float = 500.0) -> MissionSpec:
-    """The paper mission with shorter segments and a slower control rate: a fast test run."""
-    data = spec.model_dump(exclude_none=True)
-    data["id"] = "paper-short"
-    data["trajectory"][0]["duration"] = 8.0
-    data["trajectory"][1]["duration"] = 16.0
-    data["trajectory"][2]["duration"] = 0.5
-    data["control"]["rate_hz"] = rate_hz
-    data["state_rate_hz"] = 50.0
-    return MissionSpec.model_validate(data)
-
-
-def record_mission(spec: MissionSpec, path: Path) -> Path:
-    """`path`: the mission's recording as `flyalong simulate` writes it (in process)."""
-    from services.recorder import open_recording
-
-    rec = open_recording(path)
-    try:
-        run_mission(spec, observers=[rec])
-    finally:
-        rec.close()
-    return path
-
-
 @pytest.fixture(scope="session")
 def paper_run(paper_spec: MissionSpec) -> MissionResult:
     """The whole paper mission (85 s at 1 kHz, the slowest thing the fast tier does), flown
@@ -86,15 +58,10 @@ def paper_run(paper_spec: MissionSpec) -> MissionResult:
     return result
 
 
-def configuration(robot: Robot, base_pos, base_quat, q) -> np.ndarray:
-    return np.concatenate([np.asarray(base_pos), np.asarray(base_quat), np.asarray(q)])
-
-
-
 @pytest.fixture(scope="session")
 def postgres():
-    """A PostgreSQL server of the test session's own (tests/postgres.py)."""
-    from .postgres import PostgresServer
+    """A PostgreSQL server of the test session's own (tests/support/postgres.py)."""
+    from tests.support.postgres import PostgresServer
 
     try:
         server = PostgresServer().start()

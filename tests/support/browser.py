@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from ..chromium import launched
-from ..waits import until
+from tests.support.chromium import launched
+from tests.support.waits import until
 
 VIEWPORT = {"width": 1280, "height": 800}
 SCENE = (0, 0, 860, 800)  # the canvas left of the GUI panel (x0, y0, x1, y1)

@@ -1,12 +1,49 @@
-"""Missions made for a test and flights compared: a spec with fields changed, the chaser's elbow
-near its joint limit, and two summaries equal but for the wall time."""
+"""Missions made for a test and flights compared: the paper mission's start and a short version
+of it, a mission recorded in process, a spec with fields changed, the chaser's elbow near its
+joint limit, a robot's configuration vector, and two summaries equal but for the wall time."""
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
 from services.messages import MissionSpec
+from services.robot import Robot
+from services.simulate import run_mission
+
+PAPER_JOINTS_DEG = (175.0, -40.0, -120.0, 0.0, 240.0, 5.0)
+PAPER_EE_POSITION = (2.18, -0.15, 0.88)
+PAPER_EE_RPY = (-3.09, -0.52, -2.95)
+
+
+def short_paper(spec: MissionSpec, rate_hz: float = 500.0) -> MissionSpec:
+    """The paper mission with shorter segments and a slower control rate: a fast test run."""
+    data = spec.model_dump(exclude_none=True)
+    data["id"] = "paper-short"
+    data["trajectory"][0]["duration"] = 8.0
+    data["trajectory"][1]["duration"] = 16.0
+    data["trajectory"][2]["duration"] = 0.5
+    data["control"]["rate_hz"] = rate_hz
+    data["state_rate_hz"] = 50.0
+    return MissionSpec.model_validate(data)
+
+
+def record_mission(spec: MissionSpec, path: Path) -> Path:
+    """`path`: the mission's recording as `flyalong simulate` writes it (in process)."""
+    from services.recorder import open_recording
+
+    rec = open_recording(path)
+    try:
+        run_mission(spec, observers=[rec])
+    finally:
+        rec.close()
+    return path
+
+
+def configuration(robot: Robot, base_pos, base_quat, q) -> np.ndarray:
+    return np.concatenate([np.asarray(base_pos), np.asarray(base_quat), np.asarray(q)])
 
 
 def variant(spec: MissionSpec, **changes) -> MissionSpec:

@@ -1,5 +1,5 @@
 // A sweep's numbers as the Sweeps page writes them, kept free of the DOM so Node can test them
-// (tests/test_dashboard_js.py): how far it is, its pass rate, a dispersion's parameters.
+// (tests/system/test_dashboard_js.py): how far it is, its pass rate, a dispersion's parameters.
 
 // pending: stored, not yet sent; running: on Ray. Every other run status is an end.
 export const RUN_ACTIVE = ["pending", "running"];

@@ -1,0 +1,101 @@
+"""`flyalong simulate`'s recording opened with Foxglove's own loading code (node, the packages
+Foxglove publishes on npm: tests/foxglove/load_recordings.mjs says what it checks); the
+recorder service's and replay's recordings get the same check in test_recorder_system."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+
+import numpy as np
+import pytest
+import yaml
+from foxglove.messages import ModelPrimitive, SceneEntity, SceneUpdate
+from mcap.writer import Writer
+from PIL import Image
+
+from services.messages import TOPICS, Keys, RobotState, json_schema
+from services.recorder.schemas import foxglove_schema
+from tests.foxglove.screenshot import screenshot
+from tests.support.foxglove_node import ensure_node_packages, load_in_foxglove
+from tests.support.missions import short_paper
+from tests.support.system import ROOT, System
+
+pytestmark = pytest.mark.system  # runs `flyalong simulate` and node
+
+
+@pytest.fixture(scope="module")
+def simulated(tmp_path_factory, paper_spec):
+    spec = short_paper(paper_spec)
+    folder = tmp_path_factory.mktemp("sim")
+    mission = folder / "mission.yaml"
+    mission.write_text(yaml.safe_dump(spec.model_dump(mode="json", exclude_none=True)))
+    r = subprocess.run(System.cli("simulate", str(mission), "--out", str(folder / "out"),
+                                    "--no-plots", "--quiet"),
+                       cwd=ROOT, capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stdout + r.stderr
+    return spec, folder / "out" / f"{spec.id}.mcap"
+
+
+def test_simulate_recording_opens_whole_in_foxglove(simulated):
+    spec, path = simulated
+    report = load_in_foxglove(path)
+    assert report["loader"].startswith("@foxglove/studio-base@")
+    [f] = report["reports"]
+    assert f["problems"] == []
+    channels = f["channels"]
+    keys = Keys()
+    assert set(channels) == {keys.mission(spec.id, t) for t in TOPICS} | {
+        "/tf", "/scene/models", "/scene/planned_path", "/scene/probe_trace", "/scene/probe_trace_head"}
+    for topic in ("spec", "plan", "state", "clearance", "events", "summary", "verdict"):
+        assert channels[keys.mission(spec.id, topic)]["messages"] >= 1, topic
+    # What a Plot panel offers: the tracking error, the base's drift, the clearance.
+    state = channels[keys.mission(spec.id, "state")]["fields"]
+    assert {"err_pos:float64", "err_rot:float64", "base:RobotState.base", "com:float64[]"} <= set(state)
+    clearance = channels[keys.mission(spec.id, "clearance")]["fields"]
+    assert "min_distance:float64" in clearance
+    # The robot's seven links and the target, with their meshes, from the file alone.
+    assert f["models"] == 8 and f["mesh_bytes"] > 500_000 and f["file_urls"] == 0
+    assert channels["/tf"]["messages"] == channels[keys.mission(spec.id, "state")]["messages"]
+    assert channels["/scene/probe_trace_head"]["messages"] > channels["/scene/probe_trace"]["messages"]
+
+
+def test_the_loader_finds_what_foxglove_would_drop(tmp_path):
+    """The check is no rubber stamp: pydantic's own schema (what recordings carried before) and
+    a model at a file:// URL are reported, as Foxglove would drop or fail to draw them."""
+    path = tmp_path / "old.mcap"
+    with path.open("wb") as f:
+        w = Writer(f)
+        w.start()
+        state = w.register_channel("state", "json", w.register_schema(
+            "RobotState", "jsonschema", json.dumps(json_schema(RobotState)).encode()))
+        scene = w.register_channel("/scene/models", "protobuf",
+                                   w.register_schema(*foxglove_schema(SceneUpdate)))
+        w.add_message(state, 1, b"{}", 1)
+        w.add_message(scene, 1, SceneUpdate(entities=[SceneEntity(id="a", frame_id="nowhere", models=[
+            ModelPrimitive(url="file:///home/me/link1.glb")])]).encode(), 1)
+        w.finish()
+    [f] = load_in_foxglove(path)["reports"]
+    problems = "\n".join(f["problems"])
+    assert "state: Foxglove's parseChannel throws" in problems
+    assert "resolves on the recording machine only" in problems
+    assert "frame nowhere is not in /tf" in problems
+    assert "fails foxglove.SceneUpdate" in problems  # no lifetime, as the official schema wants
+    assert f["file_urls"] == 1
+
+
+def test_foxglove_studio_draws_the_robot_with_its_meshes(simulated, tmp_path):
+    """Foxglove Studio's own web build (npm @foxglove/studio-base 1.48) in headless chromium
+    opens simulate's recording and draws the robot and the target with their meshes: their
+    solar arrays' blue fills a good part of the 3D panel (without the meshes it shows only
+    frame axes on a grey background), and the app reports no error of its own."""
+    _, path = simulated
+    ensure_node_packages()
+    shot = tmp_path / "studio.png"
+    logged = screenshot(path, shot, at=20.0)
+    assert not [line for line in logged if line.startswith("pageerror")], logged
+    with Image.open(shot) as image:
+        panel = np.asarray(image.convert("RGB").crop((430, 40, 1080, 780))).astype(int)
+    r, g, b = panel[..., 0], panel[..., 1], panel[..., 2]
+    solar_blue = (b > r + 40) & (b > g + 20)
+    assert solar_blue.mean() > 0.02, solar_blue.mean()

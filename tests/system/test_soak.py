@@ -1,0 +1,31 @@
+"""A short soak (bench/soak.py, run as a user runs it): a warm-up round of 20 missions, then 20
+in flight for a minute through the whole system (plus draining), none lost, no service
+restarted, memory flat: each process's at rest after the warm-up against at rest at the end."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from tests.support.paths import ROOT
+
+pytestmark = [pytest.mark.soak, pytest.mark.system]
+
+
+def test_twenty_missions_at_a_time_none_lost_memory_flat(tmp_path):
+    out = tmp_path / "soak.json"
+    r = subprocess.run([sys.executable, str(ROOT / "bench" / "soak.py"), "--minutes", "1",
+                        "--concurrent", "20", "--json", str(out)], capture_output=True, text=True,
+                       timeout=900, cwd=ROOT)
+    assert r.returncode == 0, r.stdout + r.stderr
+    result = json.loads(out.read_text())
+    assert result["missions"] >= 20 and result["lost"] == 0, result
+    assert result["outcomes"] == {"completed/safe": result["ended"]}, result
+    assert result["restarted"] == [], result
+    for service, m in result["memory"].items():
+        # Flat: what grows after the warm-up is bounded (histories and caches are capped); a few
+        # megabytes over ~80 missions, where 100 kB kept per mission would show.
+        assert m["growth_kib"] < 32 * 1024, (service, m)

@@ -1,0 +1,208 @@
+"""The API's pure core: status from events, what a POST body becomes, SSE framing, cursors."""
+
+from __future__ import annotations
+
+import datetime as dt
+import json
+import time
+
+import pytest
+import yaml
+
+from services.api import lifecycle, sse
+from services.api.lifecycle import Progress, advance, reconcile
+from services.api.store import BadCursor, decode_cursor, encode_cursor
+from services.api.submission import (
+    SubmissionError,
+    check_work,
+    merge,
+    read_body,
+    resolve,
+    work,
+)
+from services.messages import MissionEvent, MissionSpec, load_mission
+from services.planner.limits import Limits
+from tests.support.paths import PAPER
+
+
+def ev(kind: str, service: str = "kinematics/a", **kw) -> MissionEvent:
+    return MissionEvent(mission_id="m", kind=kind, service=service, wall_time=time.time(), **kw)
+
+
+def paper_doc() -> dict:
+    return yaml.safe_load(PAPER.read_text())
+
+
+def presets(name: str) -> dict | None:
+    return paper_doc() if name == "paper-circle" else None
+
+
+# --- lifecycle --------------------------------------------------------------------------------
+
+
+def test_status_moves_forward_only_and_the_first_outcome_stays():
+    p = Progress("submitted")
+    for kind in ("accepted", "running"):
+        step = advance(p, ev(kind))
+        assert step.changed
+        p = step.progress
+    assert p.status == "running" and p.holder == "kinematics/a"
+    late = advance(p, ev("planned", "planner/b"))  # the planner's event overtaken by the kinematics'
+    assert not late.changed and late.progress.status == "running"
+    end = advance(p, ev("failed", reason="collision", sim_time=8.4, detail="touch"))
+    assert end.ended and end.progress.status == "failed" and end.progress.reason == "collision"
+    assert end.progress.sim_time == 8.4
+    after = advance(end.progress, ev("completed"))
+    assert not after.changed and after.progress.status == "failed"
+
+
+def test_running_marks_the_start():
+    assert advance(Progress("planned"), ev("running")).started
+    assert not advance(Progress("accepted"), ev("planned", "planner/x")).started
+
+
+@pytest.mark.parametrize("status, holder, acknowledged, alive, action", [
+    ("submitted", None, False, set(), "republish"),
+    ("running", "kinematics/a", True, {"kinematics/a"}, "follow"),
+    ("running", "kinematics/a", True, {"kinematics/b"}, "lost"),
+    ("accepted", "planner/a", True, set(), "lost"),
+    ("planned", "planner/a", True, set(), "follow"),  # it waits for a kinematics, not the planner
+])
+def test_reconcile_after_restart(status, holder, acknowledged, alive, action):
+    assert reconcile(Progress(status, holder), acknowledged, alive) == action
+
+
+def test_status_lists_are_consistent():
+    assert set(lifecycle.WAITING) < set(lifecycle.ACTIVE)
+    assert set(lifecycle.STATUSES) == set(lifecycle.ACTIVE) | set(lifecycle.TERMINAL)
+
+
+# --- submissions ------------------------------------------------------------------------------
+
+
+def test_json_and_yaml_bodies_give_the_same_spec():
+    doc = paper_doc()
+    a = resolve(read_body(json.dumps(doc).encode(), "application/json"), presets)
+    b = resolve(read_body(PAPER.read_bytes(), "application/yaml; charset=utf-8"), presets)
+    assert a.spec == b.spec == load_mission(PAPER)
+    assert a.request_hash == b.request_hash
+    assert not a.generated_id
+
+
+def test_a_spec_without_id_gets_one():
+    doc = paper_doc()
+    del doc["id"]
+    sub = resolve(doc, presets)
+    assert sub.generated_id and sub.spec.id.startswith("mission-")
+    assert resolve(doc, presets).spec.id != sub.spec.id
+
+
+def test_preset_with_overrides_merges_mappings_and_replaces_lists():
+    sub = resolve({"preset": "paper-circle", "overrides": {"control": {"rate_hz": 500},
+                                                           "initial": {"joints_deg": [0] * 6}}}, presets)
+    assert sub.spec.id.startswith("paper-circle-") and sub.generated_id
+    assert sub.spec.control.rate_hz == 500 and sub.spec.control.gain_position == 20.0
+    assert sub.spec.initial.joints_deg == [0] * 6
+    assert merge({"a": {"b": 1, "c": [1, 2]}}, {"a": {"c": [3]}}) == {"a": {"b": 1, "c": [3]}}
+    named = resolve({"preset": "paper-circle", "overrides": {"id": "mine"}}, presets)
+    assert named.spec.id == "mine" and not named.generated_id
+
+
+def test_every_bad_field_is_named_as_the_cli_names_it():
+    doc = paper_doc()
+    doc["trajectory"][1]["radius"] = -1
+    doc["state_rate_hz"] = 0
+    with pytest.raises(SubmissionError) as err:
+        resolve(doc, presets)
+    fields = {e.field: e.message for e in err.value.errors}
+    assert fields["trajectory[1].circle.radius"] == "Input should be greater than 0"
+    assert "state_rate_hz" in fields
+    assert "trajectory[1].circle.radius: Input should be greater than 0" in err.value.detail
+    with pytest.raises(SubmissionError) as err:
+        resolve({"preset": "paper-circle", "overrides": {"radius": 1}}, presets)
+    assert err.value.errors[0].field == "overrides.radius"
+
+
+@pytest.mark.parametrize("body, media, kind", [
+    (b"{", "application/json", "malformed"),
+    (b"a: [", "application/yaml", "malformed"),
+    (b"\xff", "application/json", "malformed"),
+    (b"id: x", "text/plain", "media-type"),
+])
+def test_unreadable_bodies(body, media, kind):
+    with pytest.raises(SubmissionError) as err:
+        read_body(body, media)
+    assert err.value.kind == kind
+
+
+@pytest.mark.parametrize("data", [None, [], "x", {"preset": 3}, {"preset": "nope"},
+                                  {"preset": "paper-circle", "extra": 1},
+                                  {"preset": "paper-circle", "overrides": []}])
+def test_bad_submissions(data):
+    with pytest.raises(SubmissionError):
+        resolve(data, presets)
+
+
+def test_work_is_bounded():
+    spec = load_mission(PAPER)
+    w = work(spec)
+    assert w.duration == 85.0 and w.steps == 85_000 and w.states == 8_500
+    check_work(spec, Limits(max_steps=85_000))
+    with pytest.raises(SubmissionError) as err:
+        check_work(spec, Limits(max_steps=84_999))
+    assert err.value.kind == "too-large" and err.value.errors[0].field == "trajectory"
+    assert "FLYALONG_MAX_STEPS" in err.value.detail
+    with pytest.raises(SubmissionError) as err:
+        check_work(spec, Limits(max_states=8_000))
+    assert err.value.errors[0].field == "state_rate_hz"
+    approach = MissionSpec.model_validate({**spec.model_dump(exclude_none=True),
+                                           "trajectory": [{"type": "approach", "max_speed": 0.1},
+                                                          *spec.model_dump()["trajectory"][1:]]})
+    # The planner's own time at max_speed (1.875 · distance / max_speed) over the 5 m bound.
+    assert work(approach).duration == pytest.approx(1.875 * 5.0 / 0.1 + 65.0)
+
+
+# --- SSE and cursors --------------------------------------------------------------------------
+
+
+def test_sse_frames():
+    e = ev("running", sim_time=0.0)
+    text = sse.event_frame(7, e).decode()
+    assert text.startswith("id: 7\ndata: {") and text.endswith("}\n\n")
+    assert MissionEvent.model_validate_json(text.split("data: ", 1)[1]) == e
+    multi = sse.frame('{"a":\n1}', event="state").decode()
+    assert multi == 'event: state\ndata: {"a":1}\n\n'
+    assert sse.parse_last_event_id(None) is None and sse.parse_last_event_id(" 12 ") == 12
+    for bad in ("x", "-1", "1.5"):
+        with pytest.raises(ValueError):
+            sse.parse_last_event_id(bad)
+
+
+def test_cursor_round_trip_and_garbage():
+    t = dt.datetime(2026, 1, 2, 3, 4, 5, 678901, tzinfo=dt.UTC)
+    assert decode_cursor(encode_cursor(t, "abc")) == (t, "abc")
+    for bad in ("", "x", "!!!", encode_cursor(t, "a")[:-3]):
+        with pytest.raises(BadCursor):
+            decode_cursor(bad)
+
+
+# --- artifacts ------------------------------------------------------------------------------
+
+
+def test_artifact_paths_never_leave_their_folder(tmp_path):
+    from services.api.artifacts import ArtifactMissing, find_recording, inside
+
+    root = tmp_path / "rec"
+    root.mkdir()
+    (tmp_path / "secret").write_text("x")
+    (root / "link.mcap").symlink_to(tmp_path / "secret")
+    for bad in (root / ".." / "secret", root / "link.mcap"):
+        with pytest.raises(ArtifactMissing):
+            inside(root, bad)
+    assert inside(root, root / "a.mcap") == (root / "a.mcap").resolve()
+    for name in ("m-20260101-120000.mcap", "m-20260101-130000.mcap", "m-20260101-130000-2.mcap",
+                 "m-x-20260101-140000.mcap", "m-20260101-150000.csv", "m-junk.mcap"):
+        (root / name).write_bytes(b"")
+    assert find_recording(root, "m").name == "m-20260101-130000-2.mcap"
+    assert find_recording(root, "m-x").name == "m-x-20260101-140000.mcap"
+    assert find_recording(root, "n") is None and find_recording(tmp_path / "none", "m") is None
