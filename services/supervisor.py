@@ -25,7 +25,7 @@ import time
 from dataclasses import dataclass, field
 
 from services.bus import Bus, BusConfig, Liveliness
-from services.bus.runner import log
+from services.bus.logs import log
 from services.registry import NAMES as SERVICES
 from services.settings import Settings, variable
 

@@ -12,7 +12,7 @@ from sqlalchemy.engine import make_url
 from sqlalchemy.exc import SQLAlchemyError
 
 from services.bus import Bus
-from services.bus.runner import Service, log
+from services.bus.service import Service
 
 from .app import create_app
 from .config import load_api_config
@@ -37,11 +37,11 @@ class ApiService(Service):
             raise SystemExit(f"[api] cannot use the database {where}: {err}") from None
         hub, states = EventHub(), LatestStates()
         self.follower = Follower(bus, self.store, states, hub, self.config.recordings, self.me,
-                                 log=lambda text: log(self.name, text))
+                                 log=self.log)
         from .sweeps import Launcher, SweepBook
 
         self.sweeps = sweeps = Launcher(SweepBook(self.store), self.config.recordings,
-                          log=lambda text: log(self.name, text))
+                          log=self.log)
         ctx = Context(self.config, self.store, self.follower, hub, states, self.instance,
                       bus.keys.prefix, sweeps)
         self.server = uvicorn.Server(uvicorn.Config(
@@ -61,9 +61,9 @@ class ApiService(Service):
                                  "(FLYALONG_API_HOST, FLYALONG_API_PORT): see the error above")
             time.sleep(0.02)
         where = self.store.engine.url.render_as_string(hide_password=True)
-        log(self.name, f"serving {self.config.url} (database {where})")
+        self.log(f"serving {self.config.url} (database {where})")
         if not self.config.loopback and self.config.token is None:
-            log(self.name, f"warning: listening on {self.config.host} without FLYALONG_API_TOKEN: "
+            self.log(f"warning: listening on {self.config.host} without FLYALONG_API_TOKEN: "
                 "anyone who reaches this address can submit and delete missions")
 
     def run(self) -> None:

@@ -4,19 +4,17 @@ from __future__ import annotations
 
 import ctypes
 import functools
-import logging
 import os
 import sys
 import threading
 from collections.abc import Callable
 
-from pydantic import BaseModel
-
-from services.messages import instance_name, mission_event
 from services.settings import PREFIX, Settings
 from services.signals import stop_on_signals
 
 from .config import BusConfig
+from .logs import log
+from .service import Service
 from .session import Bus
 
 TRIM_INTERVAL = 5.0  # s between two returns of the freed heap to the system
@@ -52,73 +50,6 @@ def _trim_memory(stop: threading.Event) -> None:
 EXIT_DEADLINE = 4.0
 
 
-class _Lines(logging.Formatter):
-    """`[service] text`: the service is the logger's name under `flyalong.` (`flyalong.api`,
-    `flyalong.recorder`), the one layout every process writes, its own lines and the API's."""
-
-    def format(self, record: logging.LogRecord) -> str:
-        return f"[{record.name.removeprefix('flyalong.')}] {record.getMessage()}"
-
-
-class _Stderr(logging.StreamHandler):
-    """To whatever sys.stderr is when a line is written (a test's capture, a redirect)."""
-
-    def emit(self, record: logging.LogRecord) -> None:
-        self.stream = sys.stderr
-        super().emit(record)
-
-    def handleError(self, record: logging.LogRecord) -> None:
-        pass  # stderr is gone (a killed `flyalong up` read it): shut down cleanly anyway
-
-
-@functools.cache
-def configure_logging() -> logging.Logger:
-    """Standard logging for every `flyalong.*` logger, set up once a process: to stderr, one
-    line a record, at INFO. Called on import: a service's module and the API's get it alike."""
-    root = logging.getLogger("flyalong")
-    handler = _Stderr(sys.stderr)
-    handler.setFormatter(_Lines())
-    root.addHandler(handler)
-    root.setLevel(logging.INFO)
-    root.propagate = False
-    return root
-
-
-def log(service: str, text: str) -> None:
-    """One line of `service`'s log (logger `flyalong.<service>`)."""
-    logging.getLogger(f"flyalong.{service}").info(text)
-
-
-configure_logging()
-
-
-class Service:
-    """What every service shares: its name, instance, bus and stop flag."""
-
-    name = "service"
-    # Added to the process's nice value: an observer that may fall behind for a moment and
-    # catch up (the recorder) yields the CPU to the services a mission's outcome waits for.
-    niceness = 0
-
-    def __init__(self, bus: Bus, stop: threading.Event, instance: str | None = None) -> None:
-        self.bus = bus
-        self.stop = stop
-        self.instance = instance or instance_name()
-        self.me = f"{self.name}/{self.instance}"
-
-    def publish_event(self, mission_id: str, kind: str, **kw) -> None:
-        """A MissionEvent of this service (keywords as services.messages.mission_event's)."""
-        try:
-            self.bus.put(self.bus.keys.mission(mission_id, "events"),
-                         mission_event(mission_id, kind, self.me, **kw))
-        except ValueError as err:  # a mission id that is no key chunk: nobody can listen to it
-            log(self.name, f"cannot report {kind} for {mission_id!r}: {err}")
-
-    def put(self, mission_id: str, topic: str, message: BaseModel) -> None:
-        self.bus.put(self.bus.keys.mission(mission_id, topic), message)
-
-    def run(self) -> None:  # pragma: no cover - each service overrides
-        raise NotImplementedError
 
 
 # s a thread may hold the GIL while another waits for it (Python's default: 5 ms). A Zenoh
@@ -159,10 +90,10 @@ def run_service(factory: Callable[[Bus, threading.Event], Service],
             on_open(bus)
         service = factory(bus, stop)
         bus.token(service.name, service.instance)
-        log(service.name, f"running as {service.me} (bus: {bus.config.mode}, prefix {bus.keys.prefix})")
+        service.log(f"running as {service.me} (bus: {bus.config.mode}, prefix {bus.keys.prefix})")
         try:
             service.run()
         finally:
             stop.set()
-            log(service.name, "stopped")
+            service.log("stopped")
     return 0

@@ -7,13 +7,15 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from typing import Generic, TypeVar
+from typing import TYPE_CHECKING, Generic, TypeVar
 
 from services.messages import TERMINAL, DecodeError, MissionEvent, decode
 
 from .assign import Assigner, Decision, Orphan
-from .runner import Service
 from .session import Bus, Inbox, Liveliness
+
+if TYPE_CHECKING:
+    from .service import Service
 
 
 class Share:
@@ -123,9 +125,9 @@ class StartRequests:
 
     REMEMBERED = 4096  # missions asked about; then the memory starts afresh
 
-    def __init__(self, bus: Bus) -> None:
+    def __init__(self, bus: Bus, replies: Inbox | None = None) -> None:
         self.bus = bus
-        self.replies = Inbox()
+        self.replies = replies if replies is not None else Inbox()
         self._asked: set[str] = set()
 
     def ask(self, mission_id: str) -> bool:

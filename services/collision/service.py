@@ -22,9 +22,9 @@ from collections import OrderedDict, deque
 
 import zenoh
 
-from services.bus import Bus, Inbox, Liveliness, Publisher, Received
-from services.bus.runner import Service, log
-from services.bus.share import Held, Share
+from services.bus import Bus, Publisher
+from services.bus.service import Service
+from services.bus.share import Held
 from services.messages import (
     TERMINAL,
     CollisionSummary,
@@ -46,97 +46,72 @@ FINISHED_MEMORY = 1024  # ids whose verdict is out: their late messages are igno
 
 class CollisionService(Service):
     name = "collision"
+    idle_wait = 0.02  # verdicts fall due by time too (answer_and_finish)
 
     def __init__(self, bus: Bus, stop: threading.Event, instance: str | None = None) -> None:
         super().__init__(bus, stop, instance)
-        self.inbox = bus.subscribe(bus.keys.all_missions("plan"))
-        bus.subscribe(bus.keys.all_missions("events"), self.inbox)
-        bus.subscribe(bus.keys.all_gates("state"), self.inbox)
-        self.queries = Inbox()
-        bus.queryable(bus.keys.all_missions("verdict"), self.queries)
+        self.listen("plan", lambda mid, payload: self.settling.add(mid, (mid, "plan", payload)))
+        self.listen("events", self.on_event)
+        self.listen("state", lambda mid, payload: self.settling.add(mid, (mid, "state", payload)),
+                    space="gate")
+        self.answer("verdict", self.on_query)
         self.watches: OrderedDict[str, MissionWatch] = OrderedDict()
         self.held: dict[str, list[zenoh.Query]] = {}  # verdict queries not yet answerable
         self.publishers: dict[str, Publisher] = {}
         self.finished: deque[str] = deque(maxlen=FINISHED_MEMORY)
         self.bad_payloads = 0
-        self.share = Share(self, self.inbox, forget_on_end=False)
-        self.settling: Held[Received] = Held(self.share, self.receive)  # while a claim settles
+        self.share_missions(forget_on_end=False)
+        # (mission, topic, payload or event) of missions whose claim settles
+        self.settling: Held[tuple[str, str, object]] = self.hold(lambda m: self.receive(*m))
 
-    def run(self) -> None:
-        try:
-            while not self.stop.is_set():
-                item = self.inbox.get(timeout=0.02)
-                try:
-                    if isinstance(item, Received):
-                        self.sort(item)
-                    elif isinstance(item, Liveliness):
-                        self.share.on_liveliness(item)
-                    self.settling.settle()
-                    while (query := self.queries.get(timeout=0)) is not None:
-                        self.on_query(query)
-                    self.answer_and_finish(time.monotonic())
-                except Exception as err:  # one mission's bug must not stop the others
-                    log(self.name, f"{getattr(item, 'key', 'finishing')}: {err!r}")
-        finally:
-            for queries in self.held.values():
-                for q in queries:
-                    q.drop()
-            for pub in self.publishers.values():
-                pub.close()
+    def tick(self, now: float) -> None:
+        self.answer_and_finish(now)
 
-    def sort(self, item: Received) -> None:
-        """Into this instance's work if the mission is its own (claims and ends are followed
-        whoever's the mission is)."""
-        parsed = self.parse(item.key)
-        if parsed is None:
-            return
-        mid, topic = parsed
-        if topic == "events":
-            e = self.share.event(item.payload)
-            retry = (e is not None and e.kind == "claimed" and e.service.startswith("kinematics/")
-                     and (e.attempt or 1) > 1)
-            if retry and mid in self.watches and self.share.assigner.holds(mid):
-                self.check_afresh(mid)
-        self.settling.add(mid, item)
+    def close(self) -> None:
+        for queries in self.held.values():
+            for q in queries:
+                q.drop()
+        for pub in self.publishers.values():
+            pub.close()
+
+    def on_event(self, mid: str, e: MissionEvent) -> None:
+        """Claims and ends are followed whoever's the mission is; a kinematics' claim of a
+        later attempt means the mission is flown again."""
+        retry = e.kind == "claimed" and e.service.startswith("kinematics/") and (e.attempt or 1) > 1
+        if retry and mid in self.watches and self.share.assigner.holds(mid):
+            self.check_afresh(mid)
+        self.settling.add(mid, (mid, "events", e))
 
     def check_afresh(self, mid: str) -> None:
         """The mission is flown again from its start: its states so far are not this flight's."""
         old = self.watches.pop(mid)
         if old.plan is None:
             return
-        log(self.name, f"{mid}: flown again: checking afresh")
+        self.log("flown again: checking afresh", mid)
         watch = self.watches[mid] = MissionWatch(mid, time.monotonic())
         early, results = watch.on_plan(old.plan, time.monotonic())
         if early is not None:
             self.put(mid, "verdict", early)
 
-    def parse(self, key: str) -> tuple[str, str] | None:
-        """(mission, topic): "state" is a block to check (the gate's key: the only states here)."""
-        return self.bus.keys.parse_mission(key) or self.bus.keys.parse_gate(key)
-
-    def receive(self, item: Received) -> None:
-        parsed = self.parse(item.key)
-        if parsed is None:
-            return
-        mid, topic = parsed
+    def receive(self, mid: str, topic: str, message) -> None:
+        """A message of a mission of this instance's: its plan, a block of its states (the
+        gate's key: the only states here) or an event."""
         now = time.monotonic()
         if topic == "plan":
-            self.on_plan(mid, item.payload, now)
+            self.on_plan(mid, message, now)
         elif mid in self.finished:
             return  # late messages of a mission whose verdict is out
         elif topic == "state":
-            block = self.configurations(mid, item)
+            block = self.configurations(mid, message)
             if block:
                 watch = self.watch(mid, now)
                 self.clear(mid, watch.on_states(block, now))
-                if watch.plan is None and not watch.plan_requested:
+                if watch.plan is None and self.ask_start(mid):
                     # States of a mission whose plan we never saw (this service restarted
-                    # mid-mission): ask the planner for it, and check from then on.
-                    watch.plan_requested = True
-                    self.bus.request(self.bus.keys.mission(mid, "plan"), self.inbox)
+                    # mid-mission): its plan is asked for, and checked from then on.
+                    self.log("states came before the plan: asking the planner for it", mid)
         elif topic == "events":
-            e = self.decoded(MissionEvent, item)
-            if e is not None and e.kind in TERMINAL and mid in self.watches:
+            if message.kind in TERMINAL and mid in self.watches:
                 self.watches[mid].on_end(now)
 
     def on_plan(self, mid: str, payload: bytes, now: float) -> None:
@@ -160,7 +135,7 @@ class CollisionService(Service):
         self.watches[mid] = watch
         early, results = watch.on_plan(plan, now)
         if early is not None:
-            log(self.name, f"{mid}: unchecked: {early.detail}")
+            self.log(f"unchecked: {early.detail}", mid)
             self.put(mid, "verdict", early)
         self.clear(mid, results)
 
@@ -190,14 +165,14 @@ class CollisionService(Service):
             self.watches[mid] = MissionWatch(mid, now)
         return self.watches[mid]
 
-    def configurations(self, mid: str, item: Received) -> list[Configuration]:
+    def configurations(self, mid: str, payload: bytes) -> list[Configuration]:
         """A block's states as the check needs them: read at once when every line is a valid
         state of the mission (checker.configurations_of), else decoded line by line (a bad line
         counted, logged and left out)."""
-        block = configurations_of(item.payload, mid)
+        block = configurations_of(payload, mid)
         if block is None:
-            block = [configuration_of(s) for line in lines(item.payload)
-                     if (s := self.decoded(RobotState, item, line)) is not None]
+            block = [configuration_of(s) for line in lines(payload)
+                     if (s := self.decoded(RobotState, mid, line)) is not None]
         return block
 
     def clear(self, mid: str, clearances: list[ClearanceLine]) -> None:
@@ -212,13 +187,14 @@ class CollisionService(Service):
                                                             express=True)
         return pub
 
-    def decoded(self, model, item: Received, payload: bytes | None = None):
+    def decoded(self, model, mid: str, payload: bytes):
         try:
-            return decode(model, item.payload if payload is None else payload)
+            return decode(model, payload)
         except DecodeError as err:
             self.bad_payloads += 1
             if self.bad_payloads <= 10 or self.bad_payloads % 1000 == 0:
-                log(self.name, f"{item.key}: ignored ({self.bad_payloads} so far): {err}")
+                self.log(f"{self.bus.keys.gate(mid, 'state')}: ignored ({self.bad_payloads} so "
+                         f"far): {err}")
             return None
 
     def answer_and_finish(self, now: float) -> None:
@@ -229,17 +205,17 @@ class CollisionService(Service):
         verdict = watch.verdict()
         if watch.plan is not None:  # on the topic first: everyone has it before the summary
             self.put(mid, "verdict", verdict)
-            log(self.name, f"{mid}: {verdict.verdict} over {verdict.states_checked} states"
+            self.log(f"{verdict.verdict} over {verdict.states_checked} states"
                 + (f", min clearance {verdict.min_distance * 1e3:.1f} mm ({' / '.join(verdict.min_pair)})"
                    if verdict.min_distance is not None and verdict.min_pair else "")
-                + (f" ({verdict.detail})" if verdict.detail else ""))
-        self.answer(mid, verdict)
+                + (f" ({verdict.detail})" if verdict.detail else ""), mid)
+        self.reply_verdict(mid, verdict)
         pub = self.publishers.pop(mid, None)
         if pub is not None:
             pub.close()
         self.finished.append(mid)
 
-    def answer(self, mid: str, verdict: CollisionSummary) -> None:
+    def reply_verdict(self, mid: str, verdict: CollisionSummary) -> None:
         payload = encode(verdict)
         for query in self.held.pop(mid, []):
             try:

@@ -47,7 +47,6 @@ class MissionWatch:
         self.pending: deque[Configuration] = deque(maxlen=MAX_PENDING)
         self.ended_at: float | None = None
         self.asked: tuple[int, float] | None = None  # (states flown, deadline) of a verdict query
-        self.plan_requested = False  # asked the bus for a plan we missed
         self._load = robot_loader
 
     @property

@@ -12,8 +12,7 @@ import time
 import foxglove
 
 from services.bus import Bus
-from services.bus.runner import Service, log
-from services.bus.share import StartRequests
+from services.bus.service import Service
 from services.messages import TOPIC_MODELS, flat_json_schema, parse_mission_key
 from services.recorder.schemas import FOXGLOVE_CHANNELS, FOXGLOVE_ENCODING, foxglove_schema
 
@@ -63,16 +62,15 @@ class FoxgloveLiveService(Service):
                                                data=json.dumps(flat_json_schema(model)).encode())
                         for topic, model in TOPIC_MODELS.items()}
         self.live = LiveMissions(bus.keys.prefix)
-        self.start_requests = StartRequests(bus)  # the spec and plan of missions whose start we missed
         self.subscriber = bus.channel(bus.keys.all_missions("**"), INBOX)
-        log(self.name, f"foxglove: ws://{self.config.host}:{self.server.port}")
+        self.log(f"foxglove: ws://{self.config.host}:{self.server.port}")
 
     def run(self) -> None:
         try:
             while not self.stop.is_set():
                 sample = self.subscriber.try_recv()
                 if sample is None:
-                    while (reply := self.start_requests.replies.get(timeout=0)) is not None:
+                    while (reply := self.inbox.get(timeout=0)) is not None:  # ask_start's
                         self.receive(reply.key, reply.payload)
                     for topic in self.listener.take() & set(self.live.latched):
                         self.send(self.live.latched[topic])
@@ -90,7 +88,7 @@ class FoxgloveLiveService(Service):
                 self.send(out)
             self.forget()
         except Exception as err:  # noqa: BLE001 - one bad message must not stop the view
-            log(self.name, f"{key}: not sent: {err!r}")
+            self.log(f"{key}: not sent: {err!r}")
 
     def ask_for_the_start(self, key: str) -> None:
         """A mission seen without its spec (it was published before this service's subscription
@@ -102,7 +100,7 @@ class FoxgloveLiveService(Service):
         mission = self.live.missions.get(parsed[0])
         if mission is None or mission.foxglove.frames_tried:
             return
-        self.start_requests.ask(parsed[0])
+        self.ask_start(parsed[0])
 
     def send(self, out: Out) -> None:
         channel = self.channels.get(out.topic)

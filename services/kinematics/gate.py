@@ -127,4 +127,4 @@ class ClearanceGate:
 
     def _open(self, why: str) -> None:
         self.active = False
-        self.log(f"{self.box.mission_id}: flying on without waiting for the collision check: {why}")
+        self.log(f"flying on without waiting for the collision check: {why}")

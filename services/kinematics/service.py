@@ -22,14 +22,14 @@ import time
 from collections import OrderedDict, deque
 from concurrent.futures import ThreadPoolExecutor
 
-from services.bus import Bus, Liveliness, Received
+from services.bus import Bus, Liveliness
 from services.bus.assign import Decision
-from services.bus.runner import Service, log
-from services.bus.share import Share
+from services.bus.service import Service
 from services.messages import (
     TERMINAL,
     CollisionSummary,
     DecodeError,
+    MissionEvent,
     Plan,
     VerdictQuery,
     decode,
@@ -54,17 +54,19 @@ PLAN_MEMORY = 256  # plans of missions in flight (here or elsewhere) kept for a 
 class KinematicsService(Service):
     name = "kinematics"
 
+    busy_wait, idle_wait = 0.01, 0.05
+
     def __init__(self, bus: Bus, stop: threading.Event, instance: str | None = None) -> None:
         super().__init__(bus, stop, instance)
         keys = bus.keys
-        self.mail = Mailboxes(keys)
+        self.mail = Mailboxes(keys)  # the flights' own: read by their threads, not the loop
         for topic in ("verdict", "cancel"):
             bus.subscribe(keys.all_missions(topic), self.mail)  # type: ignore[arg-type]
         bus.subscribe(keys.all_gates("clearance"), self.mail)  # type: ignore[arg-type]
-        self.inbox = bus.subscribe(keys.all_missions("plan"))
-        bus.subscribe(keys.all_missions("events"), self.inbox)  # claims, and missions' ends
+        self.listen("plan", self.on_plan)
+        self.listen("events", self.on_event)  # claims, and missions' ends
         bus.watch_services(self.inbox, service="collision")
-        self.share = Share(self, self.inbox)
+        self.share_missions()
         self.plans: OrderedDict[str, Plan] = OrderedDict()  # missions not ended, any instance's
         self.settling: set[str] = set()  # claimed here, not settled yet
         self.attempts: dict[str, int] = {}  # the attempt flown here
@@ -75,28 +77,26 @@ class KinematicsService(Service):
         self.flying: set[str] = set()
         self.lock = threading.Lock()
 
-    def run(self) -> None:
-        try:
-            while not self.stop.is_set():
-                item = self.inbox.get(timeout=0.01 if self.settling else 0.05)
-                try:
-                    if isinstance(item, Received):
-                        self.receive(item)
-                    elif isinstance(item, Liveliness) and item.service == "collision":
-                        (self.collision.add if item.alive else self.collision.discard)(item.instance)
-                    elif isinstance(item, Liveliness):
-                        self.on_member(item)
-                    for mid in list(self.settling):
-                        self.consider(mid)
-                    self.dispatch()
-                except Exception as err:  # noqa: BLE001 - a bug must not take the service down
-                    log(self.name, f"{getattr(item, 'key', 'dispatch')}: {err!r}")
-        finally:
-            self.mail.wake_all()
-            self.pool.shutdown(wait=True, cancel_futures=True)
-            for plan in self.queue:
-                self.publish_event(plan.mission_id, "failed", reason="service-lost",
-                                   verdict="unchecked", detail="kinematics service stopped")
+    def busy(self) -> bool:
+        return bool(self.settling)
+
+    def tick(self, now: float) -> None:
+        for mid in list(self.settling):
+            self.consider(mid)
+        self.start_what_fits()
+
+    def close(self) -> None:
+        self.mail.wake_all()
+        self.pool.shutdown(wait=True, cancel_futures=True)
+        for plan in self.queue:
+            self.publish_event(plan.mission_id, "failed", reason="service-lost",
+                               verdict="unchecked", detail="kinematics service stopped")
+
+    def on_liveliness(self, item: Liveliness) -> None:
+        if item.service == "collision":
+            (self.collision.add if item.alive else self.collision.discard)(item.instance)
+        else:
+            self.on_member(item)
 
     def on_member(self, item: Liveliness) -> None:
         """A kinematics instance came or went: a mission it was flying is flown again here if
@@ -107,8 +107,8 @@ class KinematicsService(Service):
             orphan = orphans.get(mid)
             if orphan is not None:
                 if orphan.attempt < orphan.attempts:
-                    log(self.name, f"{mid}: {item.instance} died flying attempt {orphan.attempt} "
-                        f"of {orphan.attempts}")
+                    self.log(f"{item.instance} died flying attempt {orphan.attempt} of "
+                             f"{orphan.attempts}", mid)
                     self.consider(mid)
             elif not self.share.assigner.claimants(mid):
                 self.consider(mid)
@@ -134,16 +134,15 @@ class KinematicsService(Service):
             return
         self.queue.append(plan)
 
-    def on_event(self, mid: str, payload: bytes) -> None:
-        e = self.share.event(payload)
-        if e is not None and e.kind in TERMINAL:
+    def on_event(self, mid: str, e: MissionEvent) -> None:
+        if e.kind in TERMINAL:
             self.plans.pop(mid, None)
             self.settling.discard(mid)
             if e.service != self.me:  # ended elsewhere: one outcome, so none from here
                 self.drop_queued(mid)
                 if self.mail.end(e):
-                    log(self.name, f"{mid}: {e.service} ended it {e.kind} ({e.reason}) while it "
-                        "flew here: the flight stops, with no outcome of its own")
+                    self.log(f"{e.service} ended it {e.kind} ({e.reason}) while it flew here: the "
+                             "flight stops, with no outcome of its own", mid)
             with self.lock:
                 if mid not in self.flying:
                     self.attempts.pop(mid, None)
@@ -153,16 +152,9 @@ class KinematicsService(Service):
             self.queue.remove(plan)
         self.announced.discard(mid)
 
-    def receive(self, item: Received) -> None:
-        parsed = self.bus.keys.parse_mission(item.key)
-        if parsed is None:
-            return
-        mid = parsed[0]
-        if parsed[1] == "events":
-            self.on_event(mid, item.payload)
-            return
+    def on_plan(self, mid: str, payload: bytes) -> None:
         try:
-            plan = decode(Plan, item.payload)
+            plan = decode(Plan, payload)
         except DecodeError as err:
             self.publish_event(mid, "failed", reason="invalid", verdict="unchecked", detail=f"plan: {err}")
             return
@@ -175,7 +167,7 @@ class KinematicsService(Service):
             self.plans.popitem(last=False)
         self.consider(mid)
 
-    def dispatch(self) -> None:
+    def start_what_fits(self) -> None:
         """Start what fits; end at once the waiting missions that were cancelled."""
         for plan in list(self.queue):
             request = self.mail.pending_cancel(plan.mission_id)
@@ -214,7 +206,7 @@ class KinematicsService(Service):
             to_check = self.bus.publisher(keys.gate(mid, "state"), express=True)
             states = self.bus.publisher(keys.mission(mid, "state"), express=True)
             clearances = self.bus.publisher(keys.mission(mid, "clearance"), express=True)
-            gate = ClearanceGate(box, lambda: bool(self.collision), lambda t: log(self.name, t),
+            gate = ClearanceGate(box, lambda: bool(self.collision), lambda t: self.log(t, mid),
                                  to_check=to_check)
 
             def out(cleared: list, checked: Checked) -> None:
@@ -241,7 +233,7 @@ class KinematicsService(Service):
             self.put(mid, "summary", summary)
             self.bus.put(self.bus.keys.mission(mid, "events"), outcome_event(summary, self.me))
         except Exception as err:  # one mission's bug must not stop the others
-            log(self.name, f"{mid}: crashed: {err!r}")
+            self.log(f"crashed: {err!r}", mid)
             reason, detail = failure_of(err)
             self.publish_event(mid, "failed", reason=reason, detail=detail, verdict="unchecked")
         finally:

@@ -6,9 +6,9 @@ from __future__ import annotations
 import threading
 import time
 
-from services.bus import Bus, Liveliness, Received
-from services.bus.runner import Service
-from services.messages import DecodeError, MissionEvent, decode
+from services.bus import Bus, Liveliness
+from services.bus.service import Service
+from services.messages import MissionEvent
 
 from .book import MissionBook, Verdict
 
@@ -19,23 +19,19 @@ class MonitorService(Service):
     def __init__(self, bus: Bus, stop: threading.Event, instance: str | None = None) -> None:
         super().__init__(bus, stop, instance)
         self.book = MissionBook()
-        self.inbox = bus.subscribe(bus.keys.all_missions("events"))
-        bus.watch_services(self.inbox)
+        self.listen("events", self.on_event)
+        bus.watch_services(self.inbox)  # every service's, not only the monitor's own
 
-    def run(self) -> None:
-        while not self.stop.is_set():
-            item = self.inbox.get(timeout=0.1)
-            now = time.monotonic()
-            verdicts: list[Verdict] = []
-            if isinstance(item, Received):
-                try:
-                    self.book.on_event(decode(MissionEvent, item.payload), now)
-                except DecodeError:
-                    pass  # not an event: nothing to follow
-            elif isinstance(item, Liveliness):
-                verdicts += self.book.on_liveliness(item.service, item.instance, item.alive,
-                                                    now)
-            verdicts += self.book.on_tick(now)
-            for v in verdicts:
-                self.publish_event(v.mission_id, "failed", reason=v.reason, detail=v.detail,
-                                   sim_time=v.sim_time, verdict="unchecked")
+    def on_event(self, mission_id: str, event: MissionEvent) -> None:
+        self.book.on_event(event, time.monotonic())
+
+    def on_liveliness(self, item: Liveliness) -> None:
+        self.end(self.book.on_liveliness(item.service, item.instance, item.alive, time.monotonic()))
+
+    def tick(self, now: float) -> None:
+        self.end(self.book.on_tick(now))
+
+    def end(self, verdicts: list[Verdict]) -> None:
+        for v in verdicts:
+            self.publish_event(v.mission_id, "failed", reason=v.reason, detail=v.detail,
+                               sim_time=v.sim_time, verdict="unchecked")

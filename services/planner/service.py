@@ -18,12 +18,13 @@ import threading
 from collections import OrderedDict
 from dataclasses import dataclass
 
-from services.bus import Bus, Liveliness, Received
-from services.bus.runner import Service, log
-from services.bus.share import Held, Share
+from services.bus import Bus
+from services.bus.service import Service
+from services.bus.share import Held
 from services.messages import (
     TERMINAL,
     DecodeError,
+    MissionEvent,
     MissionFileError,
     MissionSpec,
     decode,
@@ -44,47 +45,25 @@ class InFlight:
 
 class PlannerService(Service):
     name = "planner"
+    idle_wait = 0.2
 
     def __init__(self, bus: Bus, stop: threading.Event, instance: str | None = None) -> None:
         super().__init__(bus, stop, instance)
-        self.inbox = bus.subscribe(bus.keys.all_missions("spec"))
-        bus.subscribe(bus.keys.all_missions("events"), self.inbox)
-        bus.queryable(bus.keys.all_missions("spec"), self.inbox)
-        bus.queryable(bus.keys.all_missions("plan"), self.inbox)
+        self.listen("spec", self.take)
+        self.listen("events", self.on_event)
+        self.answer("spec", self.answer_query)
+        self.answer("plan", self.answer_query)
         self.in_flight: OrderedDict[str, InFlight] = OrderedDict()
-        self.share = Share(self, self.inbox)
+        self.share_missions()
         # Specs whose claim is settling (or warming up): the latest resend of each.
-        self.held: Held[Received] = Held(self.share, self.handle, latest_only=True)
+        self.held: Held[tuple[str, bytes]] = self.hold(lambda m: self.handle(*m), latest_only=True)
 
-    def run(self) -> None:
-        while not self.stop.is_set():
-            item = self.inbox.get(timeout=0.02 if self.held else 0.2)
-            try:
-                if isinstance(item, Received):
-                    self.receive(item)
-                elif isinstance(item, Liveliness):
-                    self.share.on_liveliness(item)
-                elif item is not None:
-                    self.answer(item)
-                self.held.settle()
-            except Exception as err:  # noqa: BLE001 - a bug must not take the service down
-                log(self.name, f"{getattr(item, 'key', item)}: {err!r}")
-
-    def receive(self, item: Received) -> None:
-        parsed = self.bus.keys.parse_mission(item.key)
-        if parsed is None:
-            return
-        if parsed[1] == "events":
-            self.on_event(parsed[0], item.payload)
-        else:
-            self.take(parsed[0], item)
-
-    def take(self, mission_id: str, spec: Received) -> None:
+    def take(self, mission_id: str, payload: bytes) -> None:
         """Plan the spec if this planner is the mission's (a resend of a spec another
         planner has is not ours: its submitter hears that one's acknowledgement)."""
-        self.held.add(mission_id, spec)
+        self.held.add(mission_id, (mission_id, payload))
 
-    def answer(self, query) -> None:
+    def answer_query(self, query) -> None:
         """A query for the spec or plan of a mission in flight (a restarted service's)."""
         try:
             parsed = self.bus.keys.parse_mission(str(query.key_expr))
@@ -95,25 +74,18 @@ class PlannerService(Service):
         finally:
             query.drop()
 
-    def handle(self, item: Received) -> None:
-        parsed = self.bus.keys.parse_mission(item.key)
-        if parsed is None:
-            return
-        mission_id, topic = parsed
-        if topic == "events":
-            self.on_event(mission_id, item.payload)
-            return
-        digest = hashlib.sha256(item.payload).hexdigest()
+    def handle(self, mission_id: str, payload: bytes) -> None:
+        digest = hashlib.sha256(payload).hexdigest()
         known = self.in_flight.get(mission_id)
         if known is not None and known.digest == digest:  # a submitter's retry: acknowledge again
             self.bus.put(self.bus.keys.mission(mission_id, "events"), accepted_event(mission_id, self.me))
             return
         try:
-            spec = decode_spec(item.payload, mission_id)
+            spec = decode_spec(payload, mission_id)
         except MissionFileError as err:
             self.bus.put(self.bus.keys.mission(mission_id, "events"), failed_event(mission_id, err, self.me))
             return
-        self.in_flight[mission_id] = InFlight(digest, item.payload)
+        self.in_flight[mission_id] = InFlight(digest, payload)
         while len(self.in_flight) > IN_FLIGHT_MEMORY:
             self.in_flight.popitem(last=False)
         events = self.bus.keys.mission(mission_id, "events")
@@ -129,9 +101,8 @@ class PlannerService(Service):
             self.in_flight[mission_id].plan = encode(plan)
         self.bus.put(events, planned_event(plan, self.me))
 
-    def on_event(self, mission_id: str, payload: bytes) -> None:
-        e = self.share.event(payload)
-        if e is not None and e.kind in TERMINAL:
+    def on_event(self, mission_id: str, event: MissionEvent) -> None:
+        if event.kind in TERMINAL:
             self.in_flight.pop(mission_id, None)
 
 

@@ -13,10 +13,10 @@ import threading
 import time
 from pathlib import Path
 
-from services.bus import Bus, Inbox, Liveliness
+from services.bus import Bus, Liveliness, Received
 from services.bus.pace import IdlePace
-from services.bus.runner import Service, log
-from services.bus.share import Held, Share, StartRequests
+from services.bus.service import Service
+from services.bus.share import Held
 
 from .archive import Archive, Problem
 from .catalog import recordings_dir
@@ -40,9 +40,8 @@ class RecorderService(Service):
         try:
             self.directory.mkdir(parents=True, exist_ok=True)
         except OSError as err:  # reported per mission, when one comes; the service stays up
-            log(self.name, f"cannot create the recordings directory {self.directory}: {err}")
-        self.archive = Archive(self.directory, bus.keys.prefix, recorder=self.me,
-                               log=lambda text: log(self.name, text))
+            self.log(f"cannot create the recordings directory {self.directory}: {err}")
+        self.archive = Archive(self.directory, bus.keys.prefix, recorder=self.me, log=self.log)
         # Samples wait in Zenoh's own FIFO channel (Rust side) until this thread takes them: no
         # Python callback runs on Zenoh's thread per message, so the GIL stays with the writer
         # (bench/recorder.py: 18k -> 22k messages/s against a callback into an Inbox). FIFO, not
@@ -50,23 +49,22 @@ class RecorderService(Service):
         # congestion control BLOCK) rather than lose anything.
         self.subscriber = bus.channel(bus.keys.all_missions("**"), INBOX)
         self.pace = IdlePace(busy_wait=0.002, idle_wait=0.02)
-        self.start_requests = StartRequests(bus)  # the spec and plan of missions whose start we missed
-        self.members = Inbox()
-        self.share = Share(self, self.members, forget_on_end=False)
+        # The inbox: this service's membership, and the answers to ask_start.
+        self.share_missions(forget_on_end=False)
         # (key, payload, arrival ns) of missions whose claim is settling
-        self.held: Held[tuple[str, bytes, int]] = Held(self.share, lambda m: self.record(*m))
-        log(self.name, f"recording into {self.directory.resolve()}")
+        self.held: Held[tuple[str, bytes, int]] = self.hold(lambda m: self.record(*m))
+        self.log(f"recording into {self.directory.resolve()}")
 
     def run(self) -> None:
         try:
             while not self.stop.is_set():
-                while (member := self.members.get(timeout=0)) is not None:
-                    if isinstance(member, Liveliness):
-                        self.share.on_liveliness(member)
+                while (item := self.inbox.get(timeout=0)) is not None:
+                    if isinstance(item, Liveliness):
+                        self.share.on_liveliness(item)
+                    elif isinstance(item, Received):  # the planner's answer to ask_start
+                        self.report(self.archive.receive(item.key, item.payload, time.time_ns()))
                 self.drain(wait=0.02 if self.held else 0.1)
                 self.held.settle()
-                while (reply := self.start_requests.replies.get(timeout=0)) is not None:
-                    self.report(self.archive.receive(reply.key, reply.payload, time.time_ns()))
                 self.report(self.archive.tick())
                 self.announce()
         finally:
@@ -96,7 +94,7 @@ class RecorderService(Service):
             try:
                 self.sort(key, sample.payload.to_bytes(), time.time_ns())
             except Exception as err:  # noqa: BLE001 - a bug with one message must not stop the rest
-                log(self.name, f"{key}: not recorded: {err!r}")
+                self.log(f"{key}: not recorded: {err!r}")
             idle_since = now
             if now - started > limit:
                 return
@@ -127,8 +125,8 @@ class RecorderService(Service):
         entry = self.archive.open.get(parsed[0])
         if entry is None or entry.recording.outcome.counts.get("spec"):
             return
-        if self.start_requests.ask(parsed[0]):
-            log(self.name, f"{parsed[0]}: states came before the spec: asking the planner for it")
+        if self.ask_start(parsed[0]):
+            self.log("states came before the spec: asking the planner for it", parsed[0])
 
     def announce(self) -> None:
         """`artifacts-ready` for every recording closed since: its files are whole from now."""

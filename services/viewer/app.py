@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import viser
 
-from services.bus.runner import log
+from services.bus.logs import log
 from services.settings import Settings
 
 from . import mission as ms

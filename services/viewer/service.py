@@ -11,9 +11,9 @@ from __future__ import annotations
 import threading
 import time
 
-from services.bus import Bus, Inbox
+from services.bus import Bus
 from services.bus.pace import IdlePace
-from services.bus.runner import Service, log
+from services.bus.service import Service
 
 from .config import ViewerConfigError, load_viewer_config
 from .model import ViewerModel
@@ -36,12 +36,11 @@ class ViewerService(Service):
             self.model = ViewerModel()
             self.app = ViewerApp(self.model, config.host, config.port)
         except (PortInUse, ViewerConfigError) as err:
-            log(self.name, f"error: {err}")
+            self.log(f"error: {err}")
             raise SystemExit(1) from None
         self.subscriber = bus.channel(bus.keys.all_missions("**"), INBOX, lossy=True)
         # A replay's spec and plan, kept off the mission keys while a planner or a kinematics is
         # on the bus (docs/recording.md, Replay): the target and the planned path to draw.
-        self.inbox = Inbox()
         for topic in ("spec", "plan"):
             bus.subscribe(bus.keys.all_replays(topic), self.inbox)
         self.pace = IdlePace(busy_wait=BUSY_WAIT, idle_wait=IDLE_WAIT)
@@ -49,7 +48,7 @@ class ViewerService(Service):
         self.app.ingest_rate = self.states
         self.waiting = 0  # messages taken in the last drain: what had piled up
         self.app.backlog = lambda: self.waiting
-        log(self.name, f"viewer at {self.app.url}")
+        self.log(f"viewer at {self.app.url}")
 
     def run(self) -> None:
         self.app.start()

@@ -119,7 +119,7 @@ def test_missions_shared_by_kinematics_instances_on_two_hosts(network: Network, 
     second = network.spawn("ground", "service", "kinematics")
     second.out.wait_for("running as", 60)
     names = [p.out.wait_for(lambda line: "running as kinematics/" in line, 5)
-             .split("kinematics/")[1].split()[0] for p in (first, second)]
+             .split("running as kinematics/")[1].split()[0] for p in (first, second)]
     batches = ([f"two-{n}-{i}" for i in range(4)] for n in range(1000))
     ids = next(b for b in batches if len({owner(m, names) for m in b}) == 2)  # both get work
     spec = short_paper(paper_spec)

@@ -148,7 +148,7 @@ def test_a_collision_service_gone_while_waited_for_opens_the_gate_at_once():
     started = time.monotonic()
     assert last(gate.result([state(0)])) is None and not gate.active
     assert 0.15 < time.monotonic() - started < 1.0
-    assert logged == ["m: flying on without waiting for the collision check: the collision service is gone"]
+    assert logged == ["flying on without waiting for the collision check: the collision service is gone"]
 
 
 def test_only_plain_clearances_are_read_without_decoding():
