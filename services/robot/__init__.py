@@ -16,9 +16,18 @@ from ._catalog import (
     urdf_digest,
     use_catalog,
 )
-from ._loader import MODELS_DIR, Robot, RobotModelError, known_models, model_dirs, uploads_dir
+from ._loader import (
+    MODELS_DIR,
+    STOWED,
+    Robot,
+    RobotModelError,
+    known_models,
+    model_dirs,
+    uploads_dir,
+)
 from .upload import UploadError, install_model
 from .urdf import (
+    GroupState,
     Srdf,
     UrdfError,
     UrdfModel,
@@ -31,9 +40,9 @@ from .urdf import (
 )
 
 __all__ = [
-    "MODELS_DIR", "Catalog", "Robot", "RobotModelError", "catalog", "known_models", "load_fixed",
+    "MODELS_DIR", "STOWED", "Catalog", "Robot", "RobotModelError", "catalog", "known_models", "load_fixed",
     "load_robot", "model_dirs", "resolve_urdf", "use_catalog", "cache_dir", "digest_of",
     "model_files", "pack", "unpack", "urdf_digest", "uploads_dir", "UploadError", "install_model",
-    "Srdf", "UrdfError", "UrdfModel", "check_robot", "mesh_references", "parse_srdf",
+    "GroupState", "Srdf", "UrdfError", "UrdfModel", "check_robot", "mesh_references", "parse_srdf",
     "parse_urdf", "read_srdf", "read_urdf",
 ]

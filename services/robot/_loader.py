@@ -14,8 +14,9 @@ import pinocchio as pin
 from services.messages import MODEL_NAME, MissionError
 from services.settings import one
 
-from .urdf import read_urdf
+from .urdf import UrdfError, read_srdf, read_urdf
 
+STOWED = "stowed"  # the SRDF group_state a `type: stow` segment parks the arm in
 MODELS_DIR = one("MODELS") or Path(__file__).resolve().parents[2] / "models"
 # A file of a model, relative to its URDF: plain names, at most 4 folders deep, no '..'.
 FILE_PATH = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]{0,99}(/[A-Za-z0-9_][A-Za-z0-9_.-]{0,99}){0,3}$")
@@ -104,6 +105,8 @@ class Robot:
     upper: np.ndarray = field(repr=False)
     rate_limit: np.ndarray = field(repr=False)  # rad/s, the URDF's velocity limits
     effort_limit: np.ndarray = field(repr=False)  # N m, the URDF's effort limits
+    # rad per joint, the SRDF's group_state "stowed" (None: the SRDF has none, or no SRDF)
+    stowed: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def n(self) -> int:
@@ -147,14 +150,58 @@ def _check_every_collision_loaded(model: pin.Model, urdf: Path, geometry: pin.Ge
 
 
 def robot_from(urdf: Path, ee_frame: str = "probe") -> Robot:
-    """The robot of a URDF file, with a free-flyer root."""
+    """The robot of a URDF file, with a free-flyer root, and the stowed pose of the SRDF
+    beside it (same stem), if it names one."""
     st = urdf.stat()
-    # The file's size and time are part of the key: a URDF rewritten in place is loaded again.
-    return _load_robot_cached(str(urdf), st.st_mtime_ns, st.st_size, ee_frame)
+    srdf = urdf.with_suffix(".srdf")
+    sr = srdf.stat() if srdf.is_file() else None
+    # The files' sizes and times are part of the key: a URDF or SRDF rewritten in place is
+    # loaded again.
+    return _load_robot_cached(str(urdf), st.st_mtime_ns, st.st_size, ee_frame,
+                              None if sr is None else (sr.st_mtime_ns, sr.st_size))
+
+
+def stowed_pose(srdf: Path, joint_names: tuple[str, ...]) -> np.ndarray | None:
+    """The SRDF's group_state "stowed" as one value per arm joint (rad), in the URDF's joint
+    order; None without an SRDF or without that state. RobotModelError naming the file and the
+    joint: a joint the robot does not have, an arm joint it leaves out or names twice, a value
+    that is no finite number."""
+    if not srdf.is_file():
+        return None
+    try:
+        state = read_srdf(srdf).group_state(STOWED)
+    except UrdfError as err:
+        raise RobotModelError(f"{srdf}: not valid XML: {err.parser}") from None
+    if state is None:
+        return None
+    where = f"{srdf}: group_state {STOWED!r}"
+    values: dict[str, float] = {}
+    for name, text in state.joints:
+        if not name:
+            raise RobotModelError(f"{where}: a <joint> without a name")
+        if name not in joint_names:
+            raise RobotModelError(f"{where}: no joint {name!r} in the robot (its joints: "
+                                  f"{', '.join(joint_names)})")
+        if name in values:
+            raise RobotModelError(f"{where}: joint {name!r} is named twice")
+        try:
+            value = float(text) if text is not None else float("nan")
+        except ValueError:
+            value = float("nan")
+        if not np.isfinite(value):
+            raise RobotModelError(f"{where}: joint {name!r} has value {text!r}, not a number "
+                                  "(radians)")
+        values[name] = value
+    missing = [n for n in joint_names if n not in values]
+    if missing:
+        raise RobotModelError(f"{where}: joint {missing[0]!r} is missing (a value is needed "
+                              f"for every arm joint: {', '.join(joint_names)})")
+    return np.array([values[n] for n in joint_names])
 
 
 @lru_cache(maxsize=16)
-def _load_robot_cached(urdf_path: str, mtime_ns: int, size: int, ee_frame: str) -> Robot:
+def _load_robot_cached(urdf_path: str, mtime_ns: int, size: int, ee_frame: str,
+                       srdf_stamp: tuple[int, int] | None = None) -> Robot:
     urdf = Path(urdf_path)
     try:
         model = pin.buildModelFromUrdf(str(urdf), pin.JointModelFreeFlyer())
@@ -187,6 +234,7 @@ def _load_robot_cached(urdf_path: str, mtime_ns: int, size: int, ee_frame: str) 
         upper=np.array(model.upperPositionLimit[7:]),
         rate_limit=np.array(model.velocityLimit[6:]),
         effort_limit=np.array(model.effortLimit[6:]),
+        stowed=stowed_pose(urdf.with_suffix(".srdf"), names),
     )
 
 

@@ -115,7 +115,9 @@ def install_model(name: str, urdf: str, files: dict[str, bytes], srdf: str | Non
         try:
             robot = robot_from(urdf_path)
         except RobotModelError as err:
-            raise UploadError("urdf", str(err).replace(str(staging) + "/", "")) from None
+            # The SRDF's stowed pose is read with the robot: its faults are the SRDF's.
+            at = "srdf" if str(err).startswith(str(urdf_path.with_suffix(".srdf"))) else "urdf"
+            raise UploadError(at, str(err).replace(str(staging) + "/", "")) from None
         if check is not None:
             try:
                 check(robot)

@@ -6,7 +6,8 @@ keeps nothing of what the rest of Flyalong also needs: the looks (visuals and ma
 viewer's scene, the Foxglove scene), the names of the <collision> elements (Pinocchio names its
 geometry objects `<link>_<k>`), how many there are (urdfdom drops one it cannot parse, a
 <capsule> say, with only a message on stderr), the joints' origins of a rigid target (the
-Foxglove frame tree), the mesh files an uploaded model names, and the SRDF's disabled pairs.
+Foxglove frame tree), the mesh files an uploaded model names, the SRDF's disabled pairs, and
+its named joint configurations (group_state: the stowed pose).
 
 What is read, as the URDF format has it (wiki.ros.org/urdf/XML):
 
@@ -216,13 +217,39 @@ class DisabledPair:
 
 
 @dataclass(frozen=True)
+class GroupState:
+    """An SRDF <group_state name group> (a named configuration of a group, MoveIt's): its
+    <joint name value/> children in order, each (name, value text), None where an attribute
+    is absent. The values are radians (or metres) as written, read by the caller."""
+
+    name: str | None
+    group: str | None
+    joints: tuple[tuple[str | None, str | None], ...]
+
+
+@dataclass(frozen=True)
 class Srdf:
     """An SRDF (MoveIt's semantic description) as far as Flyalong reads it: the link pairs whose
-    collision is not to be checked, every <disable_collisions> in the document, in order."""
+    collision is not to be checked, every <disable_collisions> in the document, in order; and
+    every <group_state> (named joint configurations: the stowed pose), in order."""
 
     name: str
     root: str
     disabled_collisions: tuple[DisabledPair, ...]
+    states: tuple[GroupState, ...] = ()
+
+    @property
+    def group_states(self) -> dict[str, dict[str | None, str | None]]:
+        """name -> {joint: value text} of every named <group_state> (the first of a name)."""
+        out: dict[str, dict[str | None, str | None]] = {}
+        for s in self.states:
+            if s.name is not None and s.name not in out:
+                out[s.name] = dict(s.joints)
+        return out
+
+    def group_state(self, name: str) -> GroupState | None:
+        """The first <group_state> of that name, or None."""
+        return next((s for s in self.states if s.name == name), None)
 
 
 def _root(text: str | bytes, field: str) -> ET.Element:
@@ -319,7 +346,10 @@ def parse_srdf(text: str | bytes, field: str = "srdf") -> Srdf:
     root = _root(text, field)
     pairs = tuple(DisabledPair(el.get("link1"), el.get("link2"), el.get("reason"))
                   for el in root.iter("disable_collisions"))
-    return Srdf(root.get("name", ""), root.tag, pairs)
+    states = tuple(GroupState(el.get("name"), el.get("group"),
+                              tuple((j.get("name"), j.get("value")) for j in el.findall("joint")))
+                   for el in root.iter("group_state"))
+    return Srdf(root.get("name", ""), root.tag, pairs, states)
 
 
 def read_srdf(path: str | Path) -> Srdf:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -156,3 +157,52 @@ for name in sys.argv[1:]:
     assert "robot 'sneaky': its URDF leads out of" in lines[5]
     assert "unknown robot 'hubble': no such registered model (known: ['chaser', 'sneaky', " \
            "'target'])" in lines[7]
+
+
+def test_the_chaser_has_its_srdfs_stowed_pose_within_its_limits(chaser):
+    np.testing.assert_allclose(np.degrees(chaser.stowed), [180, -160, -55, 0, 270, 0], atol=1e-7)
+    assert np.all(chaser.stowed >= chaser.lower) and np.all(chaser.stowed <= chaser.upper)
+    assert load_robot("chaser-weak").stowed.tolist() == chaser.stowed.tolist()
+
+
+STOWED_JOINTS = "".join(f'<joint name="joint{j}" value="0.{j}"/>' for j in range(1, 7))
+
+
+def _with_srdf(tmp_path: Path, srdf: str | None) -> Path:
+    urdf = tmp_path / "c.urdf"
+    urdf.write_text((ROOT / "models" / "chaser" / "chaser.urdf").read_text())
+    if srdf is not None:
+        urdf.with_suffix(".srdf").write_text(srdf)
+    return urdf
+
+
+def test_a_robot_without_a_stowed_state_has_none(tmp_path: Path):
+    urdf = _with_srdf(tmp_path, None)
+    assert load_robot(urdf).stowed is None
+    urdf.with_suffix(".srdf").write_text('<robot><group_state name="home" group="arm">'
+                                         f"{STOWED_JOINTS}</group_state></robot>")
+    assert load_robot(urdf).stowed is None  # another state only; and the new SRDF was read
+    urdf.with_suffix(".srdf").write_text(f'<robot><group_state name="stowed" group="arm">'
+                                         f"{STOWED_JOINTS}</group_state></robot>")
+    np.testing.assert_array_equal(load_robot(urdf).stowed, [0.1, 0.2, 0.3, 0.4, 0.5, 0.6])
+
+
+@pytest.mark.parametrize("joints, says", [
+    (STOWED_JOINTS + '<joint name="joint7" value="0"/>', r"no joint 'joint7' in the robot "
+     r"\(its joints: joint1, joint2, joint3, joint4, joint5, joint6\)"),
+    (STOWED_JOINTS.replace('<joint name="joint4" value="0.4"/>', ""),
+     r"joint 'joint4' is missing \(a value is needed for every arm joint"),
+    (STOWED_JOINTS + '<joint name="joint2" value="0"/>', r"joint 'joint2' is named twice"),
+    (STOWED_JOINTS.replace('value="0.3"', 'value="ninety"'),
+     r"joint 'joint3' has value 'ninety', not a number \(radians\)"),
+    (STOWED_JOINTS.replace(' value="0.5"', ""), r"joint 'joint5' has value None, not a number"),
+    (STOWED_JOINTS.replace('value="0.6"', 'value="inf"'), r"joint 'joint6' has value 'inf'"),
+    ('<joint value="0"/>' + STOWED_JOINTS, r"a <joint> without a name"),
+])
+def test_a_stowed_state_that_is_not_one_value_per_arm_joint_is_refused(tmp_path: Path, joints,
+                                                                       says):
+    urdf = _with_srdf(tmp_path, f'<robot><group_state name="stowed" group="arm">{joints}'
+                                "</group_state></robot>")
+    srdf = re.escape(str(urdf.with_suffix(".srdf")))
+    with pytest.raises(RobotModelError, match=rf"^{srdf}: group_state 'stowed': {says}"):
+        load_robot(urdf)

@@ -59,6 +59,19 @@ def test_an_srdf_that_is_no_srdf_is_refused(uploads):
     assert err.value.field == "srdf" and list(uploads.iterdir()) == []
 
 
+def test_an_uploaded_srdf_with_a_bad_stowed_state_is_the_srdfs_fault(uploads):
+    """The stowed pose is read with the robot: a joint it does not have is the `srdf` field's
+    error, named by the uploaded file's name (not the staging folder's)."""
+    urdf, files = chaser_upload()
+    bad = SRDF.replace('name="joint6" value="0"', 'name="wrist" value="0"')
+    with pytest.raises(UploadError, match=r"^srdf: bad-stow\.srdf: group_state 'stowed': no "
+                                          r"joint 'wrist' in the robot") as err:
+        install_model("bad-stow", urdf, files, srdf=bad)
+    assert err.value.field == "srdf" and "bad-stow" not in known_models()
+    assert np.array_equal(load_robot(install_model("stows", urdf, files, srdf=SRDF)).stowed,
+                          load_robot("chaser").stowed)
+
+
 def test_a_process_on_the_bus_finds_it_by_name_and_only_by_name(uploads, monkeypatch):
     urdf, files = chaser_upload()
     install_model("chaser-copy", urdf, files)

@@ -220,6 +220,28 @@ def test_an_srdf_pair_without_a_link_is_read_as_none():
     assert [(p.link1, p.link2, p.reason) for p in pairs.disabled_collisions] == [("a", None, "Never")]
 
 
+def test_the_chasers_stowed_state_is_one_value_per_joint_in_radians(chaser):
+    srdf = read_srdf(CHASER_SRDF)
+    states = srdf.group_states
+    assert list(states) == ["stowed"]
+    assert list(states["stowed"]) == list(chaser.joint_names)
+    assert srdf.group_state("stowed").group == "arm" and srdf.group_state("home") is None
+    degrees = [math.degrees(float(v)) for v in states["stowed"].values()]
+    np.testing.assert_allclose(degrees, [180, -160, -55, 0, 270, 0], atol=1e-7)
+
+
+def test_group_states_are_read_as_written():
+    """Every <group_state> in order, its joints' values as text; absent attributes None; the
+    first of a name is the one group_states gives."""
+    srdf = parse_srdf('<robot><group_state name="a" group="arm"><joint name="j1" value="0.5"/>'
+                      '<joint value="x"/></group_state><group_state group="g"/>'
+                      '<group_state name="a"><joint name="j2" value="1"/></group_state></robot>')
+    assert [(s.name, s.group, s.joints) for s in srdf.states] == [
+        ("a", "arm", (("j1", "0.5"), (None, "x"))), (None, "g", ()), ("a", None, (("j2", "1"),))]
+    assert srdf.group_states == {"a": {"j1": "0.5", None: "x"}}
+    assert parse_srdf("<robot/>").states == () and parse_srdf("<robot/>").group_states == {}
+
+
 @pytest.mark.parametrize("read", [parse_urdf, parse_srdf, mesh_references])
 def test_text_that_is_not_xml(read):
     with pytest.raises(UrdfError) as err:
