@@ -32,6 +32,7 @@
 #include <stdexcept>
 #include <string>
 #include <utility>
+#include <type_traits>
 #include <variant>
 #include <vector>
 
@@ -311,14 +312,17 @@ struct CirclePart {
   Profile profile = Profile::quintic;
   double angle = 0.0, blend = 0.0, sign = 1.0;
 
-  static CirclePart read(const Fields& f) {
+  static Profile read_profile(const Fields& f) {
     const std::string profile = f.text("profile");
     if (profile != "quintic" && profile != "trapezoid")
       raise(PyExc_ValueError, f.at("profile"),
             "expected 'quintic' or 'trapezoid', not '" + profile + "'");
-    return {f.vector3("c"), f.vector3("e1"), f.vector3("e2"), f.matrix3("rot"),
-            profile == "trapezoid" ? Profile::trapezoid : Profile::quintic, f.real("angle"),
-            f.real("blend"), f.real("sign")};
+    return profile == "trapezoid" ? Profile::trapezoid : Profile::quintic;
+  }
+
+  static CirclePart read(const Fields& f) {
+    return {f.vector3("c"), f.vector3("e1"), f.vector3("e2"), f.matrix3("rot"), read_profile(f),
+            f.real("angle"), f.real("blend"), f.real("sign")};
   }
 
   Target target(double t, double duration) const {
@@ -385,7 +389,52 @@ struct JointsPart {
   }
 };
 
-using SegmentPart = std::variant<LinePart, CirclePart, HoldPart, JointsPart>;
+// segments/stow.py: start + s (goal − start), s of a rest-to-rest profile from 0 to 1. The start
+// is the plan's, or (start None there) the joints the loop gives `begin` at the segment's first
+// control step; until then the target is NaN joints, which no step uses.
+struct StowPart {
+  static constexpr const char* kind = "stow";
+  VectorXd goal;
+  std::optional<VectorXd> start, delta;
+  CirclePart::Profile profile = CirclePart::Profile::quintic;
+  double blend = 0.0;
+
+  static StowPart read(const Fields& f) {
+    StowPart s{f.joint_values("goal"), std::nullopt, std::nullopt, CirclePart::read_profile(f),
+               f.real("blend")};
+    if (!f["start"].is_none()) s.begin(f.joint_values("start"));
+    return s;
+  }
+
+  // A part may take the joints at its start (MissionLoop's start steps): this one does.
+  void begin(const VectorXd& joints) {
+    start = joints;
+    delta = goal - joints;
+  }
+
+  Target target(double t, double duration) const {
+    Target out;
+    out.joint = true;
+    if (!start) {
+      out.q = VectorXd::Constant(goal.size(), std::numeric_limits<double>::quiet_NaN());
+      return out;
+    }
+    const double s = profile == CirclePart::Profile::trapezoid
+                         ? trapezoid_angle(t, duration, 1.0, blend).s
+                         : quintic_in_time(t, duration, 1.0).s;
+    out.q = *start + s * *delta;
+    return out;
+  }
+};
+
+using SegmentPart = std::variant<LinePart, CirclePart, HoldPart, JointsPart, StowPart>;
+
+// Whether a part takes the joints at its start (has begin(joints)).
+template <typename P, typename = void>
+struct TakesJoints : std::false_type {};
+template <typename P>
+struct TakesJoints<P, std::void_t<decltype(std::declval<P&>().begin(std::declval<const VectorXd&>()))>>
+    : std::true_type {};
 
 template <std::size_t... I>
 std::string kind_names(std::index_sequence<I...>) {
@@ -425,8 +474,11 @@ struct LoopConfig {
   VectorXd lower, upper, rate_limit, effort_limit;  // per joint
   VectorXd joints0;
   SE3 base0 = SE3::Identity();
-  std::vector<long> circle_steps;  // the steps at which the summary's circle snapshots are taken
+  std::vector<long> snapshot_steps;  // the steps at which the summary's snapshots are taken
   std::vector<Segment> parts;  // in time order
+  // (step, part): the part takes the joints it starts from at that control step (its first);
+  // in step order (CompiledPlan.start_steps).
+  std::vector<std::pair<long, long>> start_steps;
 };
 
 // The arm's joints: what every joint array of the configuration has.
@@ -462,7 +514,7 @@ LoopConfig read_config(const bp::dict& d, const pinocchio::Model& model) {
   c.effort_limit = f.joint_values("effort_limit");
   c.joints0 = f.joint_values("joints0");
   c.base0 = SE3(f.matrix3("base0_rotation"), f.vector3("base0_translation"));
-  c.circle_steps = f.integers("circle_steps");
+  c.snapshot_steps = f.integers("snapshot_steps");
   const bp::object parts = f["parts"];
   const Where at = f.at("parts");
   const long count = length(parts, at);
@@ -473,6 +525,26 @@ LoopConfig read_config(const bp::dict& d, const pinocchio::Model& model) {
     const std::string kind = p.text("kind");
     const double t0 = p.real("t0"), duration = p.real("duration");
     c.parts.push_back(Segment{t0, duration, read_part(kind, p)});
+  }
+  const bp::object starts = f["start_steps"];
+  const Where ws = f.at("start_steps");
+  const long n_starts = length(starts, ws);
+  for (long i = 0; i < n_starts; ++i) {
+    const Where wi = ws.at(i);
+    const bp::object pair = item(starts, i, ws);
+    if (length(pair, wi) != 2) raise(PyExc_ValueError, wi, "expected (step, part)");
+    const long step = integer(item(pair, 0, wi), wi.at(0L));
+    const long part = integer(item(pair, 1, wi), wi.at(1L));
+    if (part < 0 || part >= count) raise(PyExc_ValueError, wi.at(1L), "not a part of the plan");
+    const bool takes = std::visit(
+        [](const auto& x) { return TakesJoints<std::decay_t<decltype(x)>>::value; },
+        c.parts[part].part);
+    if (!takes)
+      raise(PyExc_ValueError, wi.at(1L),
+            "parts[" + std::to_string(part) + "] takes no joints at its start");
+    if (!c.start_steps.empty() && step <= c.start_steps.back().first)
+      raise(PyExc_ValueError, wi.at(0L), "the steps are not in increasing order");
+    c.start_steps.emplace_back(step, part);
   }
   return c;
 }
@@ -547,7 +619,8 @@ class MissionLoop {
     theta_ = cfg_.joints0;
     x_ = cfg_.base0;
     last_base_ = x_;
-    for (const Segment& s : cfg_.parts) starts_.push_back(s.t0);
+    parts_ = cfg_.parts;
+    for (const Segment& s : parts_) starts_.push_back(s.t0);
 
     inv_limit_ = cfg_.rate_limit.cwiseInverse();
     max_step_ = dt_ * cfg_.rate_limit;
@@ -704,8 +777,9 @@ class MissionLoop {
     d["tau_started"] = tau_started_;
     bp::dict snaps;
     for (const auto& kv : snapshots_) {
-      Eigen::Matrix4d h = kv.second.first.toHomogeneousMatrix();
-      snaps[kv.first] = bp::make_tuple(Eigen::MatrixXd(h), VectorXd(kv.second.second));
+      Eigen::Matrix4d h = kv.second.base.toHomogeneousMatrix();
+      snaps[kv.first] = bp::make_tuple(Eigen::MatrixXd(h), VectorXd(kv.second.probe),
+                                       VectorXd(kv.second.joints));
     }
     d["snapshots"] = snaps;
     Eigen::Matrix4d last = last_base_.toHomogeneousMatrix();
@@ -733,12 +807,12 @@ class MissionLoop {
     // CompiledPlan._local: the segment of the last call if it holds t, else the last one
     // starting at or before t; the local time clamped to the segment.
     int i = last_part_;
-    const Segment* seg = &cfg_.parts[i];
+    const Segment* seg = &parts_[i];
     if (!(seg->t0 <= t && t < seg->t0 + seg->duration)) {
       const auto it = std::upper_bound(starts_.begin(), starts_.end(), t);
       i = std::max(0, static_cast<int>(it - starts_.begin()) - 1);
       last_part_ = i;
-      seg = &cfg_.parts[i];
+      seg = &parts_[i];
     }
     const double tl = std::min(std::max(t - seg->t0, 0.0), seg->duration);
     const double duration = seg->duration;
@@ -893,6 +967,16 @@ class MissionLoop {
     Step& c = ctx_;
     const long k = k_;
     c.t = static_cast<double>(k) / cfg_.rate;
+    if (next_start_ < cfg_.start_steps.size() && cfg_.start_steps[next_start_].first == k) {
+      // The segment starts from the joints the arm has now (the oracle's begin, then target).
+      std::visit(
+          [&](auto& part) {
+            if constexpr (TakesJoints<std::decay_t<decltype(part)>>::value) part.begin(theta_);
+          },
+          parts_[cfg_.start_steps[next_start_].second].part);
+      ++next_start_;
+      ref_ = target(c.t);
+    }
     c.last = k == cfg_.steps_total;
     c.next = c.last ? ref_ : target(static_cast<double>(k + 1) / cfg_.rate);
     const Matrix3d rb = x_.rotation();
@@ -937,8 +1021,8 @@ class MissionLoop {
     }
     c.limited = (rates_.cwiseAbs().cwiseProduct(inv_limit_)).maxCoeff() > 1.0;
     if (!std::isnan(c.sigma) && c.sigma < min_sigma_) min_sigma_ = c.sigma;
-    for (long s : cfg_.circle_steps)
-      if (s == k) snapshots_[k] = std::make_pair(x_, Vector3d(c.p_e));
+    for (long s : cfg_.snapshot_steps)
+      if (s == k) snapshots_[k] = Snapshot{x_, Vector3d(c.p_e), theta_};
     c.v0 = g_ * rates_;
     c.failing = false;
     if (!(c.e_pos <= cfg_.bound_pos && c.e_rot <= cfg_.bound_rot)) {
@@ -1016,8 +1100,10 @@ class MissionLoop {
   // From the configuration, once.
   double dt_ = 0;
   VectorXd inv_limit_, max_step_;
+  std::vector<Segment> parts_;  // the configuration's, which a part's begin() completes
   std::vector<double> starts_;  // each part's t0, to find the part of a time
   int last_part_ = 0;
+  std::size_t next_start_ = 0;  // the next of cfg_.start_steps
 
   // The loop's state.
   long k_ = 0, steps_ = 0, check_in_ = 0;
@@ -1040,7 +1126,12 @@ class MissionLoop {
   double max_momentum_ = 0, max_com_drift_ = 0;
   VectorXd tau_peak_, tau_peak_t_, q_min_, q_max_;
   bool tau_started_ = false;
-  std::map<long, std::pair<SE3, Vector3d>> snapshots_;
+  struct Snapshot {
+    SE3 base;
+    Vector3d probe;
+    VectorXd joints;
+  };
+  std::map<long, Snapshot> snapshots_;
 
   Failure failure_ = none;
   double fail_t_ = 0, fail_e_pos_ = 0, fail_e_rot_ = 0, fail_value_ = 0;

@@ -35,8 +35,10 @@ from services.messages import (
     MissionSummary,
     Plan,
     PlannedCircle,
+    PlannedStow,
     Pose,
     RobotState,
+    StowMotion,
     TorquePeak,
     encode,
     trusted,
@@ -83,7 +85,8 @@ class _Stats:
     tau_peak_t: np.ndarray | float = 0.0
     q_min: np.ndarray | None = None
     q_max: np.ndarray | None = None
-    snapshots: dict[int, tuple[pin.SE3, np.ndarray]] = field(default_factory=dict)
+    # step -> (base, probe position, joints) at the circles' and stows' ends
+    snapshots: dict[int, tuple[pin.SE3, np.ndarray, np.ndarray]] = field(default_factory=dict)
 
 
 class Simulation:
@@ -117,12 +120,15 @@ class Simulation:
         self.wall_time = 0.0
         self._stats = _Stats()
         self._last_base = self.base0
-        self._circle_steps = {
-            int(round(s.t0 * self.rate)) for s in plan.segments if isinstance(s, PlannedCircle)
-        } | {
-            int(round((s.t0 + s.duration) * self.rate))
-            for s in plan.segments if isinstance(s, PlannedCircle)
+        # The steps whose base, probe and joints the summary compares: each circle's and
+        # stow's first and last.
+        self._snapshot_steps = {
+            k for s in plan.segments if isinstance(s, PlannedCircle | PlannedStow)
+            for k in _ends(s, self.rate)
         }
+        # A part that takes the joints at its start (a stow after a Cartesian segment) is
+        # given them at its first control step, by either loop: {step: segment}.
+        self._start_steps = dict(self.reference.start_steps(self.rate, self.steps_total))
         if core not in ("auto", "native", "python"):
             raise ValueError(f"core: 'auto', 'native' or 'python', not {core!r}")
         if core == "native" and native.MissionLoop is None:
@@ -169,7 +175,8 @@ class Simulation:
             "lower": r.lower, "upper": r.upper, "rate_limit": r.rate_limit,
             "effort_limit": r.effort_limit, "joints0": self.joints0,
             "base0_rotation": self.base0.rotation, "base0_translation": self.base0.translation,
-            "circle_steps": sorted(self._circle_steps), "parts": self.reference.arrays(),
+            "snapshot_steps": sorted(self._snapshot_steps), "parts": self.reference.arrays(),
+            "start_steps": sorted(self._start_steps.items()),
         }
 
     def _run_native(self, lines: bool = False) -> Iterator:
@@ -255,7 +262,8 @@ class Simulation:
         if d["tau_started"]:
             st.tau_peak, st.tau_peak_t = d["tau_peak"].copy(), d["tau_peak_t"].copy()
         st.q_min, st.q_max = d["q_min"].copy(), d["q_max"].copy()
-        st.snapshots = {int(k): (pin.SE3(h), p.copy()) for k, (h, p) in d["snapshots"].items()}
+        st.snapshots = {int(k): (pin.SE3(h), p.copy(), q.copy())
+                        for k, (h, p, q) in d["snapshots"].items()}
         self._last_base = pin.SE3(d["last_base"])
         self.steps, self.t_reached = loop.steps, loop.t_reached
 
@@ -271,7 +279,8 @@ class Simulation:
         target, terms, base_twist = self.reference.target, ff.terms, ff.base_twist
         log3, exp6, sqrt = pin.log3, pin.exp6, math.sqrt
         umax = np.maximum.reduce  # ndarray.max() goes through a Python wrapper
-        circle_steps, decimation, steps_total = self._circle_steps, self.decimation, self.steps_total
+        snapshot_steps, decimation, steps_total = self._snapshot_steps, self.decimation, self.steps_total
+        start_steps, begin = self._start_steps, self.reference.begin
         solver = SquareSolver()
         cmd, matmul = solver.halves, np.matmul
         x, theta = self.base0, self.joints0.copy()
@@ -286,6 +295,9 @@ class Simulation:
         self._max_step = dt * robot.rate_limit
         for k in range(steps_total + 1):
             t = k / rate
+            if k in start_steps:  # the segment starts from the joints the arm has now
+                begin(start_steps[k], theta)
+                p_ref, r_ref, q_ref = target(t)
             last = k == steps_total
             p_next, r_next, q_next = (p_ref, r_ref, q_ref) if last else target((k + 1) / rate)
             rb = x.rotation
@@ -322,8 +334,8 @@ class Simulation:
             limited = float(umax(np.abs(rates) * inv_limit)) > 1.0
             if sigma is not None and sigma < st.min_sigma:
                 st.min_sigma = sigma
-            if k in circle_steps:
-                st.snapshots[k] = (x, p_e.copy())
+            if k in snapshot_steps:
+                st.snapshots[k] = (x, p_e.copy(), theta.copy())
             v0 = g @ rates
             # Within the bounds (and not NaN: a NaN fails both comparisons) nothing can fail.
             failing = not (e_pos <= bound_pos and e_rot <= bound_rot) and \
@@ -469,10 +481,16 @@ class Simulation:
         for seg in self.plan.segments:
             if not isinstance(seg, PlannedCircle):
                 continue
-            k0, k1 = int(round(seg.t0 * self.rate)), int(round((seg.t0 + seg.duration) * self.rate))
+            k0, k1 = _ends(seg, self.rate)
             if k0 in st.snapshots and k1 in st.snapshots:
-                (xa, pa), (xb, pb) = st.snapshots[k0], st.snapshots[k1]
+                (xa, pa, _), (xb, pb, _) = st.snapshots[k0], st.snapshots[k1]
                 closures.append(_closure(seg.t0, seg.t0 + seg.duration, xa, pa, xb, pb))
+        stows = []
+        for seg in self.plan.segments:
+            k0, k1 = _ends(seg, self.rate)
+            if isinstance(seg, PlannedStow) and k0 in st.snapshots and k1 in st.snapshots:
+                (xa, _, _), (xb, _, qb) = st.snapshots[k0], st.snapshots[k1]
+                stows.append(_stow_motion(seg, xa, xb, qb))
         x_end = self._last_base
         drift = self.base0.inverse() * x_end
         qmin = st.q_min if st.q_min is not None else self.joints0
@@ -491,6 +509,7 @@ class Simulation:
             base_rotation_deg=math.degrees(rotation_angle(drift.rotation)),
             base_rpy_change_deg=np.degrees(matrix_to_rpy(drift.rotation)).tolist(),
             circles=closures,
+            stows=stows,
             joint_ranges=[JointRange(name=n, min_deg=math.degrees(a), max_deg=math.degrees(b))
                           for n, a, b in zip(self.robot.joint_names, qmin, qmax, strict=True)],
             torque_peaks=[TorquePeak(name=n, peak=float(p), time=float(tp), limit=float(lim))
@@ -513,6 +532,22 @@ def _closure(t0: float, t1: float, xa: pin.SE3, pa: np.ndarray, xb: pin.SE3,
     rel = xa.rotation.T @ xb.rotation
     return CircleClosure(
         t_start=t0, t_end=t1, ee_return_error=float(np.linalg.norm(pb - pa)),
+        base_translation=float(np.linalg.norm(xb.translation - xa.translation)),
+        base_rotation_deg=math.degrees(rotation_angle(rel)),
+        base_rpy_change_deg=np.degrees(matrix_to_rpy(rel)).tolist(),
+    )
+
+
+def _ends(seg: PlannedCircle | PlannedStow, rate: float) -> tuple[int, int]:
+    """The control steps at a segment's start and end."""
+    return int(round(seg.t0 * rate)), int(round((seg.t0 + seg.duration) * rate))
+
+
+def _stow_motion(seg: PlannedStow, xa: pin.SE3, xb: pin.SE3, q_end: np.ndarray) -> StowMotion:
+    rel = xa.rotation.T @ xb.rotation
+    return StowMotion(
+        t_start=seg.t0, t_end=seg.t0 + seg.duration,
+        joint_error=float(np.max(np.abs(q_end - np.array(seg.goal)))),
         base_translation=float(np.linalg.norm(xb.translation - xa.translation)),
         base_rotation_deg=math.degrees(rotation_angle(rel)),
         base_rpy_change_deg=np.degrees(matrix_to_rpy(rel)).tolist(),

@@ -19,6 +19,7 @@ from .segments import (  # noqa: F401 - the kinds' models are messages too
     PositiveTime,
     Profile,
     Segment,
+    StowSegment,
 )
 
 MissionId = Annotated[str, Field(pattern=r"^[a-z0-9][a-z0-9-]{0,62}$")]

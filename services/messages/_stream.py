@@ -15,6 +15,7 @@ from .segments import (  # noqa: F401 - the kinds' planned models are messages t
     PlannedJoints,
     PlannedLine,
     PlannedSegment,
+    PlannedStow,
 )
 
 Vec6 = Annotated[list[float], Field(min_length=6, max_length=6)]
@@ -191,6 +192,18 @@ class CircleClosure(Frozen):
     base_rpy_change_deg: Vec3
 
 
+class StowMotion(Frozen):
+    """A stow (the paper's phase 3): where it left the arm, and how the carrier moved meanwhile
+    (its attitude control off: the arm's motion turns it)."""
+
+    t_start: float
+    t_end: float
+    joint_error: float  # rad, max over the joints of |θ(t_end) − θ_stowed|
+    base_translation: float  # m
+    base_rotation_deg: float  # angle of R_start⁻¹ R_end
+    base_rpy_change_deg: Vec3
+
+
 class PairDistance(Frozen):
     """Signed distance between two collision bodies (negative: penetration depth), with the
     witness points on each (world frame)."""
@@ -249,6 +262,7 @@ class MissionSummary(Frozen):
     base_rotation_deg: float
     base_rpy_change_deg: Vec3
     circles: list[CircleClosure]
+    stows: list[StowMotion] = []
     joint_ranges: list[JointRange]
     torque_peaks: list[TorquePeak] = []
     max_momentum: FiniteFloat  # max |h| over the mission

@@ -60,7 +60,13 @@ def build_plan(spec: MissionSpec, robot: Robot) -> Plan:
     segments: list = []
     for i, seg in enumerate(spec.trajectory):
         following = spec.trajectory[i + 1] if i + 1 < len(spec.trajectory) else None
-        planned = KINDS[seg.type].plan(seg, at, f"trajectory[{i}] ({seg.type})", following)
+        where = f"trajectory[{i}] ({seg.type})"
+        if KINDS[seg.type].needs_pose and not at.pose_known:
+            raise PlanningError("invalid", f"{where}: the probe's pose is not known here: the "
+                                "stow before it follows a Cartesian segment, so where the "
+                                "carrier has drifted by its end only the flight decides; after "
+                                "such a stow only joints, hold and stow segments can follow")
+        planned = KINDS[seg.type].plan(seg, at, where, following)
         segments.append(planned)
         at.t += planned.duration
     plan = Plan(mission_id=spec.id, robot=spec.robot, ee_frame=spec.ee_frame,

@@ -62,6 +62,27 @@ class CompiledPlan:
         return [{**part.arrays(), "t0": float(seg.t0), "duration": float(seg.duration)}
                 for seg, part in zip(self.segments, self.parts, strict=True)]
 
+    def start_steps(self, rate: float, steps_total: int) -> list[tuple[int, int]]:
+        """(control step, segment) for every part that takes the joints at its start
+        (`takes_joints`: a stow whose start the planner did not know): its first control step,
+        the first k in [0, steps_total] whose time k / rate falls in the segment, as the
+        mission loops find a time's segment. In time order; a segment no step falls in has
+        none."""
+        out = []
+        for i, part in enumerate(self.parts):
+            if not getattr(part, "takes_joints", False):
+                continue
+            k = max(0, int(self.segments[i].t0 * rate) - 1)
+            while k <= steps_total and self.segment_index(k / rate) < i:
+                k += 1
+            if k <= steps_total and self.segment_index(k / rate) == i:
+                out.append((k, i))
+        return out
+
+    def begin(self, i: int, joints: np.ndarray) -> None:
+        """Segment i starts from these joints (the flight's, at its first control step)."""
+        self.parts[i].begin(joints)  # type: ignore[attr-defined]
+
     def segment_index(self, t: float) -> int:
         return max(0, bisect.bisect_right(self.starts, t) - 1)
 

@@ -14,6 +14,7 @@ from services.messages import MissionSpec
 from services.messages.segments import (
     KINDS,
     PlannedJoints,
+    PlannedStow,
     PlanningError,
     circle_start,
     pose,
@@ -24,7 +25,9 @@ from services.robot import Robot
 @dataclass
 class Cursor:
     """Where the probe is when a segment starts: time, position, orientation, the base pose,
-    and the joints while they are known (only joint paths and holds have run)."""
+    and the joints while they are known (only joint paths, holds and stows have run).
+    `pose_known` is False after a stow that followed a Cartesian segment: the joints are the
+    stowed ones, but where the carrier (and so the probe) is then, only the flight decides."""
 
     t: float
     p: np.ndarray
@@ -35,10 +38,27 @@ class Cursor:
     robot: Robot
     dt: float  # control step
     spec: MissionSpec | None = None  # the mission (its target and safety clearance)
+    pose_known: bool = True
 
     @property
     def n(self) -> int:
         return self.robot.n
+
+    @property
+    def rate_limit(self) -> np.ndarray:
+        return self.robot.rate_limit
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        return self.robot.joint_names
+
+    @property
+    def robot_name(self) -> str:
+        return self.spec.robot if self.spec is not None else self.robot.name
+
+    @property
+    def stowed(self) -> np.ndarray | None:
+        return self.robot.stowed
 
     @property
     def lower(self) -> np.ndarray:
@@ -48,8 +68,18 @@ class Cursor:
     def upper(self) -> np.ndarray:
         return self.robot.upper
 
-    def follow_joints(self, planned: PlannedJoints) -> None:
+    def follow_joints(self, planned: PlannedJoints | PlannedStow) -> None:
         self.base, self.p, self.r = _follow_joints(self.ff, self.base, planned, self.dt)
+
+    def joints_without_pose(self, joints: np.ndarray) -> None:
+        """The joints from here on (a stow's end after a Cartesian segment); p and r are then
+        the probe at those joints with the base where the Cursor last knew it, an estimate
+        nothing plans from (pose_known False)."""
+        self.joints = np.array(joints, float)
+        ev = self.ff.evaluate(self.joints)
+        self.p = self.base.translation + self.base.rotation @ ev.ee_position
+        self.r = self.base.rotation @ ev.ee_rotation
+        self.pose_known = False
 
     def still_approach(self, where: str, goal: np.ndarray, duration: float) -> PlannedJoints:
         return still_approach(self, where, goal, duration)
@@ -92,7 +122,7 @@ def _collision_world(at: Cursor):
     return (None if checker is None else checker.world), at.spec.safety_clearance
 
 
-def _follow_joints(ff: FreeFloating, base: pin.SE3, seg: PlannedJoints,
+def _follow_joints(ff: FreeFloating, base: pin.SE3, seg: PlannedJoints | PlannedStow,
                    dt: float) -> tuple[pin.SE3, np.ndarray, np.ndarray]:
     """Base pose and probe pose at the end of a joint path (the base drifts meanwhile)."""
     from .reference import CompiledPlan

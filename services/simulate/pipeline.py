@@ -199,6 +199,10 @@ def describe(summary: MissionSummary) -> list[str]:
         lines.append(f"closed circle {c.t_start:.1f}-{c.t_end:.1f} s: probe back within "
                      f"{c.ee_return_error * 1e3:.3g} mm, base turned {c.base_rotation_deg:.3f} deg "
                      f"and moved {c.base_translation * 1e3:.2f} mm (non-holonomic drift)")
+    for w in summary.stows:
+        lines.append(f"stow {w.t_start:.1f}-{w.t_end:.1f} s: arm at the stowed joints within "
+                     f"{w.joint_error:.2g} rad, base turned {w.base_rotation_deg:.3f} deg and "
+                     f"moved {w.base_translation * 1e3:.2f} mm")
     if summary.torque_peaks:
         top = max(summary.torque_peaks, key=lambda p: p.peak / p.limit if p.limit else p.peak)
         lines.append(f"peak joint torque {top.peak:.3g} N m ({top.name} at t={top.time:.2f} s, "

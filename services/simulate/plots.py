@@ -32,6 +32,7 @@ PHASE_COLOURS = {
     "circle": "#fde2c8",
     "joints": "#e0f0d9",
     "hold": "#e8e8e8",
+    "stow": "#ece0f3",
 }
 XYZ_COLOURS = ("tab:red", "tab:green", "tab:blue")
 

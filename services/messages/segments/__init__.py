@@ -1,5 +1,5 @@
 """The segment kinds of a mission's trajectory: one module each (approach, line, circle,
-joints, hold), behind the contract of `_contract`. This registry is the one list of them:
+joints, hold, stow), behind the contract of `_contract`. This registry is the one list of them:
 MissionSpec's trajectory, the Plan's segments, the planner, the reference evaluator, the
 duration bound and the dashboard's form all come from `KINDS`.
 
@@ -37,15 +37,18 @@ from .joints import JointsSegment, PlannedJoints
 from .line import KIND as _line
 from .line import LineSegment, PlannedLine
 from .shared import pose_matrix
+from .stow import KIND as _stow
+from .stow import STOWED, PlannedStow, StowSegment
 
-KINDS: dict[str, Kind] = {k.name: k for k in (_approach, _circle, _line, _joints, _hold)}
+KINDS: dict[str, Kind] = {k.name: k for k in (_approach, _circle, _line, _joints, _hold, _stow)}
 
 Segment = Annotated[
-    ApproachSegment | LineSegment | CircleSegment | JointsSegment | HoldSegment,
+    ApproachSegment | LineSegment | CircleSegment | JointsSegment | HoldSegment | StowSegment,
     Field(discriminator="type"),
 ]
 PlannedSegment = Annotated[
-    PlannedLine | PlannedCircle | PlannedJoints | PlannedHold, Field(discriminator="type")
+    PlannedLine | PlannedCircle | PlannedJoints | PlannedHold | PlannedStow,
+    Field(discriminator="type"),
 ]
 # planned type -> its reference evaluator, from every kind
 PARTS: dict[str, type] = {t: part for k in KINDS.values() for t, part in k.parts.items()}
@@ -68,6 +71,7 @@ __all__ = [
     "APPROACH_BOUND_M", "KINDS", "OBJECTIVES", "PARTS", "QUINTIC_PEAK_RATE", "ApproachSegment",
     "CircleSegment", "Cursor", "HoldSegment", "JointsSegment", "Kind", "LineSegment", "Objective",
     "Part", "PlannedCircle", "PlannedHold", "PlannedJoints", "PlannedLine", "PlannedSegment",
-    "PlanningError", "PositiveTime", "Profile", "Rates", "Segment", "Target", "circle_start",
+    "PlannedStow", "PlanningError", "PositiveTime", "Profile", "Rates", "STOWED", "Segment",
+    "StowSegment", "Target", "circle_start",
     "planned_duration", "pose", "pose_matrix",
 ]

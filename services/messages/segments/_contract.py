@@ -8,6 +8,10 @@ its form hints (the dashboard builds a segment's form from the spec's JSON schem
     plan(seg, at, where, following) -> Planned*      at: the Cursor, moved to the segment's end
     bound(seg) -> float                               s, at least what plan() will give
     Part(planned).target(t), .rates(t), .arrays()     t local to the segment, in [0, duration]
+    Part.takes_joints, .begin(joints)                 (optional) a part whose reference starts
+                                                      from the joints the flight has at its
+                                                      first control step: both loops call
+                                                      begin() there, before evaluating it
 
 Planning may need the robot's free-floating maps or a collision-aware search; those are the
 planner's, reached through the Cursor's methods, so that a kind imports nothing above messages.
@@ -45,19 +49,30 @@ def pose(p: np.ndarray, r: np.ndarray) -> Pose:
 class Cursor(Protocol):
     """Where the probe is when a segment starts (the planner's services.planner.segments.Cursor):
     time, probe position and orientation, the base pose, and the joints while they are known
-    (only joint paths and holds have run). A kind moves it to the segment's end."""
+    (only joint paths, holds and stows have run). `pose_known`: whether p and r are where the
+    probe is (not after a stow that followed a Cartesian segment: the flight decides where the
+    carrier has drifted by then). A kind moves it to the segment's end."""
 
     t: float
     p: np.ndarray
     r: np.ndarray
     joints: np.ndarray | None
+    pose_known: bool
     dt: float  # control step
     n: int  # joints of the arm
     lower: np.ndarray  # joint limits
     upper: np.ndarray
+    rate_limit: np.ndarray  # rad/s
+    joint_names: tuple[str, ...]
+    robot_name: str  # as the mission names it
+    stowed: np.ndarray | None  # the SRDF's group_state "stowed", if it has one
 
     def follow_joints(self, planned: Any) -> None:
         """Move to the end of a joint path: the base drifts meanwhile, the probe follows."""
+        ...
+
+    def joints_without_pose(self, joints: np.ndarray) -> None:
+        """The joints are known from here, the probe pose is not (pose_known False)."""
         ...
 
     def still_approach(self, where: str, goal: np.ndarray, duration: float) -> Any:
@@ -66,7 +81,10 @@ class Cursor(Protocol):
 
 
 class Part(Protocol):
-    """One planned segment as functions of its local time t ∈ [0, duration]."""
+    """One planned segment as functions of its local time t ∈ [0, duration]. A part may take
+    the joints at its start: `takes_joints` True, and `begin(joints)`, which the mission loops
+    call at the segment's first control step with the joints measured there (services.planner.
+    reference.CompiledPlan.start_steps says which steps); the stow is one."""
 
     def target(self, t: float) -> Target: ...
     def rates(self, t: float) -> Rates: ...
@@ -80,6 +98,7 @@ class Kind(Protocol):
     spec: ClassVar[type]  # the spec model (MissionSpec.trajectory's member)
     planned: ClassVar[tuple[type, ...]]  # the planned types it owns (with their Part)
     parts: ClassVar[dict[str, type]]  # planned type -> its reference evaluator
+    needs_pose: ClassVar[bool]  # plans from the probe's pose (refused where it is not known)
     hints: ClassVar[dict[str, dict[str, str]]]  # field -> {"unit", "placeholder", "hint"}
     new: ClassVar[dict]  # a new segment of this kind, as the dashboard adds it
 

@@ -53,6 +53,7 @@ class Approach:
     spec: ClassVar[type] = ApproachSegment
     planned: ClassVar[tuple[type, ...]] = ()
     parts: ClassVar[dict[str, type]] = {}
+    needs_pose: ClassVar[bool] = True
     hints: ClassVar[dict[str, dict[str, str]]] = {
         "duration": {"label": "Duration", "unit": "s", "placeholder": "from max speed"},
         "max_speed": {"label": "Max speed", "unit": "m/s"},

@@ -91,6 +91,7 @@ class Circle:
     spec: ClassVar[type] = CircleSegment
     planned: ClassVar[tuple[type, ...]] = (PlannedCircle,)
     parts: ClassVar[dict[str, type]] = {"circle": CirclePart}
+    needs_pose: ClassVar[bool] = True
     hints: ClassVar[dict[str, dict[str, str]]] = {
         "frame": {"label": "Centre frame T_c (eq. 13)"},
         "radius": {"label": "Radius", "unit": "m"}, "duration": {"label": "Duration", "unit": "s"},

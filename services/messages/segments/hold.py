@@ -49,6 +49,7 @@ class Hold:
     spec: ClassVar[type] = HoldSegment
     planned: ClassVar[tuple[type, ...]] = (PlannedHold,)
     parts: ClassVar[dict[str, type]] = {"hold": HoldPart}
+    needs_pose: ClassVar[bool] = False
     hints: ClassVar[dict[str, dict[str, str]]] = {"duration": {"label": "Duration", "unit": "s"}}
     new: ClassVar[dict] = {"type": "hold", "duration": 5}
 

@@ -69,6 +69,7 @@ class Joints:
     spec: ClassVar[type] = JointsSegment
     planned: ClassVar[tuple[type, ...]] = (PlannedJoints,)
     parts: ClassVar[dict[str, type]] = {"joints": JointsPart}
+    needs_pose: ClassVar[bool] = False
     hints: ClassVar[dict[str, dict[str, str]]] = {
         "waypoints": {"label": "Waypoint", "widget": "waypoints"}, "unit": {"label": "Unit"},
         "duration": {"label": "Duration per waypoint", "unit": "s"},

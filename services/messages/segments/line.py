@@ -61,6 +61,7 @@ class Line:
     spec: ClassVar[type] = LineSegment
     planned: ClassVar[tuple[type, ...]] = (PlannedLine,)
     parts: ClassVar[dict[str, type]] = {"line": LinePart}
+    needs_pose: ClassVar[bool] = True
     hints: ClassVar[dict[str, dict[str, str]]] = {
         "to": {"label": "To"}, "duration": {"label": "Duration", "unit": "s"},
     }

@@ -171,6 +171,59 @@ def test_random_robots_state_for_state(tmp_path: Path, robot, joint_path):
     assert_same_flight(spec)
 
 
+def paper_then_stow(paper_spec: MissionSpec, profile: str = "quintic") -> MissionSpec:
+    """The short paper mission, then a stow (its start the flight's: after the circle) and a
+    hold of the stowed joints."""
+    data = short_paper(paper_spec).model_dump(exclude_none=True)
+    data["id"] = "paper-stow-short"
+    data["trajectory"][2:] = [{"type": "stow", "duration": 18.0, "profile": profile},
+                              {"type": "hold", "duration": 0.5}]
+    return MissionSpec.model_validate(data)
+
+
+@pytest.mark.parametrize("profile", ["quintic", "trapezoid"])
+def test_a_stow_after_the_circle_state_for_state(paper_spec, chaser, profile):
+    """Both loops take the stow's start at its first control step, from the joints the flight
+    has there, and run to the stowed joints: the same flight, and each ends exactly stowed."""
+    spec = paper_then_stow(paper_spec, profile)
+    sim = assert_same_flight(spec)
+    assert sim.failure is None
+    robot, plan = plan_mission(spec)
+    assert plan.segments[2].start is None
+    k0 = 24 * 500  # the stow's first step: 24 s at 500 Hz, a state (every 10th step)
+    for core in ("python", "native"):
+        run, states = fly(spec, core)
+        assert run._start_steps == {k0: 2}
+        first = next(s for s in states if s.seq == k0)
+        after = next(s for s in states if s.seq == k0 + 10)
+        assert first.segment == "stow" and states[states.index(first) - 1].segment == "circle"
+        # At its first step the reference is where the arm is: nothing to correct.
+        np.testing.assert_allclose(first.dq, 0.0, atol=1e-7)
+        assert np.abs(np.array(after.q) - first.q).max() > 0  # and then it moves
+        # Each loop ends on the stowed joints to the last bits, and the summary says so.
+        assert np.abs(np.array(states[-1].q) - robot.stowed).max() <= 1e-12
+        (stow,) = run.summary(COLLISION).stows
+        assert (stow.t_start, stow.t_end) == (24.0, 42.0) and stow.joint_error <= 1e-12
+        assert stow.base_rotation_deg > 1.0  # the carrier turns under the stow
+
+
+def test_a_stow_from_known_joints_is_the_same_joints_bit_for_bit(chaser):
+    """A stow first (its start the plan's), then a joint path and a stow back: joint-space
+    segments only, whose joints are plain arithmetic in both loops: equal to the last bit."""
+    spec = MissionSpec.model_validate({
+        "id": "stow-first", "initial": {"joints_deg": [175, -40, -120, 0, 240, 5]},
+        "trajectory": [{"type": "stow", "duration": 12.0},
+                       {"type": "joints", "duration": 1.0, "unit": "deg",
+                        "waypoints": [[180, -155, -60, 5, 265, 5]]},
+                       {"type": "stow", "duration": 1.0, "profile": "trapezoid"},
+                       {"type": "hold", "duration": 0.2}],
+        "control": {"rate_hz": 500}, "state_rate_hz": 50})
+    assert_same_flight(spec)
+    (_, a), (_, b) = fly(spec, "python"), fly(spec, "native")
+    assert [s.q for s in a] == [s.q for s in b] and [s.dq for s in a] == [s.dq for s in b]
+    assert a[-1].q == chaser.stowed.tolist()
+
+
 def test_bad_configuration_is_refused_naming_the_field(paper_spec):
     robot, plan = plan_mission(short_paper(paper_spec))
     sim = Simulation(plan, robot)
@@ -190,6 +243,13 @@ def test_bad_configuration_is_refused_naming_the_field(paper_spec):
     config["parts"][0]["r0"] = config["parts"][0]["r0"][:2]
     with pytest.raises(ValueError, match=r"parts\[0\]\.r0: expected 3 rows, got 2"):
         native.MissionLoop(robot.model, config)
+    config = sim._native_config()
+    config["start_steps"] = [(100, 1)]  # a circle takes no joints at its start
+    with pytest.raises(ValueError, match=r"start_steps\[0\]\[1\]: parts\[1\] takes no joints"):
+        native.MissionLoop(robot.model, config)
+    config["start_steps"] = [(100, 7)]
+    with pytest.raises(ValueError, match=r"start_steps\[0\]\[1\]: not a part of the plan"):
+        native.MissionLoop(robot.model, config)
     assert math.isfinite(sim.dt)
 
 
@@ -203,15 +263,18 @@ def joints_then_hold() -> MissionSpec:
         "control": {"rate_hz": 500}, "state_rate_hz": 50})
 
 
-@pytest.mark.parametrize("which", ["paper", "joints"])
+@pytest.mark.parametrize("which", ["paper", "joints", "stow"])
 def test_every_key_of_the_configuration_is_read_at_the_boundary(paper_spec, which):
     """The loop reads its dict once, into its typed configuration: every key Python writes
     (Simulation._native_config, each part's arrays()) is one the compiled loop reads, and a key
     missing or of the wrong type is refused naming it, before any step runs."""
-    robot, plan = plan_mission(short_paper(paper_spec) if which == "paper" else joints_then_hold())
+    spec = {"paper": short_paper(paper_spec), "joints": joints_then_hold(),
+            "stow": paper_then_stow(paper_spec)}[which]
+    robot, plan = plan_mission(spec)
     sim = Simulation(plan, robot)
     kinds = [part["kind"] for part in sim._native_config()["parts"]]
-    assert kinds == (["line", "circle", "hold"] if which == "paper" else ["joints", "hold"])
+    assert kinds == {"paper": ["line", "circle", "hold"], "joints": ["joints", "hold"],
+                     "stow": ["line", "circle", "stow", "hold"]}[which]
     paths = [((key,), key) for key in sim._native_config()]
     paths += [(("parts", i, key), f"parts[{i}].{key}")
               for i, part in enumerate(sim._native_config()["parts"]) for key in part]
