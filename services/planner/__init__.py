@@ -1,4 +1,4 @@
-"""Trajectory planning: the paper's circle (eq. 11-13), lines, joint paths, approach, hold."""
+"""Trajectory planning: the paper's circle (eq. 11-13), lines, joint paths, approach, hold, stow."""
 
 from services.messages.segments.profiles import angle_profile, quintic, quintic_in_time, trapezoid_angle
 

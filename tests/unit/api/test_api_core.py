@@ -206,3 +206,22 @@ def test_artifact_paths_never_leave_their_folder(tmp_path):
     assert find_recording(root, "m").name == "m-20260101-130000-2.mcap"
     assert find_recording(root, "m-x").name == "m-x-20260101-140000.mcap"
     assert find_recording(root, "n") is None and find_recording(tmp_path / "none", "m") is None
+
+
+def test_the_segment_kinds_serve_the_stow_with_its_schema_and_hints():
+    """GET /segment-kinds, which the dashboard builds a segment's form from (page-new.js):
+    every kind, the stow among them, with its spec's schema, form hints and a new segment."""
+    from services.api.routes_catalog import segment_kinds
+    from services.messages.segments import KINDS
+
+    kinds = {k.name: k for k in segment_kinds(ctx=None)}
+    assert set(kinds) == set(KINDS) and "stow" in kinds
+    stow = kinds["stow"]
+    props = stow.spec_schema["properties"]
+    assert stow.spec_schema["required"] == ["type", "duration"]
+    assert props["profile"]["enum"] == ["quintic", "trapezoid"] and props["profile"]["default"] == "quintic"
+    assert props["duration"]["exclusiveMinimum"] == 0
+    assert stow.hints["duration"]["unit"] == "s" and "stowed pose" in stow.hints["duration"]["hint"]
+    assert stow.new == {"type": "stow", "duration": 20, "profile": "quintic"}
+    assert "SRDF" in stow.description
+

@@ -231,3 +231,25 @@ def test_the_paper_target_loads_on_the_bus(monkeypatch, chaser, paper_spec):
     monkeypatch.setattr(_catalog, "_catalog", Catalog(paths=False))
     world = CollisionWorld(chaser, paper_spec.target)
     assert [s.name for s in world.shapes if s.kind == "target"] == TARGET
+
+
+def test_the_stowed_pose_is_clear_of_the_carrier_the_target_and_itself(chaser, world):
+    """The SRDF's stowed pose (models/chaser/chaser.srdf says why): clear with margin of the
+    bus, both wings and the paper mission's target, the carrier at the start pose and turned
+    as the stow in models/missions/paper-stow.yaml leaves it (26 deg about its y axis)."""
+    margin = 0.05  # the missions' safety clearance
+    arm = set(ARM)
+    for base in (pin.SE3.Identity(), pin.SE3(pin.utils.rpyToMatrix(0, np.radians(26.4), 0),
+                                             np.zeros(3))):
+        d = world.distances(chaser.configuration(base, chaser.stowed))
+        near = {}
+        for k, (a, b) in enumerate(world.names):
+            if a in arm or b in arm:
+                group = "self" if a in arm and b in arm else \
+                    "target" if a.startswith("target/") or b.startswith("target/") else "carrier"
+                near[group] = min(near.get(group, np.inf), d[k])
+        assert near["carrier"] > 0.2 and near["target"] > 0.4 and near["self"] > 0.09, near
+        assert min(near.values()) > 1.8 * margin
+    wings = [k for k, (a, b) in enumerate(world.names) if b.startswith("carrier/wing")]
+    d = world.distances(chaser.configuration(pin.SE3.Identity(), chaser.stowed))
+    assert min(d[k] for k in wings) > 0.5  # the arm stays between the wings

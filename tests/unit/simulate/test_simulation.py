@@ -181,3 +181,76 @@ def test_random_robots_keep_the_invariants(tmp_path: Path, robot, dx, dz):
     assert s.max_com_drift < 1e-6
     if s.status == "completed" and s.min_sigma > 0.05:
         assert s.max_err_pos < 1e-3
+
+
+@pytest.fixture(scope="module")
+def paper_stow():
+    """models/missions/paper-stow.yaml flown whole (102 s at 1 kHz), with its states."""
+    from services.messages import load_mission
+    from tests.support.paths import PAPER
+
+    spec = load_mission(PAPER.parent / "paper-stow.yaml")
+    states: list[RobotState] = []
+    result = run_mission(spec, [states.append])
+    return spec, result, states
+
+
+def test_the_paper_mission_then_the_stow_ends_stowed_and_safe(paper_stow, chaser):
+    """The paper's phase 3: after the closed circle the arm parks in the SRDF's stowed pose,
+    within its rate and torque limits, the collision verdict still SAFE, and the carrier's turn
+    over the stow reported."""
+    spec, result, states = paper_stow
+    s = result.summary
+    assert (s.status, s.verdict, s.failure) == ("completed", "safe", None)
+    assert s.collision.min_distance > spec.safety_clearance
+    assert s.duration == pytest.approx(102.0) and s.rate_limited_steps == 0
+    by_t = {round(x.t, 6): x for x in states}
+    for t in (100.0, 102.0):  # the stow's end, and the hold after it
+        assert np.abs(np.array(by_t[t].q) - chaser.stowed).max() <= 1e-6
+    assert np.abs(np.array(states[-1].dq)).max() <= 1e-9  # at rest
+    # Every joint within its rate and effort limits, in every state and in the summary.
+    assert max(np.abs(np.array(x.dq) / chaser.rate_limit).max() for x in states) < 1.0
+    assert all(p.peak < p.limit for p in s.torque_peaks)
+    stowing = [x for x in states if x.segment == "stow"]
+    assert stowing[0].t == pytest.approx(80.0) and stowing[-1].t == pytest.approx(99.99)
+    assert max(np.abs(np.array(x.dq) / chaser.rate_limit).max() for x in stowing) > 0.5
+    # The carrier's rotation over the stow: the summary's, and the states' own.
+    (stow,) = s.stows
+    assert (stow.t_start, stow.t_end) == (80.0, 100.0) and stow.joint_error <= 1e-6
+    ra = pin.Quaternion(np.array(by_t[80.0].base.quaternion)).toRotationMatrix()
+    rb = pin.Quaternion(np.array(by_t[100.0].base.quaternion)).toRotationMatrix()
+    turned = math.degrees(np.linalg.norm(pin.log3(ra.T @ rb)))
+    assert stow.base_rotation_deg == pytest.approx(turned, abs=1e-9)
+    assert 5.0 < stow.base_rotation_deg < 60.0  # attitude control off: the stow turns it
+    from services.simulate.pipeline import describe
+    assert any(line.startswith("stow 80.0-100.0 s: arm at the stowed joints within ")
+               for line in describe(s))
+
+
+def test_a_stow_for_a_robot_without_a_stowed_pose_fails_invalid_and_the_cli_exits_2(
+        tmp_path: Path, capsys):
+    """Found while planning: the mission fails `invalid` naming the field, `flyalong simulate`
+    exits 2 with it, and its summary says so."""
+    import yaml
+
+    from services.cli import main as cli_main
+    from services.messages import MissionSummary
+    from tests.support.paths import ROOT
+
+    urdf = tmp_path / "nostow" / "nostow.urdf"
+    urdf.parent.mkdir()
+    urdf.write_text((ROOT / "models" / "chaser" / "chaser.urdf").read_text())
+    mission = tmp_path / "m.yaml"
+    mission.write_text(yaml.safe_dump({
+        "id": "no-stow", "robot": str(urdf), "initial": {"joints_deg": [175, -40, -120, 0, 240, 5]},
+        "trajectory": [{"type": "hold", "duration": 0.5}, {"type": "stow", "duration": 20}],
+        "control": {"rate_hz": 100}}))
+    code = cli_main(["simulate", str(mission), "--out", str(tmp_path / "out"), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.startswith(f"flyalong: error: {mission}: trajectory[1] (stow): robot '{urdf}' has "
+                          "no SRDF group_state 'stowed'"), err
+    summary = MissionSummary.model_validate_json((tmp_path / "out" / "summary.json").read_text())
+    assert (summary.status, summary.verdict, summary.failure.reason) == \
+        ("failed", "unchecked", "invalid")
+    assert summary.steps == 0

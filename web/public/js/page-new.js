@@ -337,7 +337,7 @@ function trajectory() {
   return html`<section class="card" aria-labelledby="h-trajectory">
     <h2 id="h-trajectory">Trajectory</h2>
     <p class="muted small">Segments in order. The paper's mission: approach the circle, track it with the
-      orientation held (eq. 11–13), hold.</p>
+      orientation held (eq. 11–13), hold; after it the arm can stow (phase 3).</p>
     ${errorSlot("trajectory", "f-trajectory-err")}
     <ol class="segments">${t.map((seg, i) => html`<li>
       <fieldset class="segment"><legend>Segment ${i + 1}: ${seg.type}</legend>
