@@ -16,7 +16,7 @@ from .links import MISSION_LINKS
 from .problems import ProblemError, from_submission, responses
 from .resources import Mission, MissionPage
 from .store import BadCursor, Busy, IdConflict, IdempotencyMismatch
-from .submission import FieldError, SubmissionError, check_work, read_body, resolve
+from .submission import FieldError, SubmissionError, check_robot, check_work, read_body, resolve
 
 log = logging.getLogger("flyalong.api")
 router = APIRouter(tags=["missions"])
@@ -65,6 +65,7 @@ async def submit(request: Request, ctx: Annotated[Context, Depends(context)],
         submission = resolve(read_body(raw, request.headers.get("content-type")),
                              catalog.preset_document)
         check_work(submission.spec, ctx.config.limits)
+        await run_in_threadpool(check_robot, submission.spec)  # a robot's first load: ~50 ms
     except SubmissionError as err:
         raise from_submission(err) from None
     spec = submission.spec

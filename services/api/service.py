@@ -22,6 +22,11 @@ from .live import EventHub, LatestStates
 from .store import Store
 
 START_TIMEOUT = 30.0
+# s an idle kept-alive connection stays open. uvicorn's 5 s raced clients that pause between
+# requests (a script verifying a downloaded recording, a dashboard tab): the server closed the
+# connection as the next request went out on it, and the client got a reset. Above the 60 s
+# idle timeout of common load balancers, so that they, not the API, close first.
+KEEP_ALIVE = 75
 
 
 class ApiService(Service):
@@ -46,7 +51,8 @@ class ApiService(Service):
                       bus.keys.prefix, sweeps)
         self.server = uvicorn.Server(uvicorn.Config(
             create_app(ctx), host=self.config.host, port=self.config.port, log_level="warning",
-            access_log=False, lifespan="on", timeout_graceful_shutdown=2))
+            access_log=False, lifespan="on", timeout_graceful_shutdown=2,
+            timeout_keep_alive=KEEP_ALIVE))
         self.follow_thread = threading.Thread(target=self.follower.run, args=(stop,), name="follower",
                                               daemon=True)
         self.follow_thread.start()

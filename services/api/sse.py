@@ -28,7 +28,8 @@ from .store import UNAVAILABLE, Store
 KEEPALIVE = 15.0  # s: a comment line, so proxies and clients know the stream lives
 POLL = 1.0  # s: events another API process stored reach this one's clients this late
 RETRY_MS = 1000
-FILES_WAIT = 10.0  # s after a mission's end that its stream waits for `artifacts-ready`
+FILES_WAIT = 30.0  # s after a mission's end that its stream waits for `artifacts-ready`
+# (the recorder runs at nice +10: in one full test run, 10 s after the end it had not said it yet)
 # One SSE event as a client's parser sees it (the OpenAPI schema of a text/event-stream body):
 # `data` the JSON of the message, `event` its kind (message, state, clearance, change), `id`.
 SSE_EVENT = {"type": "object", "properties": {"data": {"type": "string"}, "event": {"type": "string"},

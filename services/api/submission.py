@@ -25,6 +25,7 @@ from services.messages import (
 )
 from services.messages.segments import planned_duration
 from services.planner.limits import Limits
+from services.robot import RobotModelError, load_robot
 
 ID_STEM = re.compile(r"[^a-z0-9-]+")
 
@@ -171,6 +172,24 @@ class Work:
 def work(spec: MissionSpec) -> Work:
     total = planned_duration(spec.trajectory)
     return Work(total, math.ceil(total * spec.control.rate_hz), math.ceil(total * spec.state_rate_hz))
+
+
+def check_robot(spec: MissionSpec) -> None:
+    """What a mission asks of its robot that the model can answer at the door, refused with 422
+    rather than accepted and then failed: a stow needs the SRDF's `stowed` state. A robot that
+    does not load is left to the planner, which fails the mission naming it."""
+    stows = [i for i, seg in enumerate(spec.trajectory) if seg.type == "stow"]
+    if not stows:
+        return
+    try:
+        robot = load_robot(spec.robot, spec.ee_frame)
+    except RobotModelError:
+        return
+    if robot.stowed is None:
+        field = f"trajectory[{stows[0]}]"
+        message = (f"robot {spec.robot!r} has no SRDF group_state 'stowed' (its <robot>.srdf "
+                   "names none): nothing to stow to")
+        raise SubmissionError(f"{field}: {message}", [FieldError(field, message)])
 
 
 def check_work(spec: MissionSpec, limits: Limits) -> None:

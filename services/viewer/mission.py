@@ -51,10 +51,10 @@ class RobotInfo:
     base_lever: tuple[float, float, float]  # carrier CoM in the base frame
 
 
-def default_robot_info(name: str, ee_frame: str) -> RobotInfo:
+def default_robot_info(name: str, ee_frame: str, digest: str = "") -> RobotInfo:
     from services.robot import load_robot
 
-    robot = load_robot(name, ee_frame)
+    robot = load_robot(name, ee_frame, digest)
     return RobotInfo(robot.name, robot.n, tuple(float(v) for v in robot.model.inertias[1].lever))
 
 
@@ -178,6 +178,16 @@ class MissionView:
         self.spec = spec
         self.problems.pop("spec", None)  # it came after all (after the first states)
         self._use_robot(spec.robot, spec.ee_frame, robots)
+
+    def on_plan(self, plan: Plan, robots: Callable[..., RobotInfo]) -> None:
+        """The plan: its robot by name and digest where the spec's name found none here (an
+        upload on another host: this host's catalogue fetches it)."""
+        self.plan = plan
+        if self.robot is None and self.robot_error is not None and plan.robot_digest:
+            self._use_robot(plan.robot, plan.ee_frame,
+                            lambda name, ee: robots(name, ee, plan.robot_digest))
+            if self.robot is not None:
+                self.problems.pop("robot", None)
 
     def _use_robot(self, name: str, ee_frame: str, robots: Callable[[str, str], RobotInfo]) -> None:
         try:

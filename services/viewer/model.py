@@ -101,7 +101,7 @@ class ViewerModel:
     thread ingests, the render thread reads, GUI callbacks steer, all under `lock`."""
 
     def __init__(self, capacity: int = 8192, max_missions: int = 8,
-                 robots: Callable[[str, str], RobotInfo] = default_robot_info,
+                 robots: Callable[..., RobotInfo] = default_robot_info,
                  clock: Callable[[], float] = time.monotonic) -> None:
         self.capacity = capacity
         self.max_missions = max_missions
@@ -113,16 +113,18 @@ class ViewerModel:
         self.clock = clock
         self.lock = threading.RLock()
         self._robots = robots
-        self._robot_cache: dict[tuple[str, str], RobotInfo | Exception] = {}
+        self._robot_cache: dict[tuple[str, str, str], RobotInfo | Exception] = {}
         self.version = 0  # bumps whenever the mission list or a status changes
 
     # ---- input
 
-    def robots(self, name: str, ee_frame: str) -> RobotInfo:
-        key = (name, ee_frame)
+    def robots(self, name: str, ee_frame: str, digest: str = "") -> RobotInfo:
+        """A robot's info, by name (the spec's) or by name and digest (the plan's)."""
+        key = (name, ee_frame, digest)
         if key not in self._robot_cache:
             try:
-                self._robot_cache[key] = self._robots(name, ee_frame)
+                self._robot_cache[key] = (self._robots(name, ee_frame, digest) if digest
+                                          else self._robots(name, ee_frame))
             except Exception as err:
                 self._robot_cache[key] = err
             while len(self._robot_cache) > 32:
@@ -221,7 +223,7 @@ class ViewerModel:
         elif topic == "spec":
             v.on_spec(message, self.robots)  # type: ignore[arg-type]
         elif topic == "plan":
-            v.plan = message  # type: ignore[assignment]
+            v.on_plan(message, self.robots)  # type: ignore[arg-type]
         elif topic == "events":
             v.on_event(message)  # type: ignore[arg-type]
         elif topic == "summary":

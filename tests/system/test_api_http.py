@@ -403,3 +403,34 @@ def test_a_mission_flown_again_after_a_restart_is_its_next_run(api, http, bus):
         until(lambda: status(again, "reflown") == "completed")
         _, events = sse_client.collect(again, "/missions/reflown/events", limit=3)
         assert [m.json()["kind"] for m in events] == ["accepted", "running", "completed"]
+
+
+def test_a_kept_alive_connection_outlives_a_client_s_pause(api):
+    """A client that pauses between two requests (it verifies a download, say) reuses its
+    connection: the API does not close it after uvicorn's 5 s, when a request on its way would
+    meet a reset (services.api.service.KEEP_ALIVE)."""
+    import http.client
+    import socket
+
+    host, port = api.url.removeprefix("http://").split(":")
+    conn = http.client.HTTPConnection(host, int(port), timeout=10)
+    try:
+        conn.request("GET", "/health")
+        first = conn.getresponse()
+        first.read()
+        assert first.status in (200, 503) and not first.will_close
+        sock = conn.sock
+        time.sleep(6.0)
+        sock.setblocking(False)
+        try:
+            closed = sock.recv(1, socket.MSG_PEEK) == b""
+        except BlockingIOError:
+            closed = False  # nothing to read and not closed: still open
+        sock.setblocking(True)
+        assert not closed, "the API closed the idle connection"
+        conn.request("GET", "/health")
+        second = conn.getresponse()
+        second.read()
+        assert conn.sock is sock and second.status == first.status  # the same connection
+    finally:
+        conn.close()

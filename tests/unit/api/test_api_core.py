@@ -14,6 +14,7 @@ from services.api.lifecycle import Progress, advance, reconcile
 from services.api.store import BadCursor, decode_cursor, encode_cursor
 from services.api.submission import (
     SubmissionError,
+    check_robot,
     check_work,
     merge,
     read_body,
@@ -225,3 +226,23 @@ def test_the_segment_kinds_serve_the_stow_with_its_schema_and_hints():
     assert stow.new == {"type": "stow", "duration": 20, "profile": "quintic"}
     assert "SRDF" in stow.description
 
+
+
+def test_a_stow_for_a_robot_without_a_stowed_state_is_refused_at_the_door(tmp_path):
+    import re
+    import shutil
+
+    stow = load_mission(PAPER.with_name("paper-stow.yaml"))
+    check_robot(stow)  # the chaser has one
+    bare = tmp_path / "bare"
+    shutil.copytree(PAPER.parents[1] / "chaser", bare)
+    srdf = bare / "chaser.srdf"
+    srdf.write_text(re.sub(r"<group_state.*?</group_state>", "", srdf.read_text(), flags=re.S))
+    spec = stow.model_copy(update={"robot": str(bare / "chaser.urdf")})
+    with pytest.raises(SubmissionError) as err:
+        check_robot(spec)
+    index = next(i for i, s in enumerate(stow.trajectory) if s.type == "stow")
+    assert err.value.kind == "validation" and err.value.errors[0].field == f"trajectory[{index}]"
+    assert "has no SRDF group_state 'stowed'" in err.value.errors[0].message
+    check_robot(stow.model_copy(update={"robot": "hubble"}))  # left to the planner, which names it
+    check_robot(load_mission(PAPER))  # no stow: the robot is not even loaded

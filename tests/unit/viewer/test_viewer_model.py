@@ -318,3 +318,25 @@ def test_robot_info_of_the_chaser():
     info = ms.default_robot_info("chaser", "probe")
     assert info.joints == 6 and info.base_lever == (0.0, 0.0, 0.0)
     assert load_robot("chaser").n == 6
+
+
+def test_a_robot_unknown_here_by_name_is_taken_by_the_plans_digest(short_messages):
+    """An upload on another host: the spec's name finds nothing here; the plan's digest does
+    (this host's catalogue fetches it), and the robot's problem goes."""
+    asked: list[tuple] = []
+
+    def robots(name: str, ee_frame: str, digest: str = "") -> ms.RobotInfo:
+        asked.append((name, digest))
+        if not digest:
+            raise ValueError(f"unknown robot {name!r}")
+        return ms.default_robot_info("chaser", ee_frame)
+
+    model = vm.ViewerModel(robots=robots)
+    spec = next(p for t, p in short_messages if t == "spec")
+    plan = next(p for t, p in short_messages if t == "plan")
+    model.ingest("paper-short", "spec", encode(spec))
+    view = model.missions["paper-short"]
+    assert view.robot is None and "robot" in view.problems
+    model.ingest("paper-short", "plan", encode(plan))
+    assert view.robot is not None and view.robot.joints == 6 and "robot" not in view.problems
+    assert asked[-1][1] == view.plan.robot_digest != ""
