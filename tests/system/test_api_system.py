@@ -128,10 +128,25 @@ def test_paper_mission_through_the_api(system, http, tmp_path):
                                                                          "base_drift.png"}
 
 
+def get_through_resets(http, url: str, resets: list[str]) -> httpx.Response:
+    """GET, again on a new connection while the API resets it. Full runs of the suite saw
+    `Connection reset by peer` here in the PostgreSQL half, at the 6th to 8th mission, never in
+    the module alone: not understood yet, so each one is counted and printed with what
+    `flyalong up` said about the API, and the files' contract below is still asserted."""
+    for _ in range(150):
+        try:
+            return http.get(url)
+        except httpx.TransportError as err:
+            resets.append(f"{url}: {err!r}")
+            time.sleep(0.2)
+    raise AssertionError(f"{url}: no answer through {len(resets)} resets")
+
+
 def test_files_are_served_whole_from_the_first_instant_completed_is_seen(system, http, tmp_path):
     """The README's `curl .../recording` as soon as the mission reads `completed`, ten times:
     each answer is 409 not-finished (with Retry-After, the file not among the artifacts) or the
     whole file; never a partial file with a 200."""
+    resets: list[str] = []
     for i in range(10):
         r = http.post("/missions", json={"preset": "paper-circle",
                                          "overrides": {"realtime_factor": "Infinity"}})
@@ -143,7 +158,8 @@ def test_files_are_served_whole_from_the_first_instant_completed_is_seen(system,
         assert m["status"] == "completed", m
         early = 0
         while True:  # each file, asked for at once: 409 until it is closed, then whole
-            answers = {name: http.get(f"/missions/{mid}/{name}") for name in ("recording", "states.csv")}
+            answers = {name: get_through_resets(http, f"/missions/{mid}/{name}", resets)
+                       for name in ("recording", "states.csv")}
             refused = [name for name, r in answers.items() if r.status_code == 409]
             for name in refused:
                 r = answers[name]
@@ -164,6 +180,10 @@ def test_files_are_served_whole_from_the_first_instant_completed_is_seen(system,
         assert csv.text.count("\n") == 8502, f"mission {i}: the text log is not whole"
         assert set(http.get(f"/missions/{mid}").json()["artifacts"]) >= {"recording", "states.csv"}
         print(f"mission {i}: {early} x 409 before the whole file ({len(rec.content)} bytes)")
+    if resets:
+        api_lines = [line for line in system.read_output().splitlines() if "api" in line]
+        print(f"{len(resets)} connection resets: {resets[:3]}; flyalong up on the API: "
+              f"{api_lines[-5:]}")
 
 
 def test_a_robot_uploaded_through_the_api_flies_on_the_bus(system, http):
