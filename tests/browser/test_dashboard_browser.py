@@ -19,7 +19,7 @@ import httpx
 import pytest
 import yaml
 
-from services.messages import load_mission
+from services.messages import TERMINAL, load_mission
 from tests.support.browser import status_of
 from tests.support.chromium import launched
 from tests.support.missions import short_paper
@@ -32,7 +32,6 @@ pytestmark = [pytest.mark.system, pytest.mark.browser]  # `flyalong up` and chro
 WIDE = {"width": 1280, "height": 800}
 STATES_SHOWN = "/\\d+ states shown/.test(document.body.innerText)"  # a mission page's plots have data
 NARROW = {"width": 390, "height": 844}
-TERMINAL = ("completed", "failed", "cancelled")
 
 
 @pytest.fixture(scope="module")
@@ -58,11 +57,6 @@ def shots():
     yield folder
     print(f"\ndashboard screenshots in {folder}")
 
-
-@pytest.fixture(scope="module")
-def http(system):
-    with httpx.Client(base_url=system.api_url, timeout=30) as c:
-        yield c
 
 
 @pytest.fixture(scope="module")

@@ -15,10 +15,9 @@ from __future__ import annotations
 import csv
 import io
 
-import httpx
 import pytest
 
-from services.messages import load_mission
+from services.messages import TERMINAL, load_mission
 from tests.support.browser import (  # noqa: F401 - browser: a fixture
     browser,
     guarded_page,
@@ -33,7 +32,6 @@ from tests.support.waits import until
 pytestmark = [pytest.mark.system, pytest.mark.browser]  # `flyalong up` and chromium
 
 WIDE = {"width": 1280, "height": 900}
-TERMINAL = ("completed", "failed", "cancelled")
 MISSION, PLAIN = "paper-cov-web", "paper-plain-web"
 
 
@@ -52,11 +50,6 @@ def system():
 def shots():
     yield from screenshots("dashboard-coverage")
 
-
-@pytest.fixture(scope="module")
-def http(system):
-    with httpx.Client(base_url=system.api_url, timeout=60) as c:
-        yield c
 
 
 @pytest.fixture

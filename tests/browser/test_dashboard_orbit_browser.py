@@ -13,11 +13,10 @@ from __future__ import annotations
 
 import math
 
-import httpx
 import pytest
 import yaml
 
-from services.messages import load_mission
+from services.messages import TERMINAL, load_mission
 from tests.support.browser import (  # noqa: F401 - browser: a fixture
     browser,
     guarded_page,
@@ -32,7 +31,6 @@ from tests.support.waits import until
 pytestmark = [pytest.mark.system, pytest.mark.browser]  # `flyalong up` and chromium
 
 WIDE = {"width": 1280, "height": 900}
-TERMINAL = ("completed", "failed", "cancelled")
 MISSION = "fly-in-web"
 
 
@@ -55,11 +53,6 @@ def system():
 def shots():
     yield from screenshots("dashboard-orbit")
 
-
-@pytest.fixture(scope="module")
-def http(system):
-    with httpx.Client(base_url=system.api_url, timeout=30) as c:
-        yield c
 
 
 @pytest.fixture

@@ -13,11 +13,10 @@ from __future__ import annotations
 
 import re
 
-import httpx
 import pytest
 import yaml
 
-from services.messages import load_mission
+from services.messages import TERMINAL, load_mission
 from tests.support.browser import guarded_page, running, screenshots, status_of
 from tests.support.chromium import launched
 from tests.support.paths import ROOT
@@ -26,7 +25,6 @@ from tests.support.waits import until
 pytestmark = [pytest.mark.system, pytest.mark.browser]  # `flyalong up` and chromium
 
 WIDE = {"width": 1280, "height": 800}
-TERMINAL = ("completed", "failed", "cancelled")
 MISSION = "four-phases-web"
 PHASES = ("approach", "circle", "stow", "restabilize")
 WHEEL_COLOURS = ((31, 119, 180), (214, 39, 40), (44, 160, 44))  # plots.js COLORS[0..2]
@@ -58,11 +56,6 @@ def browser():
 def shots():
     yield from screenshots("dashboard-wheels")
 
-
-@pytest.fixture(scope="module")
-def http(system):
-    with httpx.Client(base_url=system.api_url, timeout=30) as c:
-        yield c
 
 
 @pytest.fixture

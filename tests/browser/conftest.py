@@ -1,0 +1,13 @@
+"""What the dashboard's browser tests share: an HTTP client on the API of the module's own
+`system` (each module starts `flyalong up` on ports and a prefix of its own)."""
+
+from __future__ import annotations
+
+import httpx
+import pytest
+
+
+@pytest.fixture(scope="module")
+def http(system):
+    with httpx.Client(base_url=system.api_url, timeout=60) as c:
+        yield c
