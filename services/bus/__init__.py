@@ -4,7 +4,17 @@ The wire format (key space, codec, topic -> message) is services.messages'.
 """
 
 from .config import SEED_PORT, BusConfig, BusConfigError, load_config
-from .session import Bus, BusUnreachable, Inbox, Liveliness, Publisher, Received, instance_name
+from .session import (
+    Bus,
+    BusUnreachable,
+    Inbox,
+    Link,
+    Liveliness,
+    Publisher,
+    Reach,
+    Received,
+    instance_name,
+)
 
 __all__ = ["SEED_PORT", "Bus", "BusConfig", "BusConfigError", "BusUnreachable", "Inbox",
-           "Liveliness", "Publisher", "Received", "instance_name", "load_config"]
+           "Link", "Liveliness", "Reach", "Publisher", "Received", "instance_name", "load_config"]

@@ -11,6 +11,8 @@ are shared among its instances (`share_missions`) and what it holds while a clai
   way as what is published;
 - a query, by its topic, to `handler(query)` (the handler replies and drops it, now or later);
 - a liveliness change to `on_liveliness` (by default: the share's membership);
+- a transport of the session opened or closed to `on_link` (a service that asked for them:
+  `bus.watch_links(self.inbox)`);
 then settles every Held and calls `tick(now)`. An exception while handling one item is logged
 with the item's key, and the loop goes on: one mission's bug must not stop the others.
 
@@ -32,7 +34,7 @@ from pydantic import BaseModel
 from services.messages import DecodeError, MissionEvent, decode, instance_name, mission_event
 
 from .logs import configure_logging
-from .session import Bus, Inbox, Liveliness, Received
+from .session import Bus, Inbox, Link, Liveliness, Received
 from .share import Held, Share, StartRequests
 
 Handler = Callable[[str, Any], None]
@@ -125,6 +127,8 @@ class Service:
             self.on_message(item.key, item.payload)
         elif isinstance(item, Liveliness):
             self.on_liveliness(item)
+        elif isinstance(item, Link):
+            self.on_link(item)
         elif isinstance(item, zenoh.Query):
             parsed = self.bus.keys.parse_mission(str(item.key_expr))
             handler = self._queries.get(parsed[1]) if parsed is not None else None
@@ -168,6 +172,9 @@ class Service:
     def on_liveliness(self, item: Liveliness) -> None:
         if self.share is not None:
             self.share.on_liveliness(item)
+
+    def on_link(self, item: Link) -> None:
+        """A transport of this session opened or closed (only with `bus.watch_links(inbox)`)."""
 
     def tick(self, now: float) -> None:
         """Once a turn of the loop, after the item: what is due by time."""

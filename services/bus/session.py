@@ -37,6 +37,42 @@ class Liveliness:
     alive: bool
 
 
+@dataclass
+class Link:
+    """A transport of this session to another Zenoh node (the router, a peer) opened (`up`)
+    or closed."""
+
+    zid: str
+    up: bool
+
+
+class Reach:
+    """Whether this session reaches the bus, from its Links: it is cut off once the last of
+    its transports has closed (a client's router gone, its lease expired), and back once one
+    opens again. Zenoh reconnects by itself; what was published meanwhile never reached it,
+    nor what it published: the router dropped its liveliness tokens when the link closed."""
+
+    def __init__(self) -> None:
+        self.open: set[str] = set()
+        self.cut_since: float | None = None  # monotonic time it was cut off (None: it reaches)
+
+    def on(self, link: Link, now: float) -> str | None:
+        """"cut" when this Link leaves the session with no transport, "back" when it ends a
+        cut, None otherwise."""
+        if link.up:
+            self.open.add(link.zid)
+            if self.cut_since is not None:
+                self.cut_since = None
+                return "back"
+            return None
+        had = bool(self.open)
+        self.open.discard(link.zid)
+        if had and not self.open:
+            self.cut_since = now
+            return "cut"
+        return None
+
+
 class Inbox:
     """What a subscription delivers, waiting to be read; bounded so a slow reader cannot make
     memory grow without end (the oldest messages go first, counted in `dropped`)."""
@@ -235,6 +271,16 @@ class Bus:
                                                            on_sample, history=True)
         self._handles.append(sub)
         return box
+
+    def watch_links(self, inbox: Inbox) -> Inbox:
+        """This session's transports (those open now, then every change) as Link items."""
+
+        def on_event(e: zenoh.TransportEvent) -> None:
+            inbox.put(Link(str(e.transport.zid), e.kind == zenoh.SampleKind.PUT))
+
+        self._handles.append(self.session.info.declare_transport_events_listener(
+            on_event, history=True))
+        return inbox
 
     def alive(self, service: str = "*", timeout: float = 2.0) -> list[tuple[str, str]]:
         """The (service, instance) pairs alive now, by a liveliness query."""

@@ -37,6 +37,9 @@ class Mailbox:
         # The mission's outcome, declared by another service while it flew here (the monitor
         # that took a liveliness lapse for a death): the flight stops and says nothing more.
         self.ended: MissionEvent | None = None
+        # Why this service lost the mission (None: it did not): cut off from the bus, its token
+        # dropped by the router, so the rest of the system has ended it `service-lost`.
+        self.lost: str | None = None
 
     def next_clearance(self, timeout: float) -> bytes | None:
         """The next Clearance's line, waiting at most `timeout` s (None: none came)."""
@@ -123,6 +126,14 @@ class Mailboxes:
                 box.ended = event
                 box.wake.set()
         return box is not None
+
+    def lose(self, detail: str) -> list[str]:
+        """Every flight here stops (`Mailbox.lost`): the missions flying, by id."""
+        with self.lock:
+            for box in self.open.values():
+                box.lost = detail
+                box.wake.set()
+            return list(self.open)
 
     def forget_cancel(self, mission_id: str) -> None:
         with self.lock:

@@ -22,7 +22,7 @@ import time
 from collections import OrderedDict, deque
 from concurrent.futures import ThreadPoolExecutor
 
-from services.bus import Bus, Liveliness
+from services.bus import Bus, Link, Liveliness, Reach
 from services.bus.assign import Decision
 from services.bus.service import Service
 from services.messages import (
@@ -66,6 +66,11 @@ class KinematicsService(Service):
         self.listen("plan", self.on_plan)
         self.listen("events", self.on_event)  # claims, and missions' ends
         bus.watch_services(self.inbox, service="collision")
+        bus.watch_links(self.inbox)
+        self.reach = Reach()
+        self.linked = threading.Event()  # clear while cut off from the bus
+        self.linked.set()
+        self.lost_queued: list[str] = []  # missions dropped from the queue while cut off
         self.share_missions()
         self.plans: OrderedDict[str, Plan] = OrderedDict()  # missions not ended, any instance's
         self.settling: set[str] = set()  # claimed here, not settled yet
@@ -97,6 +102,36 @@ class KinematicsService(Service):
             (self.collision.add if item.alive else self.collision.discard)(item.instance)
         else:
             self.on_member(item)
+
+    def on_link(self, item: Link) -> None:
+        """Cut off from the bus (every transport closed: a partition that outlasted the lease),
+        this instance's token was dropped by the router, and the monitor ends every mission it
+        held `failed: service-lost`. Missed meanwhile, that end would never reach it: so its
+        flights stop here too, and each says the same end once the bus is back (the first
+        terminal event is the outcome; a flight that went on would have published a second
+        one, `completed`, and a summary contradicting the first)."""
+        since = self.reach.cut_since
+        change = self.reach.on(item, time.monotonic())
+        if change == "cut":
+            self.linked.clear()
+            detail = f"{self.me} was cut off from the bus mid-flight"
+            flying = self.mail.lose(detail)
+            for plan in self.queue:
+                self.lost_queued.append(plan.mission_id)
+                self.attempts.pop(plan.mission_id, None)
+            self.queue.clear()
+            self.announced.clear()
+            self.log(f"cut off from the bus: {len(flying)} flights stop and "
+                     f"{len(self.lost_queued)} queued missions are dropped, each ended "
+                     "service-lost once the bus is back")
+        elif change == "back":
+            self.log(f"on the bus again after {time.monotonic() - (since or 0.0):.1f} s")
+            self.linked.set()
+            for mid in self.lost_queued:
+                self.publish_event(mid, "failed", reason="service-lost", verdict="unchecked",
+                                   detail=f"{self.me} was cut off from the bus while the "
+                                   "mission waited")
+            self.lost_queued.clear()
 
     def on_member(self, item: Liveliness) -> None:
         """A kinematics instance came or went: a mission it was flying is flown again here if
@@ -228,7 +263,12 @@ class KinematicsService(Service):
             if box.ended is not None:
                 return
             sim, contact = flown.sim, flown.contact  # a replay to the contact, if it was found ahead
-            collision = self.verdict(plan, sim, gate)
+            if box.lost is not None:  # said once it can be heard
+                while not self.linked.wait(0.5) and not self.stop.is_set():
+                    pass
+                collision = unchecked(plan.safety_clearance, f"not asked: {box.lost}")
+            else:
+                collision = self.verdict(plan, sim, gate)
             summary = sim.summary(collision, contact)
             self.put(mid, "summary", summary)
             self.bus.put(self.bus.keys.mission(mid, "events"), outcome_event(summary, self.me))
@@ -245,6 +285,8 @@ class KinematicsService(Service):
     def stopping(self, box: Mailbox) -> tuple[str, str] | None:
         if box.ended is not None:
             return "service-lost", f"ended by {box.ended.service}"
+        if box.lost is not None:
+            return "service-lost", box.lost
         if box.cancel is not None:
             return "cancelled", _cancel_detail(box.cancel.requested_by, box.cancel.detail)
         if self.stop.is_set():
