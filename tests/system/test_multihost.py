@@ -4,11 +4,7 @@ all talking only through the Zenoh router, completing the paper mission."""
 
 from __future__ import annotations
 
-import os
-import secrets
-import signal
 import subprocess
-import sys
 from collections import Counter
 from collections.abc import Iterator
 
@@ -17,65 +13,11 @@ import yaml
 
 from services.bus.assign import owner
 from services.simulate import run_mission
+from tests.support.hosts import Network
 from tests.support.missions import short_paper
-from tests.support.paths import PAPER, ROOT
-from tests.support.system import Running
+from tests.support.paths import PAPER
 
 pytestmark = pytest.mark.system
-
-HOSTS = ("router", "planner", "kinematics", "monitor", "collision", "ground")
-
-
-def sh(*args: str) -> None:
-    subprocess.run(args, check=True, capture_output=True, text=True)
-
-
-class Network:
-    def __init__(self) -> None:
-        self.tag = secrets.token_hex(2)
-        self.subnet = f"10.231.{int(self.tag, 16) % 250}"
-        self.switch = f"fa{self.tag}sw"
-        self.ns = {h: f"fa{self.tag}{h[:4]}" for h in HOSTS}
-        self.addr = {h: f"{self.subnet}.{i + 1}" for i, h in enumerate(HOSTS)}
-        self.procs: list[Running] = []
-
-    def up(self) -> None:
-        sh("ip", "netns", "add", self.switch)
-        sh("ip", "-n", self.switch, "link", "add", "br0", "type", "bridge")
-        sh("ip", "-n", self.switch, "link", "set", "br0", "up")
-        for i, host in enumerate(HOSTS):
-            ns = self.ns[host]
-            sh("ip", "netns", "add", ns)
-            sh("ip", "-n", ns, "link", "set", "lo", "up")
-            sh("ip", "-n", ns, "link", "add", "eth0", "type", "veth", "peer", "name", f"p{i}",
-               "netns", self.switch)
-            sh("ip", "-n", ns, "addr", "add", f"{self.addr[host]}/24", "dev", "eth0")
-            sh("ip", "-n", ns, "link", "set", "eth0", "up")
-            sh("ip", "-n", self.switch, "link", "set", f"p{i}", "master", "br0", "up")
-
-    def env(self) -> dict[str, str]:
-        return {**os.environ, "PYTHONPATH": str(ROOT), "FLYALONG_ZENOH_MODE": "client",
-                "FLYALONG_ZENOH_CONNECT": f"tcp/{self.addr['router']}:7447"}
-
-    def spawn(self, host: str, *argv: str) -> Running:
-        p = Running(["ip", "netns", "exec", self.ns[host], sys.executable, "-m", "services.cli",
-                     *argv], self.env(), stop_signal=signal.SIGTERM)
-        self.procs.append(p)
-        return p
-
-    def run(self, host: str, *argv: str, timeout: float = 120) -> subprocess.CompletedProcess:
-        return subprocess.run(["ip", "netns", "exec", self.ns[host], sys.executable, "-m",
-                               "services.cli", *argv], env=self.env(), cwd=ROOT, text=True,
-                              capture_output=True, timeout=timeout)
-
-    def down(self) -> None:
-        for p in self.procs:
-            if p.proc.poll() is None:
-                p.proc.send_signal(signal.SIGTERM)
-        for p in self.procs:
-            p.stop()
-        for ns in [*self.ns.values(), self.switch]:
-            subprocess.run(["ip", "netns", "del", ns], capture_output=True)
 
 
 @pytest.fixture(scope="module")
