@@ -8,6 +8,12 @@ The recorder never knows in advance when a mission ends. A recording is finished
 - nothing has arrived for `idle` seconds (its services died); or
 - the recorder stops; or the same mission id is submitted again after it ended.
 
+A message of a mission whose recording was finished after its end, other than the spec of a
+new run, is not recorded (counted and logged once): a mission has one file and one outcome,
+the first terminal event. (A kinematics cut off from the bus beyond the lease says its end
+once it is back, seconds after the monitor's; a new file of its two messages beside the
+mission's would be taken for its recording.)
+
 A mission flown again from its start (its kinematics instance died; a `claimed` or `running`
 of a later attempt) goes on in a new file; the earlier attempt's is closed and set apart as
 `<name>.attempt<k>.mcap`, so the mission's recording holds the attempt that finished, and the
@@ -22,6 +28,7 @@ other missions.
 from __future__ import annotations
 
 import time
+from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,6 +43,7 @@ LINGER = 1.0
 SUMMARY_WAIT = 3.0
 VERDICT_WAIT = 10.0
 IDLE = 60.0
+ENDED_MEMORY = 1000  # missions whose recording finished after their end, remembered
 
 
 def _event(payload: bytes) -> dict:
@@ -96,6 +104,8 @@ class Archive:
         self.lost: dict[str, _Lost] = {}
         self.finished: list[Recording] = []
         self.closed: list[Recording] = []  # closed, not yet announced
+        # mission -> messages not recorded since its recording finished after its end
+        self.ended: OrderedDict[str, int] = OrderedDict()
         self._keys: dict[str, tuple[str, str] | None] = {}
 
     def path_for(self, mission_id: str) -> Path:
@@ -171,6 +181,14 @@ class Archive:
             return entry, problems
         if topic == "events" and self._is_artifacts_ready(payload):
             return None, problems  # said of a recording closed already: no new file for it
+        if mission_id in self.ended:
+            if topic != "spec":  # (a spec: the same id submitted again, a new run)
+                if not self.ended[mission_id]:
+                    self.log(f"{mission_id}: {topic} after its end and its recording's: not "
+                             "recorded (the first end is the outcome)")
+                self.ended[mission_id] += 1
+                return None, problems
+            del self.ended[mission_id]
         lost = self.lost.get(mission_id)
         if lost is not None:
             if not (topic == "spec" and self._rerun(lost.counts, lost.ended)):
@@ -313,6 +331,10 @@ class Archive:
             return [self._lose(mission_id, err, self.clock(), r)]
         self.finished.append(r)
         del self.finished[:-100]  # a record for logs and tests, not a history
+        if r.outcome.terminal:
+            self.ended[mission_id] = 0
+            while len(self.ended) > ENDED_MEMORY:
+                self.ended.popitem(last=False)
         self.closed.append(r)
         o = r.outcome
         self.log(f"{mission_id}: {o.status or 'unfinished'} ({o.verdict or 'unchecked'}), "

@@ -61,6 +61,28 @@ def test_archive_finishes_a_mission_after_its_end(tmp_path, paper_spec):
     assert a.open[spec.id].recording.path != done.path
 
 
+def test_what_comes_after_a_finished_end_opens_no_second_file(tmp_path, paper_spec):
+    """A kinematics cut off from the bus says its end seconds after the monitor's (it never
+    heard it): the mission's recording is the one it has, the late outcome is not another."""
+    clock = Clock()
+    a = Archive(tmp_path, clock=clock)
+    spec = short_paper(paper_spec)
+    feed(a, spec.id, "spec", spec)
+    feed(a, spec.id, "state", state_json(spec.id, 0, 0.0))
+    feed(a, spec.id, "events", mission_event(spec.id, "failed", "monitor/1", reason="service-lost",
+                                             verdict="unchecked"))
+    clock.now = 20.0
+    a.tick()
+    [done] = a.finished
+    late = summary(spec.id).model_copy(update={"status": "failed"})
+    feed(a, spec.id, "summary", late)
+    feed(a, spec.id, "events", event(spec.id, "failed", reason="service-lost"))
+    assert spec.id not in a.open and a.ended[spec.id] == 2
+    assert sorted(tmp_path.glob("*.mcap")) == [done.path]
+    feed(a, spec.id, "spec", spec)  # the same id submitted again: a new run, a new file
+    assert a.open[spec.id].recording.path != done.path and spec.id not in a.ended
+
+
 def test_archive_waits_for_the_collision_verdict_then_gives_up(tmp_path):
     """A mission ended by another service (no summary: it carries the verdict otherwise) waits
     for the collision service's verdict, which then comes on its own topic, or gives up."""
