@@ -6,11 +6,13 @@
 MissionEvent kinds. Events of different services can arrive out of order (the planner's
 `planned` after the kinematics' `running`), so a status never steps back, and the first
 terminal event is the outcome: later events are kept in the timeline but change nothing.
+The recording's own state (`recording_state`) follows the recorders' events beside it.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Iterable
+from dataclasses import dataclass, replace
 from typing import Literal
 
 from services.messages import MissionEvent
@@ -83,3 +85,47 @@ def reconcile(progress: Progress, acknowledged: bool, alive: set[str]) -> Action
     if progress.status == "planned" or progress.holder is None:
         return "follow"
     return "lost"
+
+
+RecordingStateName = Literal["pending", "recording", "handing-over", "recorded", "not-recorded"]
+
+
+@dataclass(frozen=True)
+class Handover:
+    """A recorder gave the mission up (it could not write), for the next one to take over."""
+
+    recorder: str  # "recorder/<instance>" that released it
+    wall_time: float
+    detail: str
+
+
+@dataclass(frozen=True)
+class RecordingState:
+    """Where a mission's recording is, from the recorders' events: `pending` (no recorder has
+    claimed it), `recording` (claimed), `handing-over` (released, not yet claimed again),
+    `recorded` (its files are closed: artifacts-ready), `not-recorded` (a recorder could not
+    write it and none took it over: `reason` says why)."""
+
+    state: RecordingStateName = "pending"
+    recorder: str | None = None
+    reason: str | None = None
+    handovers: tuple[Handover, ...] = ()
+
+
+def recording_state(events: Iterable[MissionEvent]) -> RecordingState:
+    """The recording's state after these events (in their order); the latest word wins: a
+    recorder that joins after a `not-recorded` and claims the rest records it from there."""
+    r = RecordingState()
+    for e in events:
+        if not e.service.startswith("recorder/"):
+            continue
+        if e.kind == "claimed":
+            r = replace(r, state="recording", recorder=e.service, reason=None)
+        elif e.kind == "released":
+            r = replace(r, state="handing-over", recorder=None,
+                        handovers=(*r.handovers, Handover(e.service, e.wall_time, e.detail)))
+        elif e.kind == "warning" and e.reason == "io":
+            r = replace(r, state="not-recorded", recorder=None, reason=e.detail)
+        elif e.kind == "artifacts-ready":
+            r = replace(r, state="recorded", recorder=e.service, reason=None)
+    return r

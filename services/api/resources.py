@@ -58,6 +58,27 @@ class KeyNumbers(Envelope):
     max_com_drift: float | None = None  # m
 
 
+class Handover(Envelope):
+    """A recorder that gave the mission up (it could not write it) for the next to take over."""
+
+    recorder: str  # "recorder/<instance>" that released it
+    at: dt.datetime
+    detail: str  # why, and how far it had recorded ("after 812 messages, states to t=3.420 s")
+
+
+class Recording(Envelope):
+    """Where the mission's recording is: `pending` (no recorder has taken it yet), `recording`,
+    `handing-over` (a recorder that could not write released it; the next takes it over),
+    `recorded` (its files are closed), `not-recorded` (a recorder could not write it and no
+    other took it over: the mission flew on to its own outcome; `reason` says why). A mission
+    taken over lists its handovers; its recording then begins at the last one."""
+
+    state: Literal["pending", "recording", "handing-over", "recorded", "not-recorded"]
+    recorder: str | None = None  # the recorder that last claimed it, or that recorded it
+    reason: str | None = None  # not-recorded: the recorder's word
+    handovers: list[Handover] = []
+
+
 class EventRecord(Envelope):
     seq: int  # 1, 2, ... per mission: the SSE id
     received: dt.datetime  # when the API stored it
@@ -88,6 +109,7 @@ class Mission(Envelope):
     summary: MissionSummary | None = None
     collision: CollisionSummary | None = None
     artifacts: dict[str, int]  # name -> bytes, of the files known so far
+    recording: Recording
     numbers: KeyNumbers
     links: MissionLinks
 

@@ -10,7 +10,7 @@ from fastapi.responses import FileResponse
 
 from services.messages import MissionSummary
 
-from . import artifacts, lifecycle
+from . import artifacts, lifecycle, views
 from .context import Context, context
 from .problems import ProblemError, responses
 from .routes_missions import found
@@ -29,6 +29,11 @@ def _recording(ctx: Context, mission_id: str) -> Path:
         path = artifacts.inside(ctx.config.recordings, Path(known.path))
     if path is None:
         path = artifacts.find_recording(ctx.config.recordings, mission_id, m.created)
+    if path is None or not artifacts.finished(path):
+        state = views.recording_of(ctx.store, mission_id)
+        if state.state == "not-recorded":  # a file cut short by it would be 409 for ever
+            raise ProblemError(404, "not-recorded", f"mission {mission_id!r} was not recorded: "
+                               f"{state.reason}", title="Mission not recorded")
     if path is None:
         raise ProblemError(404, "no-recording",
                            f"no recording of mission {mission_id!r} in {ctx.config.recordings} "
@@ -56,8 +61,9 @@ def whole(path: Path, recording: Path, media_type: str, what: str) -> FileRespon
 @router.api_route(
     "/missions/{mission_id}/recording", methods=["GET", "HEAD"], summary="The mission's MCAP recording",
     description="The file the recorder wrote (Foxglove opens it), once it is closed: until then "
-                "409 `not-finished` with Retry-After (never a file still being written). HTTP "
-                "Range requests are served (206).",
+                "409 `not-finished` with Retry-After (never a file still being written); 404 "
+                "`not-recorded` with the reason for a mission no recorder could write (the "
+                "mission's `recording.state`). HTTP Range requests are served (206).",
     response_class=FileResponse,
     responses={200: {"content": {"application/x-mcap": {"schema": {"type": "string", "format": "binary"}}},
                      "description": "The recording"},

@@ -7,7 +7,7 @@ from typing import Annotated
 from fastapi import APIRouter, Depends, Header, Query, Response
 from fastapi.responses import StreamingResponse
 
-from . import lifecycle, sse
+from . import lifecycle, sse, views
 from .context import Context, context
 from .problems import ProblemError, responses
 from .routes_missions import found
@@ -21,7 +21,8 @@ router = APIRouter(tags=["missions"])
     description="One SSE message per mission event, `id:` its sequence number, `data:` the "
                 "MissionEvent JSON, from the first (or after `Last-Event-ID` / `?after=`) to the "
                 "terminal event and, while a recorder is closing the mission's files, on to its "
-                "`artifacts-ready` (at most 10 s after the end), then the stream ends. "
+                "`artifacts-ready` (at most 30 s after the end; not for a mission whose recording is "
+                "`not-recorded`), then the stream ends. "
                 "`?states=10` adds the latest RobotState up to 10 times a second as "
                 "`event: state` (no id), each followed by the latest "
                 "Clearance as `event: clearance` when the collision check sent a new one, and for a "
@@ -54,7 +55,8 @@ def events(mission_id: str, ctx: Annotated[Context, Depends(context)],
     return StreamingResponse(
         sse.stream(ctx.store, ctx.hub, ctx.states, mission_id, start, states, ctx.follower.clearances,
                    files_due=lambda: bool(ctx.follower.alive.get("recorder"))
-                   and "recording" not in ctx.store.artifacts(mission_id),
+                   and "recording" not in ctx.store.artifacts(mission_id)
+                   and views.recording_of(ctx.store, mission_id).state != "not-recorded",
                    coverage=ctx.follower.coverage),
         media_type="text/event-stream",
         headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import datetime as dt
+
 from pydantic import TypeAdapter
 
-from services.messages import CollisionSummary, MissionSpec, MissionSummary, segments
+from services.messages import CollisionSummary, MissionEvent, MissionSpec, MissionSummary, segments
 
-from . import models, resources
+from . import lifecycle, models, resources
 from .artifacts import COVERAGE_PLOT, PLOTS
 from .store import Store
 
@@ -58,6 +60,20 @@ def brief(m: models.Mission) -> resources.MissionBrief:
                                   links=links(m.id, m.spec.get("coverage") is not None))
 
 
+def recording(events: list[MissionEvent]) -> resources.Recording:
+    """The mission's recording state (lifecycle.recording_state) as the resource says it."""
+    r = lifecycle.recording_state(events)
+    return resources.Recording(
+        state=r.state, recorder=r.recorder, reason=r.reason,
+        handovers=[resources.Handover(recorder=h.recorder, detail=h.detail,
+                                      at=dt.datetime.fromtimestamp(h.wall_time, dt.UTC))
+                   for h in r.handovers])
+
+
+def recording_of(store: Store, mission_id: str) -> resources.Recording:
+    return recording([e for _, _, e in store.timeline(mission_id)])
+
+
 def mission(store: Store, m: models.Mission, fresh: bool = False) -> resources.Mission:
     """`fresh`: just admitted, so no events and no files yet (no need to ask the database)."""
     timeline = [] if fresh else [resources.EventRecord(seq=seq, received=received, event=e)
@@ -71,4 +87,5 @@ def mission(store: Store, m: models.Mission, fresh: bool = False) -> resources.M
         summary=MissionSummary.model_validate(m.summary) if m.summary else None,
         collision=CollisionSummary.model_validate(m.collision) if m.collision else None,
         artifacts={} if fresh else {name: a.size for name, a in store.artifacts(m.id).items()},
+        recording=recording([r.event for r in timeline]),
         numbers=numbers(m), links=links(m.id, m.spec.get("coverage") is not None))

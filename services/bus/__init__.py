@@ -4,7 +4,16 @@ The wire format (key space, codec, topic -> message) is services.messages'.
 """
 
 from .config import SEED_PORT, BusConfig, BusConfigError, load_config
-from .session import Bus, BusUnreachable, Inbox, Liveliness, Publisher, Received, instance_name
+from .session import (
+    Bus,
+    BusUnreachable,
+    Inbox,
+    Liveliness,
+    Publisher,
+    Received,
+    Withdrawal,
+    instance_name,
+)
 
 __all__ = ["SEED_PORT", "Bus", "BusConfig", "BusConfigError", "BusUnreachable", "Inbox",
-           "Liveliness", "Publisher", "Received", "instance_name", "load_config"]
+           "Liveliness", "Publisher", "Received", "Withdrawal", "instance_name", "load_config"]

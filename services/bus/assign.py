@@ -14,7 +14,11 @@ through liveliness, confirmed by a claim (a `claimed` MissionEvent) and a settle
 - a claim that has settled is committed: it is not given up for a claim heard later (only an
   instance that had not yet heard of it can make one, within the message delay);
 - an instance that has just started does not claim for WARMUP seconds (the liveliness of the
-  others is still reaching it); alone for that long, it acts at once (no settle delay).
+  others is still reaching it); alone for that long, it acts at once (no settle delay);
+- an instance may give a mission up (`released`: a recorder that cannot write it): it is out of
+  that mission's ranking from then on, on every instance, and the next one takes it over; and
+  it may withdraw from the share (it cannot do its part at all): it then claims no new mission
+  and is ranked for none, though its claims still stand until it releases them.
 
 The service wires this to the bus: it reports membership (`join`/`leave`) and the claims it
 hears (`claimed`), asks `decide` for each mission it receives a message of, and publishes a
@@ -45,12 +49,14 @@ def ranked(mission_id: str, instances: Iterable[str]) -> list[str]:
     return sorted(set(instances), key=lambda i: (score(mission_id, i), i), reverse=True)
 
 
-def owner(mission_id: str, live: Iterable[str], claims: Iterable[str] = ()) -> str | None:
+def owner(mission_id: str, live: Iterable[str], claims: Iterable[str] = (),
+          out: Iterable[str] = (), released: Iterable[str] = ()) -> str | None:
     """Who handles the mission: the highest-ranked live instance that claimed it, or with no
-    live claimant the highest-ranked live instance; None when no instance lives."""
-    live = set(live)
+    live claimant the highest-ranked live instance not `out` of the share (withdrawn); never
+    one that `released` it. None when no instance can."""
+    live = set(live).difference(released)
     claimants = live.intersection(claims)
-    order = ranked(mission_id, claimants or live)
+    order = ranked(mission_id, claimants or live.difference(out))
     return order[0] if order else None
 
 
@@ -92,6 +98,8 @@ class Assigner:
         self.claims: OrderedDict[str, dict[str, Claim]] = OrderedDict()
         self.mine: dict[str, float] = {}  # mission -> when I claimed it (not yet committed)
         self.committed: OrderedDict[str, None] = OrderedDict()
+        self.out: set[str] = set()  # withdrawn from the share: ranked for no new mission
+        self.released: OrderedDict[str, set[str]] = OrderedDict()  # mission -> who gave it up
         # Missions found another's, at which view (`version` moves with every membership change
         # and claim): their next messages are sorted out without hashing again.
         self.version = 0
@@ -137,9 +145,40 @@ class Assigner:
         while len(self.claims) > MEMORY:
             self.claims.popitem(last=False)
 
+    def withdraw(self, instance: str, now: float) -> None:
+        """The instance takes no new mission (it cannot do its part); its claims still stand."""
+        if instance not in self.out:
+            self.out.add(instance)
+            self.changed = now
+            self.version += 1
+
+    def rejoin(self, instance: str, now: float) -> None:
+        """The instance takes missions again."""
+        if instance in self.out:
+            self.out.discard(instance)
+            self.changed = now
+            self.version += 1
+
+    def gave_up(self, mission_id: str, instance: str) -> None:
+        """The instance released the mission: out of its ranking for good (the next one takes
+        it over); this instance's own release drops its hold on it."""
+        self.version += 1
+        self.released.setdefault(mission_id, set()).add(instance)
+        self.released.move_to_end(mission_id)
+        while len(self.released) > MEMORY:
+            self.released.popitem(last=False)
+        self.claims.get(mission_id, {}).pop(instance, None)
+        if instance == self.me:
+            self.release(mission_id)
+
+    def others(self, mission_id: str) -> set[str]:
+        """The live instances besides this one that could take the mission over."""
+        return self.live - self.out - self.released.get(mission_id, set()) - {self.me}
+
     def forget(self, mission_id: str) -> None:
         """The mission ended: nothing more to decide about it."""
         self.claims.pop(mission_id, None)
+        self.released.pop(mission_id, None)
         self.mine.pop(mission_id, None)
         self.committed.pop(mission_id, None)
         self.theirs.pop(mission_id, None)
@@ -147,7 +186,7 @@ class Assigner:
     # --- what to do ----------------------------------------------------------------------
 
     def alone(self, now: float) -> bool:
-        return self.live == {self.me} and now - self.changed >= self.warmup
+        return self.live == {self.me} and not self.out and now - self.changed >= self.warmup
 
     def claimants(self, mission_id: str) -> set[str]:
         return set(self.claims.get(mission_id, {}))
@@ -162,7 +201,8 @@ class Assigner:
         return 1 + max((c.attempt for c in claims.values()), default=0)
 
     def owner(self, mission_id: str) -> str | None:
-        return owner(mission_id, self.live, self.claimants(mission_id))
+        return owner(mission_id, self.live, self.claimants(mission_id), self.out,
+                     self.released.get(mission_id, ()))
 
     def decide(self, mission_id: str, now: float) -> Decision:
         if mission_id in self.committed:

@@ -10,7 +10,8 @@ are shared among its instances (`share_missions`) and what it holds while a clai
   (`handler(mission_id, MissionEvent)`); a late joiner's answers (`ask_start`) come the same
   way as what is published;
 - a query, by its topic, to `handler(query)` (the handler replies and drops it, now or later);
-- a liveliness change to `on_liveliness` (by default: the share's membership);
+- a liveliness change to `on_liveliness` (by default: the share's membership), and an instance's
+  withdrawal from the share (or return) to the share;
 then settles every Held and calls `tick(now)`. An exception while handling one item is logged
 with the item's key, and the loop goes on: one mission's bug must not stop the others.
 
@@ -32,7 +33,7 @@ from pydantic import BaseModel
 from services.messages import DecodeError, MissionEvent, decode, instance_name, mission_event
 
 from .logs import configure_logging
-from .session import Bus, Inbox, Liveliness, Received
+from .session import Bus, Inbox, Liveliness, Received, Withdrawal
 from .share import Held, Share, StartRequests
 
 Handler = Callable[[str, Any], None]
@@ -125,6 +126,8 @@ class Service:
             self.on_message(item.key, item.payload)
         elif isinstance(item, Liveliness):
             self.on_liveliness(item)
+        elif isinstance(item, Withdrawal) and self.share is not None:
+            self.share.on_liveliness(item)  # the share's own: who takes no new missions
         elif isinstance(item, zenoh.Query):
             parsed = self.bus.keys.parse_mission(str(item.key_expr))
             handler = self._queries.get(parsed[1]) if parsed is not None else None

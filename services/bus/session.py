@@ -37,6 +37,15 @@ class Liveliness:
     alive: bool
 
 
+@dataclass
+class Withdrawal:
+    """An instance out of its service's share of the missions (`out`), or back in."""
+
+    service: str
+    instance: str
+    out: bool
+
+
 class Inbox:
     """What a subscription delivers, waiting to be read; bounded so a slow reader cannot make
     memory grow without end (the oldest messages go first, counted in `dropped`)."""
@@ -235,6 +244,30 @@ class Bus:
                                                            on_sample, history=True)
         self._handles.append(sub)
         return box
+
+    def withdraw(self, service: str, instance: str) -> Callable[[], None]:
+        """Declare that the instance is out of its service's share (Keys.withdrawn): a token
+        for as long as it is out; returns what undeclares it (back in)."""
+        token = self.session.liveliness().declare_token(self.keys.withdrawn(service, instance))
+        self._handles.append(token)
+
+        def back() -> None:
+            if token in self._handles:
+                self._handles.remove(token)
+                token.undeclare()
+        return back
+
+    def watch_withdrawals(self, inbox: Inbox, service: str = "*") -> Inbox:
+        """The instances out of a service's share (those out now, then every change), as
+        Withdrawal items."""
+        def on_sample(s: zenoh.Sample) -> None:
+            parsed = self.keys.parse_service(str(s.key_expr), space="withdrawn")
+            if parsed is not None:
+                inbox.put(Withdrawal(parsed[0], parsed[1], s.kind == zenoh.SampleKind.PUT))
+
+        self._handles.append(self.session.liveliness().declare_subscriber(
+            self.keys.all_withdrawn(service), on_sample, history=True))
+        return inbox
 
     def alive(self, service: str = "*", timeout: float = 2.0) -> list[tuple[str, str]]:
         """The (service, instance) pairs alive now, by a liveliness query."""

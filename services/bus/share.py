@@ -1,7 +1,8 @@
 """A service instance's share of the missions, on the bus: services.bus.assign's Assigner fed
-with the liveliness of the service's instances and the `claimed` events it hears, and the
-claims it makes published as events. Used by planner, kinematics, collision and recorder; and
-StartRequests: what a service that joined a mission late asks the planner for."""
+with the liveliness of the service's instances, their withdrawals (Keys.withdrawn) and the
+`claimed` and `released` events it hears, and the claims and releases it makes published as
+events. Used by planner, kinematics, collision and recorder; and StartRequests: what a service
+that joined a mission late asks the planner for."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ from typing import TYPE_CHECKING, Generic, TypeVar
 from services.messages import TERMINAL, DecodeError, MissionEvent, decode
 
 from .assign import Assigner, Decision, Orphan
-from .session import Bus, Inbox, Liveliness
+from .session import Bus, Inbox, Liveliness, Withdrawal
 
 if TYPE_CHECKING:
     from .service import Service
@@ -27,11 +28,17 @@ class Share:
         self.service = service
         self.forget_on_end = forget_on_end
         self.assigner = Assigner(service.instance, time.monotonic())
+        self._back: Callable[[], None] | None = None  # undeclares this instance's withdrawal
         service.bus.watch_services(inbox, service=service.name)
+        service.bus.watch_withdrawals(inbox, service=service.name)
 
-    def on_liveliness(self, item: Liveliness) -> list[Orphan]:
+    def on_liveliness(self, item: Liveliness | Withdrawal) -> list[Orphan]:
         """Membership of this service (others' liveliness is not ours to follow)."""
         if item.service != self.service.name:
+            return []
+        if isinstance(item, Withdrawal):
+            (self.assigner.withdraw if item.out else self.assigner.rejoin)(item.instance,
+                                                                           time.monotonic())
             return []
         if item.alive:
             self.assigner.join(item.instance, time.monotonic())
@@ -54,9 +61,43 @@ class Share:
                 self.assigner.forget(e.mission_id)
             return
         service, _, instance = e.service.partition("/")
-        if e.kind == "claimed" and service == self.service.name and instance:
+        if service != self.service.name or not instance:
+            return
+        if e.kind == "claimed":
             self.assigner.claimed(e.mission_id, instance, e.attempt or 1, e.attempts or 1,
                                   time.monotonic())
+        elif e.kind == "released":
+            self.assigner.gave_up(e.mission_id, instance)
+
+    # --- giving up -------------------------------------------------------------------------
+
+    @property
+    def withdrawn(self) -> bool:
+        return self._back is not None
+
+    def withdraw(self) -> None:
+        """Take no new mission (this instance cannot do its part): the others rank it for
+        none, as soon as its withdrawal's token reaches them. Its claims stand (release them)."""
+        if self._back is None:
+            self._back = self.service.bus.withdraw(self.service.name, self.service.instance)
+            self.assigner.withdraw(self.service.instance, time.monotonic())
+
+    def rejoin(self) -> None:
+        """Take missions again."""
+        if self._back is not None:
+            self._back()
+            self._back = None
+            self.assigner.rejoin(self.service.instance, time.monotonic())
+
+    def can_hand_over(self, mission_id: str) -> bool:
+        """Another live instance, not withdrawn, could take the mission over."""
+        return bool(self.assigner.others(mission_id))
+
+    def release(self, mission_id: str, reason: str | None = None, detail: str = "") -> None:
+        """Give the mission up: a `released` event, which every instance (this one first)
+        honours; the next in the mission's ranking takes it over at its next message."""
+        self.assigner.gave_up(mission_id, self.service.instance)
+        self.service.publish_event(mission_id, "released", reason=reason, detail=detail)
 
     def decide(self, mission_id: str, attempts: int = 1) -> Decision:
         """Whether this instance handles the mission; a claim is published on the way (and,

@@ -147,13 +147,16 @@ class RobotState(Frozen):
     target_pose: Pose | None = Field(None, exclude_if=_none)
 
 
-# `warning`: something went wrong beside the flight (a recording that cannot be written); the
-# mission goes on and its outcome is not changed by it. `claimed`: an instance of a service
-# takes the mission (one of several instances: services.bus.assign); it changes no status.
+# `warning`: something went wrong beside the flight; the mission goes on and its outcome is
+# not changed by it (a recorder's `warning` with reason `io`: the mission is not recorded from
+# then on, no other recorder took it over). `claimed`: an instance of a service takes the
+# mission (one of several instances: services.bus.assign); it changes no status. `released`:
+# the instance that claimed it gives it up (a recorder that cannot write, reason `io`); the
+# next instance in the mission's ranking takes it over; it changes no status either.
 # `artifacts-ready`: the recorder has closed the mission's recording and text log (after its
 # end): from then on they are served whole (`detail`: the file).
-EventKind = Literal["accepted", "claimed", "queued", "planned", "running", "warning", "completed",
-                    "failed", "cancelled", "artifacts-ready"]
+EventKind = Literal["accepted", "claimed", "queued", "planned", "running", "warning", "released",
+                    "completed", "failed", "cancelled", "artifacts-ready"]
 Status = Literal["completed", "failed", "cancelled"]
 TERMINAL: tuple[str, ...] = ("completed", "failed", "cancelled")
 # The collision check's verdict: `unchecked` whenever the check did not see the whole mission.
@@ -189,9 +192,10 @@ class MissionEvent(Frozen):
 
 def acknowledges(e: MissionEvent) -> bool:
     """Whether the event says the planner has the mission's spec (its submitter stops sending
-    it): any event but the claim of a service other than the planner (collision and recorder
-    claim a mission at its first message, which may come before the planner has it)."""
-    return e.kind != "claimed" or e.service.startswith("planner/")
+    it): any event but the claim (or release) of a service other than the planner (collision
+    and recorder claim a mission at its first message, which may come before the planner has
+    it; a recorder that cannot write releases it as early)."""
+    return e.kind not in ("claimed", "released") or e.service.startswith("planner/")
 
 
 def mission_event(mission_id: str, kind: str, service: str, *, reason: str | None = None,

@@ -191,6 +191,14 @@ class Keys:
     def service(self, service: str, instance: str) -> str:
         return f"{self.prefix}/services/{service}/{instance}"
 
+    def withdrawn(self, service: str, instance: str) -> str:
+        """The liveliness token an instance declares while it is out of its service's share
+        of the missions (a recorder that cannot write): the others rank it for none."""
+        return f"{self.prefix}/withdrawn/{service}/{instance}"
+
+    def all_withdrawn(self, service: str = "*") -> str:
+        return f"{self.prefix}/withdrawn/{service}/*"
+
     def model(self, name: str, digest: str) -> str:
         """A robot or target model's files, by name and content digest (docs/keyspace.md,
         Models): queried by a host that lacks them, answered by every process that holds them."""
@@ -218,9 +226,10 @@ class Keys:
         """(mission_id, topic) of a mission key under this prefix, None if it is not one."""
         return parse_mission_key(key, self.prefix)
 
-    def parse_service(self, key: str) -> tuple[str, str] | None:
+    def parse_service(self, key: str, space: str = "services") -> tuple[str, str] | None:
+        """(service, instance) of a liveliness key (`space`: services, or withdrawn)."""
         parts = key.split("/")
         head = self.prefix.split("/")
-        if parts[: len(head)] != head or len(parts) != len(head) + 3 or parts[len(head)] != "services":
+        if parts[: len(head)] != head or len(parts) != len(head) + 3 or parts[len(head)] != space:
             return None
         return parts[len(head) + 1], parts[len(head) + 2]

@@ -13,10 +13,13 @@ of a later attempt) goes on in a new file; the earlier attempt's is closed and s
 `<name>.attempt<k>.mcap`, so the mission's recording holds the attempt that finished, and the
 metadata of each says which attempt it holds.
 
-A recording that cannot be written (disk full, directory not writable, ...) becomes a
-`Problem`, reported once per mission (the service publishes it as a `failed` event, reason
-`io`); the mission's later messages are counted as lost, and the recorder goes on with the
-other missions.
+A recording that cannot be written (disk full, directory not writable, its file deleted, ...)
+becomes a `Problem`, reported once per mission (the service hands the mission over to another
+recorder, or publishes that it is not recorded: docs/recording.md); the mission's later
+messages here are counted as lost, and the recorder goes on with the other missions.
+
+A recording that begins with another recorder's `released` event takes the mission over from
+it: its metadata says from whom, when and why (`handed_over_*`), and what it misses (`gap`).
 """
 
 from __future__ import annotations
@@ -50,8 +53,28 @@ def _event(payload: bytes) -> dict:
 
 @dataclass
 class Problem:
+    """A mission whose recording failed here: `error` says which file and why; `messages`
+    were written before (in `path`, if any: `flyalong recover` makes it whole), the states up
+    to `last_t`; `ended`: the mission's end had come (nothing is left to hand over)."""
+
     mission_id: str
-    detail: str
+    error: str
+    messages: int = 0
+    path: Path | None = None
+    ended: bool = False
+    last_t: float | None = None
+
+    @property
+    def detail(self) -> str:
+        kept = (f"; the {self.messages} messages before are in {self.path} "
+                "(run `flyalong recover` on it)" if self.path is not None and self.messages else "")
+        return f"recorder: {self.error}: the rest of this mission is not recorded here{kept}"
+
+    @property
+    def where(self) -> str:
+        """How far this recorder got, for the recorder that takes over."""
+        states = f", states to t={self.last_t:.3f} s" if self.last_t is not None else ""
+        return f"after {self.messages} messages{states}"
 
 
 @dataclass
@@ -139,13 +162,15 @@ class Archive:
                 return problems
         if topic in ("spec", "plan"):
             entry.start[topic] = (payload, received_ns)
-        elif topic == "events" and entry.recording.outcome.counts.get("state"):
-            attempt = self._new_attempt(payload, entry.attempt)
-            if attempt is not None:
-                entry, more = self._next_attempt(mission_id, entry, attempt, now)
-                problems += more
-                if entry is None:
-                    return problems
+        elif topic == "events":
+            self._note_handover(entry, payload)
+            if entry.recording.outcome.counts.get("state"):
+                attempt = self._new_attempt(payload, entry.attempt)
+                if attempt is not None:
+                    entry, more = self._next_attempt(mission_id, entry, attempt, now)
+                    problems += more
+                    if entry is None:
+                        return problems
         try:
             entry.recording.write(topic, payload, received_ns)
         except RecordingError as err:
@@ -243,6 +268,30 @@ class Archive:
                     return None, problems + [self._lose(mission_id, err, now, fresh.recording)]
         return fresh, problems
 
+    def _note_handover(self, entry: _Open, payload: bytes) -> None:
+        """Another recorder's `released` event in a recording: this one takes the mission
+        over from it (the first release noted: the recording began there)."""
+        if entry.recording.handover_note:
+            return
+        e = _event(payload)
+        service = str(e.get("service", ""))
+        if e.get("kind") != "released" or not service.startswith("recorder/") \
+                or service == self.recorder:
+            return
+        wall = e.get("wall_time")
+        entry.recording.handover_note = {
+            "handed_over_from": service,
+            "handed_over_at": f"{wall:.6f}" if isinstance(wall, float | int) else "",
+            "handed_over_detail": str(e.get("detail") or "")}
+
+    def missed_start(self, mission_id: str) -> bool:
+        """The open recording of the mission lacks its spec although the mission is under way
+        (its states come, or it was taken over from another recorder): the planner has it."""
+        entry = self.open.get(mission_id)
+        if entry is None or entry.recording.outcome.counts.get("spec"):
+            return False
+        return bool(entry.recording.outcome.counts.get("state") or entry.recording.handover_note)
+
     @staticmethod
     def _is_artifacts_ready(payload: bytes) -> bool:
         return _event(payload).get("kind") == "artifacts-ready"
@@ -265,12 +314,13 @@ class Archive:
         seen = dict(recording.outcome.counts) if recording is not None else {}
         if topic:
             seen[topic] = seen.get(topic, 0) + 1
-        self.lost[mission_id] = _Lost(str(err), 1, now, seen,
-                                      recording is not None and recording.outcome.terminal)
-        kept = (f"; the {recording.messages} messages before are in {recording.path} "
-                "(run `flyalong recover` on it)" if recording is not None and recording.messages else "")
+        ended = recording is not None and recording.outcome.terminal
+        self.lost[mission_id] = _Lost(str(err), 1, now, seen, ended)
         self.log(f"{mission_id}: {err}")
-        return Problem(mission_id, f"recorder: {err}: the rest of this mission is not recorded{kept}")
+        if recording is None:
+            return Problem(mission_id, str(err))
+        return Problem(mission_id, str(err), recording.messages, recording.path, ended,
+                       recording.outcome.last_state_t)
 
     def _done(self, e: _Open, now: float) -> bool:
         if now - e.last >= self.idle:

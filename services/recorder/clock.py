@@ -67,6 +67,7 @@ class Outcome:
     summary: bool = False
     counts: dict[str, int] = field(default_factory=dict)
     first_state_t: float | None = None  # > 0: the file misses the mission's first states
+    last_state_t: float | None = None  # the latest state's (where a recording that failed stopped)
 
     @property
     def gap(self) -> str:
@@ -84,10 +85,12 @@ class Outcome:
         self.counts[topic] = self.counts.get(topic, 0) + 1
         if message is None:
             return
-        if topic == "state" and self.first_state_t is None:
+        if topic == "state":
             t = message.get("t")
             if isinstance(t, float | int) and not isinstance(t, bool) and math.isfinite(t):
-                self.first_state_t = float(t)
+                self.last_state_t = float(t)
+                if self.first_state_t is None:
+                    self.first_state_t = float(t)
         elif topic == "events" and message.get("kind") in TERMINAL:
             if not self.terminal:
                 self.status = str(message["kind"])

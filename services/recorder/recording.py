@@ -14,6 +14,7 @@ A file cut short is made whole again by `services.recorder.recover`.
 
 from __future__ import annotations
 
+import errno
 import os
 import re
 import time
@@ -123,6 +124,8 @@ class Recording:
         # Which attempt of a retried mission this file holds (services.recorder.archive):
         # written into its result metadata.
         self.attempt_note: dict[str, str] = {}
+        # Whence it took the mission over, if from another recorder (services.recorder.archive).
+        self.handover_note: dict[str, str] = {}
         self.foxglove = FoxgloveChannels(foxglove_rate_hz)
         self.text_log_path = Path(text_log) if text_log is not None else None
         self.text_log: TextLog | None = None
@@ -235,9 +238,17 @@ class Recording:
             self._writer.flush()
             if self.text_log is not None:
                 self.text_log.flush()
+            self._still_there()
         except OSError as err:
             raise self._error(err) from err
         self._last_flush = self.monotonic()
+
+    def _still_there(self) -> None:
+        """A file deleted while it is written (its directory removed) takes every write and
+        keeps none: that is a failure to write, said at the flush (one fstat)."""
+        if os.fstat(self._file.fileno()).st_nlink == 0:
+            raise OSError(errno.ENOENT, "the file was deleted while it was being written",
+                          str(self.path))
 
     def tick(self, now: float | None = None) -> None:
         """Flush if the last flush is `flush_interval` old (call it when no message comes)."""
@@ -257,10 +268,11 @@ class Recording:
                 self.text_log.flush()
             self._writer.add_metadata("flyalong.result", {
                 **self.outcome.metadata(), **self.counts(), **self.attempt_note,
-                "finished": f"{time.time():.6f}"})
+                **self.handover_note, "finished": f"{time.time():.6f}"})
             self._writer.finish()
             self._file.flush()
             os.fsync(self._file.fileno())
+            self._still_there()
         except OSError as err:
             raise self._error(err) from err
         finally:

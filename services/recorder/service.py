@@ -1,11 +1,19 @@
 """The recorder service: every message of every mission (…/missions/**) into one MCAP file and
 one CSV text log per mission, in FLYALONG_RECORDINGS (default `recordings/` in the working
-directory). A recording that cannot be written is reported as the mission's `failed` event
-(reason `io`); the recorder goes on. SIGTERM/SIGINT finish every open file.
+directory). SIGTERM/SIGINT finish every open file.
 
 With several recorders each mission is recorded by one (services.bus.share): the first message
 of a mission makes its owner claim it; what comes while the claim settles is held, then
-recorded with its arrival time (or dropped, if another recorder's)."""
+recorded with its arrival time (or dropped, if another recorder's).
+
+A recording that cannot be written (disk full, permissions, its file or directory deleted) is
+handed over: the recorder releases the mission (`released`, reason `io`) and the next live
+recorder takes it over from there, asking the planner for the spec and plan it missed. With
+none to take it, the mission flies on to its own outcome and the recorder says it is not
+recorded (`warning`, reason `io`). And while the recorder cannot write in its directory at all
+(a probe every PROBE_INTERVAL), it is withdrawn from the recorders' share: it claims no new
+mission, so the others record them whole; it takes missions again once it can write
+(docs/decisions/0043-recorder-hands-over.md)."""
 
 from __future__ import annotations
 
@@ -13,13 +21,14 @@ import threading
 import time
 from pathlib import Path
 
-from services.bus import Bus, Liveliness, Received
+from services.bus import Bus, Liveliness, Received, Withdrawal
 from services.bus.pace import IdlePace
 from services.bus.service import Service
 from services.bus.share import Held
 
 from .archive import Archive, Problem
 from .catalog import recordings_dir
+from .space import probe
 
 SETTLE = 0.3  # s without a message before the recorder stops taking them
 SHUTDOWN_DRAIN = 3.0  # s at most (the supervisor waits 5 before SIGKILL)
@@ -27,6 +36,7 @@ SHUTDOWN_DRAIN = 3.0  # s at most (the supervisor waits 5 before SIGKILL)
 # was one state (~30 MB); a block of the stream is up to 64 (~100 KB): a bound in bytes is due
 # (docs/decisions/0022-blocks-through-the-gate.md, 0023).
 INBOX = 20_000
+PROBE_INTERVAL = 1.0  # s between two probes of the directory (a 64 KiB file written, removed)
 
 
 class RecorderService(Service):
@@ -53,13 +63,15 @@ class RecorderService(Service):
         self.share_missions(forget_on_end=False)
         # (key, payload, arrival ns) of missions whose claim is settling
         self.held: Held[tuple[str, bytes, int]] = self.hold(lambda m: self.record(*m))
+        self.next_probe = 0.0
+        self.check_space()  # before any claim: a recorder that cannot write takes none
         self.log(f"recording into {self.directory.resolve()}")
 
     def run(self) -> None:
         try:
             while not self.stop.is_set():
                 while (item := self.inbox.get(timeout=0)) is not None:
-                    if isinstance(item, Liveliness):
+                    if isinstance(item, Liveliness | Withdrawal):
                         self.share.on_liveliness(item)
                     elif isinstance(item, Received):  # the planner's answer to ask_start
                         self.report(self.archive.receive(item.key, item.payload, time.time_ns()))
@@ -67,6 +79,7 @@ class RecorderService(Service):
                 self.held.settle()
                 self.report(self.archive.tick())
                 self.announce()
+                self.check_space()
         finally:
             # What was sent before the stop is kept too: drain until the bus has been quiet a
             # moment (messages still in Zenoh's buffers are not in the channel yet), within the
@@ -120,13 +133,11 @@ class RecorderService(Service):
         parsed = self.bus.keys.parse_mission(key)
         # States without a spec: the mission began before this recorder (an event may well
         # come before its spec: that is no sign of a missed start).
-        if parsed is None or parsed[1] != "state":
+        if parsed is None or parsed[1] not in ("state", "events"):
             return
-        entry = self.archive.open.get(parsed[0])
-        if entry is None or entry.recording.outcome.counts.get("spec"):
-            return
-        if self.ask_start(parsed[0]):
-            self.log("states came before the spec: asking the planner for it", parsed[0])
+        if self.archive.missed_start(parsed[0]) and self.ask_start(parsed[0]):
+            self.log("the mission began before this recording: asking the planner for its "
+                     "spec and plan", parsed[0])
 
     def announce(self) -> None:
         """`artifacts-ready` for every recording closed since: its files are whole from now."""
@@ -134,7 +145,33 @@ class RecorderService(Service):
             self.publish_event(r.mission_id, "artifacts-ready",
                                detail=f"{r.path.name} ({r.messages} messages) and its text log")
 
+    def check_space(self, now: float | None = None, force: bool = False) -> None:
+        """Probe the directory now and then (at once if `force`): withdraw from the share
+        while nothing can be written there, rejoin once it can."""
+        assert self.share is not None
+        now = time.monotonic() if now is None else now
+        if not force and now < self.next_probe:
+            return
+        self.next_probe = now + PROBE_INTERVAL
+        why = probe(self.directory)
+        if why is not None and not self.share.withdrawn:
+            self.share.withdraw()
+            self.log(f"{why}: taking no new missions until it can write again")
+        elif why is None and self.share.withdrawn:
+            self.share.rejoin()
+            self.log(f"can write in {self.directory} again: taking missions again")
+
     def report(self, problems: list[Problem]) -> None:
+        """The recording's loss, not the mission's: the flight and its outcome go on. Handed
+        over to another recorder while there is one and the mission is not over; else the
+        mission is not recorded (from here on), and everyone is told."""
+        assert self.share is not None
         for p in problems:
-            # The recording's loss, not the mission's: the flight and its outcome go on.
-            self.publish_event(p.mission_id, "warning", reason="io", detail=p.detail)
+            self.check_space(force=True)
+            if not p.ended and self.share.can_hand_over(p.mission_id):
+                self.share.release(p.mission_id, reason="io",
+                                   detail=f"{self.me}: {p.error}: handed over {p.where}")
+                self.log(f"handed over to the next recorder ({p.error})", p.mission_id)
+                continue
+            why = ("the mission had ended" if p.ended else "no other recorder can take it over")
+            self.publish_event(p.mission_id, "warning", reason="io", detail=f"{p.detail} ({why})")

@@ -81,6 +81,28 @@ def test_status_lists_are_consistent():
 # --- submissions ------------------------------------------------------------------------------
 
 
+def test_the_recording_state_follows_the_recorders_words_and_nobody_else_s():
+    state = lambda *events: lifecycle.recording_state(events)  # noqa: E731
+    assert state() == lifecycle.RecordingState("pending")
+    assert state(ev("claimed", "collision/c"), ev("warning", "api/x", reason="io")).state == "pending"
+    claimed = ev("claimed", "recorder/a")
+    assert state(claimed) == lifecycle.RecordingState("recording", "recorder/a")
+    released = ev("released", "recorder/a", reason="io", detail="disk full: handed over after 9 messages")
+    r = state(claimed, released)
+    assert r.state == "handing-over" and r.recorder is None
+    assert [(h.recorder, h.detail) for h in r.handovers] == [("recorder/a", released.detail)]
+    # Taken over, then closed: recorded, by the one that took it, the handover kept.
+    r = state(claimed, released, ev("claimed", "recorder/b"), ev("artifacts-ready", "recorder/b"))
+    assert (r.state, r.recorder, len(r.handovers)) == ("recorded", "recorder/b", 1)
+    # Nobody to take it: not recorded, with the recorder's reason; the mission's own outcome
+    # (completed here) is no recorder's word and changes nothing.
+    lost = ev("warning", "recorder/a", reason="io", detail="recorder: cannot write x: No space left")
+    r = state(claimed, lost, ev("completed"))
+    assert (r.state, r.reason) == ("not-recorded", lost.detail)
+    # A recorder that came later and claimed the rest: recording again, from there.
+    assert state(claimed, lost, ev("claimed", "recorder/c")).state == "recording"
+
+
 def test_json_and_yaml_bodies_give_the_same_spec():
     doc = paper_doc()
     a = resolve(read_body(json.dumps(doc).encode(), "application/json"), presets)

@@ -154,3 +154,92 @@ def test_another_s_mission_is_looked_at_again_when_its_owner_leaves():
     assert a.decide(m, t) is Decision.THEIRS  # kept: the same view
     a.leave("b", t)
     assert a.decide(m, t) is Decision.CLAIM
+
+
+# --- giving a mission up, and withdrawing from the share (a recorder that cannot write) ----
+
+@settings(deadline=None)
+@given(chunk, instances, st.sets(chunk, max_size=4), st.sets(chunk, max_size=3), st.sets(chunk, max_size=3))
+def test_the_owner_never_released_it_and_a_withdrawn_one_only_keeps_its_claim(
+        mission: str, live: set[str], claims: set[str], out: set[str], released: set[str]) -> None:
+    who = owner(mission, live, claims, out, released)
+    candidates = live - released
+    if not candidates:
+        assert who is None
+        return
+    if candidates & claims:  # a standing claim wins, withdrawn or not
+        assert who in candidates & claims
+    elif candidates - out:
+        assert who in candidates - out
+    else:
+        assert who is None  # only withdrawn instances, none of which claimed: nobody takes it
+    # Everyone with the same view agrees.
+    assert owner(mission, sorted(live), sorted(claims), sorted(out), sorted(released)) == who
+
+
+def _owned_by(first: str, live: set[str]) -> str:
+    return next(f"m{i}" for i in range(200) if ranked(f"m{i}", live)[0] == first)
+
+
+def test_a_released_mission_goes_to_the_next_in_its_ranking_at_once() -> None:
+    live = {"a", "b", "c"}
+    m = _owned_by("a", live)
+    nxt = ranked(m, live)[1]
+    views = {i: _warm(i, live) for i in live}
+    t = WARMUP + 1
+    assert views["a"].decide(m, t) is Decision.CLAIM
+    for v in views.values():
+        v.claimed(m, "a", now=t)
+    assert views["a"].decide(m, t + SETTLE) is Decision.GO
+    assert views[nxt].decide(m, t + SETTLE) is Decision.THEIRS  # remembered as a's ...
+    for v in views.values():  # a cannot write it: its `released` event, heard by everyone
+        v.gave_up(m, "a")
+    assert views["a"].decide(m, t + 1) is Decision.THEIRS and not views["a"].holds(m)
+    assert views[nxt].decide(m, t + 1) is Decision.CLAIM  # ... until a gave it up
+    for v in views.values():
+        v.claimed(m, nxt, now=t + 1)
+    assert views[nxt].decide(m, t + 1 + SETTLE) is Decision.GO
+    third = (live - {"a", nxt}).pop()
+    assert views[third].decide(m, t + 2) is Decision.THEIRS
+    # A claim of a made late (it had not heard its own release yet) does not bring it back.
+    views[nxt].claimed(m, "a", now=t + 2)
+    assert views[nxt].decide(m, t + 2) is Decision.GO
+    assert views[nxt].others(m) == {third}
+
+
+def test_a_withdrawn_instance_takes_no_new_mission_but_keeps_what_it_holds() -> None:
+    live = {"a", "b"}
+    held = _owned_by("a", live)
+    new = next(f"n{i}" for i in range(200) if ranked(f"n{i}", live)[0] == "a")
+    a, b = _warm("a", live), _warm("b", live)
+    t = WARMUP + 1
+    assert a.decide(held, t) is Decision.CLAIM
+    b.claimed(held, "a", now=t)
+    assert a.decide(held, t + SETTLE) is Decision.GO
+    a.withdraw("a", t + 1)  # its directory became unwritable; b hears its withdrawal token
+    b.withdraw("a", t + 1)
+    assert a.decide(held, t + 1) is Decision.GO  # its claim stands until it releases it
+    assert b.decide(held, t + 1) is Decision.THEIRS
+    assert a.decide(new, t + 1) is Decision.THEIRS  # a new mission goes to b, whole
+    assert b.decide(new, t + 1) is Decision.CLAIM
+    assert a.others(new) == {"b"} and b.others(new) == set()
+    # Back in once it can write again: its missions from then on are its own once more.
+    a.rejoin("a", t + 2)
+    b.rejoin("a", t + 2)
+    later = next(f"l{i}" for i in range(200) if ranked(f"l{i}", live)[0] == "a")
+    assert a.decide(later, t + 2) is Decision.CLAIM
+    assert b.decide(later, t + 2) is Decision.THEIRS
+
+
+def test_a_withdrawn_instance_alone_takes_nothing() -> None:
+    a = Assigner("a", now=0.0)
+    a.withdraw("a", 0.0)
+    t = WARMUP + 1
+    assert not a.alone(t)
+    assert a.decide("m", t) is Decision.THEIRS
+    assert a.others("m") == set()
+    a.rejoin("a", t)
+    assert a.decide("m", t) is Decision.CLAIM
+    # Its view has just changed (the others may not have heard it is back): it settles.
+    assert a.decide("m", t + SETTLE / 2) is Decision.WAIT
+    assert a.decide("m", t + SETTLE) is Decision.GO

@@ -15,7 +15,7 @@ from services.messages import (
     mission_event,
 )
 from services.recorder.archive import Archive
-from services.recorder.reading import verify
+from services.recorder.reading import read_all, verify
 from services.recorder.recover import recover
 from tests.support.missions import short_paper
 from tests.support.recorder import (
@@ -174,3 +174,60 @@ def test_archive_reports_a_disk_full_mid_mission_and_goes_on(tmp_path, small_dis
     assert sum(m.topic.endswith("/state") for m in bus_messages(tmp_path / "fine.mcap")) == 1500
     saved = recover(small_disk / "doomed.mcap", tmp_path / "doomed.mcap")
     assert 0 < saved.messages
+
+
+def test_a_recording_that_takes_a_mission_over_says_from_whom_and_asks_for_its_start(tmp_path):
+    """Another recorder released the mission (it could not write): the recording that begins
+    with its `released` event holds the handover in its metadata, and the mission's start (the
+    spec and plan the planner keeps) is asked for; what it misses is said (`gap`)."""
+    a = Archive(tmp_path, recorder="recorder/me")
+    release = mission_event("m", "released", "recorder/other", reason="io", wall_time=1234.5,
+                            detail="recorder/other: cannot write x: No space left on device: "
+                                   "handed over after 40 messages, states to t=0.600 s")
+    assert feed(a, "m", "events", release) == []
+    assert a.missed_start("m")
+    for i in range(31, 40):
+        feed(a, "m", "state", state_json("m", i, i / 50))
+    assert a.missed_start("m")
+    feed(a, "m", "spec", b'{"id": "m"}')  # the planner's answer (any payload is recorded)
+    assert not a.missed_start("m")
+    a.close_all()
+    [r] = a.finished
+    _, info = read_all(r.path)
+    result = info.meta("flyalong.result")
+    assert result["handed_over_from"] == "recorder/other"
+    assert result["handed_over_at"] == "1234.500000"
+    assert "after 40 messages, states to t=0.600 s" in result["handed_over_detail"]
+    assert result["gap"] == "no states before t=0.620 s"
+
+
+def test_its_own_release_and_a_claim_are_no_handover(tmp_path):
+    a = Archive(tmp_path, recorder="recorder/me")
+    feed(a, "m", "events", mission_event("m", "released", "recorder/me", reason="io"))
+    feed(a, "n", "events", mission_event("n", "released", "kinematics/k", reason="io"))
+    feed(a, "o", "events", mission_event("o", "claimed", "recorder/other"))
+    assert not any(a.missed_start(m) for m in ("m", "n", "o"))
+    a.close_all()
+    for r in a.finished:
+        assert "handed_over_from" not in read_all(r.path)[1].meta("flyalong.result")
+
+
+def test_a_problem_says_how_far_it_got_and_whether_the_mission_had_ended(tmp_path):
+    clock = Clock()
+    a = Archive(tmp_path, clock=clock)
+    for i in range(5):
+        feed(a, "m", "state", state_json("m", i, i / 50))
+    a.open["m"].recording.path.unlink()  # cleaned out under it: its writes go nowhere now
+    assert feed(a, "m", "state", state_json("m", 5, 0.1)) == []  # write() itself succeeds
+    clock.now = 1.0  # its flush is due, and finds the file gone
+    [p] = a.tick()
+    assert p.mission_id == "m" and "deleted while it was being written" in p.error
+    assert p.messages == 6 and p.last_t == 0.1 and not p.ended
+    assert p.where == "after 6 messages, states to t=0.100 s"
+    assert "m" in a.lost and "m" not in a.open
+    # The end came before the file was lost (its close failed): nothing left to hand over.
+    feed(a, "n", "state", state_json("n", 0, 0.0))
+    feed(a, "n", "events", event("n", "completed"))
+    a.open["n"].recording.path.unlink()
+    [q] = a.close_all()
+    assert q.mission_id == "n" and q.ended
