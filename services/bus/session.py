@@ -271,11 +271,17 @@ class Bus:
 
     def alive(self, service: str = "*", timeout: float = 2.0) -> list[tuple[str, str]]:
         """The (service, instance) pairs alive now, by a liveliness query."""
-        replies = self.session.liveliness().get(self.keys.all_services(service), timeout=timeout)
+        return self._tokens(self.keys.all_services(service), "services", timeout)
+
+    def withdrawn(self, service: str = "*", timeout: float = 2.0) -> list[tuple[str, str]]:
+        """The (service, instance) pairs out of their service's share now (Bus.withdraw)."""
+        return self._tokens(self.keys.all_withdrawn(service), "withdrawn", timeout)
+
+    def _tokens(self, key: str, space: str, timeout: float) -> list[tuple[str, str]]:
         out = []
-        for reply in replies:
+        for reply in self.session.liveliness().get(key, timeout=timeout):
             if reply.ok is not None:
-                parsed = self.keys.parse_service(str(reply.ok.key_expr))
+                parsed = self.keys.parse_service(str(reply.ok.key_expr), space=space)
                 if parsed:
                     out.append(parsed)
         return out

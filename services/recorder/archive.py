@@ -63,6 +63,8 @@ class Problem:
     path: Path | None = None
     ended: bool = False
     last_t: float | None = None
+    status: str = ""  # the mission's outcome, if it had come
+    verdict: str = ""
 
     @property
     def detail(self) -> str:
@@ -319,8 +321,9 @@ class Archive:
         self.log(f"{mission_id}: {err}")
         if recording is None:
             return Problem(mission_id, str(err))
+        o = recording.outcome
         return Problem(mission_id, str(err), recording.messages, recording.path, ended,
-                       recording.outcome.last_state_t)
+                       o.last_state_t, o.status, o.verdict)
 
     def _done(self, e: _Open, now: float) -> bool:
         if now - e.last >= self.idle:

@@ -2,12 +2,16 @@
 
 A finished file is summarised from its summary section and metadata (no message is read); a
 file cut short is scanned to the end of its last whole record (and marked so: `flyalong
-recover` makes it whole).
+recover` makes it whole). A recording taken over from another recorder says so
+(`[handed over from recorder/…]`), and a mission that no recorder could write is listed from
+the note its recorder left once it could write again (`<id>-<time>.not-recorded.json`).
 """
 
 from __future__ import annotations
 
 import datetime as dt
+import json
+import time
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -39,6 +43,8 @@ class Entry:
     reason: str
     state: str  # "ok", "truncated", "unreadable: ..."
     gap: str = ""  # what the file misses of the mission (it started late)
+    handed_over_from: str = ""  # the recorder it took the mission over from
+    not_recorded: str = ""  # a note's: why no recorder wrote the mission
 
     @property
     def started(self) -> str:
@@ -74,7 +80,7 @@ def describe(path: Path) -> Entry:
                 return Entry(path, mission, st.message_start_time, st.message_end_time,
                              st.message_count, size, result.get("status", "unfinished"),
                              result.get("verdict", "unchecked"), result.get("reason", ""), "ok",
-                             result.get("gap", ""))
+                             result.get("gap", ""), result.get("handed_over_from", ""))
     except Exception:  # noqa: BLE001 - no footer, no summary, too short: scanned below
         pass
     return _describe_unfinished(path, size)
@@ -108,9 +114,40 @@ def _describe_unfinished(path: Path, size: int) -> Entry:
                  outcome.verdict or "unchecked", outcome.reason, state, outcome.gap)
 
 
+NOTE = ".not-recorded.json"
+
+
+def write_note(directory: Path, mission_id: str, recorder: str, reason: str, at: float,
+               status: str = "", verdict: str = "") -> Path:
+    """Leave word that `mission_id` is not recorded (why, since when, and its outcome if it had
+    one), beside the recordings: `flyalong recordings` lists it. Raises OSError."""
+    stamp = time.strftime("%Y%m%d-%H%M%S", time.localtime(at))
+    path, n = directory / f"{mission_id}-{stamp}{NOTE}", 1
+    while path.exists():
+        n += 1
+        path = directory / f"{mission_id}-{stamp}-{n}{NOTE}"
+    part = path.with_name(path.name + ".part")  # whole or not there (a crash mid-write)
+    part.write_text(json.dumps({"mission_id": mission_id, "recorder": recorder, "reason": reason,
+                                "at": at, "status": status, "verdict": verdict}) + "\n")
+    part.replace(path)
+    return path
+
+
+def describe_note(path: Path) -> Entry:
+    try:
+        note = json.loads(path.read_text())
+        at = round(float(note["at"]) * 1e9)
+        return Entry(path, str(note["mission_id"]), at, at, 0, path.stat().st_size,
+                     str(note.get("status") or "unfinished"), str(note.get("verdict") or "unchecked"),
+                     "", "ok", not_recorded=str(note.get("reason") or "no reason given"))
+    except (OSError, ValueError, KeyError, TypeError) as err:
+        return Entry(path, "?", 0, 0, 0, 0, "", "", "", f"unreadable: {err}")
+
+
 def listing(directory: Path) -> list[Entry]:
     files = sorted(p for p in directory.rglob("*.mcap") if p.is_file())
-    entries = [describe(p) for p in files]
+    notes = sorted(p for p in directory.rglob(f"*{NOTE}") if p.is_file())
+    entries = [describe(p) for p in files] + [describe_note(p) for p in notes]
     return sorted(entries, key=lambda e: (e.start_ns, str(e.path)))
 
 
@@ -132,6 +169,10 @@ def table(entries: list[Entry], root: Path) -> list[str]:
             status += " [truncated]" if e.state == "truncated" else f" [{e.state}]"
         if e.gap:
             status += f" [{e.gap}]"
+        if e.handed_over_from:
+            status += f" [handed over from {e.handed_over_from}]"
+        if e.not_recorded:
+            status += f" [not recorded: {e.not_recorded}]"
         try:
             name = str(e.path.relative_to(root))
         except ValueError:

@@ -19,15 +19,19 @@ from __future__ import annotations
 
 import threading
 import time
+from collections import OrderedDict
+from dataclasses import dataclass
 from pathlib import Path
 
 from services.bus import Bus, Liveliness, Received, Withdrawal
+from services.bus.assign import MEMORY, ranked
 from services.bus.pace import IdlePace
 from services.bus.service import Service
 from services.bus.share import Held
+from services.messages import DecodeError, MissionEvent, decode
 
 from .archive import Archive, Problem
-from .catalog import recordings_dir
+from .catalog import recordings_dir, write_note
 from .space import probe
 
 SETTLE = 0.3  # s without a message before the recorder stops taking them
@@ -37,6 +41,18 @@ SHUTDOWN_DRAIN = 3.0  # s at most (the supervisor waits 5 before SIGKILL)
 # (docs/decisions/0022-blocks-through-the-gate.md, 0023).
 INBOX = 20_000
 PROBE_INTERVAL = 1.0  # s between two probes of the directory (a 64 KiB file written, removed)
+NOTE_WAIT = 60.0  # s a not-recorded mission's note waits for its outcome before it is written
+
+
+@dataclass
+class Unrecorded:
+    """A mission this recorder said is not recorded: the note it leaves once it can write."""
+
+    reason: str
+    at: float  # unix s, when it was said
+    since: float  # monotonic
+    status: str = ""  # its outcome, once heard
+    verdict: str = ""
 
 
 class RecorderService(Service):
@@ -64,6 +80,10 @@ class RecorderService(Service):
         # (key, payload, arrival ns) of missions whose claim is settling
         self.held: Held[tuple[str, bytes, int]] = self.hold(lambda m: self.record(*m))
         self.next_probe = 0.0
+        self.unwritable: str | None = None  # why nothing can be written here now
+        self.said: OrderedDict[str, Unrecorded] = OrderedDict()  # said to be not recorded
+        self.ended: OrderedDict[str, None] = OrderedDict()  # missions whose end was heard
+        self.notes: dict[str, Unrecorded] = {}  # of those, the notes not yet written
         self.check_space()  # before any claim: a recorder that cannot write takes none
         self.log(f"recording into {self.directory.resolve()}")
 
@@ -87,6 +107,8 @@ class RecorderService(Service):
             self.drain(wait=SETTLE, limit=SHUTDOWN_DRAIN)
             self.report(self.archive.close_all())
             self.announce()
+            if self.notes and probe(self.directory) is None:
+                self.write_notes(time.monotonic(), final=True)
             self.subscriber.undeclare()
 
     def drain(self, wait: float, limit: float = 0.05) -> None:
@@ -119,12 +141,80 @@ class RecorderService(Service):
             self.record(key, payload, received_ns)  # the archive says what it is not
             return
         if parsed[1] == "events":
-            self.share.event(payload)  # a bad one is recorded as it came, if the mission is ours
+            e = self.share.event(payload)  # a bad one is recorded as it came, if the mission is ours
+            if self.unwritable is not None:  # (every mission has events: looked at on those)
+                self.nobody_records(parsed[0])
+            note = self.notes.get(parsed[0])
+            if note is not None and e is not None and e.terminal and not note.status:
+                note.status, note.verdict = e.kind, e.verdict or ""
+            if e is not None and e.terminal:  # whoever records it: a handover after it is void
+                self.ended[parsed[0]] = None
+                while len(self.ended) > MEMORY:
+                    self.ended.popitem(last=False)
+        elif parsed[1] == "spec":
+            self.ended.pop(parsed[0], None)  # the id flown again
         self.held.add(parsed[0], (key, payload, received_ns))
 
+    def nobody_records(self, mission_id: str) -> None:
+        """A mission no recorder can take (this one and every other live one are withdrawn, or
+        released it): said once, by the first of them in the mission's ranking, so the mission's
+        outcome says it is not recorded rather than wait for files that never come."""
+        assert self.share is not None
+        a = self.share.assigner
+        if mission_id in self.said or a.owner(mission_id) is not None:
+            return
+        able = a.live - a.released.get(mission_id, set())
+        if ranked(mission_id, able)[:1] != [self.instance]:
+            return
+        self.not_recorded(mission_id, f"recorder: {self.unwritable}: the mission is not "
+                                      "recorded (no recorder can write it)")
+
+    def not_recorded(self, mission_id: str, detail: str, status: str = "", verdict: str = "") -> None:
+        """Tell everyone the mission is not recorded (from here on), and leave a note of it in
+        the directory once this recorder can write there (`flyalong recordings` lists it)."""
+        note = self.said[mission_id] = self.notes[mission_id] = Unrecorded(
+            detail, time.time(), time.monotonic(), status, verdict)
+        while len(self.said) > MEMORY:
+            self.notes.pop(self.said.popitem(last=False)[0], None)
+        self.publish_event(mission_id, "warning", reason="io", detail=note.reason)
+
+    def write_notes(self, now: float, final: bool = False) -> None:
+        """The notes due (the mission's outcome heard, or NOTE_WAIT passed; all if `final`),
+        while the directory takes them."""
+        for mission_id, n in list(self.notes.items()):
+            if not (final or n.status or now - n.since >= NOTE_WAIT):
+                continue
+            try:
+                path = write_note(self.directory, mission_id, self.me, n.reason, n.at, n.status,
+                                  n.verdict)
+            except OSError as err:
+                self.log(f"cannot leave the note that it is not recorded: {err}", mission_id)
+                return
+            del self.notes[mission_id]
+            self.log(f"not recorded: noted in {path.name}", mission_id)
+
     def record(self, key: str, payload: bytes, received_ns: int) -> None:
+        parsed = self.bus.keys.parse_mission(key)
+        if parsed is not None and (parsed[0] in self.said or self.too_late(parsed, payload)):
+            return  # said to be not recorded (here)
         self.report(self.archive.receive(key, payload, received_ns))
         self.ask_for_the_start(key)
+
+    def too_late(self, parsed: tuple[str, str], payload: bytes) -> bool:
+        """A mission handed over to this recorder after its end (the recorder that released it
+        was behind the bus): nothing of it is left to record. Said once, as not recorded."""
+        mission_id, topic = parsed
+        if topic != "events" or mission_id not in self.ended or mission_id in self.archive.open:
+            return False
+        try:
+            e = decode(MissionEvent, payload)
+        except DecodeError:
+            return False
+        if e.kind != "released" or not e.service.startswith("recorder/") or e.service == self.me:
+            return False
+        self.not_recorded(mission_id, f"recorder: {e.service} handed the mission over after it "
+                          f"had ended ({e.detail}): the rest of it is not recorded")
+        return True
 
     def ask_for_the_start(self, key: str) -> None:
         """A recording that began without its spec (this recorder started mid-mission): ask the
@@ -153,13 +243,15 @@ class RecorderService(Service):
         if not force and now < self.next_probe:
             return
         self.next_probe = now + PROBE_INTERVAL
-        why = probe(self.directory)
+        why = self.unwritable = probe(self.directory)
         if why is not None and not self.share.withdrawn:
             self.share.withdraw()
             self.log(f"{why}: taking no new missions until it can write again")
         elif why is None and self.share.withdrawn:
             self.share.rejoin()
             self.log(f"can write in {self.directory} again: taking missions again")
+        if why is None and self.notes:
+            self.write_notes(now)
 
     def report(self, problems: list[Problem]) -> None:
         """The recording's loss, not the mission's: the flight and its outcome go on. Handed
@@ -174,4 +266,4 @@ class RecorderService(Service):
                 self.log(f"handed over to the next recorder ({p.error})", p.mission_id)
                 continue
             why = ("the mission had ended" if p.ended else "no other recorder can take it over")
-            self.publish_event(p.mission_id, "warning", reason="io", detail=f"{p.detail} ({why})")
+            self.not_recorded(p.mission_id, f"{p.detail} ({why})", p.status, p.verdict)

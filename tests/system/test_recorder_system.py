@@ -8,6 +8,7 @@ import csv
 import json
 import os
 import re
+import shutil
 import signal
 import subprocess
 import time
@@ -337,32 +338,71 @@ def test_sigterm_finishes_the_file_with_everything_received(system, tmp_path, pa
     assert info.meta("flyalong.result")["status"] == "unfinished"
 
 
-def test_unwritable_directory_is_a_warning_and_the_recorder_goes_on(system, tmp_path, paper_spec):
-    """A recording that cannot be written is the mission's `warning` (in its timeline, for the
-    API and the viewer), not its outcome: the mission flies on and completes."""
-    (tmp_path / "file").write_text("not a directory")
-    rec = Recorder(system, tmp_path / "file" / "recordings", tmp_path / "recorder.log")
-    ids = (rec.own(system, "rec-nowhere"), rec.own(system, "rec-nowhere-again"))
+def withdrawn(system: System, instance: str, out: bool = True) -> None:
+    """Until the recorder's withdrawal from the share is on the bus (or gone, `out=False`)."""
+    with system.bus() as bus:
+        until(lambda: (instance in {i for _, i in bus.withdrawn("recorder")}) == out, 20,
+              f"recorder/{instance} {'out of' if out else 'back in'} the share")
+
+
+def whole(path: Path, heard: list) -> list:
+    """The recording holds the whole mission: its spec and plan, every state the bus carried
+    (from the first, seq 0, none missing), the summary and the outcome; returns its messages."""
+    got = bus_messages(path)
+    topics = [m.topic.rsplit("/", 1)[1] for m in got]
+    assert topics.count("spec") >= 1 and topics.count("plan") == 1 and topics.count("summary") == 1
+    states = [RobotState.model_validate_json(m.data).seq for m in got if m.topic.endswith("/state")]
+    sent = [RobotState.model_validate_json(i.payload).seq for i in one_per_message(heard)
+            if i.key.endswith("/state")]
+    assert states == sent and sent[0] == 0 and len(sent) > 100
+    kinds = [json.loads(m.data)["kind"] for m in got if m.topic.endswith("/events")]
+    assert [k for k in kinds if k in TERMINAL] == ["completed"], kinds
+    return got
+
+
+def test_a_recorder_that_cannot_write_takes_no_missions_and_the_other_records_them_whole(
+        system, tmp_path, paper_spec):
+    """Its directory replaced by a file (root ignores permissions, so no chmod): within a probe
+    the recorder is out of the share (its withdrawal's token), before it has lost a thing; the
+    missions it would have had are recorded whole by `up`'s recorder; once its directory can be
+    made again it takes its missions back."""
+    where = tmp_path / "mine"
+    rec = Recorder(system, where, tmp_path / "recorder.log")
     try:
-        for mission_id in ids:
-            spec, f = mission(tmp_path, short_paper(paper_spec), mission_id)
+        ids = [rec.own(system, base) for base in ("rec-before", "rec-out", "rec-back")]
+        specs = [mission(tmp_path, short_paper(paper_spec), mid, realtime_factor=float("inf"))[0]
+                 for mid in ids]
+
+        def fly(spec: MissionSpec, directory: Path) -> tuple[Path, list]:
+            """The mission flown: its finished recording in `directory`, what the bus carried."""
             with system.bus() as bus:
-                events = bus.subscribe(bus.keys.mission(spec.id, "events"))
-                linked(bus, [f"recorder/{rec.instance}"])
-                system.run("submit", str(f), "--rtf", "inf")
-                failed = [json.loads(i.payload) for i in drain(events, 1.5)]
-            io = [e for e in failed if e["kind"] == "warning" and e["reason"] == "io"]
-            assert len(io) == 1, failed
-            assert [e["kind"] for e in failed if e["kind"] in TERMINAL] == ["completed"]
-            assert io[0]["service"].startswith("recorder/")
-            assert "cannot create" in io[0]["detail"] and "Not a directory" in io[0]["detail"]
-            assert str(tmp_path / "file" / "recordings") in io[0]["detail"]
-            assert rec.proc.poll() is None, rec.text()
+                inbox = witness(bus, spec.id)
+                bus.put(bus.keys.mission(spec.id, "spec"), spec)
+                path = finished(directory, spec.id, timeout=60)
+                return path, drain(inbox)
+
+        whole(*fly(specs[0], where))  # its own, while it can write
+
+        shutil.rmtree(where)
+        where.write_text("no longer a directory")  # every write there fails from now on
+        withdrawn(system, rec.instance)
+        path, heard = fly(specs[1], recordings(system))
+        got = whole(path, heard)
+        events = [json.loads(m.data) for m in got if m.topic.endswith("/events")]
+        assert not [e for e in events if e["kind"] in ("released", "warning")], events
+        assert f"recorder/{rec.instance}" not in {e["service"] for e in events}
+        assert "handed_over_from" not in read_all(path)[1].meta("flyalong.result")
+
+        where.unlink()  # it can write again: back in, and its missions are its own again
+        withdrawn(system, rec.instance, out=False)
+        whole(*fly(specs[2], where))
+        assert files_of(recordings(system), specs[2].id) == []
+        assert rec.proc.poll() is None, rec.text()
     finally:
         rec.stop()
-    assert "Not a directory" in rec.text()
-    for mission_id in ids:  # each mission is one recorder's: the other did not record it
-        assert files_of(recordings(system), mission_id) == []
+    log = rec.text()
+    assert "File exists (errno 17): taking no new missions until it can write again" in log, log
+    assert "again: taking missions again" in log, log
 
 
 # The short mission's recording is ~2.1 MB and its CSV ~1 MB. Its first chunk, the robot's
@@ -378,29 +418,62 @@ def small_disk(tmp_path):
         yield where
 
 
-def test_disk_full_is_a_warning_and_what_was_written_is_recoverable(system, tmp_path, paper_spec,
-                                                                         small_disk):
+def test_disk_full_mid_mission_hands_the_rest_over_and_what_was_written_is_recoverable(
+        system, tmp_path, paper_spec, small_disk):
+    """The disk fills in the middle of the mission: its recorder releases it, `up`'s recorder
+    takes it over from there (asking the planner for the spec and plan) and its file says from
+    whom and since when; the first recorder's file holds the start, made whole by recover."""
     rec = Recorder(system, small_disk, tmp_path / "recorder.log")
     try:
-        spec, f = mission(tmp_path, short_paper(paper_spec), rec.own(system, "rec-full"))
+        # At 4x real time (~6 s of flight) the disk fills a third of the way through, while
+        # the recorder keeps up with the bus: the rest is still to come when it hands over.
+        spec, _ = mission(tmp_path, short_paper(paper_spec), rec.own(system, "rec-full"),
+                          realtime_factor=4.0)
         with system.bus() as bus:
-            events = bus.subscribe(bus.keys.mission(spec.id, "events"))
-            linked(bus, [f"recorder/{rec.instance}"])
-            system.run("submit", str(f), "--rtf", "inf")
-            got = [json.loads(i.payload) for i in drain(events, 1.5)]
-        io = [e for e in got if e["reason"] == "io"]
-        assert len(io) == 1 and io[0]["service"].startswith("recorder/"), got
-        assert io[0]["kind"] == "warning"
-        assert "No space left on device" in io[0]["detail"] and "flyalong recover" in io[0]["detail"]
+            inbox = witness(bus, spec.id)
+            bus.put(bus.keys.mission(spec.id, "spec"), spec)
+            taken = finished(recordings(system), spec.id, timeout=60)
+            heard = drain(inbox)
         assert rec.proc.poll() is None, rec.text()
     finally:
         rec.stop()
+    events = [json.loads(i.payload) for i in heard if i.key.endswith("/events")]
+    me = f"recorder/{rec.instance}"
+    up = {e["service"] for e in events if e["service"].startswith("recorder/")} - {me}
+    [released] = [e for e in events if e["kind"] == "released"]
+    assert released["service"] == me and released["reason"] == "io", events
+    assert "No space left on device" in released["detail"] and "handed over after" in released["detail"]
+    assert not [e for e in events if e["kind"] == "warning"], events  # it was taken over
+    [other] = up
+    claims = [e["service"] for e in events if e["kind"] == "claimed" and e["service"].startswith("recorder/")]
+    assert claims == [me, other], claims  # the mission's own recorder, then the one that took over
+    assert [e["kind"] for e in events if e["kind"] in TERMINAL] == ["completed"]
+
+    # What the other recorded: from the handover on, every state to the end, and the start the
+    # planner kept; its metadata says whence it took over and what it misses.
+    got = bus_messages(taken)
+    topics = [m.topic.rsplit("/", 1)[1] for m in got]
+    assert "spec" in topics and "plan" in topics and "summary" in topics
+    assert json.loads(got[0].data)["kind"] == "released"  # its first message: the release
+    states = [RobotState.model_validate_json(m.data) for m in got if m.topic.endswith("/state")]
+    sent = [RobotState.model_validate_json(i.payload).seq for i in one_per_message(heard)
+            if i.key.endswith("/state")]
+    assert states and [s.seq for s in states] == sent[sent.index(states[0].seq):]
+    assert states[0].seq > 0
+    result = read_all(taken)[1].meta("flyalong.result")
+    assert result["handed_over_from"] == me and result["handed_over_detail"] == released["detail"]
+    assert float(result["handed_over_at"]) == released["wall_time"]
+    assert result["gap"] == f"no states before t={states[0].t:.3f} s"
+    r = system.run("recordings", str(recordings(system)))
+    line = next(x for x in r.stdout.splitlines() if taken.name in x)
+    assert f"[handed over from {me}]" in line and "completed" in line
+
+    # What the first recorder wrote before the disk filled is there whole: the spec, the meshes,
+    # and the first states in order (every sequence number from 0, time rising), not the end.
     [path] = files_of(small_disk, spec.id)
     r = system.run("recover", str(path), "-o", str(tmp_path / "saved.mcap"))
     assert r.returncode == 0, r.stderr
     assert verify(tmp_path / "saved.mcap") > 0
-    # What was written before the disk filled is there whole: the spec, the meshes, and the
-    # first states in order (every sequence number from 0, time rising), not the mission's end.
     messages, _ = read_all(tmp_path / "saved.mcap")
     topics = {m.topic for m in messages}
     # (Once, in a whole run of the suite, the spec was not in it: what to look at next time.)
@@ -408,11 +481,14 @@ def test_disk_full_is_a_warning_and_what_was_written_is_recoverable(system, tmp_
            f"on the disk {sorted((p.name, p.stat().st_size) for p in small_disk.iterdir())}; "
            f"the recorder said:\n{rec.text()}")
     assert Keys().mission(spec.id, "spec") in topics and "/scene/models" in topics, why
-    states = [m for m in messages if m.topic == Keys().mission(spec.id, "state")]
-    assert states and [m.sequence for m in states] == list(range(len(states)))
-    t = [RobotState.model_validate_json(m.data).t for m in states]
+    mine = [m for m in messages if m.topic == Keys().mission(spec.id, "state")]
+    assert mine and [m.sequence for m in mine] == list(range(len(mine)))
+    t = [RobotState.model_validate_json(m.data).t for m in mine]
     assert t == sorted(t) and len(set(t)) == len(t)
     assert Keys().mission(spec.id, "summary") not in topics
+    # What the handover cost: the states between the first recorder's last flush and its release.
+    print(f"disk full: {len(mine)} states kept by {me}, {len(states)} from seq {states[0].seq} "
+          f"by {other}, of {len(sent)}")
 
 
 @pytest.fixture(scope="module")

@@ -173,7 +173,8 @@ async function settle(mine) {
   for (let i = 0; (patient ? i < 20 : i < 1) && mine === s; i++) {
     mine.m = await api(`/missions/${encodeURIComponent(mine.id)}`).catch(() => mine.m);
     draw();
-    if (mine.m.artifacts?.recording || !mine.m.events.some((r) => r.event.kind === "running")) break;
+    if (mine.m.artifacts?.recording || mine.m.recording?.state === "not-recorded"
+        || !mine.m.events.some((r) => r.event.kind === "running")) break;
     await pause(500);
   }
 }
@@ -510,16 +511,35 @@ function wheelTable(peaks) {
   </table></div>`;
 }
 
+// What the recorders said of the mission's recording (the API's `recording`): not recorded, and
+// why; or taken over from a recorder that could not write it.
+function recordingWord(m) {
+  const r = m.recording;
+  if (r?.state === "not-recorded") {
+    return html`<p class="bad" data-recording="not-recorded" role="status"><strong>Not recorded.</strong>
+      The mission flew on to its own outcome, but no recorder could write it: ${r.reason}</p>`;
+  }
+  if (r?.handovers?.length) {
+    const from = r.handovers.map((h) => `${h.recorder} at ${new Date(h.at).toLocaleTimeString()}`).join(", then ");
+    return html`<p class="muted small" data-recording="handed-over">Handed over: ${from} could not write it
+      (${r.handovers.at(-1).detail}); ${r.recorder || "the next recorder"} recorded it from there.</p>`;
+  }
+  return nothing;
+}
+
 function downloads(m) {
   const L = m.links;
   const ended = TERMINAL.includes(m.status);
   const a = m.artifacts || {};
+  const lost = m.recording?.state === "not-recorded";
+  const pending = lost ? "not recorded" : ended ? "being closed by the recorder" : "once the mission has ended";
   return html`<section class="card" aria-labelledby="h-files"><h2 id="h-files">Files</h2>
+    ${recordingWord(m)}
     <ul class="files">
       <li>${a.recording ? html`<a href=${L.recording} download>Recording (MCAP)</a> <span class="muted">${bytes(a.recording)} · opens in Foxglove</span>`
-        : html`<span class="muted">Recording (MCAP): ${ended ? "being closed by the recorder" : "once the mission has ended"}</span>`}</li>
+        : html`<span class="muted">Recording (MCAP): ${pending}</span>`}</li>
       <li>${a["states.csv"] ? html`<a href=${L.states_csv} download>Text log (states.csv)</a> <span class="muted">${bytes(a["states.csv"])}</span>`
-        : html`<span class="muted">Text log (states.csv): ${ended ? "being closed by the recorder" : "once the mission has ended"}</span>`}</li>
+        : html`<span class="muted">Text log (states.csv): ${pending}</span>`}</li>
       <li>${m.summary ? html`<a href=${L.summary} download=${`${m.id}-summary.json`}>Summary (JSON)</a>` : html`<span class="muted">Summary (JSON): at the end</span>`}</li>
       ${L.coverage_csv ? html`<li>${ended && a.recording ? html`<a href=${L.coverage_csv} download>Coverage samples (coverage.csv)</a>
         <span class="muted">one row per sample of the region: its looks, best standoff and incidence</span>`
