@@ -29,9 +29,10 @@ def browser():
     yield from launched()
 
 
-def running(prefix: str, timeout: float = 120) -> Iterator[System]:
-    """`flyalong up` on ports and a key prefix of its own, for as long as the generator runs."""
-    s = System(prefix=prefix)
+def running(prefix: str, timeout: float = 120, **env: str) -> Iterator[System]:
+    """`flyalong up` on ports and a key prefix of its own (and `env` in its environment), for
+    as long as the generator runs."""
+    s = System(prefix=prefix, **env)
     s.start(timeout=timeout)
     yield s
     s.stop()
