@@ -57,6 +57,8 @@ def test_the_mission_page_says_not_recorded_and_why(system, page, shots):
     assert text.startswith("Not recorded.") and m["recording"]["reason"] in text, text
     files = page.locator("section", has=page.get_by_role("heading", name="Files")).inner_text()
     assert "Recording (MCAP): not recorded" in files and "Text log (states.csv): not recorded" in files
-    assert "being closed" not in files
+    assert "being closed" not in files and "Plots (PNG, as flyalong simulate draws them): none" in files
+    assert "none: the mission was not recorded" in page.locator("#h-plots").inner_text()
+    assert page.get_by_role("button", name="Play the recording in the viewer").count() == 0
     word.scroll_into_view_if_needed()
     page.screenshot(path=str(shots / "not-recorded.png"), full_page=True)

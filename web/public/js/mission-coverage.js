@@ -50,6 +50,9 @@ function picture(m, image, onImage) {
   const href = m.links.plots.coverage;
   if (!href) return nothing;
   // The API draws it from the recording, once the recorder has closed it.
+  if (m.recording?.state === "not-recorded") {
+    return html`<p class="muted small">No heat map: it is drawn from the recording, and the mission was not recorded.</p>`;
+  }
   if (!m.artifacts?.recording) {
     return html`<p class="muted small">The heat map of looks is drawn from the recording once the recorder has closed it.</p>`;
   }

@@ -543,9 +543,10 @@ function downloads(m) {
       <li>${m.summary ? html`<a href=${L.summary} download=${`${m.id}-summary.json`}>Summary (JSON)</a>` : html`<span class="muted">Summary (JSON): at the end</span>`}</li>
       ${L.coverage_csv ? html`<li>${ended && a.recording ? html`<a href=${L.coverage_csv} download>Coverage samples (coverage.csv)</a>
         <span class="muted">one row per sample of the region: its looks, best standoff and incidence</span>`
-        : html`<span class="muted">Coverage samples (coverage.csv): from the recording, once it is closed</span>`}</li>` : nothing}
+        : html`<span class="muted">Coverage samples (coverage.csv): ${lost ? "none (they come from the recording)" : "from the recording, once it is closed"}</span>`}</li>` : nothing}
       <li>Plots (PNG, as <code>flyalong simulate</code> draws them):
-        ${ended ? Object.entries(L.plots).map(([name, href]) => html` <a href=${href} target="_blank" rel="noopener">${name.replace("_", " ")}</a>`)
+        ${lost ? html`<span class="muted">none: they are drawn from the recording</span>`
+          : ended ? Object.entries(L.plots).map(([name, href]) => html` <a href=${href} target="_blank" rel="noopener">${name.replace("_", " ")}</a>`)
           : html`<span class="muted">once the mission has ended</span>`}</li>
     </ul></section>`;
 }
@@ -560,7 +561,7 @@ function view3d(m) {
       ${viewer ? html`<a class="button" href=${viewer} target="_blank" rel="noopener">Open the live viewer</a>
         <button type="button" @click=${() => { s.view3d = s.view3d?.url === viewer ? null : { url: viewer, what: "the live viewer" }; draw(); }}>
           ${s.view3d?.url === viewer ? "Hide the live viewer" : "Show the live viewer here"}</button>` : nothing}
-      ${ended ? html`<button type="button" @click=${playRecording}>Play the recording in the viewer</button>` : nothing}
+      ${ended && m.recording?.state !== "not-recorded" ? html`<button type="button" @click=${playRecording}>Play the recording in the viewer</button>` : nothing}
     </div>
     ${s.view3d ? html`<p class="small">Showing ${s.view3d.what}: <a href=${s.view3d.url} target="_blank" rel="noopener">${s.view3d.url}</a></p>
       <iframe class="viewer" src=${s.view3d.url} title=${`3D viewer: ${s.view3d.what}`} loading="lazy"></iframe>` : nothing}
@@ -620,7 +621,8 @@ function draw() {
     ${m.spec.coverage ? coveragePanel(m, s.coverage, s.coverageImage, (state) => coverageImage(s, state)) : nothing}
     ${inOrbit(m.spec) ? orbitPanel(m, s.orbit) : nothing}
     <section class="card" aria-labelledby="h-plots">
-      <h2 id="h-plots">Plots <span class="muted small">${s.shown ? `${s.shown} states shown` : "waiting for states"}${active ? " · live" : ""}</span></h2>
+      <h2 id="h-plots">Plots <span class="muted small">${s.shown ? `${s.shown} states shown`
+        : m.recording?.state === "not-recorded" ? "none: the mission was not recorded" : "waiting for states"}${active ? " · live" : ""}</span></h2>
       <div class="charts">
         ${chart("Joint angles (the paper's Fig. 7)", s.refs.joints, "joint angles over time")}
         ${chart("Base drift: attitude change since the start, and how far it moved (Fig. 8)", s.refs.drift, "base attitude drift over time")}
