@@ -283,7 +283,8 @@ class Archive:
         wall = e.get("wall_time")
         entry.recording.handover_note = {
             "handed_over_from": service,
-            "handed_over_at": f"{wall:.6f}" if isinstance(wall, float | int) else "",
+            # The release's own wall time, exactly (it names the event), not rounded.
+            "handed_over_at": repr(float(wall)) if isinstance(wall, float | int) else "",
             "handed_over_detail": str(e.get("detail") or "")}
 
     def missed_start(self, mission_id: str) -> bool:

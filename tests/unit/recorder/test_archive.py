@@ -196,7 +196,7 @@ def test_a_recording_that_takes_a_mission_over_says_from_whom_and_asks_for_its_s
     _, info = read_all(r.path)
     result = info.meta("flyalong.result")
     assert result["handed_over_from"] == "recorder/other"
-    assert result["handed_over_at"] == "1234.500000"
+    assert result["handed_over_at"] == "1234.5"
     assert "after 40 messages, states to t=0.600 s" in result["handed_over_detail"]
     assert result["gap"] == "no states before t=0.620 s"
 
