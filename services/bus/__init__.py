@@ -13,8 +13,10 @@ from .session import (
     Publisher,
     Reach,
     Received,
+    Withdrawal,
     instance_name,
 )
 
 __all__ = ["SEED_PORT", "Bus", "BusConfig", "BusConfigError", "BusUnreachable", "Inbox",
-           "Link", "Liveliness", "Reach", "Publisher", "Received", "instance_name", "load_config"]
+           "Link", "Liveliness", "Reach", "Publisher", "Received", "Withdrawal", "instance_name",
+           "load_config"]

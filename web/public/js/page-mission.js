@@ -173,7 +173,8 @@ async function settle(mine) {
   for (let i = 0; (patient ? i < 20 : i < 1) && mine === s; i++) {
     mine.m = await api(`/missions/${encodeURIComponent(mine.id)}`).catch(() => mine.m);
     draw();
-    if (mine.m.artifacts?.recording || !mine.m.events.some((r) => r.event.kind === "running")) break;
+    if (mine.m.artifacts?.recording || mine.m.recording?.state === "not-recorded"
+        || !mine.m.events.some((r) => r.event.kind === "running")) break;
     await pause(500);
   }
 }
@@ -510,22 +511,42 @@ function wheelTable(peaks) {
   </table></div>`;
 }
 
+// What the recorders said of the mission's recording (the API's `recording`): not recorded, and
+// why; or taken over from a recorder that could not write it.
+function recordingWord(m) {
+  const r = m.recording;
+  if (r?.state === "not-recorded") {
+    return html`<p class="bad" data-recording="not-recorded" role="status"><strong>Not recorded.</strong>
+      The mission flew on to its own outcome, but no recorder could write it: ${r.reason}</p>`;
+  }
+  if (r?.handovers?.length) {
+    const from = r.handovers.map((h) => `${h.recorder} at ${new Date(h.at).toLocaleTimeString()}`).join(", then ");
+    return html`<p class="muted small" data-recording="handed-over">Handed over: ${from} could not write it
+      (${r.handovers.at(-1).detail}); ${r.recorder || "the next recorder"} recorded it from there.</p>`;
+  }
+  return nothing;
+}
+
 function downloads(m) {
   const L = m.links;
   const ended = TERMINAL.includes(m.status);
   const a = m.artifacts || {};
+  const lost = m.recording?.state === "not-recorded";
+  const pending = lost ? "not recorded" : ended ? "being closed by the recorder" : "once the mission has ended";
   return html`<section class="card" aria-labelledby="h-files"><h2 id="h-files">Files</h2>
+    ${recordingWord(m)}
     <ul class="files">
       <li>${a.recording ? html`<a href=${L.recording} download>Recording (MCAP)</a> <span class="muted">${bytes(a.recording)} · opens in Foxglove</span>`
-        : html`<span class="muted">Recording (MCAP): ${ended ? "being closed by the recorder" : "once the mission has ended"}</span>`}</li>
+        : html`<span class="muted">Recording (MCAP): ${pending}</span>`}</li>
       <li>${a["states.csv"] ? html`<a href=${L.states_csv} download>Text log (states.csv)</a> <span class="muted">${bytes(a["states.csv"])}</span>`
-        : html`<span class="muted">Text log (states.csv): ${ended ? "being closed by the recorder" : "once the mission has ended"}</span>`}</li>
+        : html`<span class="muted">Text log (states.csv): ${pending}</span>`}</li>
       <li>${m.summary ? html`<a href=${L.summary} download=${`${m.id}-summary.json`}>Summary (JSON)</a>` : html`<span class="muted">Summary (JSON): at the end</span>`}</li>
       ${L.coverage_csv ? html`<li>${ended && a.recording ? html`<a href=${L.coverage_csv} download>Coverage samples (coverage.csv)</a>
         <span class="muted">one row per sample of the region: its looks, best standoff and incidence</span>`
-        : html`<span class="muted">Coverage samples (coverage.csv): from the recording, once it is closed</span>`}</li>` : nothing}
+        : html`<span class="muted">Coverage samples (coverage.csv): ${lost ? "none (they come from the recording)" : "from the recording, once it is closed"}</span>`}</li>` : nothing}
       <li>Plots (PNG, as <code>flyalong simulate</code> draws them):
-        ${ended ? Object.entries(L.plots).map(([name, href]) => html` <a href=${href} target="_blank" rel="noopener">${name.replace("_", " ")}</a>`)
+        ${lost ? html`<span class="muted">none: they are drawn from the recording</span>`
+          : ended ? Object.entries(L.plots).map(([name, href]) => html` <a href=${href} target="_blank" rel="noopener">${name.replace("_", " ")}</a>`)
           : html`<span class="muted">once the mission has ended</span>`}</li>
     </ul></section>`;
 }
@@ -540,7 +561,7 @@ function view3d(m) {
       ${viewer ? html`<a class="button" href=${viewer} target="_blank" rel="noopener">Open the live viewer</a>
         <button type="button" @click=${() => { s.view3d = s.view3d?.url === viewer ? null : { url: viewer, what: "the live viewer" }; draw(); }}>
           ${s.view3d?.url === viewer ? "Hide the live viewer" : "Show the live viewer here"}</button>` : nothing}
-      ${ended ? html`<button type="button" @click=${playRecording}>Play the recording in the viewer</button>` : nothing}
+      ${ended && m.recording?.state !== "not-recorded" ? html`<button type="button" @click=${playRecording}>Play the recording in the viewer</button>` : nothing}
     </div>
     ${s.view3d ? html`<p class="small">Showing ${s.view3d.what}: <a href=${s.view3d.url} target="_blank" rel="noopener">${s.view3d.url}</a></p>
       <iframe class="viewer" src=${s.view3d.url} title=${`3D viewer: ${s.view3d.what}`} loading="lazy"></iframe>` : nothing}
@@ -600,7 +621,8 @@ function draw() {
     ${m.spec.coverage ? coveragePanel(m, s.coverage, s.coverageImage, (state) => coverageImage(s, state)) : nothing}
     ${inOrbit(m.spec) ? orbitPanel(m, s.orbit) : nothing}
     <section class="card" aria-labelledby="h-plots">
-      <h2 id="h-plots">Plots <span class="muted small">${s.shown ? `${s.shown} states shown` : "waiting for states"}${active ? " · live" : ""}</span></h2>
+      <h2 id="h-plots">Plots <span class="muted small">${s.shown ? `${s.shown} states shown`
+        : m.recording?.state === "not-recorded" ? "none: the mission was not recorded" : "waiting for states"}${active ? " · live" : ""}</span></h2>
       <div class="charts">
         ${chart("Joint angles (the paper's Fig. 7)", s.refs.joints, "joint angles over time")}
         ${chart("Base drift: attitude change since the start, and how far it moved (Fig. 8)", s.refs.drift, "base attitude drift over time")}
