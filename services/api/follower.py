@@ -45,6 +45,7 @@ LIVELINESS_SETTLE = 1.0  # s for the liveliness of every running service to reac
 # s a holder may stay unseen after a restart before its mission is declared lost: a peer that
 # the restarted API listens for may take a few seconds to connect again.
 LOST_GRACE = 5.0
+OWN_ECHO = 30.0  # s within which this process's own spec comes back to it (the bus is local)
 
 
 @dataclass
@@ -81,6 +82,11 @@ class Follower:
         self._artifacts_due: dict[str, float] = {}
         self._suspects: dict[str, float] = {}  # mission -> when its unseen holder counts as gone
         self._held: dict[str, tuple[float, list[MissionEvent]]] = {}  # outcomes awaiting summaries
+        # When this process published each spec not heard back yet: heard, it is this API's own
+        # (its mission stored before), never the mission flown again by someone else, however
+        # late it comes (after the mission was cancelled here, say).
+        self._own: dict[str, list[float]] = {}
+        self._own_lock = threading.Lock()
         for topic in ("spec", "events", "summary", "verdict"):
             self.bus.subscribe(keys.all_missions(topic), self.inbox)
         self.bus.watch_services(self.inbox)
@@ -105,6 +111,8 @@ class Follower:
     def publish_spec(self, spec: MissionSpec | dict, mission_id: str) -> None:
         payload = encode(spec) if isinstance(spec, MissionSpec) else encode(MissionSpec.model_validate(spec))
         self._sent[mission_id] = time.monotonic()
+        with self._own_lock:
+            self._own.setdefault(mission_id, []).append(time.monotonic())
         self.bus.put(self.bus.keys.mission(mission_id, "spec"), payload)
         self.counters.specs_sent += 1
 
@@ -201,6 +209,8 @@ class Follower:
                 if self.store.record_verdict(mission_id, decode(CollisionSummary, item.payload)):
                     self.hub.notify(mission_id)
             elif topic == "spec":
+                if self.heard_own(mission_id):
+                    return  # its mission is stored, waiting for a planner: nothing to learn
                 spec = decode(MissionSpec, item.payload)
                 if spec.id != mission_id:
                     return
@@ -216,6 +226,15 @@ class Follower:
                     self.hub.notify(mission_id)
         except DecodeError:
             return  # the planner reports bad specs; bad events are nobody's outcome
+
+    def heard_own(self, mission_id: str) -> bool:
+        """A spec heard is one this process published (OWN_ECHO at most before)."""
+        now = time.monotonic()
+        with self._own_lock:
+            sent = [t for t in self._own.pop(mission_id, []) if now - t < OWN_ECHO]
+            if sent[1:]:
+                self._own[mission_id] = sent[1:]
+            return bool(sent)
 
     def forget_run(self, mission_id: str) -> None:
         """What this follower keeps of a mission's run (its held events, live series, a search

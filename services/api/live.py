@@ -9,6 +9,7 @@ import threading
 import time
 from collections import deque
 from dataclasses import dataclass, field
+from typing import Any
 
 
 @dataclass
@@ -56,6 +57,7 @@ class EventHub:
         self.lock = threading.Lock()
         self.clients = 0
         self.feeds: set[Feed] = set()  # the dashboard's streams of every mission's changes
+        self.channels: dict[str, Any] = {}  # the fan-out of each followed mission (sse.Channel)
 
     def bind(self, loop: asyncio.AbstractEventLoop) -> None:
         self.loop = loop

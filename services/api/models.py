@@ -83,8 +83,10 @@ class Mission(Base):
     summary: Mapped[dict | None] = mapped_column(Json)
     collision: Mapped[dict | None] = mapped_column(Json)
 
-    # Listing pages newest first on (created, id): the cursor's order, never OFFSET.
-    __table_args__ = (Index("ix_missions_created_id", "created", "id"),)
+    # Listing pages newest first on (created, id): the cursor's order, never OFFSET. The
+    # missions waiting to fly (every admission counts them) counted from (status, origin).
+    __table_args__ = (Index("ix_missions_created_id", "created", "id"),
+                      Index("ix_missions_status_origin", "status", "origin"))
 
 
 class Event(Base):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import asyncio
 import logging
 from pathlib import Path
 from typing import Annotated, Literal
@@ -10,13 +11,23 @@ from fastapi import APIRouter, Depends, Header, Query, Request, Response
 from fastapi.responses import JSONResponse
 from starlette.concurrency import run_in_threadpool
 
+from services.messages import MissionSpec
+
 from . import catalog, lifecycle, views
 from .context import Context, context
 from .links import MISSION_LINKS
 from .problems import ProblemError, from_submission, responses
 from .resources import Mission, MissionPage
 from .store import BadCursor, Busy, IdConflict, IdempotencyMismatch
-from .submission import FieldError, SubmissionError, check_robot, check_work, read_body, resolve
+from .submission import (
+    FieldError,
+    SubmissionError,
+    check_robot,
+    check_work,
+    needs_robot,
+    read_body,
+    resolve,
+)
 
 log = logging.getLogger("flyalong.api")
 router = APIRouter(tags=["missions"])
@@ -36,7 +47,8 @@ def found(ctx: Context, mission_id: str):
 
 
 def _resource_response(ctx: Context, m, status: int, headers: dict[str, str] | None = None,
-                       fresh: bool = False) -> JSONResponse:
+                       fresh: MissionSpec | None = None) -> JSONResponse:
+    """`fresh`: the spec of a mission just admitted (views.mission)."""
     body = views.mission(ctx.store, m, fresh).model_dump_json()
     return Response(body, status_code=status, media_type="application/json",  # type: ignore[return-value]
                     headers={"Location": f"/missions/{m.id}", **(headers or {})})
@@ -65,13 +77,17 @@ async def submit(request: Request, ctx: Annotated[Context, Depends(context)],
         submission = resolve(read_body(raw, request.headers.get("content-type")),
                              catalog.preset_document)
         check_work(submission.spec, ctx.config.limits)
-        await run_in_threadpool(check_robot, submission.spec)  # a robot's first load: ~50 ms
+        if needs_robot(submission.spec):
+            await run_in_threadpool(check_robot, submission.spec)  # a robot's first load: ~50 ms
+        else:
+            check_robot(submission.spec)  # the trajectory's order alone: no model to load
     except SubmissionError as err:
         raise from_submission(err) from None
     spec = submission.spec
     try:
-        admission = await run_in_threadpool(ctx.store.admit, spec, submission.request_hash,
-                                            idempotency_key, ctx.config.max_waiting)
+        # Committed with whatever else queued meanwhile (group commit), answered once stored.
+        admission = await asyncio.wrap_future(ctx.store.admit_later(
+            spec, submission.request_hash, idempotency_key, ctx.config.max_waiting))
     except IdempotencyMismatch as err:
         raise ProblemError(422, "idempotency-key-reused",
                            f"this Idempotency-Key was used for another request (mission "
@@ -94,7 +110,7 @@ async def submit(request: Request, ctx: Annotated[Context, Depends(context)],
         except Exception as err:  # noqa: BLE001 - stored: the follower sends it again
             log.warning("%s: publishing the spec failed (%r); it is sent again", spec.id, err)
     if admission.created:  # as stored: nothing can have happened to it yet worth a query
-        return await run_in_threadpool(_resource_response, ctx, admission.mission, 202, None, True)
+        return _resource_response(ctx, admission.mission, 202, None, fresh=spec)
     m = await run_in_threadpool(ctx.store.get, admission.mission.id)
     if m is None:  # deleted in between
         raise ProblemError(409, "id-conflict", f"mission {admission.mission.id!r} was deleted meanwhile")

@@ -13,6 +13,7 @@ reconnecting.
 from __future__ import annotations
 
 import asyncio
+import bisect
 import json
 import time
 from collections.abc import AsyncIterator, Callable
@@ -28,6 +29,7 @@ from .store import UNAVAILABLE, Store
 KEEPALIVE = 15.0  # s: a comment line, so proxies and clients know the stream lives
 POLL = 1.0  # s: events another API process stored reach this one's clients this late
 RETRY_MS = 1000
+PAGE = 1000  # events read at a time
 FILES_WAIT = 30.0  # s after a mission's end that its stream waits for `artifacts-ready`
 # (the recorder runs at nice +10: in one full test run, 10 s after the end it had not said it yet)
 # One SSE event as a client's parser sees it (the OpenAPI schema of a text/event-stream body):
@@ -64,6 +66,102 @@ def parse_last_event_id(value: str | None) -> int | None:
     return n
 
 
+class Channel:
+    """The fan-out of one followed mission to every stream of it in this process: one reader
+    asks the database for what is new (once per wake-up or POLL, however many clients), and
+    each stored event becomes its frame once; the streams read the frames from where each one
+    is. Lives while it has streams (EventHub.channels)."""
+
+    def __init__(self, store: Store, hub: EventHub, mission_id: str) -> None:
+        self.store, self.hub, self.mission_id = store, hub, mission_id
+        self.frames: list[tuple[int, bytes, str]] = []  # (seq, frame, kind), every stored event
+        self.last = 0  # the seq of the newest frame
+        self.created = None  # the mission's `created`: a new run (flown again) starts it over
+        self.status: str | None = None
+        self.stored_last = 0  # the mission's last_seq when last read
+        self.gone = False  # deleted
+        self.failure: BaseException | None = None  # the database's error: the streams end
+        self.listeners: set[asyncio.Event] = set()
+        self.ready = asyncio.Event()  # read once
+        self._wake = hub.waiter(mission_id)
+        self._latest: dict[str, tuple[int, bytes]] = {}  # kind -> (number, frame) last framed
+        self._task = asyncio.get_running_loop().create_task(self._run())
+
+    @classmethod
+    def of(cls, store: Store, hub: EventHub, mission_id: str) -> Channel:
+        """The mission's channel, made if none (or the one there failed)."""
+        channel = hub.channels.get(mission_id)
+        if channel is None or channel.failure is not None or channel.gone:
+            channel = hub.channels[mission_id] = cls(store, hub, mission_id)
+        return channel
+
+    def leave(self, listener: asyncio.Event) -> None:
+        self.listeners.discard(listener)
+        if not self.listeners:
+            if self.hub.channels.get(self.mission_id) is self:
+                del self.hub.channels[self.mission_id]
+            self.hub.release(self.mission_id, self._wake)
+            self._task.cancel()
+
+    def after(self, seq: int) -> list[tuple[int, bytes, str]]:
+        i = bisect.bisect_right(self.frames, seq, key=lambda f: f[0])
+        return self.frames[i:]
+
+    @property
+    def over(self) -> bool:
+        """The mission has ended and every event of it is here."""
+        return self.status in TERMINAL and self.stored_last <= self.last
+
+    def latest_frame(self, kind: str, latest: tuple[int, bytes]) -> bytes:
+        """The frame of a live message (`event: state`...), made once for all the streams."""
+        known = self._latest.get(kind)
+        if known is None or known[0] != latest[0]:
+            known = self._latest[kind] = (latest[0], frame(latest[1], event=kind))
+        return known[1]
+
+    async def _run(self) -> None:
+        try:
+            while True:
+                self._wake.clear()
+                await self._read()
+                self.ready.set()
+                for listener in self.listeners:
+                    listener.set()
+                if self.gone:
+                    return
+                if self.status in TERMINAL and self.stored_last > self.last:
+                    continue  # its end was stored since the read: fetch it
+                try:
+                    async with asyncio.timeout(POLL):  # another API process's events, this late
+                        await self._wake.wait()
+                except TimeoutError:
+                    pass
+        except asyncio.CancelledError:
+            raise
+        except BaseException as err:  # noqa: BLE001 - the streams end; clients reconnect
+            self.failure = err
+            self.ready.set()
+            for listener in self.listeners:
+                listener.set()
+
+    async def _read(self) -> None:
+        while True:
+            events, m = await run_in_threadpool(self.store.follow, self.mission_id, self.last, PAGE)
+            if m is None:
+                self.gone = True
+                return
+            if self.created is not None and m.created != self.created:
+                # Flown again: that run's events went with it; the new run's are read whole.
+                self.frames, self.last, self.created = [], 0, None
+                continue
+            self.created, self.status, self.stored_last = m.created, m.status, m.last_seq
+            for seq, e in events:
+                self.frames.append((seq, event_frame(seq, e), e.kind))
+                self.last = seq
+            if len(events) < PAGE:
+                return
+
+
 async def stream(store: Store, hub: EventHub, states: LatestStates, mission_id: str, after: int,
                  states_hz: float = 0.0, clearances: LatestStates | None = None,
                  files_due: Callable[[], bool] = lambda: False,
@@ -72,21 +170,24 @@ async def stream(store: Store, hub: EventHub, states: LatestStates, mission_id: 
     (a recorder is recording it and has not closed its files), on to its `artifacts-ready`
     event, for at most FILES_WAIT seconds after the end."""
     hub.clients += 1
-    wake = hub.waiter(mission_id)
+    wake = asyncio.Event()
+    channel = Channel.of(store, hub, mission_id)
+    channel.listeners.add(wake)
     try:
-        async for chunk in _stream(store, hub, states, mission_id, after, states_hz,
+        await channel.ready.wait()
+        async for chunk in _stream(channel, states, mission_id, after, states_hz,
                                    {"clearance": clearances, "coverage": coverage}, files_due, wake):
             yield chunk
     except UNAVAILABLE:
         return  # the client reconnects (retry:) with Last-Event-ID and gets every event once
     finally:
         hub.clients -= 1
-        hub.release(mission_id, wake)
+        channel.leave(wake)
 
 
-async def _stream(store: Store, hub: EventHub, states: LatestStates, mission_id: str, after: int,
+async def _stream(channel: Channel, states: LatestStates, mission_id: str, after: int,
                   states_hz: float, extras: dict[str, LatestStates | None],
-                  files_due: Callable[[], bool], wake) -> AsyncIterator[bytes]:
+                  files_due: Callable[[], bool], wake: asyncio.Event) -> AsyncIterator[bytes]:
     yield f"retry: {RETRY_MS}\n\n".encode()
     last = after
     state_period = 1.0 / states_hz if states_hz > 0 else None
@@ -94,56 +195,56 @@ async def _stream(store: Store, hub: EventHub, states: LatestStates, mission_id:
     sent_state = 0
     sent = dict.fromkeys(extras, 0)  # the number of each extra last sent
     next_keepalive = time.monotonic() + KEEPALIVE
-    next_poll = 0.0
     ended: float | None = None  # when this stream saw the mission's end
+    next_check = 0.0  # after the end: when to ask again whether its files are closed
     ready = False  # it has sent the mission's artifacts-ready
+    wake.set()  # what the channel holds already
     while True:
         now = time.monotonic()
-        if wake.is_set() or now >= next_poll:
+        if wake.is_set() or (ended is not None and now >= next_check):
             wake.clear()
-            next_poll = now + POLL
-            events = await run_in_threadpool(store.events_after, mission_id, last)
-            for seq, e in events:
-                yield event_frame(seq, e)
+            if channel.failure is not None:
+                raise channel.failure
+            for seq, data, kind in channel.after(last):
+                yield data
                 last = seq
                 next_keepalive = time.monotonic() + KEEPALIVE
-                if e.kind in TERMINAL and ended is None:
+                if kind in TERMINAL and ended is None:
                     ended = time.monotonic()
-                ready = ready or e.kind == "artifacts-ready"
-            if not events:
-                m = await run_in_threadpool(store.get, mission_id)
-                if m is None:
-                    return  # deleted
-                if m.status in TERMINAL:
-                    if m.last_seq > last:
-                        next_poll = 0.0  # its end was stored since the read above: fetch it
-                        continue
-                    ended = ended if ended is not None else time.monotonic()
-            if ended is not None and (ready or time.monotonic() - ended > FILES_WAIT
-                                      or not await run_in_threadpool(files_due)):
-                return  # ended, and its files closed (or none coming)
+                ready = ready or kind == "artifacts-ready"
+            if channel.gone:
+                return  # deleted
+            if channel.over and ended is None:
+                ended = time.monotonic()
+            if ended is not None:
+                next_check = time.monotonic() + POLL
+                if ready or time.monotonic() - ended > FILES_WAIT or not await run_in_threadpool(files_due):
+                    return  # ended, and its files closed (or none coming)
         if state_period is not None and now >= next_state:
-            # On a fixed grid (not "now + period"): the loop's own delays must not thin
-            # the stream below the rate asked for.
-            next_state = next_state + state_period if now - next_state < state_period \
-                else now + state_period
+            # On a fixed grid (not "now + period"): the loop's own delays must not thin the
+            # stream below the rate asked for; a tick missed is made up at once (unless the
+            # stream fell a whole second behind: then it starts a new grid).
+            next_state = next_state + state_period if now - next_state < 1.0 else now + state_period
             latest = states.get(mission_id)
             if latest is not None and latest[0] != sent_state:
                 sent_state = latest[0]
-                yield frame(latest[1], event="state")
+                yield channel.latest_frame("state", latest)
             # The latest clearance and coverage update, each when it is new (a coverage update
             # carries its figures so far whole: the page needs no earlier one to show them).
             for kind, latest_of in extras.items():
                 newest = latest_of.get(mission_id) if latest_of is not None else None
                 if newest is not None and newest[0] != sent[kind]:
                     sent[kind] = newest[0]
-                    yield frame(newest[1], event=kind)
+                    yield channel.latest_frame(kind, newest)
         if now >= next_keepalive:
             next_keepalive = now + KEEPALIVE
             yield b": keepalive\n\n"
-        deadline = min(next_poll, next_keepalive, next_state if state_period else next_poll)
-        timeout = max(0.0, deadline - time.monotonic())
-        try:
-            await asyncio.wait_for(wake.wait(), timeout=timeout)
-        except TimeoutError:
-            pass
+        deadline = min(next_keepalive, next_state if state_period is not None else next_keepalive,
+                       next_check if ended is not None else next_keepalive)
+        timeout = deadline - time.monotonic()
+        if timeout > 0 and not wake.is_set():
+            try:
+                async with asyncio.timeout(timeout):
+                    await wake.wait()
+            except TimeoutError:
+                pass

@@ -6,25 +6,29 @@ from __future__ import annotations
 
 import base64
 import binascii
+import contextlib
 import datetime as dt
 import hashlib
 import json
-from collections.abc import Iterator
+import threading
+from collections.abc import Iterator, Sequence
+from concurrent.futures import Future
 from contextlib import contextmanager
 from dataclasses import dataclass
 
 import sqlalchemy
 import sqlalchemy.exc
-from sqlalchemy import delete, func, or_, select, text
+from sqlalchemy import delete, func, insert, or_, select, text
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, sessionmaker
 
 from services.messages import CollisionSummary, MissionEvent, MissionSpec, MissionSummary, acknowledges
 
 from . import lifecycle
+from .batch import GroupCommit
 from .db import ADMISSION_LOCK, connect, migrate
 from .models import Artifact, Event, Mission
-from .submission import spec_document, spec_hash
+from .submission import spec_document, spec_hash, stored_form
 
 VERDICTS = ("safe", "clearance-violated", "collision", "unchecked")
 
@@ -69,6 +73,15 @@ class BadCursor(ValueError):
 class Admission:
     mission: Mission
     created: bool  # False: the same submission again (the mission it made is returned)
+
+
+@dataclass(frozen=True)
+class AdmitRequest:
+    spec: MissionSpec
+    request_hash: str
+    idempotency_key: str | None
+    max_waiting: int
+    origin: str = "api"
 
 
 @dataclass(frozen=True)
@@ -124,8 +137,14 @@ class Store:
         self._read = sessionmaker(self.engine, expire_on_commit=False)
         self._write = sessionmaker(self.writer, expire_on_commit=False)
         self.backend = self.engine.dialect.name
+        # SQLite has one writer at a time: this process's writers take turns here rather than
+        # in SQLite's busy handler, whose sleeps (up to 100 ms each) would idle the lock.
+        self._write_turn = threading.Lock() if self.backend == "sqlite" else contextlib.nullcontext()
+        self._admissions: GroupCommit[AdmitRequest, Admission] = GroupCommit(
+            self._admit_round, name="admissions")
 
     def close(self) -> None:
+        self._admissions.close()
         self.engine.dispose()
 
     @contextmanager
@@ -135,7 +154,7 @@ class Store:
 
     @contextmanager
     def writing(self) -> Iterator[Session]:
-        with self._write() as s, s.begin():
+        with self._write_turn, self._write() as s, s.begin():
             yield s
 
     def ping(self) -> None:
@@ -146,38 +165,95 @@ class Store:
 
     def admit(self, spec: MissionSpec, request_hash: str, idempotency_key: str | None,
               max_waiting: int, origin: str = "api") -> Admission:
-        """Store a new mission, or find the one this same submission made before.
-        Raises IdempotencyMismatch, IdConflict or Busy."""
-        digest = spec_hash(spec)
-        with self.writing() as s:
+        """Store a new mission, or find the one this same submission made before; returns
+        once it is committed. Raises IdempotencyMismatch, IdConflict or Busy."""
+        return self.admit_later(spec, request_hash, idempotency_key, max_waiting, origin).result()
+
+    def admit_later(self, spec: MissionSpec, request_hash: str, idempotency_key: str | None,
+                    max_waiting: int, origin: str = "api") -> Future:
+        """As admit, the Admission a future's: answered once its round has committed."""
+        return self._admissions.submit(AdmitRequest(spec, request_hash, idempotency_key,
+                                                    max_waiting, origin))
+
+    def _admit_round(self, requests: Sequence[AdmitRequest]) -> list[Admission | Exception]:
+        """One round of admissions in one transaction, in their order (group commit). A row
+        that another writer stored meanwhile (a spec from the bus of the same id) fails the
+        whole insert: each request is then admitted alone, so that only its own fails."""
+        try:
+            return self._admit_together(requests)
+        except IntegrityError:
+            if len(requests) == 1:
+                raise
+        out: list[Admission | Exception] = []
+        for r in requests:
+            try:
+                out.extend(self._admit_together([r]))
+            except IntegrityError as err:
+                out.append(err)
+        return out
+
+    def _admit_together(self, requests: Sequence[AdmitRequest]) -> list[Admission | Exception]:
+        keys = [r.idempotency_key for r in requests if r.idempotency_key is not None]
+        ids = list({r.spec.id for r in requests})
+        # Core statements on the writer's connection, not the ORM session: a round is a few
+        # statements whatever its size, and the ORM's own work per statement was most of it.
+        with self._write_turn, self.writer.begin() as conn:
             if self.backend == "postgresql":
                 # Count-then-insert must not interleave between API processes.
-                s.execute(text("SELECT pg_advisory_xact_lock(:k)"), {"k": ADMISSION_LOCK})
-            if idempotency_key is not None:
-                prior = s.scalar(select(Mission).where(Mission.idempotency_key == idempotency_key))
-                if prior is not None:
-                    if prior.request_hash != request_hash:
-                        raise IdempotencyMismatch(prior.id)
-                    return Admission(prior, False)
-            prior = s.get(Mission, spec.id)
-            if prior is not None:
-                if prior.spec_hash != digest:
-                    raise IdConflict(spec.id)
-                return Admission(prior, False)
+                conn.execute(text("SELECT pg_advisory_xact_lock(:k)"), {"k": ADMISSION_LOCK})
+            # The ids and keys taken, asked without loading rows (most are not): the rows of
+            # the few that are, then.
+            taken = set(conn.execute(
+                select(Mission.id).where(Mission.id.in_(ids) | Mission.idempotency_key.in_(keys))
+                if keys else select(Mission.id).where(Mission.id.in_(ids))).scalars())
+            by_key: dict[str | None, Mission] = {}
+            by_id: dict[str, Mission] = {}
+            if taken:
+                with Session(conn, expire_on_commit=False) as s:
+                    for m in s.scalars(select(Mission).where(Mission.id.in_(taken))):
+                        by_id[m.id] = m
+                        if m.idempotency_key is not None:
+                            by_key[m.idempotency_key] = m
+                    s.expunge_all()
             # A sweep's runs fly on Ray, not on the live services: they do not wait for them.
-            waiting = s.scalar(select(func.count()).select_from(Mission)
-                               .where(Mission.status.in_(lifecycle.WAITING),
-                                      Mission.origin != "sweep")) or 0
-            if waiting >= max_waiting:
-                raise Busy(waiting)
-            t = now()
-            m = Mission(id=spec.id, created=t, updated=t, origin=origin, status="submitted",
-                        reason=None, detail="", verdict=None, robot=spec.robot,
-                        description=spec.description, spec=spec_document(spec), spec_hash=digest,
-                        request_hash=request_hash, idempotency_key=idempotency_key, last_seq=0,
-                        acknowledged=False)
-            s.add(m)
-        return Admission(m, True)
+            waiting = conn.execute(
+                select(func.count()).select_from(Mission).where(
+                    Mission.status.in_(lifecycle.WAITING), Mission.origin != "sweep")).scalar() or 0
+            out: list[Admission | Exception] = []
+            rows: list[dict] = []
+            last = now()
+            for r in requests:
+                prior = by_key.get(r.idempotency_key) if r.idempotency_key is not None else None
+                if prior is not None:
+                    out.append(Admission(prior, False) if prior.request_hash == r.request_hash
+                               else IdempotencyMismatch(prior.id))
+                    continue
+                digest, document = stored_form(r.spec)
+                prior = by_id.get(r.spec.id)
+                if prior is not None:
+                    out.append(Admission(prior, False) if prior.spec_hash == digest
+                               else IdConflict(r.spec.id))
+                    continue
+                if waiting >= r.max_waiting:
+                    out.append(Busy(waiting))
+                    continue
+                # Strictly later than the one before: a listing's order is the admissions' order.
+                last = max(now(), last + dt.timedelta(microseconds=1)) if rows else last
+                row = dict(id=r.spec.id, created=last, updated=last, origin=r.origin,
+                           status="submitted", reason=None, detail="", verdict=None,
+                           robot=r.spec.robot, description=r.spec.description, spec=document,
+                           spec_hash=digest, request_hash=r.request_hash,
+                           idempotency_key=r.idempotency_key, last_seq=0, acknowledged=False)
+                rows.append(row)
+                m = Mission(**row)
+                by_id[m.id] = m
+                if m.idempotency_key is not None:
+                    by_key[m.idempotency_key] = m
+                waiting += 1
+                out.append(Admission(m, True))
+            if rows:  # one INSERT for the round (executemany: one statement on PostgreSQL too)
+                conn.execute(insert(Mission), rows)
+        return out
 
     def record_spec(self, spec: MissionSpec, origin: str = "bus") -> str | None:
         """A spec seen on the bus (published by someone else): remembered as a mission of
@@ -189,6 +265,11 @@ class Store:
         new run, its events, summary, verdict and artifact rows of the run before dropped
         (that run's recording stays among the recordings). Its events go on numbering from
         the last one, so a follower of its event stream misses none of the new run's."""
+        known = self.get(spec.id)
+        if known is not None and known.status not in lifecycle.TERMINAL:
+            # Most specs heard: this API's own, just admitted. Read, not locked for writing
+            # (an end stored meanwhile is as if the spec had come a moment before it).
+            return None
         t = now()
         try:
             with self.writing() as s:
@@ -337,6 +418,18 @@ class Store:
             rows = s.scalars(select(Event).where(Event.mission_id == mission_id, Event.seq > after)
                              .order_by(Event.seq).limit(limit))
             return [(r.seq, to_event(r)) for r in rows]
+
+    def follow(self, mission_id: str, after: int, limit: int = 1000
+               ) -> tuple[list[tuple[int, MissionEvent]], Mission | None]:
+        """The events after `after` and the mission as it is, read together (an SSE channel's
+        one question per wake-up): None if there is no such mission."""
+        with self.reading() as s:
+            m = s.get(Mission, mission_id)
+            if m is None:
+                return [], None
+            rows = s.scalars(select(Event).where(Event.mission_id == mission_id, Event.seq > after)
+                             .order_by(Event.seq).limit(limit))
+            return [(r.seq, to_event(r)) for r in rows], m
 
     def timeline(self, mission_id: str) -> list[tuple[int, dt.datetime, MissionEvent]]:
         with self.reading() as s:

@@ -71,6 +71,12 @@ def spec_document(spec: MissionSpec) -> dict:
     return json.loads(spec.model_dump_json())
 
 
+def stored_form(spec: MissionSpec) -> tuple[str, dict]:
+    """(spec_hash, spec_document) from one serialization."""
+    wire = spec.model_dump_json()
+    return hashlib.sha256(wire.encode()).hexdigest(), json.loads(wire)
+
+
 YAML_TYPES = ("application/yaml", "application/x-yaml", "text/yaml", "text/x-yaml")
 
 
@@ -172,6 +178,12 @@ class Work:
 def work(spec: MissionSpec) -> Work:
     total = planned_duration(spec.trajectory)
     return Work(total, math.ceil(total * spec.control.rate_hz), math.ceil(total * spec.state_rate_hz))
+
+
+def needs_robot(spec: MissionSpec) -> bool:
+    """check_robot has the robot's model to look at (a stow, an attitude control)."""
+    return any(seg.type in ("stow", "restabilize") or getattr(seg, "attitude", "off") != "off"
+               for seg in spec.trajectory)
 
 
 def check_robot(spec: MissionSpec) -> None:

@@ -58,8 +58,9 @@ def brief(m: models.Mission) -> resources.MissionBrief:
                                   links=links(m.id, m.spec.get("coverage") is not None))
 
 
-def mission(store: Store, m: models.Mission, fresh: bool = False) -> resources.Mission:
-    """`fresh`: just admitted, so no events and no files yet (no need to ask the database)."""
+def mission(store: Store, m: models.Mission, fresh: MissionSpec | None = None) -> resources.Mission:
+    """`fresh`: the spec of a mission just admitted, so no events and no files yet (no need to
+    ask the database) and its spec as validated (no need to validate the stored one again)."""
     timeline = [] if fresh else [resources.EventRecord(seq=seq, received=received, event=e)
                                  for seq, received, e in store.timeline(m.id)]
     return resources.Mission(
@@ -67,7 +68,7 @@ def mission(store: Store, m: models.Mission, fresh: bool = False) -> resources.M
         verdict=_verdict(m), robot=m.robot, description=m.description,  # type: ignore[arg-type]
         origin=m.origin, created=m.created, updated=m.updated,  # type: ignore[arg-type]
         started=m.started, ended=m.ended, cancel_requested=m.cancel_requested, sim_time=m.sim_time,
-        spec=MissionSpec.model_validate(m.spec), events=timeline,
+        spec=fresh if fresh is not None else MissionSpec.model_validate(m.spec), events=timeline,
         summary=MissionSummary.model_validate(m.summary) if m.summary else None,
         collision=CollisionSummary.model_validate(m.collision) if m.collision else None,
         artifacts={} if fresh else {name: a.size for name, a in store.artifacts(m.id).items()},

@@ -18,14 +18,17 @@ from tests.support.system import ROOT, free_port, scratch, stop_process
 
 
 class ApiProcess:
-    def __init__(self, database_url: str, token: str | None = None, **env: str) -> None:
+    def __init__(self, database_url: str, token: str | None = None, root: Path = ROOT,
+                 **env: str) -> None:
+        """`root`: the source tree to run (another checkout: bench/api.py's baseline)."""
+        self.root = root
         self.port = free_port()
         self.bus_port = free_port()
         self.prefix = f"api-test-{self.port}"
         self.data = Path(scratch("flyalong-api-", self))
         self.recordings = self.data / "recordings"
         self.token = token
-        self.env = {**os.environ, "PYTHONPATH": str(ROOT), "FLYALONG_PREFIX": self.prefix,
+        self.env = {**os.environ, "PYTHONPATH": str(root), "FLYALONG_PREFIX": self.prefix,
                     "FLYALONG_ZENOH_LISTEN": f"tcp/127.0.0.1:{self.bus_port}",
                     "FLYALONG_ZENOH_CONNECT": "", "FLYALONG_API_PORT": str(self.port),
                     "FLYALONG_DATA": str(self.data), "FLYALONG_DATABASE_URL": database_url,
@@ -38,7 +41,7 @@ class ApiProcess:
 
     def start(self, timeout: float = 60.0) -> ApiProcess:
         self.proc = subprocess.Popen([sys.executable, "-m", "services.cli", "service", "api"],
-                                     env=self.env, cwd=ROOT, text=True, stdout=subprocess.PIPE,
+                                     env=self.env, cwd=self.root, text=True, stdout=subprocess.PIPE,
                                      stderr=subprocess.STDOUT)
         proc = self.proc
 

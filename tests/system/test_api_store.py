@@ -36,7 +36,7 @@ def ev(mission_id: str, kind: str, service: str = "kinematics/a", **kw) -> Missi
 
 
 def test_migrations_build_exactly_the_models(store):
-    assert current_revision(store.engine) == "0003_event_attempts"
+    assert current_revision(store.engine) == "0004_missions_status_origin"
     with store.engine.connect() as conn:
         diff = compare_metadata(MigrationContext.configure(conn, opts={"compare_type": True}),
                                 Base.metadata)
