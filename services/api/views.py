@@ -74,18 +74,19 @@ def recording_of(store: Store, mission_id: str) -> resources.Recording:
     return recording([e for _, _, e in store.timeline(mission_id)])
 
 
-def mission(store: Store, m: models.Mission, fresh: bool = False) -> resources.Mission:
-    """`fresh`: just admitted, so no events and no files yet (no need to ask the database)."""
-    timeline = [] if fresh else [resources.EventRecord(seq=seq, received=received, event=e)
+def mission(store: Store, m: models.Mission, fresh: MissionSpec | None = None) -> resources.Mission:
+    """`fresh`: the spec of a mission just admitted, so no events and no files yet (no need to
+    ask the database) and its spec as validated (no need to validate the stored one again)."""
+    timeline = [] if fresh is not None else [resources.EventRecord(seq=seq, received=received, event=e)
                                  for seq, received, e in store.timeline(m.id)]
     return resources.Mission(
         id=m.id, status=m.status, reason=m.reason, detail=m.detail,  # type: ignore[arg-type]
         verdict=_verdict(m), robot=m.robot, description=m.description,  # type: ignore[arg-type]
         origin=m.origin, created=m.created, updated=m.updated,  # type: ignore[arg-type]
         started=m.started, ended=m.ended, cancel_requested=m.cancel_requested, sim_time=m.sim_time,
-        spec=MissionSpec.model_validate(m.spec), events=timeline,
+        spec=fresh if fresh is not None else MissionSpec.model_validate(m.spec), events=timeline,
         summary=MissionSummary.model_validate(m.summary) if m.summary else None,
         collision=CollisionSummary.model_validate(m.collision) if m.collision else None,
-        artifacts={} if fresh else {name: a.size for name, a in store.artifacts(m.id).items()},
+        artifacts={} if fresh is not None else {name: a.size for name, a in store.artifacts(m.id).items()},
         recording=recording([r.event for r in timeline]),
         numbers=numbers(m), links=links(m.id, m.spec.get("coverage") is not None))
