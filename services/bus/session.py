@@ -199,15 +199,20 @@ class Bus:
                 return reply.ok.payload.to_bytes()
         return None
 
-    def request(self, key: str, inbox: Inbox, timeout: float = 5.0) -> None:
-        """Ask `key`'s queryables without waiting: each reply comes into `inbox` later, as
-        Received(its key, its payload), like a published message."""
+    def request(self, key: str, inbox: Inbox, timeout: float = 5.0,
+                message: BaseModel | None = None) -> None:
+        """Ask `key`'s queryables (with `message` as the payload) without waiting: each reply
+        comes into `inbox` later, as Received(its key, its payload), like a published message."""
 
         def on_reply(reply: zenoh.Reply) -> None:
             if reply.ok is not None:
                 inbox.put(Received(str(reply.ok.key_expr), reply.ok.payload.to_bytes()))
 
-        self.session.get(key, on_reply, timeout=timeout)
+        if message is None:
+            self.session.get(key, on_reply, timeout=timeout)
+        else:
+            self.session.get(key, on_reply, payload=encode(message),
+                             encoding=zenoh.Encoding(ENCODING), timeout=timeout)
 
     def ask(self, key: str, message: BaseModel, timeout: float) -> list[bytes]:
         """Query `key` with `message` as the payload; the payloads of the replies that came

@@ -6,7 +6,10 @@ on …/verdict) or another service ended the mission. The kinematics publishes t
 cleared and these Clearances.
 
 One thread does the work; the Zenoh callbacks only queue (services.bus.Inbox). A state is
-~0.1 ms of work here (bench/collision.py): one core keeps up with a 1 kHz stream.
+~0.1 ms of work here (bench/collision.py): one core keeps up with a 1 kHz stream. When it falls
+behind (messages wait in its inbox), it says so about once a second for each mission it holds
+that got no Clearances meanwhile (CheckProgress on gate/<id>/progress): the kinematics' gate
+waits for a check that progresses, and gives up only on one that is gone or silent.
 
 With several collision instances each mission is checked by one (services.bus.share): the
 first message of a mission makes its owner claim it; what comes while the claim settles is
@@ -27,6 +30,7 @@ from services.bus.service import Service
 from services.bus.share import Held
 from services.messages import (
     TERMINAL,
+    CheckProgress,
     CollisionSummary,
     DecodeError,
     MissionEvent,
@@ -66,6 +70,19 @@ class CollisionService(Service):
 
     def tick(self, now: float) -> None:
         self.answer_and_finish(now)
+        self.tell_progress(now)
+
+    def tell_progress(self, now: float) -> None:
+        """The missions this instance is behind on: its word that it works on them (its loop
+        turns; a checker stalled or stuck says nothing, and the gate gives up on it)."""
+        backlog = self.inbox.queue.qsize()
+        if not backlog:
+            return
+        for mid, watch in self.watches.items():
+            if watch.progress_due(now, backlog):
+                self.bus.put(self.bus.keys.gate(mid, "progress"),
+                             CheckProgress(mission_id=mid, service=self.me, checked=watch.checked,
+                                           backlog=backlog))
 
     def close(self) -> None:
         for queries in self.held.values():

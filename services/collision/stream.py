@@ -24,6 +24,7 @@ PLAN_WAIT = 10.0  # s states may wait for their plan before they are dropped
 MAX_PENDING = 20_000  # states held while the plan is missing
 IDLE = 300.0  # s without any message: the end was lost; finish with what was checked
 ANSWER_WAIT = 2.5  # s a verdict query may wait for states still on their way
+PROGRESS_EVERY = 1.0  # s between two words of progress of a mission (CheckProgress)
 
 
 def plan_robot(plan: Plan) -> Robot:
@@ -47,6 +48,7 @@ class MissionWatch:
         self.pending: deque[Configuration] = deque(maxlen=MAX_PENDING)
         self.ended_at: float | None = None
         self.asked: tuple[int, float] | None = None  # (states flown, deadline) of a verdict query
+        self.heard_of = now  # when the kinematics last heard from us of it: Clearances, progress
         self._load = robot_loader
 
     @property
@@ -86,7 +88,20 @@ class MissionWatch:
                 out.append(c)
                 if c.in_collision:
                     break
+        if out:
+            self.heard_of = now
         return out
+
+    def progress_due(self, now: float, backlog: int) -> bool:
+        """Whether to tell the kinematics that the check is behind but working on this mission
+        (CheckProgress; its gate waits as long as it hears from us): only while messages wait
+        (`backlog`: when none do, a block sent would be checked at once, and silence means it
+        never came), for a mission still flying, once a PROGRESS_EVERY without its Clearances."""
+        if backlog <= 0 or self.plan is None or self.ended_at is not None \
+                or now - self.heard_of < PROGRESS_EVERY:
+            return False
+        self.heard_of = now
+        return True
 
     def on_state(self, state: Configuration, now: float) -> ClearanceLine | None:
         self.last_activity = now

@@ -183,13 +183,15 @@ def replay_to(sim: Simulation, seq: int) -> Simulation:
     return again
 
 
-def running_event(plan: Plan, service: str, attempt: int = 1) -> MissionEvent:
+def running_event(plan: Plan, service: str, attempt: int = 1, unchecked: str = "") -> MissionEvent:
+    """The flight starts (activity `flying`); `unchecked`: why it flies without a check."""
     attempts = 1 + plan.retries
     return mission_event(plan.mission_id, "running", service, sim_time=0.0,
                          detail=f"{plan.duration:.3f} s at real-time factor {plan.realtime_factor:g}"
-                         + (f" (attempt {attempt} of {attempts})" if attempts > 1 else ""),
+                         + (f" (attempt {attempt} of {attempts})" if attempts > 1 else "")
+                         + (f"; {unchecked}: flown unchecked" if unchecked else ""),
                          attempt=attempt if attempts > 1 else None,
-                         attempts=attempts if attempts > 1 else None)
+                         attempts=attempts if attempts > 1 else None, activity="flying")
 
 
 def outcome_event(summary: MissionSummary, service: str) -> MissionEvent:

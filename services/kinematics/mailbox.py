@@ -1,6 +1,7 @@
 """What reaches a flying mission from the bus, sorted per mission: the collision service's
-Clearances (on the gate's key, a block's in one payload) and verdict, cancel requests, and an
-end another service declared. Pure: the service feeds it what its subscriptions deliver (from
+Clearances (on the gate's key, a block's in one payload), its word that it is behind but
+working (CheckProgress, in the same queue: either ends a wait) and verdict, cancel requests,
+and an end another service declared. Pure: the service feeds it what its subscriptions deliver (from
 Zenoh's callback threads: put() only sorts and queues), the mission threads read it."""
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from collections.abc import Callable
 
 from services.messages import (
     CancelRequest,
+    CheckProgress,
     CollisionSummary,
     DecodeError,
     Keys,
@@ -30,7 +32,8 @@ class Mailbox:
 
     def __init__(self, mission_id: str) -> None:
         self.mission_id = mission_id
-        self.clearances: queue.Queue[bytes] = queue.Queue()  # lines, as they came
+        # Clearance lines as they came, and the collision service's CheckProgress among them
+        self.clearances: queue.Queue[bytes | CheckProgress] = queue.Queue()
         self.verdict: CollisionSummary | None = None
         self.wake = threading.Event()  # set by a cancel: pacing waits end at once
         self.cancel: CancelRequest | None = None
@@ -38,8 +41,9 @@ class Mailbox:
         # that took a liveliness lapse for a death): the flight stops and says nothing more.
         self.ended: MissionEvent | None = None
 
-    def next_clearance(self, timeout: float) -> bytes | None:
-        """The next Clearance's line, waiting at most `timeout` s (None: none came)."""
+    def next_clearance(self, timeout: float) -> bytes | CheckProgress | None:
+        """The next Clearance's line (or word of progress), waiting at most `timeout` s (None:
+        none came)."""
         try:
             return self.clearances.get(timeout=timeout) if timeout > 0 else self.clearances.get_nowait()
         except queue.Empty:
@@ -63,12 +67,20 @@ class Mailboxes:
             return
         gate = self.keys.parse_gate(key)
         if gate is not None:
+            with self.lock:
+                box = self.open.get(gate[0])
+            if box is None:
+                return
             if gate[1] == "clearance":
-                with self.lock:
-                    box = self.open.get(gate[0])
-                if box is not None:
-                    for line in lines(payload):
-                        box.clearances.put(line)
+                for line in lines(payload):
+                    box.clearances.put(line)
+            elif gate[1] == "progress":
+                try:
+                    progress = decode(CheckProgress, payload)
+                except DecodeError:
+                    return
+                if progress.mission_id == gate[0]:
+                    box.clearances.put(progress)
             return
         parsed = self.keys.parse_mission(key)
         if parsed is None:

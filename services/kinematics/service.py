@@ -7,6 +7,10 @@ verdict is asked for (a query on …/verdict), the outcome decided, and the Miss
 flying mission within 0.5 s, a waiting one at once.
 
 Up to MAX_MISSIONS fly at once; more wait their turn, `queued`, up to MAX_QUEUED (then `busy`).
+A mission whose turn has come waits (`queued`, activity `waiting-for-checker`) while no
+collision service is alive (services.kinematics.checker_wait); flying, it goes no faster than
+the check (the gate's back-pressure), and what it waits for is told as its `activity`
+(services.kinematics.activity).
 
 With several kinematics instances each mission is flown by one (services.bus.share: claimed,
 settled, then flown). Every instance keeps the plans of the missions in flight elsewhere: when
@@ -27,18 +31,23 @@ from services.bus.assign import Decision
 from services.bus.service import Service
 from services.messages import (
     TERMINAL,
+    Activity,
     CollisionSummary,
     DecodeError,
     MissionEvent,
+    MissionSummary,
     Plan,
     VerdictQuery,
     decode,
     failure_of,
+    mission_event,
 )
 from services.settings import Settings
 
+from .activity import Activities
+from .checker_wait import CHECKER_WAIT, CheckerWait
 from .flight import SPAN, Checked, fly_blocks, outcome_event, running_event
-from .gate import ClearanceGate
+from .gate import STUCK_WAIT, ClearanceGate
 from .mailbox import Mailbox, Mailboxes
 from .outcome import unchecked
 from .simulation import Simulation
@@ -47,7 +56,6 @@ _SETTINGS = Settings.from_env()
 MAX_MISSIONS = _SETTINGS.KINEMATICS_SLOTS  # flying at once
 # Waiting for a slot; beyond, a plan is refused (`busy`) rather than held without end.
 MAX_QUEUED = _SETTINGS.KINEMATICS_QUEUE
-VERDICT_WAIT = 3.0  # s for the collision service's answer at the end
 PLAN_MEMORY = 256  # plans of missions in flight (here or elsewhere) kept for a retry
 
 
@@ -62,7 +70,8 @@ class KinematicsService(Service):
         self.mail = Mailboxes(keys)  # the flights' own: read by their threads, not the loop
         for topic in ("verdict", "cancel"):
             bus.subscribe(keys.all_missions(topic), self.mail)  # type: ignore[arg-type]
-        bus.subscribe(keys.all_gates("clearance"), self.mail)  # type: ignore[arg-type]
+        for topic in ("clearance", "progress"):
+            bus.subscribe(keys.all_gates(topic), self.mail)  # type: ignore[arg-type]
         self.listen("plan", self.on_plan)
         self.listen("events", self.on_event)  # claims, and missions' ends
         bus.watch_services(self.inbox, service="collision")
@@ -72,7 +81,8 @@ class KinematicsService(Service):
         self.attempts: dict[str, int] = {}  # the attempt flown here
         self.collision: set[str] = set()  # live collision instances
         self.queue: deque[Plan] = deque()
-        self.announced: set[str] = set()  # queued missions whose `queued` event is out
+        self.announced: dict[str, Activity] = {}  # queued missions: the activity their event told
+        self.checker_wait = CheckerWait(time.monotonic())
         self.pool = ThreadPoolExecutor(max_workers=MAX_MISSIONS, thread_name_prefix="mission")
         self.flying: set[str] = set()
         self.lock = threading.Lock()
@@ -95,6 +105,7 @@ class KinematicsService(Service):
     def on_liveliness(self, item: Liveliness) -> None:
         if item.service == "collision":
             (self.collision.add if item.alive else self.collision.discard)(item.instance)
+            self.checker_wait.seen = self.checker_wait.seen or item.alive
         else:
             self.on_member(item)
 
@@ -150,7 +161,8 @@ class KinematicsService(Service):
     def drop_queued(self, mid: str) -> None:
         for plan in [p for p in self.queue if p.mission_id == mid]:
             self.queue.remove(plan)
-        self.announced.discard(mid)
+        self.announced.pop(mid, None)
+        self.checker_wait.forget(mid)
 
     def on_plan(self, mid: str, payload: bytes) -> None:
         try:
@@ -168,46 +180,72 @@ class KinematicsService(Service):
         self.consider(mid)
 
     def start_what_fits(self) -> None:
-        """Start what fits; end at once the waiting missions that were cancelled."""
+        """Start what fits (with a collision service alive: checker_wait); end at once the
+        waiting missions that were cancelled."""
         for plan in list(self.queue):
             request = self.mail.pending_cancel(plan.mission_id)
             if request is not None:
                 self.queue.remove(plan)
-                self.announced.discard(plan.mission_id)
+                self.announced.pop(plan.mission_id, None)
+                self.checker_wait.forget(plan.mission_id)
                 self.mail.forget_cancel(plan.mission_id)
                 self.publish_event(plan.mission_id, "cancelled", reason="cancelled", sim_time=0.0,
                                    verdict="unchecked", detail=_cancel_detail(request.requested_by,
                                                                               request.detail))
+        now, alive = time.monotonic(), bool(self.collision)
         while self.queue:
             with self.lock:
                 if len(self.flying) >= MAX_MISSIONS:
                     break
-                plan = self.queue.popleft()
+            plan = self.queue[0]
+            turn = self.checker_wait.turn(plan.mission_id, alive, now)
+            if not turn.fly:
+                break  # in order: those behind wait for a collision service too
+            with self.lock:
+                self.queue.popleft()
                 self.flying.add(plan.mission_id)
-            self.announced.discard(plan.mission_id)
+            self.announced.pop(plan.mission_id, None)
+            self.checker_wait.forget(plan.mission_id)
             box = self.mail.open_for(plan.mission_id)
-            self.pool.submit(self.fly, plan, box)
-        # Whatever did not get a slot now waits, and says so (the monitor then knows that this
+            self.pool.submit(self.fly, plan, box, turn.unchecked)
+        # Whatever did not start now waits, and says for what (the monitor then knows that this
         # service holds it: no "nobody took it" for a mission in the queue).
         for place, plan in enumerate(self.queue, 1):
-            if plan.mission_id not in self.announced:
-                self.announced.add(plan.mission_id)
-                self.publish_event(plan.mission_id, "queued",
-                                   detail=f"{place} of {len(self.queue)} waiting for one of "
-                                   f"{MAX_MISSIONS} slots")
+            mid = plan.mission_id
+            if alive:
+                activity: Activity = "queued"
+                detail = f"{place} of {len(self.queue)} waiting for one of {MAX_MISSIONS} slots"
+            else:
+                self.checker_wait.turn(mid, alive, now)  # its wait starts now
+                activity = "waiting-for-checker"
+                detail = (f"{place} of {len(self.queue)} waiting for a collision service (none is "
+                          f"alive): flown checked once one is, unchecked after {CHECKER_WAIT:g} s")
+            if self.announced.get(mid) != activity:
+                self.announced[mid] = activity
+                self.publish_event(mid, "queued", detail=detail, activity=activity)
 
-    def fly(self, plan: Plan, box: Mailbox) -> None:
+    def fly(self, plan: Plan, box: Mailbox, unchecked: str = "") -> None:
+        """Fly one mission (on a pool thread); `unchecked`: it flies without a check, and why."""
         mid = plan.mission_id
         try:
             sim = Simulation(plan)
-            self.bus.put(self.bus.keys.mission(mid, "events"),
-                         running_event(plan, self.me, self.attempts.get(mid, 1)))
             keys = self.bus.keys
+            running = running_event(plan, self.me, self.attempts.get(mid, 1), unchecked)
+            self.bus.put(keys.mission(mid, "events"), running)
+
+            def tell(activity: Activity, detail: str, sim_time: float | None) -> None:
+                self.bus.put(keys.mission(mid, "events"), mission_event(
+                    mid, "running", self.me, activity=activity, detail=detail, sim_time=sim_time,
+                    attempt=running.attempt, attempts=running.attempts))
+
             to_check = self.bus.publisher(keys.gate(mid, "state"), express=True)
             states = self.bus.publisher(keys.mission(mid, "state"), express=True)
             clearances = self.bus.publisher(keys.mission(mid, "clearance"), express=True)
-            gate = ClearanceGate(box, lambda: bool(self.collision), lambda t: self.log(t, mid),
-                                 to_check=to_check)
+            gate = ClearanceGate(box, (lambda: False) if unchecked else (lambda: bool(self.collision)),
+                                 lambda t: self.log(t, mid), to_check=to_check,
+                                 activity=Activities(tell), stopping=self.stop.is_set)
+            if unchecked:
+                gate.opened = unchecked
 
             def out(cleared: list, checked: Checked) -> None:
                 # The bytes the check saw, then the collision service's lines as they came: a
@@ -229,7 +267,7 @@ class KinematicsService(Service):
                 return
             sim, contact = flown.sim, flown.contact  # a replay to the contact, if it was found ahead
             collision = self.verdict(plan, sim, gate)
-            summary = sim.summary(collision, contact)
+            summary = _why_unchecked(sim.summary(collision, contact), gate.opened)
             self.put(mid, "summary", summary)
             self.bus.put(self.bus.keys.mission(mid, "events"), outcome_event(summary, self.me))
         except Exception as err:  # one mission's bug must not stop the others
@@ -252,21 +290,30 @@ class KinematicsService(Service):
         return None
 
     def verdict(self, plan: Plan, sim: Simulation, gate: ClearanceGate) -> CollisionSummary:
-        """The collision service's verdict over the states flown (asked for, at the end)."""
+        """The collision service's verdict over the states flown: asked for at the end, and
+        waited for as the gate waits (while the collision service lives and is heard from)."""
         margin = plan.safety_clearance
         if gate.box.verdict is not None:
             return gate.box.verdict
-        if not self.collision:
-            return unchecked(margin, "no collision service was running")
+        if not gate.checking():
+            return unchecked(margin, gate.opened or "no collision service was running")
         query = VerdictQuery(mission_id=plan.mission_id, states=sim.states_out,
                              last_seq=sim.steps)
-        for payload in self.bus.ask(self.bus.keys.mission(plan.mission_id, "verdict"), query,
-                                    VERDICT_WAIT):
-            try:
-                return decode(CollisionSummary, payload)
-            except DecodeError:
-                continue
-        return unchecked(margin, f"the collision service gave no verdict within {VERDICT_WAIT:g} s")
+        # The reply (or the verdict published before it) comes into the mission's mailbox.
+        self.bus.request(self.bus.keys.mission(plan.mission_id, "verdict"), self.mail,  # type: ignore[arg-type]
+                         timeout=STUCK_WAIT, message=query)
+        got = gate.verdict()
+        return got if isinstance(got, CollisionSummary) else unchecked(margin, f"no verdict: {got}")
+
+
+def _why_unchecked(summary: MissionSummary, opened: str | None) -> MissionSummary:
+    """An `unchecked` outcome says why the gate opened (the check's own detail counts what it
+    saw)."""
+    c = summary.collision
+    if opened is None or summary.verdict != "unchecked" or opened in c.detail:
+        return summary
+    detail = f"{c.detail}; {opened}" if c.detail else opened
+    return summary.model_copy(update={"collision": c.model_copy(update={"detail": detail})})
 
 
 def _cancel_detail(who: str, why: str) -> str:

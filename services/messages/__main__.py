@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from . import MESSAGES, json_schema
+from . import GATE_MODELS, MESSAGES, json_schema
 from ._docs import BEGIN, END, message_tables, replace_between
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "messages.md"
@@ -16,7 +16,7 @@ DOC = Path(__file__).resolve().parents[2] / "docs" / "messages.md"
 def write_schemas(out: Path) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     paths = []
-    for name, model in MESSAGES.items():
+    for name, model in {**MESSAGES, **{m.__name__: m for m in GATE_MODELS.values()}}.items():
         p = out / f"{name}.schema.json"
         p.write_text(json.dumps(json_schema(model), indent=2, sort_keys=True) + "\n")
         paths.append(p)

@@ -151,13 +151,22 @@ class RobotState(Frozen):
 # mission goes on and its outcome is not changed by it. `claimed`: an instance of a service
 # takes the mission (one of several instances: services.bus.assign); it changes no status.
 # `artifacts-ready`: the recorder has closed the mission's recording and text log (after its
-# end): from then on they are served whole (`detail`: the file).
+# end): from then on they are served whole (`detail`: the file). A `queued` or `running` event
+# with an `activity` says what the mission is doing now (below); the kinematics publishes one
+# when that changes (at most one every 2 s a mission, and a wait only once it has lasted 1 s).
 EventKind = Literal["accepted", "claimed", "queued", "planned", "running", "warning", "completed",
                     "failed", "cancelled", "artifacts-ready"]
 Status = Literal["completed", "failed", "cancelled"]
 TERMINAL: tuple[str, ...] = ("completed", "failed", "cancelled")
 # The collision check's verdict: `unchecked` whenever the check did not see the whole mission.
 Verdict = Literal["safe", "clearance-violated", "collision", "unchecked"]
+# What a mission that has not ended is doing now, as the kinematics flying it says:
+# `queued`: waiting for a flight slot on the kinematics; `waiting-for-checker`: for a collision
+# service to be alive before it flies (it flies checked, not unchecked); `flying`;
+# `waiting-for-check`: the gate holds the flight for the collision check of the states computed
+# (the check is behind, or stalled); `waiting-for-verdict`: flown, asking for the verdict.
+Activity = Literal["queued", "waiting-for-checker", "flying", "waiting-for-check",
+                   "waiting-for-verdict"]
 FailureReason = Literal[
     "invalid", "unreachable", "singular", "joint-limit", "rate-limit", "torque-limit", "tracking",
     "collision", "internal", "service-lost", "io", "cancelled", "busy", "wheel-saturated",
@@ -181,6 +190,8 @@ class MissionEvent(Frozen):
     # many at most (1 + the spec's retries); a retry starts the mission again from its start.
     attempt: int | None = None
     attempts: int | None = None
+    # On `queued` and `running`: what the mission does now (left out of the JSON when none).
+    activity: Activity | None = Field(None, exclude_if=_none)
 
     @property
     def terminal(self) -> bool:
@@ -197,12 +208,13 @@ def acknowledges(e: MissionEvent) -> bool:
 def mission_event(mission_id: str, kind: str, service: str, *, reason: str | None = None,
                   detail: str = "", sim_time: float | None = None, verdict: str | None = None,
                   wall_time: float | None = None, attempt: int | None = None,
-                  attempts: int | None = None) -> MissionEvent:
+                  attempts: int | None = None, activity: str | None = None) -> MissionEvent:
     """The one way a MissionEvent is made (wall time now unless given)."""
     return MissionEvent(mission_id=mission_id, kind=kind, service=service,  # type: ignore[arg-type]
                         wall_time=time.time() if wall_time is None else wall_time,
                         sim_time=sim_time, reason=reason, detail=detail,  # type: ignore[arg-type]
-                        verdict=verdict, attempt=attempt, attempts=attempts)  # type: ignore[arg-type]
+                        verdict=verdict, attempt=attempt, attempts=attempts,  # type: ignore[arg-type]
+                        activity=activity)  # type: ignore[arg-type]
 
 
 class VerdictQuery(Frozen):
@@ -212,6 +224,19 @@ class VerdictQuery(Frozen):
     mission_id: MissionId
     states: int
     last_seq: int
+
+
+class CheckProgress(Frozen):
+    """The collision service's word, on `gate/<id>/progress`, that it is alive and working
+    through a backlog that holds (or will reach) this mission's states: sent about once a
+    second a mission it holds, only while messages wait in its inbox and none of this
+    mission's Clearances went out in that second. The kinematics' gate waits as long as these
+    (or Clearances) come; a checker stalled or stuck sends none."""
+
+    mission_id: MissionId
+    service: str  # "collision/<instance>"
+    checked: int  # states of this mission checked so far
+    backlog: int  # messages waiting in the collision service's inbox
 
 
 class CancelRequest(Frozen):

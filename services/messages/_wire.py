@@ -15,6 +15,7 @@ The same bytes travel on Zenoh, sit in MCAP recordings and are served over REST.
     <prefix>/replays/<mission_id>/<topic>      a replay's spec and plan, for viewers only
     <prefix>/gate/<mission_id>/state           states to be checked (kinematics -> collision)
     <prefix>/gate/<mission_id>/clearance       their Clearances (collision -> kinematics)
+    <prefix>/gate/<mission_id>/progress        CheckProgress: the check is behind, not stuck
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ from ._loading import format_validation_error
 from ._mission import MissionSpec
 from ._stream import (
     CancelRequest,
+    CheckProgress,
     Clearance,
     CollisionSummary,
     MissionEvent,
@@ -58,6 +60,10 @@ TOPICS = tuple(TOPIC_MODELS)
 # the serializer has no raw newline in it), so that a fast mission is not one bus message per
 # state for every listener. A recording still holds one message per state.
 STREAMED = frozenset({"state", "clearance"})
+# The gate's own topics (Keys.gate): the states to check and their Clearances (streamed), and
+# the collision service's word that it is behind but working (docs/keyspace.md, The gate).
+GATE_MODELS: dict[str, type[BaseModel]] = {"state": RobotState, "clearance": Clearance,
+                                           "progress": CheckProgress}
 
 
 def lines(payload: bytes) -> list[bytes]:
@@ -171,11 +177,13 @@ class Keys:
         """The collision check's own keys (docs/keyspace.md, The gate): the states a mission is
         about to send go to the check on `gate/<id>/state`, their Clearances come back on
         `gate/<id>/clearance`, before either is published on the mission's keys. Outside
-        `missions/`, so that nobody else sees a state that may never fly."""
-        if topic not in STREAMED:
-            raise ValueError(f"gate topics are {sorted(STREAMED)}, not {topic!r}")
-        return self.mission(mission_id, topic).replace(f"{self.prefix}/missions/",
-                                                      f"{self.prefix}/gate/", 1)
+        `missions/`, so that nobody else sees a state that may never fly. `gate/<id>/progress`:
+        the collision service is behind on it, but working (CheckProgress)."""
+        if topic not in GATE_MODELS:
+            raise ValueError(f"gate topics are {sorted(GATE_MODELS)}, not {topic!r}")
+        if not CHUNK.match(mission_id):
+            raise ValueError(f"mission id {mission_id!r} is not a key chunk ([a-z0-9-])")
+        return f"{self.prefix}/gate/{mission_id}/{topic}"
 
     def all_gates(self, topic: str) -> str:
         return f"{self.prefix}/gate/*/{topic}"
@@ -185,8 +193,10 @@ class Keys:
         head = f"{self.prefix}/gate/"
         if not key.startswith(head):
             return None
-        parsed = parse_mission_key(f"{self.prefix}/missions/{key[len(head):]}", self.prefix)
-        return parsed if parsed is not None and parsed[1] in STREAMED else None
+        mission_id, slash, topic = key[len(head):].partition("/")
+        if not slash or topic not in GATE_MODELS or not CHUNK.match(mission_id):
+            return None
+        return mission_id, topic
 
     def service(self, service: str, instance: str) -> str:
         return f"{self.prefix}/services/{service}/{instance}"

@@ -7,7 +7,7 @@ import pytest
 
 from services.collision import checker_for
 from services.collision.checker import configuration_of
-from services.collision.stream import ANSWER_WAIT, GRACE, PLAN_WAIT, MissionWatch
+from services.collision.stream import ANSWER_WAIT, GRACE, PLAN_WAIT, PROGRESS_EVERY, MissionWatch
 from services.kinematics import Simulation
 from services.messages import MissionSpec, Plan, RobotState, load_mission
 from services.planner import build_plan
@@ -114,3 +114,21 @@ def test_a_bad_robot_is_left_to_the_planner_to_report(mission):
     w = MissionWatch(plan.mission_id, now=0.0)
     early, _ = w.on_plan(plan.model_copy(update={"robot": "hubble"}), 0.0)
     assert early is None and w.error is not None and "unknown robot 'hubble'" in w.error
+
+
+def test_a_word_of_progress_only_while_behind_and_not_clearing_the_mission(mission):
+    """CheckProgress (the gate waits as long as it hears from us) is due for a mission still
+    flying, while messages wait in the inbox, once a PROGRESS_EVERY without its Clearances; an
+    idle checker says nothing (silence then means the block never came)."""
+    plan, states = mission
+    w = MissionWatch(plan.mission_id, now=0.0)
+    assert not w.progress_due(5.0, backlog=10)  # no plan: nothing to work on
+    w.on_plan(plan, 0.0)
+    assert not w.progress_due(0.5, backlog=10)  # heard of (the plan) within the second
+    assert w.progress_due(PROGRESS_EVERY, backlog=10)
+    assert not w.progress_due(PROGRESS_EVERY + 0.5, backlog=10)  # once a second
+    assert not w.progress_due(10.0, backlog=0)  # not behind: no word
+    w.on_states([configuration_of(states[0])], 10.0)  # its Clearances went out: they say it
+    assert not w.progress_due(10.5, backlog=10) and w.progress_due(11.0, backlog=10)
+    w.on_end(12.0)
+    assert not w.progress_due(20.0, backlog=10)  # ended: nobody waits for it
