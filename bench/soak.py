@@ -1,11 +1,13 @@
 """Soak: `flyalong up` with N missions in flight at all times for a while: every mission must end
-(none lost), every service must stay the same process, and its memory must stay flat (at rest
-after a warm-up round against at rest at the end).
+(none lost), with the verdict the same mission gets in process (`flyalong simulate`: the gate's
+back-pressure means load never makes one `unchecked`), every service must stay the same
+process, and its memory must stay flat (at rest after a warm-up round against at rest at the
+end).
 
 Prints a table and writes bench/results/soak.json (or --json PATH). Figures, not pass/fail;
 the suite runs a short version (tests/system/test_soak.py) and checks its JSON.
 
-    python bench/soak.py [--minutes 30] [--concurrent 20]
+    python bench/soak.py [--minutes 30] [--concurrent 50]
 """
 
 from __future__ import annotations
@@ -23,8 +25,16 @@ sys.path.insert(0, str(ROOT))
 from services.bus import Received  # noqa: E402
 from services.bus.runner import TRIM_INTERVAL  # noqa: E402
 from services.client import wait_for_services  # noqa: E402
-from services.messages import MissionEvent, MissionSpec, decode, load_mission  # noqa: E402
+from services.messages import (  # noqa: E402
+    CollisionSummary,
+    MissionEvent,
+    MissionSpec,
+    MissionSummary,
+    decode,
+    load_mission,
+)
 from services.registry import NAMES  # noqa: E402
+from services.simulate import run_mission  # noqa: E402
 from tests.support.system import System, cpu_seconds  # noqa: E402
 
 PAPER = ROOT / "models" / "missions" / "paper-circle.yaml"
@@ -38,6 +48,20 @@ def mission(i: int) -> MissionSpec:
     for seg, duration in zip(data["trajectory"], (8.0, 16.0, 0.5), strict=True):
         seg["duration"] = duration
     return MissionSpec.model_validate(data)
+
+
+def finding(c: CollisionSummary) -> dict:
+    """What a verdict says, to compare a mission's with the in-process one (bit for bit: the
+    states are the same floats, so is the check of each)."""
+    return {"verdict": c.verdict, "states_checked": c.states_checked, "min_distance": c.min_distance,
+            "min_pair": list(c.min_pair) if c.min_pair else None, "detail": c.detail}
+
+
+def in_process() -> dict:
+    """The soak's mission flown once in this process (services.simulate.run_mission): the
+    verdict each of its flights through the bus must give."""
+    summary = run_mission(mission(0)).summary
+    return {"status": summary.status, **finding(summary.collision)}
 
 
 def rss_kib(pid: int) -> int:
@@ -61,6 +85,8 @@ class Flights:
     def __init__(self, bus, pids: dict[str, int], concurrent: int) -> None:
         self.bus, self.pids, self.concurrent = bus, pids, concurrent
         self.events = bus.subscribe(bus.keys.all_missions("events"))
+        bus.subscribe(bus.keys.all_missions("summary"), self.events)
+        self.found: dict[str, dict] = {}  # mission -> its summary's status and verdict
         self.started: dict[str, float] = {}
         self.ended: dict[str, str] = {}
         self.timelines: dict[str, list[str]] = {}
@@ -86,7 +112,12 @@ class Flights:
                 self.next_sample = now + 5.0
             item = self.events.get(timeout=0.2)
             if isinstance(item, Received):
-                self.hear(decode(MissionEvent, item.payload))
+                if item.key.endswith("/summary"):
+                    summary = decode(MissionSummary, item.payload)
+                    self.found[summary.mission_id] = {"status": summary.status,
+                                                      **finding(summary.collision)}
+                else:
+                    self.hear(decode(MissionEvent, item.payload))
 
     def in_flight(self) -> int:
         return len(self.started) - len(self.ended)
@@ -118,6 +149,17 @@ class Flights:
 
 
 def soak(minutes: float, concurrent: int) -> dict:
+    oracle = in_process()
+    result = flown(minutes, concurrent)
+    found = result.pop("found")
+    differ = {m: f for m, f in found.items() if f != oracle}
+    result["in_process"] = oracle
+    result["verdicts"] = {"equal_to_in_process": len(found) - len(differ),
+                          "without_summary": result["ended"] - len(found), "differ": differ}
+    return result
+
+
+def flown(minutes: float, concurrent: int) -> dict:
     """A warm-up round of `concurrent` missions, then `concurrent` in flight at all times for
     `minutes`, then the drain. Memory is compared at rest: once after the warm-up round has
     ended and once at the end (in flight a process holds whatever its queues hold at that
@@ -150,6 +192,7 @@ def soak(minutes: float, concurrent: int) -> dict:
             "missions": len(started), "ended": len(ended), "lost": len(started) - len(ended),
             "outcomes": outcomes, "missions_per_minute": round(len(ended) / (wall / 60), 1),
             "restarted": restarted, "memory": memory,
+            "found": {m: f for m, f in flights.found.items() if m in started},
             "not_completed": {m: timelines.get(m, []) for m, v in ended.items()
                               if v != "completed/safe"}, "machine": platform.node(),
             "cpus": __import__("os").cpu_count()}
@@ -158,13 +201,17 @@ def soak(minutes: float, concurrent: int) -> dict:
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--minutes", type=float, default=30.0)
-    p.add_argument("--concurrent", type=int, default=20)
+    p.add_argument("--concurrent", type=int, default=50)
     p.add_argument("--json", type=Path, default=ROOT / "bench" / "results" / "soak.json")
     args = p.parse_args()
     result = soak(args.minutes, args.concurrent)
     print(f"soak: {result['missions']} missions in {result['wall_s']} s, {result['concurrent']} at once: "
           f"{result['ended']} ended, {result['lost']} lost, {result['missions_per_minute']}/min; "
           f"outcomes {result['outcomes']}; restarted {result['restarted'] or 'none'}")
+    v = result["verdicts"]
+    print(f"verdicts: {v['equal_to_in_process']} equal to the in-process one "
+          f"({result['in_process']['verdict']} over {result['in_process']['states_checked']} states), "
+          f"{len(v['differ'])} differ, {v['without_summary']} ended without a summary")
     print(f"{'service':<12} {'RSS at rest':>12} {'at the end':>11} {'growth':>10} {'max':>10}  (KiB)")
     for s, m in result["memory"].items():
         print(f"{s:<12} {m['rss_start_kib']:>12} {m['rss_end_kib']:>11} {m['growth_kib']:>10} "

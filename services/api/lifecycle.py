@@ -3,7 +3,9 @@
     submitted ─▶ accepted ─▶ queued ─▶ planned ─▶ running ─▶ completed | failed | cancelled
 
 `submitted` is the API's own (in the database, spec on the bus, no answer yet); the rest are
-MissionEvent kinds. Events of different services can arrive out of order (the planner's
+MissionEvent kinds. Beside the status, what a mission not ended is doing now (its `activity`:
+queued, waiting-for-checker, flying, waiting-for-check, waiting-for-verdict) is the latest an
+event said; an end clears it. Events of different services can arrive out of order (the planner's
 `planned` after the kinematics' `running`), so a status never steps back, and the first
 terminal event is the outcome: later events are kept in the timeline but change nothing.
 """
@@ -34,6 +36,7 @@ class Progress:
     detail: str = ""
     verdict: str | None = None
     sim_time: float | None = None
+    activity: str | None = None  # what it is doing now (MissionEvent.activity), until it ends
 
     @property
     def terminal(self) -> bool:
@@ -59,12 +62,14 @@ def advance(current: Progress, event: MissionEvent) -> Step:
         verdict = getattr(event, "verdict", None) or current.verdict
         return Step(Progress(kind, event.service, event.reason, event.detail, verdict, sim_time),
                     True, ended=True)
+    # The kinematics tells its activity in its own order (the planner's events carry none).
+    activity = event.activity or current.activity
     if RANK.get(kind, -1) <= RANK[current.status]:
-        # Stale or repeated: remember the newer simulated time, keep the status.
+        # Stale or repeated: remember the newer simulated time and activity, keep the status.
         return Step(Progress(current.status, current.holder, None, current.detail, current.verdict,
-                             sim_time), False)
-    return Step(Progress(kind, event.service, None, event.detail, current.verdict, sim_time), True,
-                started=kind == "running")
+                             sim_time, activity), False)
+    return Step(Progress(kind, event.service, None, event.detail, current.verdict, sim_time,
+                         activity), True, started=kind == "running")
 
 
 Action = Literal["republish", "follow", "lost"]

@@ -75,6 +75,7 @@ class Mission(Base):
     idempotency_key: Mapped[str | None] = mapped_column(String(255), unique=True)
     holder: Mapped[str | None] = mapped_column(String(255))
     sim_time: Mapped[float | None] = mapped_column(Float)
+    activity: Mapped[str | None] = mapped_column(String(24))  # what it does now; None once ended
     last_seq: Mapped[int] = mapped_column(Integer, default=0)
     acknowledged: Mapped[bool] = mapped_column(Boolean, default=False)
     cancel_requested: Mapped[dt.datetime | None] = mapped_column(UTC())
@@ -105,6 +106,7 @@ class Event(Base):
     verdict: Mapped[str | None] = mapped_column(String(24))
     attempt: Mapped[int | None] = mapped_column(Integer)  # of a mission that may be flown again
     attempts: Mapped[int | None] = mapped_column(Integer)
+    activity: Mapped[str | None] = mapped_column(String(24))  # MissionEvent.activity
     # The same event heard twice (a re-delivery, the recording read back after a restart,
     # a second API instance) is stored once.
     fingerprint: Mapped[str] = mapped_column(String(64))

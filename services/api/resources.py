@@ -9,6 +9,7 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field
 
 from services.messages import (
+    Activity,
     CollisionSummary,
     MissionEvent,
     MissionSpec,
@@ -83,6 +84,9 @@ class Mission(Envelope):
     ended: dt.datetime | None = None
     cancel_requested: dt.datetime | None = None
     sim_time: float | None = None  # s simulated, as of the last event
+    # What it is doing now, as the kinematics last told (None before it took the mission and
+    # once it ended): queued, waiting-for-checker, flying, waiting-for-check, waiting-for-verdict
+    activity: Activity | None = None
     spec: MissionSpec
     events: list[EventRecord]
     summary: MissionSummary | None = None
@@ -104,6 +108,7 @@ class MissionBrief(Envelope):
     created: dt.datetime
     updated: dt.datetime
     sim_time: float | None = None
+    activity: Activity | None = None  # what it is doing now (Mission.activity)
     numbers: KeyNumbers
     links: MissionLinks
 

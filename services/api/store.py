@@ -108,11 +108,14 @@ def to_event(row: Event) -> MissionEvent:
         doc["verdict"] = row.verdict
     if row.attempt is not None:
         doc["attempt"], doc["attempts"] = row.attempt, row.attempts
+    if row.activity is not None:
+        doc["activity"] = row.activity
     return MissionEvent.model_validate(doc)
 
 
 def progress_of(m: Mission) -> lifecycle.Progress:
-    return lifecycle.Progress(m.status, m.holder, m.reason, m.detail, m.verdict, m.sim_time)
+    return lifecycle.Progress(m.status, m.holder, m.reason, m.detail, m.verdict, m.sim_time,
+                              m.activity)
 
 
 class Store:
@@ -204,6 +207,7 @@ class Store:
                     m.robot, m.description = spec.robot, spec.description
                     m.spec, m.spec_hash = spec_document(spec), spec_hash(spec)
                     m.holder = m.sim_time = m.cancel_requested = m.started = m.ended = None
+                    m.activity = None
                     m.summary = m.collision = None
                     m.acknowledged = False
                     return ended
@@ -309,12 +313,14 @@ class Store:
                     s.add(Event(mission_id=e.mission_id, seq=seq, kind=e.kind, service=e.service,
                                 wall_time=e.wall_time, sim_time=e.sim_time, reason=e.reason,
                                 detail=e.detail, verdict=e.verdict, attempt=e.attempt,
-                                attempts=e.attempts, fingerprint=fp, received=t))
+                                attempts=e.attempts, activity=e.activity, fingerprint=fp,
+                                received=t))
                     step = lifecycle.advance(progress_of(m), e)
                     p = step.progress
                     m.last_seq = seq
                     m.status, m.holder, m.reason, m.detail = p.status, p.holder, p.reason, p.detail
                     m.verdict, m.sim_time, m.updated = p.verdict, p.sim_time, t
+                    m.activity = p.activity
                     m.acknowledged = m.acknowledged or acknowledges(e)
                     if step.started and m.started is None:
                         m.started = t

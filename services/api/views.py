@@ -23,6 +23,10 @@ def links(mission_id: str, coverage: bool = False) -> resources.MissionLinks:
         coverage_csv=f"{base}/coverage.csv" if coverage else None)
 
 
+def _activity(m: models.Mission) -> str | None:
+    return m.activity if m.status not in ("completed", "failed", "cancelled") else None
+
+
 def _verdict(m: models.Mission) -> str | None:
     return m.verdict if m.verdict in ("safe", "clearance-violated", "collision", "unchecked") else None
 
@@ -54,7 +58,8 @@ def brief(m: models.Mission) -> resources.MissionBrief:
     return resources.MissionBrief(id=m.id, status=m.status, reason=m.reason,  # type: ignore[arg-type]
                                   verdict=_verdict(m), robot=m.robot,  # type: ignore[arg-type]
                                   description=m.description, created=m.created, updated=m.updated,
-                                  sim_time=m.sim_time, numbers=numbers(m),
+                                  sim_time=m.sim_time, activity=_activity(m),  # type: ignore[arg-type]
+                                  numbers=numbers(m),
                                   links=links(m.id, m.spec.get("coverage") is not None))
 
 
@@ -67,6 +72,7 @@ def mission(store: Store, m: models.Mission, fresh: bool = False) -> resources.M
         verdict=_verdict(m), robot=m.robot, description=m.description,  # type: ignore[arg-type]
         origin=m.origin, created=m.created, updated=m.updated,  # type: ignore[arg-type]
         started=m.started, ended=m.ended, cancel_requested=m.cancel_requested, sim_time=m.sim_time,
+        activity=_activity(m),  # type: ignore[arg-type]
         spec=MissionSpec.model_validate(m.spec), events=timeline,
         summary=MissionSummary.model_validate(m.summary) if m.summary else None,
         collision=CollisionSummary.model_validate(m.collision) if m.collision else None,

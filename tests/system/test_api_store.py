@@ -36,7 +36,7 @@ def ev(mission_id: str, kind: str, service: str = "kinematics/a", **kw) -> Missi
 
 
 def test_migrations_build_exactly_the_models(store):
-    assert current_revision(store.engine) == "0003_event_attempts"
+    assert current_revision(store.engine) == "0004_activity"
     with store.engine.connect() as conn:
         diff = compare_metadata(MigrationContext.configure(conn, opts={"compare_type": True}),
                                 Base.metadata)
@@ -94,6 +94,17 @@ def test_events_are_numbered_once_each_and_drive_the_status(store):
     assert (m.status, m.sim_time, m.last_seq) == ("completed", 85.0, 4) and m.ended is not None
     assert [s for s, _ in store.events_after("m", 0)] == [1, 2, 3, 4]
     assert [e.kind for _, e in store.events_after("m", 2)] == ["planned", "completed"]
+
+
+def test_the_activity_is_stored_with_its_event_and_on_the_mission(store):
+    store.admit(spec("act"), "h", None, 10)
+    store.record_event(ev("act", "running", sim_time=0.0, activity="flying"))
+    waiting = ev("act", "running", sim_time=2.5, activity="waiting-for-check", detail="behind")
+    store.record_event(waiting)
+    assert store.get("act").activity == "waiting-for-check"
+    assert [e for _, e in store.events_after("act", 1)] == [waiting]  # read back whole
+    store.record_event(ev("act", "completed", sim_time=9.0))
+    assert store.get("act").activity is None
 
 
 def test_concurrent_writers_number_events_without_gaps(store):

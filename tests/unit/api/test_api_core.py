@@ -57,6 +57,20 @@ def test_status_moves_forward_only_and_the_first_outcome_stays():
     assert not after.changed and after.progress.status == "failed"
 
 
+def test_the_activity_is_the_latest_told_and_an_end_clears_it():
+    p = advance(Progress("planned"), ev("queued", activity="waiting-for-checker")).progress
+    assert (p.status, p.activity) == ("planned", "waiting-for-checker")  # queued ranks below planned
+    p = advance(p, ev("running", activity="flying", sim_time=0.0)).progress
+    assert (p.status, p.activity) == ("running", "flying")
+    step = advance(p, ev("running", activity="waiting-for-check", sim_time=3.2, detail="behind"))
+    assert not step.changed and step.progress.activity == "waiting-for-check"
+    assert step.progress.sim_time == 3.2 and step.progress.detail == p.detail  # the status' own
+    p = advance(step.progress, ev("warning", "recorder/r")).progress  # says no activity: kept
+    assert p.activity == "waiting-for-check"
+    end = advance(p, ev("completed", verdict="safe")).progress
+    assert end.activity is None and end.status == "completed"
+
+
 def test_running_marks_the_start():
     assert advance(Progress("planned"), ev("running")).started
     assert not advance(Progress("accepted"), ev("planned", "planner/x")).started

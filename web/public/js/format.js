@@ -67,6 +67,18 @@ export function statusBadge(status, reason) {
 
 export const verdictWords = (v) => VERDICT_TEXT[v] || v || "–";
 
+// What a mission not ended is doing now (Mission.activity, from the kinematics' events): a wait
+// stands out, so that a mission held back by its collision check is told from one flying.
+export const ACTIVITY_TEXT = { queued: "queued for a flight slot", "waiting-for-checker": "waiting for a collision service",
+  flying: "flying", "waiting-for-check": "waiting for the collision check", "waiting-for-verdict": "waiting for its verdict" };
+
+export function activityBadge(activity, detail = "") {
+  if (!activity) return nothing;
+  const waiting = activity !== "flying";
+  return html`<span class=${`activity activity-${activity}${waiting ? " activity-waiting" : ""}`} title=${detail}
+    data-activity=${activity}>${ACTIVITY_TEXT[activity] || activity}</span>`;
+}
+
 // A coverage's verdict (MissionSummary.coverage): `unchecked` is grey and says so, never green.
 const COVERAGE_TEXT = { covered: "COVERED", "not-covered": "NOT COVERED", unchecked: "UNCHECKED" };
 

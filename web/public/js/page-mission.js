@@ -6,7 +6,7 @@
 // (mission-coverage.js). Live through the mission's SSE stream.
 import { api } from "./api.js";
 import { go } from "./nav.js";
-import { ACTIVE, bytes, deg, fixed, mm, num, rtf, seconds, statusBadge, TERMINAL, verdictBadge, verdictWords, when } from "./format.js";
+import { activityBadge, ACTIVE, bytes, deg, fixed, mm, num, rtf, seconds, statusBadge, TERMINAL, verdictBadge, verdictWords, when } from "./format.js";
 import { createRef, html, nothing, ref, render } from "./html.js";
 import { Chart, COLORS } from "./plots.js";
 import { inOrbit, orbitPanel } from "./mission-orbit.js";
@@ -98,8 +98,10 @@ function follow(mine) {
     const seq = Number(e.lastEventId);
     if (mine.m.events.some((r) => r.seq === seq)) return;
     mine.m.events.push({ seq, received: new Date().toISOString(), event });
+    if (event.activity && !TERMINAL.includes(mine.m.status)) mine.m.activity = event.activity;
     if (TERMINAL.includes(event.kind) && !TERMINAL.includes(mine.m.status)) {
       mine.m.status = event.kind;
+      mine.m.activity = null;
       mine.m.reason = event.reason;
       mine.m.verdict = event.verdict ?? mine.m.verdict;
       if (mine.action.startsWith("Cancel requested")) mine.action = ""; // it has: the status says so
@@ -290,6 +292,12 @@ function redraw(mine) {
 }
 
 // ---- parts of the page
+
+// What the latest event that told the mission's activity said of it (the wait's reason).
+function activityDetail(m) {
+  for (let i = m.events.length - 1; i >= 0; i -= 1) if (m.events[i].event.activity) return m.events[i].event.detail || "";
+  return "";
+}
 
 function timeline(m) {
   const first = (kind) => m.events.find((r) => r.event.kind === kind);
@@ -580,7 +588,8 @@ function draw() {
         <h1 tabindex="-1">${m.id}</h1>
         <p class="muted">${m.description || "no description"} · robot ${m.robot} · created ${when(m.created)}${m.origin === "bus" ? " · submitted on the bus" : ""}</p>
       </div>
-      <div class="head-badges">${statusBadge(m.status, m.reason)} ${verdictBadge(m.verdict)}</div>
+      <div class="head-badges">${statusBadge(m.status, m.reason)} ${verdictBadge(m.verdict)}${
+        active ? activityBadge(m.activity, activityDetail(m)) : nothing}</div>
     </div>
     <div class="actions">
       ${active ? html`<button type="button" class="danger" @click=${cancel} ?disabled=${!!m.cancel_requested}>Cancel</button>` : nothing}
@@ -590,6 +599,8 @@ function draw() {
       <span class="muted" role="status">${s.action || (m.cancel_requested && active ? "Cancel requested…" : "")}</span>
     </div>
     ${progressBar(m)}
+    ${active && m.activity && m.activity !== "flying" && activityDetail(m)
+      ? html`<p class="activity-line muted" data-activity=${m.activity}>${activityDetail(m)}</p>` : nothing}
     ${m.reason && m.status !== "completed" ? html`<p class=${m.status === "cancelled" ? "warn" : "error"}>${m.status}${
       m.reason !== m.status ? `: ${m.reason}` : ""}${m.detail ? ` — ${m.detail}` : ""}</p>` : nothing}
     <div class="grid-2">

@@ -2,7 +2,7 @@
 // so a view can be bookmarked; /events pushes every change, so the table never needs a reload.
 import { api } from "./api.js";
 import { go } from "./nav.js";
-import { ago, deg, num, STATUSES, statusBadge, verdictBadge, VERDICTS, when } from "./format.js";
+import { activityBadge, ago, deg, num, STATUSES, statusBadge, verdictBadge, VERDICTS, when } from "./format.js";
 import { classMap, html, live, nothing, render, repeat } from "./html.js";
 
 const LIMIT = 25;
@@ -127,7 +127,7 @@ function row(m) {
       .checked=${live(s.selected.has(m.id))} @change=${(e) => toggle(m.id, e.target.checked)}></td>
     <th scope="row" class="id"><a href=${`#/missions/${m.id}`}>${m.id}</a>
       ${m.description ? html`<div class="desc" title=${m.description}>${m.description}</div>` : nothing}</th>
-    <td data-label="Status">${statusBadge(m.status, m.reason)}</td>
+    <td data-label="Status">${statusBadge(m.status, m.reason)}${activityBadge(m.activity)}</td>
     <td data-label="Verdict">${verdictBadge(m.verdict)}</td>
     <td data-label="Min clearance (mm)" class=${classMap({ num: true, bad: below })}>${
       n.min_clearance == null ? "–" : (n.min_clearance * 1000).toFixed(1)}</td>
