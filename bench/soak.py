@@ -154,8 +154,11 @@ def soak(minutes: float, concurrent: int) -> dict:
     found = result.pop("found")
     differ = {m: f for m, f in found.items() if f != oracle}
     result["in_process"] = oracle
+    missing = [m for m in result["ended_ids"] if m not in found]
     result["verdicts"] = {"equal_to_in_process": len(found) - len(differ),
-                          "without_summary": result["ended"] - len(found), "differ": differ}
+                          "without_summary": len(missing), "differ": differ,
+                          "missing": {m: result["timelines"].get(m, []) for m in missing}}
+    del result["ended_ids"], result["timelines"]
     return result
 
 
@@ -193,6 +196,7 @@ def flown(minutes: float, concurrent: int) -> dict:
             "outcomes": outcomes, "missions_per_minute": round(len(ended) / (wall / 60), 1),
             "restarted": restarted, "memory": memory,
             "found": {m: f for m, f in flights.found.items() if m in started},
+            "ended_ids": list(ended), "timelines": timelines,
             "not_completed": {m: timelines.get(m, []) for m, v in ended.items()
                               if v != "completed/safe"}, "machine": platform.node(),
             "cpus": __import__("os").cpu_count()}

@@ -173,8 +173,13 @@ def test_the_paper_preset_through_the_form_live_to_completed(system, page, shots
     shot(page, shots, "new-mission.png")
     page.get_by_role("button", name="Submit").click()
     page.wait_for_url("**/#/missions/paper-web", timeout=15_000)
-    # Followed live: it flies, the plots grow.
+    # Followed live: it flies (and says what it is doing: flying, or held for its check under
+    # load), the plots grow.
     until(lambda: status_of(page) == "running", 60, "running")
+    doing = page.locator(".head-badges [data-activity]")
+    assert until(lambda: doing.count() and doing.get_attribute("data-activity"), 30, "its activity") \
+        in ("flying", "waiting-for-check")
+    assert doing.inner_text() in ("flying", "waiting for the collision check")
     plots = page.locator("#h-plots")
     first = int(until(lambda: re.search(r"(\d+) states shown · live", plots.inner_text()), 60,
                          "live states").group(1))
@@ -196,6 +201,7 @@ def test_the_paper_preset_through_the_form_live_to_completed(system, page, shots
     page.get_by_text("base turned 1.755°").wait_for(timeout=30_000)
     assert page.locator(".verdict-big").inner_text().strip() == "SAFE"
     assert status_of(page) == "completed"
+    assert page.locator(".head-badges [data-activity]").count() == 0  # ended: doing nothing
     timeline = page.get_by_role("list", name="Status timeline").inner_text()
     for step in ("accepted", "planned", "running", "completed", "planner/", "kinematics/"):
         assert step in timeline

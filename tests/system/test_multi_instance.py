@@ -149,34 +149,32 @@ def test_twelve_missions_three_kinematics_each_handled_once(multi, short):
             bus.put(bus.keys.mission(mid, "spec"), encode(short.model_copy(update={"id": mid})))
         heard.wait_all(ids, 120)
     flew = Counter()
-    unchecked = 0
+    waits = 0
     for mid in ids:
         end = heard.ended(mid)
         c = heard.counts[mid]
         assert c["state"] == expected.states, (mid, c)
-        assert end.kind == "completed", (mid, end)
-        # Checked once: one Clearance per state. On a loaded machine a check more than a second
-        # behind opens the gate (services.kinematics.gate): the verdict then says `unchecked`,
-        # never `safe`, and the Clearances that came late are not all there.
-        if end.verdict == "safe":
-            assert c["clearance"] == expected.states, (mid, c)
-        else:
-            assert end.verdict == "unchecked" and c["clearance"] < expected.states, (mid, end, c)
-            unchecked += 1
+        # Checked once: one Clearance per state. However loaded the machine, a check that is
+        # behind holds the flight back (the gate's back-pressure) instead of leaving it unchecked.
+        assert (end.kind, end.verdict) == ("completed", "safe"), (mid, end)
+        assert c["clearance"] == expected.states, (mid, c)
         assert (c["plan"], c["summary"], c["verdict"]) == (1, 1, 1), (mid, c)
-        running = [e.service for e in heard.events[mid] if e.kind == "running"]
-        assert len(running) == 1, (mid, running)
-        # The instance that flew it is the one rendezvous hashing names.
-        assert running[0] == f"kinematics/{owner(mid, kin)}"
-        flew[running[0]] += 1
+        running = [e for e in heard.events[mid] if e.kind == "running"]
+        # Flown once (one flight's start: the later `running` events tell what it waits for),
+        # by the instance rendezvous hashing names.
+        assert [e.activity for e in running[:1]] == ["flying"] and running[0].sim_time == 0.0, running
+        assert {e.service for e in running} == {f"kinematics/{owner(mid, kin)}"}, (mid, running)
+        assert all(e.activity in ("flying", "waiting-for-check", "waiting-for-verdict") for e in running)
+        waits += sum(e.activity == "waiting-for-check" for e in running)
+        flew[running[0].service] += 1
         claims = Counter(e.service.split("/")[0] for e in heard.events[mid] if e.kind == "claimed")
         assert claims == {"planner": 1, "kinematics": 1, "collision": 1, "recorder": 1}, (mid, claims)
         accepted = [e for e in heard.events[mid] if e.kind == "accepted"]
         assert len({e.service for e in accepted}) == 1, accepted
     until(lambda: all(len(recordings_of(multi.recordings, m)) == 1 for m in ids), 20,
           "one recording per mission")
-    print(f"\n{len(ids)} missions, {expected.states} states each ({unchecked} unchecked: the "
-          f"check fell behind); flown per instance: "
+    print(f"\n{len(ids)} missions, {expected.states} states each ({waits} waits for the check "
+          f"of more than a second told); flown per instance: "
           f"{sorted(flew.values())}; recorded per recorder: "
           f"{[sum(1 for m in ids if recordings_of([d], m)) for d in multi.recordings]}")
     assert len(flew) == 3 and min(flew.values()) >= 2, flew
