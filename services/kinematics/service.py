@@ -212,11 +212,11 @@ class KinematicsService(Service):
         # service holds it: no "nobody took it" for a mission in the queue).
         for place, plan in enumerate(self.queue, 1):
             mid = plan.mission_id
-            if alive:
+            # A mission's wait for a collision service starts when it is queued without one.
+            if self.checker_wait.turn(mid, alive, now).fly:
                 activity: Activity = "queued"
                 detail = f"{place} of {len(self.queue)} waiting for one of {MAX_MISSIONS} slots"
             else:
-                self.checker_wait.turn(mid, alive, now)  # its wait starts now
                 activity = "waiting-for-checker"
                 detail = (f"{place} of {len(self.queue)} waiting for a collision service (none is "
                           f"alive): flown checked once one is, unchecked after {CHECKER_WAIT:g} s")

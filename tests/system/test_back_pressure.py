@@ -15,6 +15,7 @@ import time
 import httpx
 import pytest
 
+from services.client import wait_for_services
 from services.messages import MissionSpec, load_mission
 from services.simulate import run_mission
 from tests.support import waits
@@ -119,7 +120,8 @@ def test_with_the_collision_service_gone_a_mission_waits_to_fly_and_flies_checke
     m = until(lambda: (m := watch(http, mid, seen))["status"] in TERMINAL and m, what="its end")
     checked_in_full(m, local)
     with system.bus() as bus:
-        now = [int(i.rsplit("-", 1)[1]) for _, i in bus.alive("collision")]
+        alive = wait_for_services(bus, ("collision",), timeout=20)["collision"]
+    now = [int(i.rsplit("-", 1)[1]) for i in alive]
     assert now and old not in now  # flown with the new one
     queued = [r["event"] for r in m["events"] if r["event"]["kind"] == "queued"]
     assert "waiting for a collision service" in queued[0]["detail"]
