@@ -282,6 +282,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--dry-run", action="store_true", help="print each run's dispersed values; run nothing")
     s.add_argument("--id", help="sweep id to use (default <file id>-<8 hex>)")
     s.add_argument("--seed", type=int, help="master seed instead of the file's")
+    s.add_argument("--runs", type=int, help="run count instead of the file's")
+    s.add_argument("--record", choices=("all", "failed", "none"),
+                   help="whose recordings to write instead of the file's `record` (default failed)")
     s.add_argument("--timeout", type=float, help="seconds per run attempt, instead of the file's")
     s.add_argument("--workers", type=int, help="CPUs of the local Ray instance (default: all)")
     s.add_argument("--no-bus", action="store_true", help="do not publish the runs on the bus")

@@ -5,9 +5,11 @@ from __future__ import annotations
 import argparse
 import sys
 
-from services.messages import MissionFileError, SweepReport, SweepRun
+from pydantic import ValidationError
+
+from services.messages import MissionFileError, SweepReport, SweepRun, SweepSpec, format_validation_error
 from services.sweep import SweepError
-from services.sweep.report import describe_threshold
+from services.sweep.report import describe_recordings, describe_threshold
 
 DONE = ("completed", "failed", "cancelled", "error")
 
@@ -42,6 +44,7 @@ def describe_report(report: SweepReport) -> list[str]:
         lines.append(f"coverage within spec: {v.min:.1f} .. {v.max:.1f} % (mean {v.mean:.1f}, "
                      f"{v.n} runs)")
     lines += [describe_threshold(t) for t in report.thresholds]
+    lines.append(describe_recordings(report))
     for w in report.worst[:3]:
         lines.append(f"  worst: {w.mission_id} {w.status}{' (' + w.reason + ')' if w.reason else ''}"
                      f" {w.verdict or ''}, clearance {_fmt(w.min_clearance, 1e3, ' mm')}, "
@@ -62,8 +65,7 @@ def run_sweep_command(args: argparse.Namespace) -> int:
     only: list[int] | None = None
     if args.sweep is not None:
         spec, base = load_sweep(args.sweep)
-        if args.seed is not None:
-            spec = spec.model_copy(update={"seed": args.seed})
+        spec = _with_options(spec, args)
         try:
             sweep_id, runs = plan_sweep(spec, base, args.id)
         except SweepError as err:
@@ -101,6 +103,19 @@ def run_sweep_command(args: argparse.Namespace) -> int:
         return _carry_out(args, book, sweep_id, runs, only, out_dir)
     finally:
         store.close()
+
+
+def _with_options(spec: SweepSpec, args: argparse.Namespace) -> SweepSpec:
+    """The sweep file's spec with --seed, --runs and --record in place of its own, validated
+    as the file's fields are (an error names the option)."""
+    given = {name: getattr(args, name, None) for name in ("seed", "runs", "record")}
+    given = {name: v for name, v in given.items() if v is not None}
+    if not given:
+        return spec
+    try:
+        return SweepSpec.model_validate({**spec.model_dump(), **given})
+    except ValidationError as err:
+        raise MissionFileError("; ".join("--" + e for e in format_validation_error(err))) from None
 
 
 def _base_spec(spec, base: dict):

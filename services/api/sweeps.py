@@ -159,7 +159,8 @@ def conduct(book: SweepBook, sweep_id: str, only: list[int] | None = None, publi
     runs = [r for r in book.runs(sweep_id) if only is None or r.index in only]
     out_dir = Path(row.out_dir)
     options = Options(out_dir=out_dir, retries=spec.retries, timeout=timeout or spec.timeout,
-                      publish=publish, workers=workers, pass_requires=tuple(spec.pass_requires))
+                      publish=publish, workers=workers, pass_requires=tuple(spec.pass_requires),
+                      record=spec.record)
 
     def changed(run: SweepRun, events: list[MissionEvent]) -> None:
         book.update_run(run, events)
@@ -172,7 +173,8 @@ def conduct(book: SweepBook, sweep_id: str, only: list[int] | None = None, publi
         book.set_status(sweep_id, "interrupted")
         raise
     every = book.runs(sweep_id)
-    report = write(build(sweep_id, every, spec.dispersions, spec.pass_requires), every, out_dir)
+    report = write(build(sweep_id, every, spec.dispersions, spec.pass_requires, spec.record), every,
+                   out_dir)
     book.set_status(sweep_id, "done", report)
     return report
 

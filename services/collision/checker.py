@@ -102,6 +102,13 @@ class ClearanceChecker:
         c = configuration_of(state)
         return self._clearance(c, self._nearest(c))
 
+    def contact(self, c: Configuration) -> Clearance | None:
+        """`check` for a flight nobody watches (a sweep's run): the verdict (and the coverage)
+        updated as `check` updates them, the Clearance built only for a state in contact (what
+        ends the flight and its summary)."""
+        nearest = self._nearest(c)
+        return self._clearance(c, nearest) if nearest[0][1] <= 0.0 else None
+
     def check_line(self, c: Configuration) -> ClearanceLine:
         """`check` as the bus carries it: the Clearance's bytes, written by the compiled writer
         straight from the check's numbers (native/clearance_line.cpp) wherever the compiled core

@@ -200,6 +200,21 @@ class Simulation:
         finally:
             self.wall_time = time.perf_counter() - started
 
+    def configurations(self) -> Iterator[tuple[int, float, list[float]]]:
+        """`states()` as the collision check reads them: each state's seq, time and Pinocchio q
+        (base position, base quaternion x, y, z, w, joints), read from the compiled loop's
+        state array with no RobotState built (the Python loop's states give the same numbers).
+        The same flight, summary and all: for a flight nobody watches (a sweep's run)."""
+        started = time.perf_counter()
+        try:
+            if self.core == "native":
+                yield from self._run_native(configurations=True)
+            else:
+                yield from ((s.seq, s.t, [*s.base.position, *s.base.quaternion, *s.q])
+                            for s in self._run())
+        finally:
+            self.wall_time = time.perf_counter() - started
+
     def _native_config(self) -> dict:
         c, r = self.control, self.robot
         return {
@@ -218,7 +233,7 @@ class Simulation:
             "start_steps": sorted(self._start_steps.items()),
         }
 
-    def _run_native(self, lines: bool = False) -> Iterator:
+    def _run_native(self, lines: bool = False, configurations: bool = False) -> Iterator:
         """_run's loop compiled: C++ runs the control steps up to each state; the states (or,
         with `lines`, their bytes, written by the C++), the failures' wording and the summary
         are built here, as _run builds them. With wheels the summary's phases are fed here
@@ -266,6 +281,12 @@ class Simulation:
                     t, rates, taus = float(a[field["t"]][0]), a[wr], a[wt]
                     phases.wheels(t, rates, taus)
                     phases.state(t, pin.SE3(loop.base()), rates, taus)
+                if configurations:
+                    v = loop.state().tolist()
+                    yield int(v[field["seq"]][0]), v[field["t"]][0], v[bx] + v[bq] + v[qq]
+                    if code == 1:
+                        return
+                    continue
                 if lines:
                     k, t = loop.seq_t()
                     yield StateLine(int(k), t, loop.state_line(head, labels[segment_index(t)]))

@@ -20,6 +20,8 @@ MAX_RUNS = 10_000
 # What a run needs besides completing to pass (SweepSpec.pass_requires).
 PassRequirement = Literal["safe", "covered"]
 PASS_REQUIREMENTS: tuple[str, ...] = ("safe", "covered")
+# Which runs' recordings (MCAP and text log) are written (SweepSpec.record).
+RecordRuns = Literal["all", "failed", "none"]
 
 
 class Dispersion(Frozen):
@@ -68,7 +70,11 @@ class SweepSpec(Frozen):
     base with every dispersion applied, its values drawn from the run's own seed (derived from
     `seed`): the same file and seed give the same runs. A run passes when its mission
     completed and meets each of `pass_requires`: `safe` (the collision verdict), `covered` (the
-    coverage verdict: a mission without a coverage never passes on it).
+    coverage verdict: a mission without a coverage never passes on it; a sweep that does not
+    ask for `covered` does not compute the coverage: it reads `unchecked`). `record` says whose
+    recordings are written: `all` runs', the `failed` ones' (every run that did not pass: it is
+    flown again, recorded; docs/decisions/0043), or `none`; every run's summary and verdict are
+    kept whatever it says.
     """
 
     id: SweepStem
@@ -81,6 +87,7 @@ class SweepSpec(Frozen):
     retries: Annotated[int, Field(ge=0, le=10)] = 1  # more attempts of a run that could not finish
     timeout: Annotated[float, Field(gt=0, allow_inf_nan=False)] = 600.0  # s of wall time per attempt
     pass_requires: Annotated[list[PassRequirement], Field(min_length=1)] = ["safe"]
+    record: RecordRuns = "failed"
 
     @model_validator(mode="after")
     def _distinct_requirements(self) -> SweepSpec:
@@ -131,7 +138,7 @@ class SweepRun(Frozen):
     within_spec_percent: float | None = None  # of the coverage region (a mission with one)
     wall_time: float | None = None  # s, of the attempt that finished
     worker: str = ""  # host-pid of the Ray worker that ran it
-    recording: str | None = None  # path of its MCAP recording
+    recording: str | None = None  # path of its MCAP recording (None: not recorded, SweepSpec.record)
     summary: MissionSummary | None = None
 
 
@@ -200,6 +207,8 @@ class SweepReport(Frozen):
     min_clearance: Spread  # m
     within_spec_percent: Spread = Spread(n=0)  # % of the region, over the runs with a coverage
     pass_requires: list[str] = ["safe"]
+    record: RecordRuns = "failed"  # the sweep's: whose recordings were written
+    recorded: int = 0  # runs with a recording (each run's own `recording` says where)
     worst: list[WorstRun]  # failures first, then the smallest clearances
     thresholds: list[Threshold] = []  # vectors dispersed absolutely: the size runs fail from
     files: list[str] = []  # written beside the recordings (report.json, report.png)

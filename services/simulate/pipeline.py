@@ -86,10 +86,20 @@ def clearance_checker(spec: MissionSpec | Plan, robot: Robot):
 
 def run_mission(spec: MissionSpec, sinks: Iterable[StateSink] = (),
                 progress: Callable[[float, float], None] | None = None,
-                observers: Iterable[Observer] = ()) -> MissionResult:
+                observers: Iterable[Observer] = (), streams: bool = True,
+                skip_coverage: str = "") -> MissionResult:
     """Plan and fly; every state goes to each sink, every message (as on the bus) to each
-    observer. Never raises for a mission that cannot be done: the summary says why."""
-    observers = list(observers)
+    observer. Never raises for a mission that cannot be done: the summary says why.
+
+    `streams=False` flies for the outcome alone (a sweep's run that nobody records): no
+    RobotState or Clearance is built, and the observers get the spec, the plan, the events,
+    the verdict and the summary, the same as with the streams (tests/unit/sweep; a coverage's
+    looks all at the end). A non-empty
+    `skip_coverage` says why the mission's coverage is not computed: its summary's coverage
+    reads `unchecked`, "not computed: <why>"."""
+    observers, sinks = list(observers), list(sinks)
+    if not streams and (sinks or progress is not None):
+        raise ValueError("run_mission: sinks and progress take the states; streams=False has none")
     me = f"{SERVICE}/{instance_name()}"
 
     def emit(topic: str, message: BaseModel) -> None:
@@ -111,10 +121,15 @@ def run_mission(spec: MissionSpec, sinks: Iterable[StateSink] = (),
     emit("events", accepted_event(spec.id, me))
     emit("plan", plan)
     emit("events", planned_event(plan, me))
-    checker, why_unchecked = clearance_checker(plan, robot)
+    checker, why_unchecked = clearance_checker(
+        plan.model_copy(update={"coverage": None}) if skip_coverage else plan, robot)
     if checker is None:
         emit("verdict", unchecked(spec.safety_clearance, why_unchecked))
     sim = Simulation(plan, robot)
+    if not streams:
+        emit("events", running_event(plan, me))
+        contact = _fly_unwatched(sim, checker)
+        return _outcome(spec, sim, checker, why_unchecked, contact, emit, me, skip_coverage, None)
     trace = Trace(robot.joint_names)
     sinks = [trace.add, *sinks]
     last_report = -1.0
@@ -139,6 +154,29 @@ def run_mission(spec: MissionSpec, sinks: Iterable[StateSink] = (),
 
     emit("events", running_event(plan, me))
     contact = fly(sim, out, gate if checker is not None else lambda _s: None)
+    return _outcome(spec, sim, checker, why_unchecked, contact, emit, me, skip_coverage, trace)
+
+
+def _fly_unwatched(sim: Simulation, checker) -> Clearance | None:
+    """`fly` with no one taking the states: each state's configuration to the check, the
+    flight stopped at the first in contact (as `fly` stops), its Clearance returned."""
+    from services.collision.checker import Configuration
+
+    configurations = sim.configurations()
+    try:
+        for seq, t, q in configurations:
+            if checker is not None and (c := checker.contact(Configuration(seq, t, q))) is not None:
+                sim.stop()
+                return c
+        return None
+    finally:
+        configurations.close()
+
+
+def _outcome(spec: MissionSpec, sim: Simulation, checker, why_unchecked: str,
+             contact: Clearance | None, emit: Observer, me: str, skip_coverage: str,
+             trace: Trace | None) -> MissionResult:
+    """The flown mission's verdict and summary, emitted, and its result."""
     collision: CollisionSummary = unchecked(spec.safety_clearance, why_unchecked)
     if checker is not None:
         collision = checker.summary() or unchecked(spec.safety_clearance, "no state was checked")
@@ -146,9 +184,12 @@ def run_mission(spec: MissionSpec, sinks: Iterable[StateSink] = (),
             emit("coverage", looks)
         emit("verdict", collision)
     summary = sim.summary(collision, contact)
+    if skip_coverage and summary.coverage is not None:
+        summary = summary.model_copy(update={"coverage": summary.coverage.model_copy(
+            update={"detail": f"not computed: {skip_coverage}"})})
     emit("summary", summary)
     emit("events", outcome_event(summary, me))
-    return MissionResult(spec, plan, summary, trace,
+    return MissionResult(spec, sim.plan, summary, trace,
                          coverage=checker.coverage if checker is not None else None)
 
 

@@ -32,6 +32,7 @@ class Options:
     publish: bool = True  # on the bus, when one answers
     workers: int | None = None  # CPUs of a local Ray instance (None: all); ignored with RAY_ADDRESS
     pass_requires: tuple[str, ...] = ("safe",)  # SweepSpec.pass_requires
+    record: str = "failed"  # SweepSpec.record: whose recordings are written
     address: str | None = None  # a Ray cluster to join instead of RAY_ADDRESS (the library's sweep)
 
 
@@ -135,7 +136,8 @@ def execute_runs(runs: list[SweepRun], options: Options, on_change: Change,
             while todo and len(flying) < slots:
                 run = todo.popleft()
                 run = change(run.model_copy(update={"status": "running", "attempts": run.attempts + 1}))
-                ref = remote.remote(run.spec.model_dump_json(), out_dir, options.publish)
+                ref = remote.remote(run.spec.model_dump_json(), out_dir, options.publish,
+                                    options.record, options.pass_requires)
                 flying[ref] = (run, clock())
             # Waited no longer than the first deadline: a run ready when the wait returns
             # then ended within its timeout, and one past its deadline is cut off, not taken

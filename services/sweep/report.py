@@ -77,7 +77,7 @@ def thresholds(runs: list[SweepRun], dispersions: Sequence[Dispersion]) -> list[
 
 
 def build(sweep_id: str, runs: list[SweepRun], dispersions: Sequence[Dispersion] = (),
-          pass_requires: Sequence[str] = ("safe",)) -> SweepReport:
+          pass_requires: Sequence[str] = ("safe",), record: str = "failed") -> SweepReport:
     executed = [r for r in runs if r.status in ("completed", "failed", "cancelled")]
     passed = sum(1 for r in runs if r.passed)
     worst = sorted(runs, key=badness)[:WORST]
@@ -93,7 +93,8 @@ def build(sweep_id: str, runs: list[SweepRun], dispersions: Sequence[Dispersion]
         min_clearance=spread([r.min_clearance for r in runs if r.min_clearance is not None]),
         within_spec_percent=spread([r.within_spec_percent for r in runs
                                     if r.within_spec_percent is not None]),
-        pass_requires=list(pass_requires),
+        pass_requires=list(pass_requires), record=record,
+        recorded=sum(1 for r in runs if r.recording is not None),
         worst=[WorstRun(index=r.index, mission_id=r.mission_id, status=r.status, reason=r.reason,
                         verdict=r.verdict, min_clearance=r.min_clearance, drift_deg=r.drift_deg,
                         within_spec_percent=r.within_spec_percent, values=r.values)
@@ -109,6 +110,12 @@ def describe_threshold(t: Threshold) -> str:
         return f"{up_to} ({t.runs} runs, none failed)"
     return (f"{up_to}; the first failure at {t.first_failure:.4g} (run #{t.failure_index}, "
             f"{t.failure_reason}); {t.passed_above} passed above it")
+
+
+def describe_recordings(report: SweepReport) -> str:
+    """One line: how many runs have a recording, and which the sweep asked for."""
+    asked = {"all": "every run", "failed": "the runs that did not pass", "none": "none"}[report.record]
+    return f"recordings: {report.recorded} of {report.runs} runs (record: {report.record}, {asked})"
 
 
 def _threshold_axes(ax, t: Threshold, runs: list[SweepRun]) -> None:
@@ -172,7 +179,7 @@ def write(report: SweepReport, runs: list[SweepRun], out_dir: Path) -> SweepRepo
              "statuses: " + ", ".join(f"{k} {v}" for k, v in sorted(report.statuses.items())),
              *(["reasons: " + ", ".join(f"{k} {v}" for k, v in sorted(report.reasons.items()))]
                if report.reasons else []),
-             *[describe_threshold(t) for t in report.thresholds],
+             *[describe_threshold(t) for t in report.thresholds], describe_recordings(report),
              *([f"coverage within spec {cov.min:.1f}-{cov.max:.1f} % (mean {cov.mean:.1f}, "
                 f"{cov.n} runs)"] if cov.n else []),
              "", "worst runs:"]

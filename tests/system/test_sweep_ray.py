@@ -16,7 +16,7 @@ from services.api.store import Store
 from services.api.sweeps import SweepBook, plan_sweep
 from services.bus import Bus, load_config
 from services.cli import main
-from services.messages import RobotState, decode, load_mission
+from services.messages import MissionSummary, RobotState, decode, load_mission
 from services.recorder.reading import read_all
 from services.sweep.loading import load_sweep
 from tests.support.api_process import ApiProcess
@@ -85,7 +85,7 @@ def test_every_run_flies_with_its_own_dispersed_values(ray_local, places, capsys
     """Basilisk's Monte Carlo once ran every run with the base values: here each run's first
     recorded state must be its own dispersed joints, and moving the target must move the
     clearance the collision check measured."""
-    f = sweep_file(places.tmp, "disp", 4, joints(0), joints(1), joints(4))
+    f = sweep_file(places.tmp, "disp", 4, joints(0), joints(1), joints(4), record="all")
     assert main(["sweep", f, "--no-bus", "--quiet", "--id", "disp-1"]) == 0
     out = capsys.readouterr().out.strip().splitlines()
     assert out[-1] == "pass rate 100.0% (4/4 runs completed and safe)"
@@ -119,6 +119,38 @@ def test_every_run_flies_with_its_own_dispersed_values(ray_local, places, capsys
     dz = high.values["target.pose.position[2]"] - low.values["target.pose.position[2]"]
     assert dz == pytest.approx(0.01)
     assert 0.005 < low.min_clearance - high.min_clearance < 0.0101, (low.min_clearance, high.min_clearance)
+
+
+def test_only_the_runs_that_did_not_pass_are_recorded_and_none_with_record_none(ray_local, places,
+                                                                                capsys):
+    """`record: failed` (the default) on Ray: of a 2 cm and a 20 cm margin, the second run is
+    clearance-violated and alone has its recording (and its mission's artifact); both keep
+    their summary and verdict. `--record none` writes none, the report beside them only."""
+    margins = {"path": "safety_clearance", "distribution": "grid", "values": [0.02, 0.2]}
+    f = sweep_file(places.tmp, "margin", None, margins)
+    assert main(["sweep", f, "--no-bus", "--quiet", "--id", "margin-1"]) == 0
+    out = capsys.readouterr().out
+    assert "recordings: 1 of 2 runs (record: failed, the runs that did not pass)" in out
+    safe, violated = places.book.runs("margin-1")
+    assert (safe.verdict, safe.passed, safe.recording) == ("safe", True, None)
+    assert (violated.verdict, violated.passed) == ("clearance-violated", False)
+    for r in (safe, violated):  # the outcome stored, recorded or not
+        assert r.summary is not None and r.summary.states > 0 and r.min_clearance is not None
+        assert places.store.get(r.mission_id).summary is not None
+    summary = next(decode(MissionSummary, m.data) for m in read_all(violated.recording)[0]
+                   if m.topic.endswith("/summary"))
+    assert summary.verdict == "clearance-violated" and summary.states == violated.summary.states
+    assert np.allclose(first_state(violated.recording).q, np.radians(violated.spec.initial.joints_deg))
+    assert set(places.store.artifacts(violated.mission_id)) == {"recording", "states.csv"}
+    assert places.store.artifacts(safe.mission_id) == {}
+    assert places.book.get("margin-1").report["recorded"] == 1
+
+    assert main(["sweep", f, "--no-bus", "--quiet", "--id", "margin-2", "--record", "none"]) == 0
+    assert "recordings: 0 of 2 runs (record: none, none)" in capsys.readouterr().out
+    assert [r.verdict for r in places.book.runs("margin-2")] == ["safe", "clearance-violated"]
+    assert all(r.recording is None for r in places.book.runs("margin-2"))
+    folder = places.tmp / "recordings" / "sweeps" / "margin-2"
+    assert sorted(p.name for p in folder.iterdir()) == ["report.json", "report.png"]
 
 
 def test_a_run_that_times_out_is_retried_then_the_failed_subset_runs_again(ray_local, places, capsys):
@@ -162,7 +194,10 @@ def test_each_run_is_on_the_bus_as_a_mission_that_no_service_flies_again(ray_loc
             aside.add(item.key.rsplit("/", 1)[-1])
     assert aside == {"spec", "plan"}  # where no planner or kinematics acts on them
     assert "spec" not in heard and "plan" not in heard
-    assert heard["state"] == run.summary.states and heard["summary"] == 1
+    # Not recorded (it passed): flown for its outcome, no state built to publish.
+    assert run.passed and run.recording is None and run.summary.states > 0
+    assert "state" not in heard and "clearance" not in heard
+    assert heard["summary"] == 1 and heard["verdict"] == 1
     assert heard["events"] >= 4  # accepted, planned, running, completed
 
 
@@ -176,7 +211,8 @@ def test_the_api_runs_a_sweep_on_the_ray_cluster_it_joins(ray_local, tmp_path):
             assert bad.json()["errors"][0]["field"] == "dispersions[0].path"
             assert "initial.joints: no such field" in bad.json()["errors"][0]["message"]
             r = http.post("/sweeps", content=yaml.safe_dump(
-                {"id": "api", "mission": short_doc(), "runs": 2, "seed": 5, "dispersions": [joints(3)]}),
+                {"id": "api", "mission": short_doc(), "runs": 2, "seed": 5, "dispersions": [joints(3)],
+                 "record": "all"}),
                 headers={"Content-Type": "application/yaml"})
             assert r.status_code == 202, r.text
             sweep_id = r.json()["id"]
@@ -185,6 +221,8 @@ def test_the_api_runs_a_sweep_on_the_ray_cluster_it_joins(ray_local, tmp_path):
             done = until(lambda: (s := http.get(f"/sweeps/{sweep_id}").json())["status"] == "done" and s,
                          timeout=120, what="the sweep done")
             assert done["report"]["pass_rate"] == 1.0 and done["progress"] == {"completed": 2}
+            assert (done["report"]["record"], done["report"]["recorded"]) == ("all", 2)
+            assert all(run["recording"].endswith(f"{run['mission_id']}.mcap") for run in done["items"])
             first = done["items"][0]
             assert first["values"]["initial.joints_deg[3]"] == first["spec"]["initial"]["joints_deg"][3]
             m = http.get(f"/missions/{first['mission_id']}").json()

@@ -176,6 +176,7 @@ function outcome(w) {
         <dt>Min clearance</dt><dd>${spread(r.min_clearance, (v) => mm(v, 1))}</dd>
         ${r.within_spec_percent?.n ? html`<dt>Coverage within spec</dt><dd>${spread(r.within_spec_percent, (v) => pct(v))}</dd>` : nothing}
         ${r.pass_requires ? html`<dt>A run passes</dt><dd>completed and ${r.pass_requires.join(" and ")}</dd>` : nothing}
+        ${r.record ? html`<dt>Recordings</dt><dd>${r.recorded} of ${r.runs} runs <span class="muted">(record: ${r.record})</span></dd>` : nothing}
         ${w.threshold_lines?.length ? html`<dt>Thresholds</dt><dd><ul class="thresholds">${
           w.threshold_lines.map((line) => html`<li>${line}</li>`)}</ul></dd>` : nothing}` : nothing}
       <dt>Seed</dt><dd>${w.seed}</dd>
