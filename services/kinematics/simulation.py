@@ -259,6 +259,7 @@ class Simulation:
         head = b'{"mission_id":' + pydantic_core.to_json(mission_id) + b',"seq":'
         labels = [pydantic_core.to_json(s.label) for s in segments]
         wheeled, phases = self.robot.nw > 0, self._phases
+        pinocchio_q = np.r_[bx, bq, qq]  # of the state array: Pinocchio's q (configurations)
         if wheeled:
             wh, wr, wt, ac, ae = (field[f] for f in ("wheels", "wheel_rates", "wheel_torques",
                                                      "attitude_control", "attitude_error"))
@@ -282,8 +283,8 @@ class Simulation:
                     phases.wheels(t, rates, taus)
                     phases.state(t, pin.SE3(loop.base()), rates, taus)
                 if configurations:
-                    v = loop.state().tolist()
-                    yield int(v[field["seq"]][0]), v[field["t"]][0], v[bx] + v[bq] + v[qq]
+                    k, t = loop.seq_t()
+                    yield int(k), t, loop.state()[pinocchio_q].tolist()
                     if code == 1:
                         return
                     continue

@@ -17,7 +17,7 @@ from services.sweep.executor import outcome
 from services.sweep.loading import load_sweep
 from services.sweep.report import build, describe_recordings
 from services.sweep.task import COVERAGE_NOT_ASKED, execute
-from tests.support.missions import same, short_paper
+from tests.support.missions import same, short_paper, turned_then_restabilized
 from tests.support.paths import PAPER, ROOT
 
 PRESET = ROOT / "models" / "sweeps" / "paper-dispersions.yaml"
@@ -62,6 +62,20 @@ def test_a_flight_nobody_watches_ends_as_the_watched_one(make, verdict):
     if verdict == "collision":
         assert watched.summary.status == "failed" and watched.summary.failure.reason == "collision"
         assert quiet.summary.states < spec.trajectory[0].duration * spec.state_rate_hz
+
+
+@pytest.mark.parametrize("make", [short, turned_then_restabilized])  # the chaser, with wheels
+def test_the_configurations_are_the_states_numbers(make):
+    """What the check reads of an unwatched flight: each state's seq, time and Pinocchio q
+    (base position, quaternion x y z w, the arm's joints: the wheels' rotors carry no shape)."""
+    from services.kinematics import Simulation
+    from services.planner import plan_mission
+
+    robot, plan = plan_mission(make())
+    states = list(Simulation(plan, robot).states())
+    configurations = list(Simulation(plan, robot).configurations())
+    assert configurations == [(s.seq, s.t, [*s.base.position, *s.base.quaternion, *s.q]) for s in states]
+    assert len(configurations) == len(states) > 1 and len(configurations[0][2]) == 7 + robot.n
 
 
 def test_a_coverage_not_asked_for_is_not_computed_and_says_so():
