@@ -11,7 +11,9 @@ baseline:
   ray 2 workers the same with 2 CPUs: scaling = rate(2) / rate(1)
   full sweep    `flyalong sweep models/sweeps/paper-dispersions.yaml --runs N --workers 2
                 --no-bus` as a user runs it (its own process: Ray's start, the database, the
-                report), N = --full-runs (default 1000), timed from its start to its exit
+                report), N = --full-runs (default 1000), timed from its start to its exit;
+                the runs that ended over that time (--full-minutes M stops it after M minutes,
+                as a Ctrl-C: the figure is then partial, and says so)
 
 The small ways run `--rounds` times in turns and the best round counts (the machine is shared
 and its load swings); the full sweep runs once. Each way's wall time includes its workers'
@@ -19,7 +21,7 @@ first imports, as a real sweep's does; Ray's start is reported apart. The load a
 and after each way is written with it. Figures only, never pass/fail. Writes
 bench/results/sweep.json.
 
-    python bench/sweep.py [--runs 40] [--rounds 2] [--old-runs 4] [--full-runs 1000]
+    python bench/sweep.py [--runs 100] [--rounds 2] [--old-runs 4] [--full-runs 1000]
 """
 
 from __future__ import annotations
@@ -27,9 +29,12 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
+import sqlite3
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -93,9 +98,12 @@ def on_ray(runs: list[SweepRun], out: Path, workers: int, record: str,
             "run_wall_s_mean": sum(r.wall_time or 0 for r in done) / max(1, len(done))}
 
 
-def full_sweep(n: int, workers: int, tmp: Path) -> dict:
+def full_sweep(n: int, workers: int, tmp: Path, limit_s: float = 0.0) -> dict:
     """`flyalong sweep` as a user runs it, in its own process, its database and recordings in
-    `tmp`; started: when it printed that its runs go to Ray (planned, stored, Ray up)."""
+    `tmp`; `started_s`: when it printed that its runs go to Ray (planned, stored, Ray up). The
+    runs that ended are counted in its database, so that a sweep stopped after `limit_s` (a
+    Ctrl-C, as a user would: a shared machine too loaded to wait for) still gives the rate it
+    ran at, said to be partial."""
     env = {**os.environ, "FLYALONG_DATA": str(tmp / "var"),
            "FLYALONG_RECORDINGS": str(tmp / "recordings"), "PYTHONPATH": str(ROOT)}
     env.pop("RAY_ADDRESS", None)
@@ -104,6 +112,9 @@ def full_sweep(n: int, workers: int, tmp: Path) -> dict:
            "--workers", str(workers), "--no-bus", "--quiet", "--id", f"bench-full-{os.getpid()}"]
     started = time.perf_counter()
     proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, text=True)
+    stop = threading.Timer(limit_s, proc.send_signal, [signal.SIGINT]) if limit_s > 0 else None
+    if stop is not None:
+        stop.start()
     assert proc.stdout is not None
     lines, dispatched = [], None
     for line in proc.stdout:
@@ -112,14 +123,16 @@ def full_sweep(n: int, workers: int, tmp: Path) -> dict:
         lines.append(line.rstrip("\n"))
     code = proc.wait()
     wall = time.perf_counter() - started
-    report_line = next((x for x in lines if x.startswith("report: ")), "")
-    report = json.loads(Path(report_line.split(": ", 1)[1].split(", ")[0]).read_text()) \
-        if report_line else {}
-    return {"runs": n, "workers": workers, "exit_code": code, "wall_s": wall,
-            "runs_per_min": rate(n, wall), "started_s": dispatched,
-            "runs_per_min_after_start": rate(n, wall - dispatched) if dispatched else None,
-            "statuses": report.get("statuses"), "passed": report.get("passed"),
-            "recorded": report.get("recorded"), "last_lines": lines[-4:]}
+    if stop is not None:
+        stop.cancel()
+    with sqlite3.connect(tmp / "var" / "flyalong.db") as db:
+        statuses = dict(db.execute("SELECT status, count(*) FROM sweep_runs GROUP BY status"))
+        recorded = db.execute("SELECT count(*) FROM sweep_runs WHERE recording IS NOT NULL").fetchone()[0]
+    ended = sum(statuses.get(k, 0) for k in ("completed", "failed", "cancelled"))
+    return {"runs": n, "workers": workers, "exit_code": code, "interrupted": code == 130,
+            "ended": ended, "wall_s": wall, "runs_per_min": rate(ended, wall), "started_s": dispatched,
+            "runs_per_min_after_start": rate(ended, wall - dispatched) if dispatched else None,
+            "statuses": statuses, "recorded": recorded, "last_lines": lines[-4:]}
 
 
 SMALL = ("old_in_process", "in_process", "ray_1", "ray_2")
@@ -140,12 +153,15 @@ def measure(way: str, runs: list[SweepRun], old_runs: int, tmp: Path, record: st
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--runs", type=int, default=40, help="runs of the small ways (default 40)")
+    ap.add_argument("--runs", type=int, default=100, help="runs of the small ways (default 100)")
     ap.add_argument("--rounds", type=int, default=2,
                     help="each small way this many times, in turns (the machine is shared: the best counts)")
     ap.add_argument("--old-runs", type=int, default=4, help="runs of the old path (default 4: ~4 s each)")
     ap.add_argument("--full-runs", type=int, default=1000, help="runs of the full sweep (0: none)")
     ap.add_argument("--workers", type=int, default=2, help="Ray CPUs of the full sweep (default 2)")
+    ap.add_argument("--full-minutes", type=float, default=0.0,
+                    help="stop the full sweep after this long (Ctrl-C) and count the runs that ended "
+                         "(default 0: to its end)")
     args = ap.parse_args()
     runs, requires, record = planned(args.runs)
     print(f"{len(runs)} runs of the {MISSION} mission, paper-dispersions values (record: {record}); "
@@ -168,16 +184,18 @@ def main() -> None:
             before = load()
             print(f"  full sweep: {args.full_runs} runs, `flyalong sweep ... --workers {args.workers}` "
                   f"(load {before:.1f})", flush=True)
-            full = {**full_sweep(args.full_runs, args.workers, Path(tmp)), "load_before": before,
-                    "load_after": load()}
-            print(f"  full sweep      {full['runs_per_min']:7.1f} runs/min  ({full['wall_s']:.1f} s = "
-                  f"{full['wall_s'] / 60:.2f} min, exit {full['exit_code']}, {full['statuses']}, "
+            full = {**full_sweep(args.full_runs, args.workers, Path(tmp), 60 * args.full_minutes),
+                    "load_before": before, "load_after": load()}
+            partial = f"INTERRUPTED after {full['ended']} runs, " if full["interrupted"] else ""
+            print(f"  full sweep      {full['runs_per_min']:7.1f} runs/min  ({partial}"
+                  f"{full['wall_s']:.1f} s = {full['wall_s'] / 60:.2f} min, exit {full['exit_code']}, "
+                  f"{full['statuses']}, "
                   f"{full['recorded']} recorded; started in {full['started_s'] or 0:.1f} s; load "
                   f"{full['load_before']:.1f} -> {full['load_after']:.1f})", flush=True)
     best = {w: max(rs, key=lambda r: r["runs_per_min"]) for w, rs in rounds.items()}
     rate_of = {w: b["runs_per_min"] for w, b in best.items()}
     if full is not None:
-        rate_of["full_sweep"] = full["runs_per_min"]
+        rate_of["full_sweep" if not full["interrupted"] else "full_sweep_partial"] = full["runs_per_min"]
     base = rate_of["old_in_process"]
     scaling = rate_of["ray_2"] / rate_of["ray_1"]
     print("best of the rounds (the full sweep: its one run):")
