@@ -104,10 +104,10 @@ def full_sweep(n: int, workers: int, tmp: Path, limit_s: float = 0.0) -> dict:
     runs that ended are counted in its database, so that a sweep stopped after `limit_s` (a
     Ctrl-C, as a user would: a shared machine too loaded to wait for) still gives the rate it
     ran at, said to be partial."""
-    env = {**os.environ, "FLYALONG_DATA": str(tmp / "var"),
+    # Its own local Ray and its own SQLite in `tmp`, whatever this shell points at.
+    inherited = {k: v for k, v in os.environ.items() if k not in ("RAY_ADDRESS", "FLYALONG_DATABASE_URL")}
+    env = {**inherited, "FLYALONG_DATA": str(tmp / "var"),
            "FLYALONG_RECORDINGS": str(tmp / "recordings"), "PYTHONPATH": str(ROOT)}
-    env.pop("RAY_ADDRESS", None)
-    env.pop("FLYALONG_DATABASE_URL", None)
     cmd = [sys.executable, "-m", "services.cli", "sweep", str(PRESET), "--runs", str(n),
            "--workers", str(workers), "--no-bus", "--quiet", "--id", f"bench-full-{os.getpid()}"]
     started = time.perf_counter()

@@ -21,7 +21,7 @@ def state(seq: int) -> RobotState:
 def test_a_cut_stops_every_flight_and_wakes_a_gate_that_waits():
     mail = Mailboxes(Keys("t"))
     boxes = {m: mail.open_for(m) for m in ("m", "n")}
-    gate = ClearanceGate(boxes["m"], lambda: True, first_wait=30.0)
+    gate = ClearanceGate(boxes["m"], lambda: True, stuck_wait=30.0)
     lost: list[str] = []
     threading.Timer(0.2, lambda: lost.extend(mail.lose("cut off"))).start()
     started = time.monotonic()
