@@ -24,7 +24,7 @@ $(STAMP): pyproject.toml
 # The compiled core (native/: the mission loop in C++ against the pin wheel's own headers and
 # libraries, into services/native/). Needs a C++ compiler (Debian: g++); CMake and Ninja come
 # from pip. A few minutes the first time; then only what changed.
-$(NATIVE): $(STAMP) native/CMakeLists.txt native/build.py $(wildcard native/*.cpp native/*.hpp)
+$(NATIVE): $(STAMP) native/CMakeLists.txt native/extension.cmake native/build.py $(wildcard native/*.cpp native/*.hpp)
 	@command -v c++ >/dev/null || scripts/system-deps /usr/bin/g++=g++
 	$(PY) native/build.py
 	@touch $(NATIVE)

@@ -1,13 +1,17 @@
 """Kinematics core speed on the paper mission, beside its baselines in the same run.
 
 The core is the compiled mission loop (services.native, native/mission_loop.cpp); beside it
-the same loop in Python (Simulation's oracle, `core="python"`). Baselines: the reference
-evaluation (Pinocchio computeCentroidalMap + getFrameJacobian + one LAPACK solve, the arrays
-kept: the least one free-floating evaluation costs from Python; a control step needs two, so
-1 / (2 × its time) bounds what a loop in Python could reach), and the Python loop on the
-plain-numpy SpaceDyn. The machine is shared and noisy: the ratios hold, the absolute figures
-drift. CPU time of this thread (time.thread_time) is used, the least of a few repeats, so that
-other processes on the 2 cores count less.
+the same loop in Python (Simulation's oracle, `core="python"`). The bound is the reference
+evaluation compiled (bench/reference/reference.cpp, built by this bench against the same pin
+wheel with the core's flags): Pinocchio's computeCentroidalMap + getFrameJacobian + one 6×6 LU
+solved for the arm's columns, every array kept. A control step needs two evaluations, so
+1 / (2 × its time) is the two-evaluation bound, and the table gives the core's share of it.
+Baselines kept beside it: the same reference evaluation from Python (one LAPACK dgesv: what a
+loop in Python could reach at best), and the Python loop on the plain-numpy SpaceDyn. The
+machine is shared and noisy: the ratios hold, the absolute figures drift. CPU time of this
+thread (time.thread_time; the compiled reference its own thread's clock) is used, the least of
+a few repeats, the references timed before and after the runs, so that other processes on the
+2 cores count less.
 
 Prints a table and writes bench/results/kinematics.json. Figures only: nothing here passes or
 fails on time.
@@ -27,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+from reference import load as load_reference
 from scipy.linalg.lapack import dgesv
 
 from services.floating import FreeFloating
@@ -59,13 +64,29 @@ def run(spec: MissionSpec, state_rate: float, backend: str, seconds: float | Non
             "us_per_step": best / sim.steps * 1e6}
 
 
-def reference_evaluation(spec: MissionSpec) -> float:
-    """Seconds for the reference evaluation (computeCentroidalMap + getFrameJacobian + one
-    dgesv, model, data and q kept), the least of several repeats."""
+def start_q(spec: MissionSpec) -> tuple:
+    """(robot, the configuration at the mission's start joints, base at the origin)."""
     robot = load_robot(spec.robot, spec.ee_frame)
-    m, fid = robot.model, robot.ee_frame_id
-    d, q = m.createData(), pin.neutral(m)
+    q = pin.neutral(robot.model)
     q[7:] = np.radians(spec.initial.joints_deg or [])
+    return robot, q
+
+
+def compiled_reference(spec: MissionSpec, eigen: bool = False) -> float:
+    """Seconds for the reference evaluation in C++ (bench/reference), the least of several
+    repeats of 20,000 in a row; its LU the core's (native/lu6.hpp), or with `eigen` Eigen's
+    PartialPivLU (the same floats, its generic code)."""
+    robot, q = start_q(spec)
+    ref = load_reference().Reference(robot.model, robot.ee_frame_id, q)
+    return ref.seconds(20000, 9, eigen)
+
+
+def reference_evaluation(spec: MissionSpec) -> float:
+    """Seconds for the reference evaluation from Python (computeCentroidalMap +
+    getFrameJacobian + one dgesv, model, data and q kept), the least of several repeats."""
+    robot, q = start_q(spec)
+    m, fid = robot.model, robot.ee_frame_id
+    d = m.createData()
     ccm, gfj, lwa = pin.computeCentroidalMap, pin.getFrameJacobian, pin.LOCAL_WORLD_ALIGNED
 
     def once() -> None:
@@ -97,7 +118,9 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=2, help="runs of each, the fastest counts")
     args = ap.parse_args()
     spec = load_mission(PAPER)
-    ref_before = reference_evaluation(spec)
+    load_reference()  # built first (the first time a minute or two), not inside the timing
+    ref_before, cref_before = reference_evaluation(spec), compiled_reference(spec)
+    eref_before = compiled_reference(spec, eigen=True)
     rows = [
         run(spec, spec.state_rate_hz, "native", None, args.repeat),
         run(spec, 1e-3, "native", None, args.repeat),
@@ -105,8 +128,11 @@ def main() -> None:
         run(spec, 1e-3, "python", None, args.repeat),
         run(spec, spec.state_rate_hz, "numpy", args.seconds_numpy),
     ]
-    ref = min(ref_before, reference_evaluation(spec))  # before and after: the quieter one
-    bound = 1.0 / (2.0 * ref)
+    # Before and after the runs: the quieter one.
+    ref = min(ref_before, reference_evaluation(spec))
+    cref = min(cref_before, compiled_reference(spec))
+    eref = min(eref_before, compiled_reference(spec, eigen=True))
+    bound, python_bound = 1.0 / (2.0 * cref), 1.0 / (2.0 * ref)
     evals = per_evaluation(spec)
     print(f"paper mission, control {spec.control.rate_hz:.0f} Hz, one core, "
           f"Python {platform.python_version()}")
@@ -123,9 +149,13 @@ def main() -> None:
           f"{compiled['states']:.1f}x with {spec.state_rate_hz:g} Hz states")
     fraction = {("states" if r["state_rate_hz"] >= 1 else "none"): r["steps_per_s"] / bound
                 for r in rows[:2]}
-    print(f"reference evaluation {ref * 1e6:.2f} us: two-evaluation bound {bound:,.0f} steps/s; "
-          f"the core at {fraction['none']:.2f} of it without output, {fraction['states']:.2f} "
-          f"with {spec.state_rate_hz:g} Hz states")
+    print(f"reference evaluation in C++ {cref * 1e6:.2f} us: two-evaluation bound {bound:,.0f} "
+          f"steps/s; the core at {fraction['none']:.0%} of it without output, "
+          f"{fraction['states']:.0%} with {spec.state_rate_hz:g} Hz states")
+    print(f"  (with Eigen's PartialPivLU instead of the core's LU: {eref * 1e6:.2f} us, bound "
+          f"{1 / (2 * eref):,.0f} steps/s, the core at {rows[1]['steps_per_s'] * 2 * eref:.0%})")
+    print(f"reference evaluation from Python {ref * 1e6:.2f} us: bound {python_bound:,.0f} steps/s "
+          f"(the Python loop at {rows[3]['steps_per_s'] / python_bound:.0%} of it without output)")
     # A sweep of the paper mission: each run is the core at the state rate (the collision
     # check and the recorder come on top), on one core, as many at once as there are cores.
     cores = os.cpu_count() or 1
@@ -138,7 +168,10 @@ def main() -> None:
     out = ROOT / "bench" / "results" / "kinematics.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps({"runs": rows, "evaluation": evals, "speedup": speedup,
-                               "reference_evaluation_us": ref * 1e6, "bound_steps_per_s": bound,
+                               "reference_evaluation_us": cref * 1e6, "bound_steps_per_s": bound,
+                               "eigen_lu_reference_evaluation_us": eref * 1e6,
+                               "python_reference_evaluation_us": ref * 1e6,
+                               "python_bound_steps_per_s": python_bound,
                                "fraction_of_bound": fraction, "sweep_1000_s": sweep,
                                "compiled_vs_python": compiled,
                                "cores": cores,

@@ -1,29 +1,8 @@
 # The compiled parts of Flyalong: one Python extension, `services.native._native`, built by
-# `make install` (native/build.py) against the `pin` wheel's own headers, libraries and CMake
-# configuration (its cmeel prefix), so it shares Pinocchio's objects with the Python bindings
-# (a pin.Model passed from Python is the C++ object itself, through Boost.Python).
+# `make install` (native/build.py); how an extension is compiled and linked: extension.cmake.
 cmake_minimum_required(VERSION 3.22)
 project(flyalong_native LANGUAGES CXX)
-cmake_policy(SET CMP0167 NEW)  # Boost from its own CMake config (the cmeel-boost wheel has one)
-
-set(CMAKE_CXX_STANDARD 17)
-set(CMAKE_CXX_STANDARD_REQUIRED ON)
-if(NOT CMAKE_BUILD_TYPE)
-  set(CMAKE_BUILD_TYPE Release)
-endif()
-
-find_package(Python3 REQUIRED COMPONENTS Interpreter Development.Module NumPy)
-find_package(pinocchio REQUIRED)
-find_package(eigenpy REQUIRED)
+include(${CMAKE_CURRENT_SOURCE_DIR}/extension.cmake)
 
 file(GLOB SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
-Python3_add_library(_native MODULE ${SOURCES})
-target_link_libraries(_native PRIVATE pinocchio::pinocchio_default pinocchio::pinocchio_collision
-                      eigenpy::eigenpy)
-# The Python loop is the oracle: no contraction into fused multiply-adds, no fast-math, so the
-# C++ follows the same IEEE operations in the same order wherever it can.
-target_compile_options(_native PRIVATE -O2 -ffp-contract=off -fvisibility=hidden)
-# The libraries live in the wheels' prefix: found there at run time (an RPATH to where they were
-# linked from), the very files Pinocchio's Python bindings load.
-set_target_properties(_native PROPERTIES INSTALL_RPATH_USE_LINK_PATH TRUE)
-install(TARGETS _native LIBRARY DESTINATION .)
+flyalong_extension(_native ${SOURCES})

@@ -45,6 +45,7 @@
 #include <vector>
 
 #include "floats.hpp"
+#include "lu6.hpp"
 #include "nogil.hpp"
 
 namespace bp = boost::python;
@@ -53,7 +54,11 @@ using Eigen::MatrixXd;
 using Eigen::Vector3d;
 using Eigen::VectorXd;
 using Matrix6x = Eigen::Matrix<double, 6, Eigen::Dynamic>;
+using Matrix6d = Eigen::Matrix<double, 6, 6>;
 using Vector6d = Eigen::Matrix<double, 6, 1>;
+// The 6×6 LUs of every step (the centroidal map's base block at the step's middle and end, the
+// arm's J*): lu6.hpp, Eigen's partial-pivoting arithmetic without its generic code (the same
+// factors and solves, float for float; docs/decisions/0043).
 using pinocchio::SE3;
 
 namespace {
@@ -725,7 +730,8 @@ Vector6d magnus4(const Vector6d& a, const Vector6d& m, const Vector6d& b, double
   return x;
 }
 
-bool lu_ok(const Eigen::PartialPivLU<MatrixXd>& lu) {
+template <typename Lu>
+bool lu_ok(const Lu& lu) {
   const auto d = lu.matrixLU().diagonal();
   for (Eigen::Index i = 0; i < d.size(); ++i)
     if (d[i] == 0.0) return false;
@@ -819,6 +825,8 @@ class MissionLoop {
     q_twist_ = q_;
     q_dyn_ = pinocchio::neutral(dyn_);
     jac_ = MatrixXd::Zero(6, model_.nv);
+    theta_next_ = theta_mid_ = VectorXd::Zero(nj_);
+    rhs6_ = VectorXd::Zero(6);
     prev_rates_ = VectorXd::Zero(nj_);
     rates_ = VectorXd::Zero(nj_);
     wb_ = MatrixXd::Zero(k_wheels_, n_);
@@ -1055,13 +1063,15 @@ class MissionLoop {
   void terms(const VectorXd& theta) {
     q_.tail(nj_) = theta;
     const auto& a = pinocchio::computeCentroidalMap(model_, data_, q_);
-    jac_.setZero();
+    // (jac_ zeroed once: the frame's Jacobian writes the same columns, those of its joints'
+    // support, every time.)
     pinocchio::getFrameJacobian(model_, data_, static_cast<pinocchio::FrameIndex>(cfg_.ee_frame_id), pinocchio::LOCAL_WORLD_ALIGNED, jac_);
     lu_.compute(a.leftCols<6>());
-    if (!lu_ok(lu_)) throw std::runtime_error("the base block of the centroidal map is singular");
-    const MatrixXd h = lu_.solve(a.rightCols(nj_));  // h = A_b⁻¹ A_m = −G
-    g_ = -h;
-    jstar_ = jac_.rightCols(nj_) - jac_.leftCols<6>() * h;
+    if (!lu_.ok()) throw std::runtime_error("the base block of the centroidal map is singular");
+    h_ = a.rightCols(nj_);
+    lu_.solve_in_place(h_);  // h = A_b⁻¹ A_m = −G
+    g_ = -h_;
+    jstar_ = jac_.rightCols(nj_) - jac_.leftCols<6>() * h_;
     ee_ = pinocchio::updateFramePlacement(model_, data_, static_cast<pinocchio::FrameIndex>(cfg_.ee_frame_id));
     com_base_ = data_.com[0];
   }
@@ -1071,8 +1081,10 @@ class MissionLoop {
     q_twist_.tail(nj_) = theta;
     const auto& a = pinocchio::computeCentroidalMap(model_, twist_, q_twist_);
     lu_twist_.compute(a.leftCols<6>());
-    if (!lu_ok(lu_twist_)) throw std::runtime_error("the base block of the centroidal map is singular");
-    return -lu_twist_.solve(VectorXd(a.rightCols(nj_) * rates));
+    if (!lu_twist_.ok()) throw std::runtime_error("the base block of the centroidal map is singular");
+    rhs6_.noalias() = a.rightCols(nj_) * rates;
+    lu_twist_.solve_in_place(rhs6_);
+    return -rhs6_;
   }
 
   // The Jacobian the arm's tracking solves with: J*, or with wheels J*_m + J*_w B (the
@@ -1086,12 +1098,11 @@ class MissionLoop {
     const Matrix6x& jac = jarm();
     if (n_ == 6) {
       lu_j_.compute(jac);
-      if (lu_ok(lu_j_)) {
-        const MatrixXd inv = lu_j_.inverse();
-        if (inv.squaredNorm() * cfg_.threshold * cfg_.threshold <= 1.0) {
-          rates_.head(n_) = lu_j_.solve(VectorXd(x));
-          return std::numeric_limits<double>::quiet_NaN();
-        }
+      if (lu_j_.ok() && lu_j_.inverse_squared_norm() * cfg_.threshold * cfg_.threshold <= 1.0) {
+        rhs6_ = x;
+        lu_j_.solve_in_place(rhs6_);
+        rates_.head(n_) = rhs6_;
+        return std::numeric_limits<double>::quiet_NaN();
       }
     }
     svd_.compute(jac, Eigen::ComputeThinU | Eigen::ComputeThinV);
@@ -1431,13 +1442,14 @@ class MissionLoop {
   // The rest of control step k_: the joint-limit look, the base's Magnus step.
   void finish_step() {
     Step& c = ctx_;
-    const VectorXd theta_next = theta_ + dt_ * rates_;
+    VectorXd& theta_next = theta_next_;
+    theta_next = theta_ + dt_ * rates_;
     if (check_in_ > 0) {
       check_in_ -= 1;
     } else {
       const auto arm = theta_next.head(n_);
-      const VectorXd room = (arm - cfg_.lower).cwiseMin(cfg_.upper - arm).cwiseQuotient(max_step_);
-      const double margin = room.minCoeff();
+      const double margin =
+          (arm - cfg_.lower).cwiseMin(cfg_.upper - arm).cwiseQuotient(max_step_).minCoeff();
       if (margin < 0.0) {
         long j = 0;
         for (; j < n_; ++j)
@@ -1456,7 +1468,8 @@ class MissionLoop {
       // joint ends the mission), so the next look can wait that long, exactly.
       check_in_ = std::min(static_cast<long>(margin) - 1, 100L);
     }
-    const Vector6d vm = base_twist(0.5 * (theta_ + theta_next), rates_);
+    theta_mid_ = 0.5 * (theta_ + theta_next);
+    const Vector6d vm = base_twist(theta_mid_, rates_);
     terms(theta_next);
     const Vector6d v1 = g_ * rates_;
     x_ = x_ * pinocchio::exp6(pinocchio::Motion(magnus4(c.v0, vm, v1, dt_)));
@@ -1496,8 +1509,11 @@ class MissionLoop {
   double t_reached_ = 0.0;
   SE3 x_, ee_, xe_, last_base_ = SE3::Identity();
   VectorXd theta_, rates_, prev_rates_, tau_, q_, q_twist_, q_dyn_, q_mom_;
-  Matrix6x g_, jstar_;  // over all n + K joints
+  Matrix6x g_, jstar_, h_;  // over all n + K joints
   MatrixXd jac_;
+  // A step's work arrays, kept (no allocation per step): θ at the step's end and middle, the
+  // 6-vectors the LUs solve for (dynamic, so that they are solved as they always were).
+  VectorXd theta_next_, theta_mid_, rhs6_;
   SE3 state_base_ = SE3::Identity();  // x_ at the state last written
 
   // The attitude control (a robot with wheels): the segment whose law runs, its start, the
@@ -1522,7 +1538,8 @@ class MissionLoop {
   std::vector<SegmentStart> starts_out_;  // those of the last advance()
   Vector3d com_base_, com0_;
   Target ref_;
-  Eigen::PartialPivLU<MatrixXd> lu_, lu_twist_, lu_j_, lu_m_;
+  Lu6 lu_, lu_twist_, lu_j_;
+  Eigen::PartialPivLU<MatrixXd> lu_m_;
   Eigen::JacobiSVD<MatrixXd> svd_, sv_;
   VectorXd state_;
 
