@@ -65,12 +65,14 @@ def configurations_of(payload: bytes, mission_id: str) -> list[Configuration] | 
 
 
 class ClearanceLine(NamedTuple):
-    """A Clearance as the bus carries it (its JSON bytes), with what the flight reads of it."""
+    """A Clearance as the bus carries it (its JSON bytes), with what the flight (and
+    simulate's trace) reads of it."""
 
     seq: int
     t: float
     in_collision: bool
     line: bytes
+    min_distance: float
 
 
 class ClearanceChecker:
@@ -85,6 +87,9 @@ class ClearanceChecker:
         self.tracker = VerdictTracker(world.names, safety_clearance)
         use = sweep.available() if broad is None else broad
         self.sweep = sweep.Sweep(world, self.margin, self.closest) if use else None
+        # Whether check_line writes the Clearance's bytes compiled: asked once (the settings'
+        # lookup was ~4 % of simulate's time asked at every state).
+        self._compiled_line = native.available()
         # Every pair's distance at the last state: with the broad phase, a lower bound (above
         # the margin and the closest) for the pairs it did not need.
         self.last_distances: np.ndarray | None = None
@@ -107,11 +112,12 @@ class ClearanceChecker:
         straight from the check's numbers (native/clearance_line.cpp) wherever the compiled core
         is used, else encoded from the Clearance (the oracle: the same bytes)."""
         nearest = self._nearest(c)
-        if native.available():
+        if self._compiled_line:
             line = native.clearance_line(self._head, c.seq, c.t, nearest, self._names_json, self.margin)
-            return ClearanceLine(c.seq, c.t, nearest[0][1] <= 0.0, line)
+            return ClearanceLine(c.seq, c.t, nearest[0][1] <= 0.0, line, nearest[0][1])
         clearance = self._clearance(c, nearest)
-        return ClearanceLine(c.seq, c.t, clearance.in_collision, encode(clearance))
+        return ClearanceLine(c.seq, c.t, clearance.in_collision, encode(clearance),
+                             clearance.min_distance)
 
     def _nearest(self, c: Configuration) -> list[sweep.Near]:
         """The closest pairs at the configuration, nearest first; the verdict updated."""

@@ -68,11 +68,13 @@ from .phases import PhaseLog
 
 class StateLine(NamedTuple):
     """A RobotState as the bus carries it: its seq and time (what a flight reads of it) and its
-    JSON bytes (encode(state))."""
+    JSON bytes (encode(state)); from `Simulation.lines(numbers=True)` on the compiled loop, the
+    state's numbers too (the loop's state array, sliced by `Simulation.layout`)."""
 
     seq: int
     t: float
     line: bytes
+    numbers: np.ndarray | None = None
 
     @classmethod
     def of(cls, state: RobotState) -> StateLine:
@@ -143,6 +145,8 @@ class Simulation:
         self.states_out = 0
         self.t_reached = 0.0
         self.wall_time = 0.0
+        # The compiled loop's state array, field by field (name -> slice), once it flies.
+        self.layout: dict[str, slice] = {}
         self._stats = _Stats()
         self._last_base = self.base0
         # The steps whose base, probe and joints the summary compares: each circle's and
@@ -189,13 +193,15 @@ class Simulation:
         finally:
             self.wall_time = time.perf_counter() - started
 
-    def lines(self) -> Iterator[StateLine]:
+    def lines(self, numbers: bool = False) -> Iterator[StateLine]:
         """`states()` as the bus carries them: each state's seq, time and JSON bytes, written
         by the compiled loop straight from its numbers (no RobotState built; the Python loop's
-        states encoded are its oracle: the same bytes). The same flight, summary and all."""
+        states encoded are its oracle: the same bytes). The same flight, summary and all.
+        `numbers`: each line with its state's numbers as well (`StateLine.numbers`, laid out
+        as `self.layout`; None from the Python loop)."""
         started = time.perf_counter()
         try:
-            yield from (self._run_native(lines=True) if self.core == "native"
+            yield from (self._run_native(lines=True, numbers=numbers) if self.core == "native"
                         else (StateLine.of(s) for s in self._run()))
         finally:
             self.wall_time = time.perf_counter() - started
@@ -218,7 +224,7 @@ class Simulation:
             "start_steps": sorted(self._start_steps.items()),
         }
 
-    def _run_native(self, lines: bool = False) -> Iterator:
+    def _run_native(self, lines: bool = False, numbers: bool = False) -> Iterator:
         """_run's loop compiled: C++ runs the control steps up to each state; the states (or,
         with `lines`, their bytes, written by the C++), the failures' wording and the summary
         are built here, as _run builds them. With wheels the summary's phases are fed here
@@ -232,6 +238,7 @@ class Simulation:
         at, field = 0, {}
         for name, size in loop.state_layout():  # the loop's own account of its state array
             field[name], at = slice(at, at + size), at + size
+        self.layout = field
         bx, bq, tw, qq, dq = (field[f] for f in ("base_position", "base_quaternion",
                                                  "base_twist", "q", "dq"))
         ex, eq, rx, rq = (field[f] for f in ("ee_position", "ee_quaternion", "ref_position",
@@ -268,7 +275,8 @@ class Simulation:
                     phases.state(t, pin.SE3(loop.base()), rates, taus)
                 if lines:
                     k, t = loop.seq_t()
-                    yield StateLine(int(k), t, loop.state_line(head, labels[segment_index(t)]))
+                    yield StateLine(int(k), t, loop.state_line(head, labels[segment_index(t)]),
+                                    loop.state() if numbers else None)
                     if code == 1:
                         return
                     continue

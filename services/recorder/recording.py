@@ -291,25 +291,39 @@ class Recording:
 
 class MissionObserver:
     """`open_recording`'s result: an observer of the in-process pipeline, called
-    `(topic, message)` for every message of the mission as the bus would carry it."""
+    `(topic, message)` for every message of the mission as the bus would carry it, or handed
+    a message's bytes as they are (`write`: the states and Clearances the compiled loop and
+    check write). The first message is the mission's spec (it names the mission)."""
 
-    def __init__(self, path: Path, prefix: str) -> None:
+    def __init__(self, path: Path, prefix: str, text_log: Path | None = None) -> None:
         self.path = path
         self.prefix = prefix
+        self.text_log = text_log
         self.recording: Recording | None = None
 
     def __call__(self, topic: str, message: BaseModel) -> None:
         if self.recording is None:
             self.recording = Recording(self.path, mission_id_of(message), self.prefix,
-                                       recorder="simulate")
+                                       text_log=self.text_log, recorder="simulate")
         self.recording.write(topic, encode(message))
+
+    def write(self, topic: str, payload: bytes) -> None:
+        if self.recording is None:
+            raise RuntimeError("the recording is not open: its first message names the mission")
+        self.recording.write(topic, payload)
+
+    def wrote_text_log(self) -> bool:
+        """Whether the text log was begun (a state was recorded)."""
+        return self.recording is not None and self.recording.text_log is not None
 
     def close(self) -> None:
         if self.recording is not None:
             self.recording.close()
 
 
-def open_recording(path: str | Path, prefix: str = "flyalong") -> MissionObserver:
+def open_recording(path: str | Path, prefix: str = "flyalong",
+                   text_log: str | Path | None = None) -> MissionObserver:
     """The recording `flyalong simulate` writes: the same file the recorder service writes for
-    the same mission (no CSV: the pipeline writes its own states.csv)."""
-    return MissionObserver(Path(path), prefix)
+    the same mission, and with `text_log` its CSV text log there (appended), as the recorder
+    service writes it (from each state's line, read once)."""
+    return MissionObserver(Path(path), prefix, None if text_log is None else Path(text_log))

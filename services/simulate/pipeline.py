@@ -3,6 +3,12 @@
 The same cores the services run, in the same order, and the same messages: plan
 (services.planner), the collision check as the flight's gate (services.collision), the flight
 and its outcome (services.kinematics), the recording and the text log (services.recorder).
+
+Where nothing asks for the RobotStates themselves (no state sink; every observer takes bytes,
+`LineObserver`) and the compiled loop flies, the states and Clearances go as the services pass
+them on the bus: each state's line and numbers written by the loop, each Clearance's line by
+the compiled check, into the recording as they are (`fly_lines`); no message object is built
+per state (docs/decisions/0043). The same messages, byte for byte, as the objects' path.
 """
 
 from __future__ import annotations
@@ -11,7 +17,9 @@ import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
+import numpy as np
 from pydantic import BaseModel
 
 from services.coverage import CoverageTracker
@@ -31,6 +39,9 @@ from services.messages import (
 from services.planner import accepted_event, failed_event, plan_mission, planned_event
 from services.robot import Robot
 
+if TYPE_CHECKING:
+    from services.collision import ClearanceChecker
+
 from .trace import Trace
 
 StateSink = Callable[[RobotState], None]
@@ -38,6 +49,16 @@ StateSink = Callable[[RobotState], None]
 # services.messages.TOPICS.
 Observer = Callable[[str, BaseModel], None]
 SERVICE = "simulate"
+
+
+@runtime_checkable
+class LineObserver(Protocol):
+    """An observer that also takes a message as the bus carries it (its JSON bytes): the
+    recording (services.recorder.open_recording)."""
+
+    def __call__(self, topic: str, message: BaseModel) -> None: ...
+
+    def write(self, topic: str, payload: bytes) -> None: ...
 
 
 @dataclass
@@ -138,7 +159,11 @@ def run_mission(spec: MissionSpec, sinks: Iterable[StateSink] = (),
         return clearance
 
     emit("events", running_event(plan, me))
-    contact = fly(sim, out, gate if checker is not None else lambda _s: None)
+    if not sinks[1:] and sim.core == "native" and plan.target_motion is None and \
+            all(isinstance(ob, LineObserver) for ob in observers):
+        contact = fly_lines(sim, checker, trace, observers, emit, progress)  # type: ignore[arg-type]
+    else:
+        contact = fly(sim, out, gate if checker is not None else lambda _s: None)
     collision: CollisionSummary = unchecked(spec.safety_clearance, why_unchecked)
     if checker is not None:
         collision = checker.summary() or unchecked(spec.safety_clearance, "no state was checked")
@@ -152,34 +177,77 @@ def run_mission(spec: MissionSpec, sinks: Iterable[StateSink] = (),
                          coverage=checker.coverage if checker is not None else None)
 
 
+def fly_lines(sim: Simulation, checker: ClearanceChecker | None, trace: Trace,
+              writers: list[LineObserver], emit: Observer,
+              progress: Callable[[float, float], None] | None = None) -> Clearance | None:
+    """`fly` with the states and Clearances as lines (the compiled loop's and the compiled
+    check's bytes, services.kinematics.Simulation.lines and ClearanceChecker.check_line), each
+    written to every writer as it comes: the state, then its Clearance and the coverage it
+    made due; the flight stops at the first state in contact. The trace is filled from the
+    states' numbers at the end. Returns the Clearance in contact, if the flight stopped at
+    one."""
+    from services.collision.checker import Configuration
+
+    rows: list[np.ndarray] = []
+    layout: dict[str, slice] = {}
+    base = qs = slice(0)
+    duration, last_report = sim.plan.duration, -1.0
+    contact: Clearance | None = None
+    states = sim.lines(numbers=True)
+    try:
+        for s in states:
+            v = s.numbers
+            assert v is not None  # the compiled loop's
+            if not layout:
+                layout = sim.layout
+                base = slice(layout["base_position"].start, layout["base_quaternion"].stop)
+                qs = layout["q"]
+            rows.append(v)
+            for w in writers:
+                w.write("state", s.line)
+            if progress is not None and (s.t - last_report >= 0.5 or s.t >= duration):
+                progress(s.t, duration)
+                last_report = s.t
+            if checker is None:
+                continue
+            c = checker.check_line(Configuration(s.seq, s.t, v[base].tolist() + v[qs].tolist()))
+            trace.clearance_t.append(c.t)
+            trace.clearance.append(c.min_distance)
+            for w in writers:
+                w.write("clearance", c.line)
+            for looks in checker.take_coverage():
+                emit("coverage", looks)
+            if c.in_collision:
+                sim.stop()
+                contact = Clearance.model_validate_json(c.line)
+                break
+    finally:
+        states.close()
+        segments, segment_index = sim.plan.segments, sim.reference.segment_index
+        trace.add_numbers(rows, layout, [segments[segment_index(float(v[layout["t"]][0]))].label
+                                         for v in rows])
+    return contact
+
+
 def simulate_to(spec: MissionSpec, out: Path, plots: bool = True,
                 progress: Callable[[float, float], None] | None = None,
                 sinks: Iterable[StateSink] = ()) -> MissionResult:
     """Run a mission and write its results into `out`: states.csv (appended), the recording,
     plan.json, summary.json and the plots; `result.written` lists what was written. Every
     state also goes to each of `sinks`."""
-    from services.recorder import TextLog, open_recording
-    from services.recorder.recording import TEXT_LOG_BATCH  # the recorder's: ~1 ms a batch
+    from services.recorder import open_recording
 
     out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
-    log: TextLog | None = None
-    recording = open_recording(out / f"{spec.id}.mcap")
-
-    def text_log(state: RobotState) -> None:
-        nonlocal log
-        if log is None:  # the robot's joint count comes with the first state
-            log = TextLog(out / "states.csv", len(state.q), batch=TEXT_LOG_BATCH,
-                          wheels=len(state.wheels), target=state.target_pose is not None)
-        log.add(state)
-
+    # The text log written by the recording, from each state's line as the recorder service
+    # writes its own (services.recorder.recording).
+    recording = open_recording(out / f"{spec.id}.mcap", text_log=out / "states.csv")
     try:
-        result = run_mission(spec, [text_log, *sinks], progress, observers=[recording])
+        result = run_mission(spec, sinks, progress, observers=[recording])
     finally:
         recording.close()
     written = []
-    if log is not None:
-        log.flush()
+    if recording.wrote_text_log():
         written.append("states.csv")
     written.append(recording.path.name)
     if result.plan is not None:

@@ -49,6 +49,39 @@ class Trace:
             self.wheel_torques.append(s.wheel_torques)
             self.attitude_error.append(np.nan if s.attitude_error is None else s.attitude_error)
 
+    def add_numbers(self, rows: list[np.ndarray], layout: dict[str, slice],
+                    segments: list[str]) -> None:
+        """`add` for each of a flight's states given as the compiled loop's numbers (rows laid
+        out as Simulation.layout) and their segments' labels, all at once at the flight's end:
+        the same lists `add` makes of the RobotStates built from those numbers."""
+        if not rows:
+            return
+        a = np.vstack(rows)
+
+        def column(name: str) -> list[float]:
+            return a[:, layout[name]][:, 0].tolist()
+
+        def columns(name: str) -> list[list[float]]:
+            return a[:, layout[name]].tolist()
+
+        self.t += column("t")
+        self.q += columns("q")
+        self.base_position += columns("base_position")
+        self.base_quaternion += columns("base_quaternion")
+        self.ee += columns("ee_position")
+        self.ee_ref += columns("ref_position")
+        self.com += columns("com")
+        self.err_pos += column("err_pos")
+        self.err_rot += column("err_rot")
+        self.sigma += column("sigma_min")
+        self.segment += segments
+        self.tau += columns("tau")
+        if "wheels" in layout and layout["wheels"].stop > layout["wheels"].start:
+            self.wheel_rates += columns("wheel_rates")
+            self.wheel_torques += columns("wheel_torques")
+            on = a[:, layout["attitude_control"]][:, 0] > 0.0
+            self.attitude_error += np.where(on, a[:, layout["attitude_error"]][:, 0], np.nan).tolist()
+
     def add_clearance(self, c: Clearance) -> None:
         self.clearance_t.append(c.t)
         self.clearance.append(c.min_distance)
