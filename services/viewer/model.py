@@ -2,7 +2,9 @@
 Zenoh). Payloads go in (`ViewerModel.ingest`), a `Frame` and `Overlays` come out.
 
 Per mission, a `MissionView` (services.viewer.mission); per viewer, the missions (a bounded
-number: live ones and the most recent others), which one is shown, and the play head.
+number: live ones and the most recent others), shared by every browser; per browser, a
+`Watch`: the mission it shows, its play head and its world (`ViewerModel.watch`). The model's
+own `default` watch is what a browser that connects starts from.
 """
 
 from __future__ import annotations
@@ -11,7 +13,7 @@ import threading
 import time
 from collections import OrderedDict
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from pydantic import BaseModel
@@ -108,9 +110,20 @@ class Plots:
     attitude_error_deg: np.ndarray | None = None
 
 
+@dataclass(eq=False)
+class Watch:
+    """What one browser shows: the mission (picked by hand or not), its play head, its world."""
+
+    selected: str | None = None
+    chosen: bool = False  # picked by hand (then new missions do not take over)
+    playhead: Playhead = field(default_factory=Playhead)
+    world: str = LVLH  # what the missions are drawn in (WORLDS)
+
+
 class ViewerModel:
-    """All missions the viewer knows, the one shown and the play head. Thread-safe: the bus
-    thread ingests, the render thread reads, GUI callbacks steer, all under `lock`."""
+    """All missions the viewer knows, and what each browser shows of them (`Watch`). Thread-safe:
+    the bus thread ingests, the render thread reads, GUI callbacks steer, all under `lock`.
+    The steering and output methods take a watch; None is the model's own `default`."""
 
     def __init__(self, capacity: int = 8192, max_missions: int = 8,
                  robots: Callable[..., RobotInfo] = default_robot_info,
@@ -119,15 +132,50 @@ class ViewerModel:
         self.max_missions = max_missions
         self.missions: OrderedDict[str, MissionView] = OrderedDict()
         self.problems: OrderedDict[str, Problem] = OrderedDict()  # not tied to a mission
-        self.selected: str | None = None
-        self.chosen = False  # the user picked `selected` (then new missions do not take over)
-        self.playhead = Playhead()
-        self.world = LVLH  # the world every mission is drawn in (WORLDS)
+        self.default = Watch()  # the viewer's own: what a browser that connects starts from
+        self.watches: list[Watch] = []  # one per browser connected (watch, unwatch)
         self.clock = clock
         self.lock = threading.RLock()
         self._robots = robots
         self._robot_cache: dict[tuple[str, str, str], RobotInfo | Exception] = {}
         self.version = 0  # bumps whenever the mission list or a status changes
+
+    # The default watch's, as the viewer without a browser (and its tests) speak of them.
+    @property
+    def selected(self) -> str | None:
+        return self.default.selected
+
+    @property
+    def chosen(self) -> bool:
+        return self.default.chosen
+
+    @property
+    def playhead(self) -> Playhead:
+        return self.default.playhead
+
+    @property
+    def world(self) -> str:
+        return self.default.world
+
+    # ---- browsers
+
+    def watch(self) -> Watch:
+        """A browser's own watch, registered until `unwatch`: it starts as the default is now
+        (its mission, its play head where it is, its world), not picked by hand."""
+        with self.lock:
+            d = self.default
+            w = Watch(d.selected, False, replace(d.playhead), d.world)
+            self.watches.append(w)
+            return w
+
+    def unwatch(self, w: Watch) -> None:
+        """The browser left: its watch is let go (its mission may be evicted again)."""
+        with self.lock:
+            if w in self.watches:
+                self.watches.remove(w)
+
+    def _all(self) -> list[Watch]:
+        return [self.default, *self.watches]
 
     # ---- input
 
@@ -162,8 +210,11 @@ class ViewerModel:
         return v
 
     def _evict(self) -> None:
+        shown = {w.selected for w in self._all()}
         while len(self.missions) > self.max_missions:
-            candidates = [v for v in self.missions.values() if v.view_id != self.selected]
+            candidates = [v for v in self.missions.values() if v.view_id not in shown]
+            if not candidates:  # every mission is shown in some browser: none goes yet
+                return
             idle = [v for v in candidates if not v.streaming] or candidates
             oldest = min(idle, key=lambda v: v.last_activity)
             del self.missions[oldest.view_id]
@@ -210,8 +261,9 @@ class ViewerModel:
                 # (its states start at t = 0 again and it has an outcome of its own).
                 del self.missions[v.view_id]
                 v = self.view(view_id or mission_id, mission_id, source)
-                if self.selected == v.view_id:
-                    self._select(v.view_id, self.chosen)  # and the play head follows it live
+                for w in self._all():
+                    if w.selected == v.view_id:
+                        self._select(w, v.view_id, w.chosen)  # and the play head follows it live
             if replay:
                 v.replay = True
             try:
@@ -252,46 +304,56 @@ class ViewerModel:
         changed (`was`: status, problems, robot before), and a new live mission shown."""
         if (v.status, len(v.problems), v.robot) != was:
             self.version += 1
-        if v.source == "live" and v.streaming and v.view_id != self.selected:
-            current = self.missions.get(self.selected) if self.selected else None
+        if v.source != "live" or not v.streaming:
+            return
+        for w in self._all():
+            if w.selected == v.view_id:
+                continue
+            current = self.missions.get(w.selected) if w.selected else None
             # A new live mission is shown when nothing else is going on: never while the one
             # shown still streams (two at once would flap), nor over one the user picked.
-            if current is None or not (current.streaming or self.chosen):
-                self._select(v.view_id, chosen=False)
+            if current is None or not (current.streaming or w.chosen):
+                self._select(w, v.view_id, chosen=False)
 
     # ---- steering (GUI)
 
-    def select(self, view_id: str, chosen: bool = True) -> None:
+    def select(self, view_id: str, chosen: bool = True, watch: Watch | None = None) -> None:
+        """Show `view_id` in `watch` (picked by hand unless `chosen` is False). The default's
+        choice (a recording `flyalong view` or the API opens) is also shown by every browser
+        that has not picked one by hand."""
         with self.lock:
-            if view_id in self.missions:
-                self._select(view_id, chosen)
+            if view_id not in self.missions:
+                return
+            self._select(watch or self.default, view_id, chosen)
+            if watch is None:
+                for w in self.watches:
+                    if not w.chosen:
+                        self._select(w, view_id, chosen=False)
 
-    def _select(self, view_id: str, chosen: bool) -> None:
+    def _select(self, w: Watch, view_id: str, chosen: bool) -> None:
         v = self.missions[view_id]
-        self.selected, self.chosen = view_id, chosen
+        w.selected, w.chosen = view_id, chosen
         span = v.span()
-        self.playhead = Playhead(speed=self.playhead.speed)
+        w.playhead = Playhead(speed=w.playhead.speed)
         if not v.streaming and span is not None:
-            self.playhead.start_replay(self.clock(), span[0])
+            w.playhead.start_replay(self.clock(), span[0])
         self.version += 1
 
-    def set_world(self, name: str) -> None:
+    def set_world(self, name: str, watch: Watch | None = None) -> None:
         """Draw in `name`, one of WORLDS: LVLH (the mission's frame) or inertial."""
         if name not in WORLDS:
             raise ValueError(f"unknown world {name!r}: one of {', '.join(WORLDS)}")
         with self.lock:
-            self.world = name
+            (watch or self.default).world = name
 
-    def _world(self, v: MissionView) -> World:
-        return World.of(v.plan, self.world)
-
-    def control(self, action: str, value: float | None = None) -> None:
+    def control(self, action: str, value: float | None = None, watch: Watch | None = None) -> None:
         """play, pause, live, seek (value: mission time), speed (value: factor)."""
         with self.lock:
-            v = self.missions.get(self.selected) if self.selected else None
+            w = watch or self.default
+            v = self.missions.get(w.selected) if w.selected else None
             span = v.span() if v is not None else None
             first, last = span if span is not None else (0.0, 0.0)
-            now, ph = self.clock(), self.playhead
+            now, ph = self.clock(), w.playhead
             if action == "play":
                 ph.play(now, first, last)
             elif action == "pause":
@@ -309,10 +371,11 @@ class ViewerModel:
 
     # ---- output
 
-    def frame(self) -> Frame:
+    def frame(self, watch: Watch | None = None) -> Frame:
         with self.lock:
-            v = self.missions.get(self.selected) if self.selected else None
-            ph = self.playhead
+            w = watch or self.default
+            v = self.missions.get(w.selected) if w.selected else None
+            ph = w.playhead
             if v is None:
                 return Frame(None, 0.0, ph.mode, ph.speed, None)
             span = v.span()
@@ -322,8 +385,8 @@ class ViewerModel:
                 t = ph.time(now, span[0], span[1])
             else:
                 t = 0.0
-            f = Frame(v.view_id, t, ph.mode, ph.speed, span, streaming=v.streaming, world=self.world)
-            world = self._world(v)
+            f = Frame(v.view_id, t, ph.mode, ph.speed, span, streaming=v.streaming, world=w.world)
+            world = World.of(v.plan, w.world)
             last = v.pace.last_wall()
             if v.streaming and last is not None and now - last < 1.0:  # not after they stop
                 f.pace = v.pace.pace()
@@ -377,12 +440,13 @@ class ViewerModel:
             colours = v.coverage.colours_at(t)
             return v.region, colours
 
-    def overlays(self, t: float, limit: int = 1500) -> Overlays | None:
+    def overlays(self, t: float, limit: int = 1500, watch: Watch | None = None) -> Overlays | None:
         with self.lock:
-            v = self.missions.get(self.selected) if self.selected else None
+            w = watch or self.default
+            v = self.missions.get(w.selected) if w.selected else None
             if v is None:
                 return None
-            world = self._world(v)
+            world = World.of(v.plan, w.world)
             plan = v.plan
             path = np.zeros((0, 3)) if plan is None or not plan.path else world.points(
                 plan.path, plan.path_times if len(plan.path_times) == len(plan.path) else 0.0)
@@ -400,9 +464,10 @@ class ViewerModel:
                             np.concatenate([first[BASE_COM], first[BASE_Q]]),
                             now[COM].copy() if now is not None else None)
 
-    def plots(self, limit: int = 600) -> Plots | None:
+    def plots(self, limit: int = 600, watch: Watch | None = None) -> Plots | None:
         with self.lock:
-            v = self.missions.get(self.selected) if self.selected else None
+            w = watch or self.default
+            v = self.missions.get(w.selected) if w.selected else None
             if v is None or v.states is None or v.states.count == 0:
                 return None
             rows = v.states.view()

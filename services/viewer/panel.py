@@ -1,8 +1,8 @@
 """The viewer's GUI panel (viser): missions, playback, view options, plots, recordings.
 
-The GUI is shared by every browser on the viewer (one selection, one play head); each browser
-orbits its own camera. Programmatic updates of an input also fire its callback, with no
-client: callbacks act only on events a person caused (`event.client is not None`).
+Each browser has a GUI of its own (built on viser's `client.gui`): its mission, its play head,
+its world, its layers and its camera. Programmatic updates of an input also fire its callback,
+with no client: callbacks act only on events a person caused (`event.client is not None`).
 """
 
 from __future__ import annotations
@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
+from contextlib import AbstractContextManager
 from dataclasses import dataclass
 
 import numpy as np
@@ -75,8 +76,8 @@ class Handles:
     plots_panel: object = None  # the panel of the plots' tabs (viser's PanelHandle)
 
 
-def build_panel(server: viser.ViserServer) -> Handles:
-    gui = server.gui
+def build_panel(gui: viser.GuiApi) -> Handles:
+    """The panels on `gui`: a browser's own (`client.gui`)."""
     gui.configure_theme(control_width="large", dark_mode=True, show_share_button=False,
                         brand_color=(230, 160, 40))
     # Docked, not floating: the 3D canvas is the rest of the window, so no panel covers the
@@ -134,9 +135,9 @@ class Plotter:
     again when its series change (another robot). A robot with reaction wheels adds the
     Wheels and Attitude tabs to the plots' panel while its mission is shown."""
 
-    def __init__(self, server: viser.ViserServer, containers: dict[str, object],
-                 panel: object = None) -> None:
-        self.server, self.containers, self.panel = server, containers, panel
+    def __init__(self, gui: viser.GuiApi, atomic: Callable[[], AbstractContextManager],
+                 containers: dict[str, object], panel: object = None) -> None:
+        self.gui, self.atomic, self.containers, self.panel = gui, atomic, containers, panel
         self.charts: dict[str, tuple[tuple[str, ...], viser.GuiUplotHandle]] = {}
         self.wheel_tabs: dict[str, object] = {}
 
@@ -162,7 +163,7 @@ class Plotter:
         have = self.charts.get(name)
         scales = x_scale(data[0][0], data[0][-1])
         if have is not None and have[0] == labels:
-            with self.server.atomic():
+            with self.atomic():
                 if have[1].scales != scales:
                     have[1].scales = scales
                 have[1].data = data
@@ -170,7 +171,7 @@ class Plotter:
         if have is not None:
             have[1].remove()
         with self.containers[name]:  # type: ignore[attr-defined]
-            chart = self.server.gui.add_uplot(data, _series(list(labels), colours), title=title,
+            chart = self.gui.add_uplot(data, _series(list(labels), colours), title=title,
                                               scales=scales, aspect=1.8, order=order)
         self.charts[name] = (labels, chart)
 

@@ -15,7 +15,7 @@ from pathlib import Path
 from services.messages import MESSAGES, parse_mission_key
 from services.recorder.reading import NotARecording, Scan, Source, scan
 
-from .model import ViewerModel
+from .model import ViewerModel, Watch
 
 SCHEMAS = {*MESSAGES, "CollisionSummary"}
 
@@ -49,9 +49,11 @@ def read_messages(source: Source) -> Iterator[tuple[str, str, bytes]]:
 
 
 def load_recording(model: ViewerModel, source: Path | bytes, name: str | None = None,
-                   progress: Callable[[int], None] | None = None) -> list[str]:
+                   progress: Callable[[int], None] | None = None,
+                   watch: Watch | None = None) -> list[str]:
     """Read a recording into `model`, each mission as "<id> (<file name>)"; returns their view
-    ids. Recorded missions are selected to play from their start."""
+    ids. The first is shown from its start: in `watch` (the browser that opened it), or, for
+    the viewer's own (None), in every browser that has not picked a mission by hand."""
     name = name or (source.name if isinstance(source, Path) else "upload.mcap")
     views: list[str] = []
     for i, (mission_id, topic, payload) in enumerate(read_messages(source)):
@@ -71,7 +73,7 @@ def load_recording(model: ViewerModel, source: Path | bytes, name: str | None = 
             if v is not None and v.status == "recorded" and v.summary is not None:
                 v.status, v.verdict_text = v.summary.status, v.summary.verdict
         if views[0] in model.missions:
-            model.select(views[0])
+            model.select(views[0], watch=watch)
     return views
 
 

@@ -1,10 +1,15 @@
 """The viser side of the 3D scene: builds the robot and target trees once, then moves them
-and redraws the overlay lines. Only called from the render thread (and from GUI toggles,
-which viser serialises)."""
+and redraws the overlay lines. One `SceneDriver` per browser, on that browser's own scene
+(viser's `client.scene`): each draws its own mission at its own time. What does not depend on
+the browser is shared: the space around (`setup_space`, on the server's scene, once), the
+meshes' bytes and the robots' trees (built once per model), the poses of a state (computed
+once however many browsers show it). Only called from the render thread (and from the
+browser's GUI toggles, which viser serialises)."""
 
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -26,6 +31,7 @@ TRAIL_COLOUR = (255, 60, 200)  # carrier CoM trail: magenta
 START_AXES = ((150, 60, 60), (60, 150, 60), (60, 60, 150))  # start attitude: dim x, y, z
 ATTITUDE_AXIS = 0.95  # m, longer than half the bus so the axes stick out of it
 PRELOAD_SCALE = 1e-6
+POSES_KEPT = 16  # states whose poses are kept: those the browsers show in one render, and more
 
 
 @lru_cache(maxsize=64)
@@ -39,6 +45,59 @@ def polyline(points: np.ndarray) -> np.ndarray:
     if len(p) < 2:
         p = np.zeros((2, 3), np.float32) if len(p) == 0 else np.vstack([p, p])
     return np.stack([p[:-1], p[1:]], axis=1)
+
+
+# The trees of the robots and targets drawn (their URDFs read once, whichever browsers show
+# them), keyed by what loads them and the very model loaded (a file changed on disk is another).
+_trees: OrderedDict[tuple, tuple[object, RobotScene]] = OrderedDict()
+_poses: OrderedDict[tuple, list] = OrderedDict()
+
+
+def _kept(cache: OrderedDict, key: tuple, make, limit: int):
+    got = cache.get(key)
+    if got is None:
+        got = cache[key] = make()
+        while len(cache) > limit:
+            cache.popitem(last=False)
+    else:
+        cache.move_to_end(key)
+    return got
+
+
+def robot_tree(name: str, ee_frame: str, digest: str = ""):
+    """The robot (services.robot's, cached there) and its scene tree under /chaser."""
+    robot = load_robot(name, ee_frame, digest)
+    return robot, _kept(_trees, ("robot", id(robot), name, ee_frame, digest),
+                        lambda: (robot, build_scene(robot.model, robot.urdf, "/chaser")), 8)[1]
+
+
+def target_tree(model: str, digest: str = "") -> RobotScene:
+    """A target's scene tree under /target (its model loaded again only if its file changed)."""
+    urdf = catalog().locate(model, digest, "target")
+    st = urdf.stat()
+    return _kept(_trees, ("target", str(urdf), st.st_mtime_ns, st.st_size),
+                 lambda: (None, build_scene(load_fixed(model, digest)[0], urdf, "/target")), 8)[1]
+
+
+def tree_poses(tree: RobotScene, q: np.ndarray) -> list[tuple[str, np.ndarray, np.ndarray]]:
+    """`tree.poses(q)`, computed once for the browsers that show the same state."""
+    return _kept(_poses, (id(tree), q.tobytes()), lambda: tree.poses(q), POSES_KEPT)
+
+
+def setup_space(s: viser.SceneApi) -> None:
+    """Space around the scene, the same for every browser: a dark background, a sun, and an
+    environment for the metals to reflect."""
+    s.set_up_direction("+z")
+    s.world_axes.visible = False
+    sky = np.linspace([14, 18, 34], [2, 3, 8], 64).astype(np.uint8)
+    s.set_background_image(np.repeat(sky[:, None, :], 4, axis=1), format="png")
+    # The environment the metals reflect (the gold foil, the silver MLI: without one they
+    # are black) is viser's built-in default, which every page decodes as it opens anyway:
+    # another one would make each page decode two, 5-10 s more of a frozen page in a
+    # browser without a GPU (docs/decisions/0001).
+    # No shadows: they cost a software-rendering browser (WebGL without a GPU) more than
+    # half its frame rate, and in this scene they show little.
+    s.configure_default_lights(True, cast_shadow=False)
 
 
 @dataclass
@@ -56,9 +115,10 @@ class Layers:
 
 
 class SceneDriver:
-    def __init__(self, server: viser.ViserServer) -> None:
-        self.server = server
-        self.scene = server.scene
+    """One browser's scene (`scene`: its client's SceneApi; a server's draws for all)."""
+
+    def __init__(self, scene: viser.SceneApi) -> None:
+        self.scene = scene
         self.layers = Layers()
         self.robot: RobotScene | None = None
         self.joints, self.wheels = 0, 0  # the arm's joints and the reaction wheels of `robot`
@@ -70,24 +130,12 @@ class SceneDriver:
         self.path_key: int | None = None
         self.coverage: viser.PointCloudHandle | None = None
         self.coverage_region: object | None = None  # the Region drawn (services.viewer.coverage)
-        self._setup_world()
+        self._add_overlays()
 
     # ---- once
 
-    def _setup_world(self) -> None:
+    def _add_overlays(self) -> None:
         s = self.scene
-        s.set_up_direction("+z")
-        s.world_axes.visible = False
-        # Space: a dark background, a sun, and an environment for the metals to reflect.
-        sky = np.linspace([14, 18, 34], [2, 3, 8], 64).astype(np.uint8)
-        s.set_background_image(np.repeat(sky[:, None, :], 4, axis=1), format="png")
-        # The environment the metals reflect (the gold foil, the silver MLI: without one they
-        # are black) is viser's built-in default, which every page decodes as it opens anyway:
-        # another one would make each page decode two, 5-10 s more of a frozen page in a
-        # browser without a GPU (docs/decisions/0001).
-        # No shadows: they cost a software-rendering browser (WebGL without a GPU) more than
-        # half its frame rate, and in this scene they show little.
-        s.configure_default_lights(True, cast_shadow=False)
         self.path = s.add_line_segments("/overlays/path", polyline(np.zeros((0, 3))), PATH_COLOUR,
                                         thickness=0.006, visible=False)
         self.trace = s.add_line_segments("/overlays/trace", polyline(np.zeros((0, 3))), TRACE_COLOUR,
@@ -133,10 +181,9 @@ class SceneDriver:
         plan's digest where it is known (the model flown, fetched if this host lacks it)."""
         if self.robot is not None and self.robot_key == (name, ee_frame, digest):
             return self.robot
-        robot = load_robot(name, ee_frame, digest)
+        robot, tree = robot_tree(name, ee_frame, digest)
         self.joints, self.wheels = robot.n, robot.nw
         self.scene.remove_by_name("/chaser")
-        tree = build_scene(robot.model, robot.urdf, "/chaser")
         self.nodes = {}
         for node in tree.nodes:
             pose = node.placement
@@ -169,9 +216,7 @@ class SceneDriver:
         if model != self.target_model:
             self.scene.remove_by_name("/target")
             self.target_model = None  # until built: a failure below leaves nothing half-made
-            urdf = catalog().locate(model, digest, "target")
-            fixed, _ = load_fixed(model, digest)
-            tree = build_scene(fixed, urdf, "/target")
+            tree = target_tree(model, digest)
             self.target_node = self.scene.add_frame("/target", show_axes=False, visible=False)
             for node in tree.nodes:
                 self.scene.add_frame(node.path, show_axes=False, position=node.placement.translation,
@@ -216,7 +261,7 @@ class SceneDriver:
         angles = row[wheels.angles] if wheels is not None and len(row) > wheels.segment else ()
         q = robot_q(self.robot.model, row[ms.BASE], row[ms.BASE_Q], row[ms.Q:ms.Q + self.joints],
                     angles)
-        for path, position, quat in self.robot.poses(q):
+        for path, position, quat in tree_poses(self.robot, q):
             node = self.nodes[path]
             node.position = position
             node.wxyz = quat

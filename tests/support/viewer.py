@@ -1,8 +1,11 @@
 """The viewer tests' builders: a mission's messages as the bus carries them, an MCAP recording
-of them in the recorder's layout, a clock the test moves by hand, and a ViewerModel fed."""
+of them in the recorder's layout, a clock the test moves by hand, a ViewerModel fed, and a
+browser on a viewer app (a wire client connected: the app builds its panels and scene)."""
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 from mcap.writer import Writer
@@ -58,3 +61,19 @@ class ManualClock:
 def feed(model: vm.ViewerModel, messages, mission_id: str = "paper-short") -> None:
     for topic, message in messages:
         model.ingest(mission_id, topic, encode(message))
+
+
+@contextmanager
+def browser_on(app) -> Iterator:
+    """The `Browser` (services.viewer.browser) a viewer app builds for a client that connects,
+    while that client stays connected."""
+    from tests.support.viser_client import WireClient
+    from tests.support.waits import until
+
+    before = set(app.browsers)
+    client = WireClient(f"ws://127.0.0.1:{app.port}")
+    try:
+        new = until(lambda: set(app.browsers) - before, 15, "the browser's panels and scene")
+        yield app.browsers[next(iter(new))]
+    finally:
+        client.close()

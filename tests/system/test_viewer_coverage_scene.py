@@ -25,7 +25,7 @@ def test_the_scene_colours_the_face_by_looks(paper_spec):
     feed(model, messages, result.spec.id)
     server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
     try:
-        scene = SceneDriver(server)
+        scene = SceneDriver(server.scene)
         drawn = []
         for t in (0.0, updates[10].t, updates[-1].t):
             model.control("seek", t)

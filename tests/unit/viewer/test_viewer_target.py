@@ -17,7 +17,7 @@ from services.viewer import model as vm
 from services.viewer.recording import load_recording
 from services.viewer.world import INERTIAL, LVLH, World
 from tests.support.missions import moving_target
-from tests.support.viewer import ManualClock, feed, mission_messages, write_mcap
+from tests.support.viewer import ManualClock, browser_on, feed, mission_messages, write_mcap
 
 SPIN = 2.0  # deg/s about the target's symmetry axis (a principal axis: ω stays)
 ID = "moving-target"
@@ -168,29 +168,30 @@ def test_the_scene_moves_the_target_and_the_world_switch_turns_it(tumbling, tmp_
     model = vm.ViewerModel()
     app = ViewerApp(model, port=free_port(), recordings=tmp_path)
     try:
-        load_recording(model, write_mcap(tmp_path / "tumbling.mcap", ID, tumbling))
-        plan, states = plan_of(tumbling), states_of(tumbling)
-        node = lambda path: quaternion_to_matrix(from_wxyz(app.scene.nodes[path].wxyz))  # noqa: E731
-        target = lambda: quaternion_to_matrix(from_wxyz(app.scene.target_node.wxyz))  # noqa: E731
-        for s in (states[0], states[100], states[-1]):
-            model.control("seek", s.t)
+        with browser_on(app) as b:
+            load_recording(model, write_mcap(tmp_path / "tumbling.mcap", ID, tumbling))
+            plan, states = plan_of(tumbling), states_of(tumbling)
+            node = lambda path: quaternion_to_matrix(from_wxyz(b.scene.nodes[path].wxyz))  # noqa: E731
+            target = lambda: quaternion_to_matrix(from_wxyz(b.scene.target_node.wxyz))  # noqa: E731
+            for s in (states[0], states[100], states[-1]):
+                model.control("seek", s.t, watch=b.watch)
+                app.render()
+                assert angle(target(), quaternion_to_matrix(s.target_pose.quaternion)) < 1e-6
+                assert np.allclose(b.scene.target_node.position, s.target_pose.position, atol=1e-6)
+            assert b.gui.world.value == LVLH
+            b.gui.world.value = INERTIAL
+            assert b.watch.world == INERTIAL and model.world == LVLH  # this browser's own
+            carrier0 = None
+            for s in (states[0], states[100], states[-1]):
+                model.control("seek", s.t, watch=b.watch)
+                app.render()
+                spun = plan.target.pose.matrix() @ pin.utils.rotate("z", math.radians(SPIN) * s.t)
+                assert angle(target(), spun) < 1e-6
+                carrier0 = node("/chaser/base") if carrier0 is None else carrier0
+                assert angle(node("/chaser/base"), carrier0) < 1e-6
+            b.gui.world.value = LVLH
             app.render()
-            assert angle(target(), quaternion_to_matrix(s.target_pose.quaternion)) < 1e-6
-            assert np.allclose(app.scene.target_node.position, s.target_pose.position, atol=1e-6)
-        assert app.gui.world.value == LVLH
-        app.gui.world.value = INERTIAL
-        assert model.world == INERTIAL
-        carrier0 = None
-        for s in (states[0], states[100], states[-1]):
-            model.control("seek", s.t)
-            app.render()
-            spun = plan.target.pose.matrix() @ pin.utils.rotate("z", math.radians(SPIN) * s.t)
-            assert angle(target(), spun) < 1e-6
-            carrier0 = node("/chaser/base") if carrier0 is None else carrier0
-            assert angle(node("/chaser/base"), carrier0) < 1e-6
-        app.gui.world.value = LVLH
-        app.render()
-        turn = pin.log3(carrier0.T @ node("/chaser/base"))
-        assert np.allclose(turn, [0.0, 0.0, -plan.orbit.mean_motion * states[-1].t], atol=1e-6)
+            turn = pin.log3(carrier0.T @ node("/chaser/base"))
+            assert np.allclose(turn, [0.0, 0.0, -plan.orbit.mean_motion * states[-1].t], atol=1e-6)
     finally:
         app.close()

@@ -22,7 +22,7 @@ from services.viewer.robot_scene import build_scene, robot_q
 from tests.support.missions import short_four_phases as shortened
 from tests.support.missions import short_paper
 from tests.support.paths import ROOT
-from tests.support.viewer import feed, mission_messages, write_mcap
+from tests.support.viewer import browser_on, feed, mission_messages, write_mcap
 
 ROTORS = ("/chaser/base/rotor1", "/chaser/base/rotor2", "/chaser/base/rotor3")
 VIEW = "four-phases-short"
@@ -207,9 +207,9 @@ def test_a_state_with_the_wrong_wheels_is_a_problem(wheel_messages):
 # ---- the GUI on a real viser server
 
 
-def render_now(app) -> None:
-    """One render with the texts and the plots due (they are sent at 4 and 2 Hz)."""
-    app._texts.last = app._plots.last = -1e18
+def render_now(app, b) -> None:
+    """One render with the texts and the plots of browser `b` due (they are sent at 4 and 2 Hz)."""
+    b._texts.last = b._plots.last = -1e18
     app.render()
 
 
@@ -228,33 +228,34 @@ def test_the_gui_shows_the_wheels_and_drops_them_for_a_robot_without(tmp_path, w
     model = vm.ViewerModel()
     app = ViewerApp(model, port=free_port(), recordings=tmp_path)
     try:
-        [view] = load_recording(model, wheels_file)
-        model.control("live")  # its end: the restabilize, settled
-        render_now(app)
-        status = app.gui.status.content
-        assert "phase **restabilize** (4 of 4), attitude slew" in status
-        assert "% of top speed)" in status and "from its goal" in status
-        assert set(app.plotter.wheel_tabs) == {"wheels", "attitude"}
-        pl = model.plots()
-        labels, chart = app.plotter.charts["wheels"]
-        assert labels == ("wheel1", "wheel2", "wheel3")
-        assert np.allclose(chart.data[1], pl.wheel_rates[:, 0]) and np.allclose(chart.data[0], pl.t)
-        labels, chart = app.plotter.charts["attitude"]
-        assert np.allclose(chart.data[1], pl.attitude_error_deg)
-        last = states_of(wheel_messages)[-1]
-        for path, angle in zip(ROTORS, last.wheels, strict=True):
-            w = app.scene.nodes[path].wxyz[0]
-            assert 2 * math.acos(min(1.0, abs(w))) == pytest.approx(
-                abs(math.remainder(angle, 2 * math.pi)), abs=1e-6)
-        load_recording(model, chaser_file)
-        model.control("live")
-        render_now(app)
-        status = app.gui.status.content
-        assert "paper-short" in status and "wheels" not in status and "phase" not in status
-        assert app.plotter.wheel_tabs == {} and "wheels" not in app.plotter.charts
-        assert set(app.gui.plots) == {"joints", "drift", "clearance"}
-        model.select(view)  # and back: the tabs again
-        render_now(app)
-        assert set(app.plotter.wheel_tabs) == {"wheels", "attitude"}
+        with browser_on(app) as b:
+            [view] = load_recording(model, wheels_file)
+            model.control("live", watch=b.watch)  # its end: the restabilize, settled
+            render_now(app, b)
+            status = b.gui.status.content
+            assert "phase **restabilize** (4 of 4), attitude slew" in status
+            assert "% of top speed)" in status and "from its goal" in status
+            assert set(b.plotter.wheel_tabs) == {"wheels", "attitude"}
+            pl = model.plots(watch=b.watch)
+            labels, chart = b.plotter.charts["wheels"]
+            assert labels == ("wheel1", "wheel2", "wheel3")
+            assert np.allclose(chart.data[1], pl.wheel_rates[:, 0]) and np.allclose(chart.data[0], pl.t)
+            labels, chart = b.plotter.charts["attitude"]
+            assert np.allclose(chart.data[1], pl.attitude_error_deg)
+            last = states_of(wheel_messages)[-1]
+            for path, angle in zip(ROTORS, last.wheels, strict=True):
+                w = b.scene.nodes[path].wxyz[0]
+                assert 2 * math.acos(min(1.0, abs(w))) == pytest.approx(
+                    abs(math.remainder(angle, 2 * math.pi)), abs=1e-6)
+            load_recording(model, chaser_file)
+            model.control("live", watch=b.watch)
+            render_now(app, b)
+            status = b.gui.status.content
+            assert "paper-short" in status and "wheels" not in status and "phase" not in status
+            assert b.plotter.wheel_tabs == {} and "wheels" not in b.plotter.charts
+            assert set(b.gui.plots) == {"joints", "drift", "clearance"}
+            model.select(view, watch=b.watch)  # and back: the tabs again
+            render_now(app, b)
+            assert set(b.plotter.wheel_tabs) == {"wheels", "attitude"}
     finally:
         app.close()
