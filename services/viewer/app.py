@@ -105,6 +105,8 @@ class ViewerApp:
     def _connected(self, client: viser.ClientHandle) -> None:
         self.refresh_recordings()
         browser = Browser(self, client)
+        if browser.preload_error is not None:
+            log("viewer", f"could not preload the default models: {browser.preload_error}")
         with self._browsers_lock:
             if client.client_id in self.browsers:  # not ours to keep twice
                 self.browsers[client.client_id].close()

@@ -18,8 +18,6 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import viser
 
-from services.bus.logs import log
-
 from . import mission as ms
 from . import model as m
 from . import panel as p
@@ -75,10 +73,11 @@ class Browser:
         with client.atomic():
             self.gui = p.build_panel(client.gui)
             self.scene = SceneDriver(client.scene)
+            self.preload_error: Exception | None = None  # the app logs it
             try:
                 self.scene.preload()
             except Exception as err:  # a broken default model: missions that use it will say so
-                log("viewer", f"could not preload the default models: {err}")
+                self.preload_error = err
         self.plotter = p.Plotter(client.gui, client.atomic, self.gui.plots, self.gui.plots_panel)
         self.draws = RateMeter()  # robot poses sent to this browser
         self._last_key: tuple | None = None
@@ -188,20 +187,22 @@ class Browser:
 
     def render(self, memo: Memo) -> None:
         f = self.model.frame(self.watch)
+        # One window of messages a frame: the browser applies it at once, and viser's event loop
+        # is woken once for it (not once a message).
         with self.client.atomic():
             self._draw_robot(f)
             self._draw_target(f)
-            self._draw_coverage(f)
+            self._draw_coverage(f, memo)
             if f.clearance != self._last_clearance:
                 self.scene.draw_clearance(f.clearance)
                 self._last_clearance = f.clearance
             if self._lines():
                 self._draw_lines(f, memo)
-        self._follow_camera(f)
-        if self._texts():
-            self._update_texts(f, memo)
-        if self._plots():
-            self._update_plots(memo)
+            self._follow_camera(f)
+            if self._texts():
+                self._update_texts(f, memo)
+            if self._plots():
+                self._update_plots(memo)
 
     def _draw_robot(self, f: m.Frame) -> None:
         if f.robot is None or f.state is None:
@@ -230,14 +231,15 @@ class Browser:
             self.model.general_problem("target", f"cannot draw target {f.target_model!r}: {err}")
             self.scene.target_key = (f.target_model, f.target_position, None)  # not again each frame
 
-    def _draw_coverage(self, f: m.Frame) -> None:
+    def _draw_coverage(self, f: m.Frame, memo: Memo) -> None:
         """The face coloured by looks: new colours only when another update is out at the play
-        head (or the target moved)."""
+        head (or the target moved); the colours of as many updates computed once for all."""
         key = (f.coverage, f.target_position)
         if key == self._coverage_key:
             return
         self._coverage_key = key
-        region, colours = self.model.coverage(*f.coverage[:1], f.t) if f.coverage else (None, None)
+        region, colours = memo.get(("coverage", f.coverage), lambda: self.model.coverage(
+            f.coverage[0], f.t)) if f.coverage else (None, None)
         self.scene.draw_coverage(region, colours, f.target_position, f.target_rotation)
 
     def _draw_lines(self, f: m.Frame, memo: Memo) -> None:
@@ -263,9 +265,8 @@ class Browser:
         offset = np.asarray(cam.position) - np.asarray(cam.look_at)
         if self._follow is None:  # just switched on: come closer to what is followed
             offset = offset / max(np.linalg.norm(offset), 1e-9) * 3.0
-        with self.client.atomic():
-            cam.look_at = point
-            cam.position = point + offset
+        cam.look_at = point
+        cam.position = point + offset
         self._follow = point.copy()
 
     def _update_texts(self, f: m.Frame, memo: Memo) -> None:

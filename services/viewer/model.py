@@ -204,13 +204,15 @@ class ViewerModel:
         v = self.missions.get(view_id)
         if v is None:
             v = self.missions[view_id] = MissionView(view_id, mission_id, source, self.capacity)
-            self._evict()
+            self._evict(keep=view_id)
             self.version += 1
         v.last_activity = self.clock()
         return v
 
-    def _evict(self) -> None:
-        shown = {w.selected for w in self._all()}
+    def _evict(self, keep: str) -> None:
+        """Down to `max_missions`, the oldest idle first; never one a browser shows, nor `keep`
+        (the one just come: with every other shown, it would go at once and never be seen)."""
+        shown = {w.selected for w in self._all()} | {keep}
         while len(self.missions) > self.max_missions:
             candidates = [v for v in self.missions.values() if v.view_id not in shown]
             if not candidates:  # every mission is shown in some browser: none goes yet
