@@ -108,7 +108,7 @@ def test_live_mission_robot_drawn_and_moving(browser, system, tmp_path):  # noqa
         assert moved.sum() > 800, "the robot did not move between the screenshots"
         overlap = (robot_1 & robot_2).sum() / (robot_1 | robot_2).sum()
         assert overlap < 0.95, f"the robot's silhouette barely changed ({overlap:.3f})"
-        # Everything back on (the GUI is shared by every browser on the viewer).
+        # Everything back on (this page's own layers: the next page starts with its own).
         set_checkbox(page, "Robot", True)
         for label in OVERLAYS:
             set_checkbox(page, label, True)

@@ -22,21 +22,19 @@ from services.bus import Bus, BusConfig
 from services.client import wait_for_services
 from services.messages import MissionSpec, RobotState
 from tests.support.browser import (  # noqa: F401 - browser: a fixture
+    VIEWPORT,
     browser,
     changed,
     dismiss_webgl_notice,
     grab,
     on_page,
-    open_viewer,
-    set_checkbox,
 )
 from tests.support.system import ROOT, free_port, stop_process
 
 pytestmark = [pytest.mark.system, pytest.mark.browser]  # a viewer process, chromium
 
-RATE = 50.0  # states a second, at real time
+RATE = 10.0  # states a second, at real time (few: each is a frame a software-rendered page draws)
 T_TEXT = re.compile(r"t = (\d+\.\d+) s")
-OVERLAYS = ("Planned path", "Probe trace", "Base drift", "Closest pair")
 
 
 def joints(t: float) -> list[float]:
@@ -129,22 +127,27 @@ def time_box(page):
 
 def test_each_browser_pauses_scrubs_and_picks_its_own_mission(browser, viewer, tmp_path):  # noqa: F811
     streams, url = viewer
-    streams.add("swing-one")
-    one = open_viewer(browser, url, scale=0.5)
-    two = open_viewer(browser, url, scale=0.5)
-    pages = {"one": one, "two": two}
+    # Both pages opened and set before the missions start: a software-rendered page opens (and
+    # answers clicks) slowly while a scene moves in it.
+    pages = {name: browser.new_page(viewport=VIEWPORT, device_scale_factor=0.5) for name in ("one", "two")}
+    one, two = pages["one"], pages["two"]
     try:
         for page in pages.values():
+            page.goto(url)
+        for page in pages.values():  # two software-rendered pages opening at once: slow
+            page.get_by_text("Mission", exact=True).first.wait_for(timeout=120_000)
+        for page in pages.values():
             dismiss_webgl_notice(page)
-            for label in OVERLAYS:  # the robot alone: its pose is what the pictures compare
-                set_checkbox(page, label, False)
+        # Only the arm moves: the base, the probe's point and the system's centre of mass stay
+        # where they are, so the lines (a point each) and the drift axes hold still.
+        streams.add("swing-one")
         for page in pages.values():
             on_page(lambda page=page: "swing-one — " in status(page) and "● live" in status(page)
-                    and shown_time(page) > 1.0, 30, "the live mission on each page")
+                    and shown_time(page) > 1.0, 90, "the live mission on each page")
 
         # Pause one: its time and its picture hold; the other goes on live, its arm swinging.
         one.get_by_role("button", name="Pause", exact=True).click(force=True)
-        on_page(lambda: "paused ·" in status(one), 15, "page one paused")
+        on_page(lambda: "paused ·" in status(one), 60, "page one paused")
         held = shown_time(one)
         one_1, two_1 = grab(one, tmp_path / "one-paused-1.png"), grab(two, tmp_path / "two-live-1.png")
         t2_1 = shown_time(two)
@@ -162,7 +165,7 @@ def test_each_browser_pauses_scrubs_and_picks_its_own_mission(browser, viewer, t
         box = time_box(one)
         box.fill("0.5")
         box.press("Enter")
-        on_page(lambda: abs(shown_time(one) - 0.5) < 0.02, 15, "page one at 0.5 s")
+        on_page(lambda: abs(shown_time(one) - 0.5) < 0.02, 60, "page one at 0.5 s")
         before = shown_time(two)
         time.sleep(1.0)
         after = shown_time(two)
@@ -175,10 +178,10 @@ def test_each_browser_pauses_scrubs_and_picks_its_own_mission(browser, viewer, t
         streams.add("swing-two")
         for page in pages.values():
             on_page(lambda page=page: page.get_by_role("cell", name="swing-two", exact=True).count(),
-                    20, "the second mission listed")
+                    60, "the second mission listed")
         one.get_by_label("Mission", exact=True).click()
         one.get_by_role("option", name="swing-two", exact=True).click()
-        on_page(lambda: "swing-two — " in status(one), 15, "page one on the second mission")
+        on_page(lambda: "swing-two — " in status(one), 60, "page one on the second mission")
         time.sleep(1.0)
         assert "swing-one — " in status(two) and "● live" in status(two)
         assert two.get_by_label("Mission", exact=True).input_value() == "swing-one"
