@@ -13,7 +13,7 @@ import threading
 import time
 from collections import OrderedDict
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 from pydantic import BaseModel
@@ -160,11 +160,15 @@ class ViewerModel:
     # ---- browsers
 
     def watch(self) -> Watch:
-        """A browser's own watch, registered until `unwatch`: it starts as the default is now
-        (its mission, its play head where it is, its world), not picked by hand."""
+        """A browser's own watch, registered until `unwatch`: on the default's mission, not
+        picked by hand, as a mission is when it is selected (live while it streams, else played
+        from its start: `flyalong view` plays the recording from its start in each browser
+        that opens it, however long after the viewer started), in the default's world."""
         with self.lock:
             d = self.default
-            w = Watch(d.selected, False, replace(d.playhead), d.world)
+            w = Watch(world=d.world, playhead=Playhead(speed=d.playhead.speed))
+            if d.selected in self.missions:
+                self._select(w, d.selected, chosen=False)
             self.watches.append(w)
             return w
 

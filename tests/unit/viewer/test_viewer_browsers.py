@@ -101,21 +101,38 @@ def test_each_watch_keeps_the_mission_it_picked(short_messages):
     assert model.frame(one).t == pytest.approx(state_times(short_messages)[19])
 
 
-def test_a_browser_starts_as_the_default_and_lets_its_watch_go(tmp_path, short_messages):
+def test_a_browser_starts_on_the_defaults_mission_and_lets_its_watch_go(tmp_path, short_messages):
     clock = ManualClock()
     model = vm.ViewerModel(clock=clock)
     [view] = load_recording(model, write_mcap(tmp_path / "rec.mcap", "paper-short", short_messages))
+    first = state_times(short_messages)[0]
+    model.control("speed", 2.0)
     clock.now += 3.0
-    one = model.watch()  # a browser that connects now: the recording, where it plays
+    one = model.watch()  # a browser that connects later: the recording, played from its start
     assert one.selected == view and not one.chosen
-    assert model.frame(one).t == pytest.approx(model.frame().t) and model.frame(one).mode == "playing"
+    assert model.frame(one).mode == "playing" and model.frame(one).t == pytest.approx(first)
+    assert model.frame(one).speed == 2.0 and model.frame().t == pytest.approx(first + 6.0)
     model.control("pause", watch=one)
     clock.now += 2.0
-    assert model.frame().mode == "playing" and model.frame().t > model.frame(one).t  # a copy
-    assert model.watches == [one]
+    assert model.frame().mode == "playing" and model.frame(one).mode == "paused"  # its own
+    # A live mission: shown in the browser (nothing picked by hand there), not over the
+    # recording the viewer was opened on; a browser that connects now starts on that one.
+    stream(model, short_messages, "live-b", slice(0, 30))
+    two = model.watch()
+    assert one.selected == "live-b" and model.frame(one).mode == "live"
+    assert model.selected == two.selected == view
+    assert model.watches == [one, two]
     model.unwatch(one)
     model.unwatch(one)  # twice: nothing more to let go
+    assert model.watches == [two]
+    model.unwatch(two)
     assert model.watches == []
+    # On a viewer following the bus, a browser that connects is live on the streaming mission.
+    live = vm.ViewerModel(clock=clock)
+    stream(live, short_messages, "live-c", slice(0, 30))
+    three = live.watch()
+    assert three.selected == "live-c" and live.frame(three).mode == "live"
+    assert live.frame(three).t == pytest.approx(state_times(short_messages)[29])
 
 
 def test_a_recording_opened_in_one_browser_is_shown_there_and_the_viewers_own_in_the_rest(
