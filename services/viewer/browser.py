@@ -68,10 +68,12 @@ class Browser:
     def __init__(self, app: ViewerApp, client: viser.ClientHandle) -> None:
         self.app, self.client, self.model = app, client, app.model
         self.watch = self.model.watch()
-        # Built in one window of messages: the page gets its panels and scene at once (and the
-        # server's event loop is woken once, not once a message).
+        # Built in two windows of messages (the server's event loop woken once for each, not
+        # once a message): the panels first, shown as soon as the page has them, then the
+        # scene, whose meshes a browser without a GPU takes seconds to load.
         with client.atomic():
             self.gui = p.build_panel(client.gui)
+        with client.atomic():
             self.scene = SceneDriver(client.scene)
             self.preload_error: Exception | None = None  # the app logs it
             try:

@@ -81,5 +81,11 @@ def find_recordings(root: Path, limit: int = 50) -> list[Path]:
     """The newest MCAP files under `root` (a runs/ folder), for the GUI's list."""
     if not root.is_dir():
         return []
-    found = sorted(root.glob("**/*.mcap"), key=lambda p: p.stat().st_mtime, reverse=True)
-    return found[:limit]
+    found = []
+    for path in root.glob("**/*.mcap"):
+        try:
+            found.append((path.stat().st_mtime, path))
+        except OSError:  # gone since it was listed (a file moved or deleted meanwhile)
+            continue
+    found.sort(key=lambda f: f[0], reverse=True)
+    return [path for _, path in found[:limit]]

@@ -15,7 +15,7 @@ import pytest
 from services.messages import encode
 from services.viewer import mission as ms
 from services.viewer import model as vm
-from services.viewer.recording import load_recording
+from services.viewer.recording import find_recordings, load_recording
 from services.viewer.world import INERTIAL, LVLH
 from tests.support.missions import short_paper
 from tests.support.viewer import ManualClock, mission_messages, write_mcap
@@ -168,6 +168,15 @@ def test_eviction_keeps_every_browsers_mission(short_messages):
         model.unwatch(w)
     model.ingest("m9", "spec", encode(spec.model_copy(update={"id": "m9"})))
     assert len(model.missions) == 2  # let go, they are evicted again
+
+
+def test_the_recordings_list_skips_a_file_gone_since_it_was_listed(tmp_path, short_messages):
+    """Each browser that connects looks for recordings: a file that goes between the listing
+    and the look at its time (a recorder's rename, a deletion) is left out, never an error
+    that would leave the browser without its panels."""
+    kept = write_mcap(tmp_path / "kept.mcap", "paper-short", short_messages)
+    (tmp_path / "gone.mcap").symlink_to(tmp_path / "nowhere.mcap")  # listed, not there
+    assert find_recordings(tmp_path) == [kept]
 
 
 # ---- the app: a viser server, browsers as wire clients
