@@ -259,13 +259,13 @@ class KinematicsService(Service):
                 self.announced[mid] = activity
                 self.publish_event(mid, "queued", detail=detail, activity=activity)
 
-    def fly(self, plan: Plan, box: Mailbox, unchecked: str = "") -> None:
-        """Fly one mission (on a pool thread); `unchecked`: it flies without a check, and why."""
+    def fly(self, plan: Plan, box: Mailbox, unchecked_why: str = "") -> None:
+        """Fly one mission (on a pool thread); `unchecked_why`: it flies without a check, and why."""
         mid = plan.mission_id
         try:
             sim = Simulation(plan)
             keys = self.bus.keys
-            running = running_event(plan, self.me, self.attempts.get(mid, 1), unchecked)
+            running = running_event(plan, self.me, self.attempts.get(mid, 1), unchecked_why)
             self.bus.put(keys.mission(mid, "events"), running)
 
             def tell(activity: Activity, detail: str, sim_time: float | None) -> None:
@@ -276,11 +276,11 @@ class KinematicsService(Service):
             to_check = self.bus.publisher(keys.gate(mid, "state"), express=True)
             states = self.bus.publisher(keys.mission(mid, "state"), express=True)
             clearances = self.bus.publisher(keys.mission(mid, "clearance"), express=True)
-            gate = ClearanceGate(box, (lambda: False) if unchecked else (lambda: bool(self.collision)),
+            gate = ClearanceGate(box, (lambda: False) if unchecked_why else (lambda: bool(self.collision)),
                                  lambda t: self.log(t, mid), to_check=to_check,
                                  activity=Activities(tell), stopping=self.stop.is_set)
-            if unchecked:
-                gate.opened = unchecked
+            if unchecked_why:
+                gate.opened = unchecked_why
 
             def out(cleared: list, checked: Checked) -> None:
                 # The bytes the check saw, then the collision service's lines as they came: a
