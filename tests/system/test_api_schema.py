@@ -106,7 +106,7 @@ def test_created_missions_and_sweeps_are_followed_through_their_links(api_schema
          "--checks", ",".join(c.__name__ for c in CHECKS), "--max-examples", "100",
          "-H", f"Authorization: Bearer {TOKEN}", "--exclude-path", "/events",
          "--request-timeout", "30", "--report", "har", "--report-har-path", str(har),
-         "--seed", "1", "--no-color"],
+         "--seed", "3", "--no-color"],
         capture_output=True, text=True, timeout=600, cwd=tmp_path)
     assert out.returncode == 0, out.stdout[-6000:] + out.stderr[-2000:]
     entries = json.loads(har.read_text())["log"]["entries"]
