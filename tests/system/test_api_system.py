@@ -36,11 +36,6 @@ def system(request, tmp_path_factory):
     s.stop()
 
 
-@pytest.fixture
-def http(system):
-    with httpx.Client(base_url=system.api_url, timeout=60) as c:
-        yield c
-
 
 def short(rtf: float, **changes) -> dict:
     doc = short_paper(load_mission(PAPER)).model_dump(mode="json", exclude_none=True)

@@ -12,7 +12,6 @@ import os
 import signal
 import time
 
-import httpx
 import pytest
 
 from services.client import wait_for_services
@@ -39,11 +38,6 @@ def system():
     yield s
     s.stop()
 
-
-@pytest.fixture
-def http(system):
-    with httpx.Client(base_url=system.api_url, timeout=60) as c:
-        yield c
 
 
 def spec(rtf: float) -> MissionSpec:

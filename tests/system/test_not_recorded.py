@@ -40,11 +40,6 @@ def system(where):
     s.stop()
 
 
-@pytest.fixture
-def http(system):
-    with httpx.Client(base_url=system.api_url, timeout=60) as c:
-        yield c
-
 
 def light() -> dict:
     doc = short_paper(load_mission(PAPER)).model_dump(mode="json", exclude_none=True)
